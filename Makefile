@@ -1,0 +1,29 @@
+# duffing-lattice: every target creates .venv when missing and installs the package into it.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+OUT    ?= results
+
+.PHONY: demo test bench check-derivation clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,dask]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/duffing-lattice demo --out $(OUT)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/run_all.py
+
+check-derivation: $(STAMP)
+	DUFFING_SLOW_DERIVATION=1 $(PY) -m pytest -q tests/test_derive.py
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -1,0 +1,676 @@
+"""The isolated Duffing oscillator in the superharmonic regime (the paper's Section 3).
+
+The 1-DOF system is Eq. "Eq mec normalizada" without coupling and disorder (mu = 0):
+
+    u'' + u + eps (2 zeta_eps u' +- u^3) = -K cos(Theta t).
+
+Its order-2 reduced (amplitude) equation is Eq. "soliton" for N = 1. With the polar form of
+Eq. "polar", A = a e^{-i gamma} / 2, the steady state (dA/dt = 0) splits into Eqs. "seno_fase"
+and "coseno_fase",
+
+    sin(gamma) = (Z X - V W - V Y + X a eps sigma) / (W^2 + X^2 - Y^2),
+    cos(gamma) = (-V X - (Z + a eps sigma)(W - Y)) / (W^2 + X^2 - Y^2),
+
+with V, W, X, Y, Z of the Appendix table "auxiliares_sen_coseno". The amplitude a solves
+sin^2 + cos^2 = 1. Because V and Z + a eps sigma are odd in a while W, X, Y are even, clearing
+the denominator gives a polynomial of degree 7 in b = a^2,
+
+    P(b) = b [S(b)^2 + C(b)^2] - D(b)^2 = 0,
+
+    S = X z - v (W + Y),   C = v X + z (W - Y),   D = W^2 + X^2 - Y^2,
+
+where V = a v(b) and Z + a eps sigma = a z(b); then sin(gamma) = a S / D and
+cos(gamma) = -a C / D. Every real positive root b gives one steady state (a = sqrt(b)).
+The displacement follows from Eq. "solu_1DOF" (mu = 0),
+
+    u(t) = a cos(3 Theta t - gamma) + (2 Lambda + eps Pi_2) cos(Theta t) + eps Pi_1 sin(Theta t),
+
+with Pi_1, Pi_2 of the Appendix table "tabela Ec".
+
+Besides the roots of physical size, the truncated order-2 equation of the hardening oscillator
+has two more real roots at a ~ 23 (eps a^2 ~ 5), produced by the quintic term
+-15 |A|^4 A / 8: they solve the reduced equation but lie far outside the weakly nonlinear
+ordering the expansion assumes. :func:`frequency_response` returns them unless ``a_max`` is
+given.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.polynomial import Polynomial
+
+from ..equations.amplitude import AmplitudeEquation
+from ..params import Chain, ParameterError, PhysicalParameters
+
+__all__ = [
+    "V", "W", "X", "Y", "Z", "sin_gamma", "cos_gamma", "Pi_1", "Pi_2",
+    "displacement", "displacement_amplitude", "amplitude_polynomial", "steady_states",
+    "jacobian", "FrequencyResponse", "frequency_response", "find_folds",
+    "ValidationPoint", "validate_points", "analytic_initial_state",
+]
+
+
+# --- Appendix table "auxiliares_sen_coseno" --------------------------------------------------
+def V(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """V = a eps zeta_eps (+-3 a^2 eps - 8) / 8  (table "auxiliares_sen_coseno", row V).
+
+    ``Lambda``, ``Theta`` and ``sigma`` are accepted for a uniform signature and unused.
+    """
+    return a * eps * zeta_eps * (sign * 3.0 * a**2 * eps - 8.0) / 8.0
+
+
+def W(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """W = 3 Lambda^5 eps^2 (Theta^2 - 7) / (2 (Theta^2 - 1))
+    + 3 Lambda^3 eps^2 a^2 (Theta^2 - 19) / (8 (Theta^2 - 1))
+    +- Lambda^3 (eps^2 sigma - 2 eps) / 2   (table "auxiliares_sen_coseno", row W).
+    """
+    d = Theta**2 - 1.0
+    return (3.0 * Lambda**5 * eps**2 * (Theta**2 - 7.0) / (2.0 * d)
+            + 3.0 * Lambda**3 * eps**2 * a**2 * (Theta**2 - 19.0) / (8.0 * d)
+            + sign * Lambda**3 * (eps**2 * sigma - 2.0 * eps) / 2.0)
+
+
+def X(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """X = +- Lambda^3 eps^2 zeta_eps (-Theta^2 - 12 Theta + 1) / (2 (Theta^2 - 1))
+    (table "auxiliares_sen_coseno", row X; independent of a).
+    """
+    return (sign * Lambda**3 * eps**2 * zeta_eps * (-Theta**2 - 12.0 * Theta + 1.0)
+            / (2.0 * (Theta**2 - 1.0))) + 0.0 * a
+
+
+def Y(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """Y = -3 a^2 Lambda^3 eps^2 (Theta^2 - 3 Theta + 18) / (16 Theta (Theta - 3))
+    (table "auxiliares_sen_coseno", row Y).
+    """
+    return (-3.0 * a**2 * Lambda**3 * eps**2 * (Theta**2 - 3.0 * Theta + 18.0)
+            / (16.0 * Theta * (Theta - 3.0)))
+
+
+def Z(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """Z = 15 a^5 eps^2 / 256 +- 3 eps a (-a^2 - 8 Lambda^2) / 8
+    + 9 eps^2 a^3 Lambda^2 (Theta^4 - 22 Theta^2 + 69) / (8 (Theta^2 - 9)(Theta^2 - 1))
+    + 9 eps^2 a Lambda^4 (2 Theta^2 - 11) / (4 (Theta^2 - 1)) + eps^2 zeta_eps^2 a / 2
+    (table "auxiliares_sen_coseno", row Z).
+    """
+    d = Theta**2 - 1.0
+    return (15.0 * a**5 * eps**2 / 256.0
+            + sign * 3.0 * eps * a * (-a**2 - 8.0 * Lambda**2) / 8.0
+            + 9.0 * eps**2 * a**3 * Lambda**2 * (Theta**4 - 22.0 * Theta**2 + 69.0)
+            / (8.0 * (Theta**2 - 9.0) * d)
+            + 9.0 * eps**2 * a * Lambda**4 * (2.0 * Theta**2 - 11.0) / (4.0 * d)
+            + eps**2 * zeta_eps**2 * a / 2.0)
+
+
+def sin_gamma(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """sin(gamma) of Eq. "seno_fase": (Z X - V W - V Y + X a eps sigma) / (W^2 + X^2 - Y^2)."""
+    args = (a, Lambda, zeta_eps, Theta, sigma, eps, sign)
+    v, w, x, y, z = V(*args), W(*args), X(*args), Y(*args), Z(*args)
+    return (z * x - v * w - v * y + x * a * eps * sigma) / (w**2 + x**2 - y**2)
+
+
+def cos_gamma(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+    """cos(gamma) of Eq. "coseno_fase": (-V X - (Z + a eps sigma)(W - Y)) / (W^2 + X^2 - Y^2)."""
+    args = (a, Lambda, zeta_eps, Theta, sigma, eps, sign)
+    v, w, x, y, z = V(*args), W(*args), X(*args), Y(*args), Z(*args)
+    return (-v * x - (z + a * eps * sigma) * (w - y)) / (w**2 + x**2 - y**2)
+
+
+# --- Appendix table "tabela Ec" and Eq. "solu_1DOF" -------------------------------------------
+def Pi_1(a, gamma, Lambda, zeta_eps, Theta, sign):
+    """Pi_1 = +- 3 a Lambda^2 sin(gamma) / (4 Theta (Theta - 1)) - 4 Theta Lambda zeta_eps / (Theta^2 - 1)
+    (table "tabela Ec")."""
+    return (sign * 3.0 * a * Lambda**2 * np.sin(gamma) / (4.0 * Theta * (Theta - 1.0))
+            - 4.0 * Theta * Lambda * zeta_eps / (Theta**2 - 1.0))
+
+
+def Pi_2(a, gamma, Lambda, Theta, sign, mu=0.0):
+    """Pi_2 = +- 3 a Lambda^2 cos(gamma) / (4 Theta (Theta - 1))
+    + (+- 3 Lambda (a^2 + 2 Lambda^2) + 2 Lambda mu) / (Theta^2 - 1)   (table "tabela Ec")."""
+    return (sign * 3.0 * a * Lambda**2 * np.cos(gamma) / (4.0 * Theta * (Theta - 1.0))
+            + (sign * 3.0 * Lambda * (a**2 + 2.0 * Lambda**2) + 2.0 * Lambda * mu) / (Theta**2 - 1.0))
+
+
+def _u_coefficients(a, gamma, Lambda, zeta_eps, Theta, eps, sign):
+    """(c1, s1): u = a cos(3 Theta t - gamma) + c1 cos(Theta t) + s1 sin(Theta t)."""
+    c1 = 2.0 * Lambda + eps * Pi_2(a, gamma, Lambda, Theta, sign)
+    s1 = eps * Pi_1(a, gamma, Lambda, zeta_eps, Theta, sign)
+    return c1, s1
+
+
+def displacement(t, a, gamma, Lambda, zeta_eps, Theta, eps, sign):
+    """u(t) of Eq. "solu_1DOF" with mu = 0, non-resonant terms (NRT) dropped:
+
+    u = a cos(3 Theta t - gamma) + (2 Lambda + eps Pi_2) cos(Theta t) + eps Pi_1 sin(Theta t).
+    """
+    c1, s1 = _u_coefficients(a, gamma, Lambda, zeta_eps, Theta, eps, sign)
+    return a * np.cos(3.0 * Theta * t - gamma) + c1 * np.cos(Theta * t) + s1 * np.sin(Theta * t)
+
+
+def displacement_amplitude(a, gamma, Lambda, zeta_eps, Theta, eps, sign, n_grid: int = 2048):
+    """max_t |u(t)| of Eq. "solu_1DOF" over one forcing period 2 pi / Theta.
+
+    Evaluated on ``n_grid`` points of the period, then refined by Newton steps on u'(t) = 0
+    from the best grid point (kept within one grid spacing). ``a`` and ``gamma`` may be arrays
+    (NaN entries give NaN).
+    """
+    a = np.asarray(a, dtype=float)
+    gamma = np.asarray(gamma, dtype=float)
+    shape = np.broadcast(a, gamma).shape
+    a, gamma = np.broadcast_to(a, shape).ravel(), np.broadcast_to(gamma, shape).ravel()
+    out = np.full(a.shape, np.nan)
+    ok = np.isfinite(a) & np.isfinite(gamma)
+    if not np.any(ok):
+        return out.reshape(shape)
+    aa, gg = a[ok], gamma[ok]
+    c1, s1 = _u_coefficients(aa, gg, Lambda, zeta_eps, Theta, eps, sign)
+    T = 2.0 * math.pi / Theta
+    dt = T / n_grid
+    tg = np.arange(n_grid) * dt
+    w1, w3 = Theta, 3.0 * Theta
+
+    def u(t):
+        return aa * np.cos(w3 * t - gg) + c1 * np.cos(w1 * t) + s1 * np.sin(w1 * t)
+
+    def du(t):
+        return -w3 * aa * np.sin(w3 * t - gg) - w1 * c1 * np.sin(w1 * t) + w1 * s1 * np.cos(w1 * t)
+
+    def d2u(t):
+        return -w3**2 * aa * np.cos(w3 * t - gg) - w1**2 * c1 * np.cos(w1 * t) - w1**2 * s1 * np.sin(w1 * t)
+
+    grid = np.abs(aa[None, :] * np.cos(w3 * tg[:, None] - gg[None, :]) + c1 * np.cos(w1 * tg[:, None])
+                  + s1 * np.sin(w1 * tg[:, None]))
+    k = np.argmax(grid, axis=0)
+    t0 = tg[k]
+    best = grid[k, np.arange(aa.size)]
+    t = t0.copy()
+    for _ in range(8):
+        h = d2u(t)
+        step = np.where(h != 0.0, -du(t) / np.where(h != 0.0, h, 1.0), 0.0)
+        t = np.clip(t + step, t0 - dt, t0 + dt)
+    out[ok] = np.maximum(best, np.abs(u(t)))
+    return out.reshape(shape)
+
+
+# --- the amplitude polynomial ----------------------------------------------------------------
+@dataclass(frozen=True)
+class _Pieces:
+    """Polynomials in b = a^2: V = a v(b), Z + a eps sigma = a z(b), W(b), Y(b), constant X."""
+
+    v: Polynomial
+    z: Polynomial
+    W: Polynomial
+    Y: Polynomial
+    X: float
+
+    @property
+    def S(self) -> Polynomial:
+        return self.X * self.z - self.v * (self.W + self.Y)
+
+    @property
+    def C(self) -> Polynomial:
+        return self.v * self.X + self.z * (self.W - self.Y)
+
+    @property
+    def D(self) -> Polynomial:
+        return self.W**2 + self.X**2 - self.Y**2
+
+
+def _pieces(Lambda, zeta_eps, Theta, sigma, eps, sign) -> _Pieces:
+    """The rows of table "auxiliares_sen_coseno" as exact polynomials in b = a^2.
+
+    The coefficients are read off the functions V..Z themselves (each is a polynomial in a of
+    known parity and degree), so they cannot drift from the table's transcription.
+    """
+    args = (Lambda, zeta_eps, Theta, sigma, eps, sign)
+    nodes = np.array([0.5, 1.0, 1.5])      # a values; the fit is exact (interpolation)
+
+    def even(f, deg):                      # f(a) = p(a^2), deg in b
+        aa = nodes[: deg + 1]
+        return Polynomial.fit(aa**2, f(aa, *args), deg, domain=[-1, 1], window=[-1, 1])
+
+    def odd(f, deg):                       # f(a) = a p(a^2)
+        aa = nodes[: deg + 1]
+        return Polynomial.fit(aa**2, f(aa, *args) / aa, deg, domain=[-1, 1], window=[-1, 1])
+
+    def zprime(a, *p):
+        return Z(a, *p) + a * eps * sigma
+
+    return _Pieces(v=odd(V, 1), z=odd(zprime, 2), W=even(W, 1), Y=even(Y, 1),
+                   X=float(X(0.0, *args)))
+
+
+def amplitude_polynomial(Lambda, zeta_eps, Theta, sigma, eps, sign) -> Polynomial:
+    """P(b), b = a^2, whose positive roots are the steady amplitudes: sin^2 + cos^2 = 1 of
+    Eqs. "seno_fase" and "coseno_fase" with the denominator W^2 + X^2 - Y^2 cleared.
+
+    P(b) = b [S^2 + C^2] - D^2, degree 7 (a^2 factors out of the numerators since V and
+    Z + a eps sigma are odd in a).
+    """
+    p = _pieces(Lambda, zeta_eps, Theta, sigma, eps, sign)
+    return Polynomial([0.0, 1.0]) * (p.S**2 + p.C**2) - p.D**2
+
+
+def _real_positive_roots(pc: _Pieces) -> np.ndarray:
+    """All real positive roots b of P(b), robust near folds (near-double roots)."""
+    S, C, D = pc.S, pc.C, pc.D
+    P = Polynomial([0.0, 1.0]) * (S**2 + C**2) - D**2
+    dP, d2P = P.deriv(), P.deriv(2)
+
+    def f(b):
+        return b * (S(b) ** 2 + C(b) ** 2) - D(b) ** 2
+
+    def polish(b):
+        for _ in range(30):
+            g = dP(b)
+            if g == 0.0:
+                break
+            step = f(b) / g
+            b = b - step
+            if abs(step) <= 1e-15 * abs(b):
+                break
+        return b
+
+    def bracket_root(lo, hi):
+        from scipy.optimize import brentq
+        return brentq(f, lo, hi, xtol=1e-300, rtol=4e-16, maxiter=200)
+
+    z = P.roots()
+    found: list[float] = []
+    for r in z:
+        mag = abs(r)
+        if mag == 0.0 or r.real <= 0.0:
+            continue
+        im = abs(r.imag)
+        if im <= 1e-9 * mag:
+            b = polish(r.real)
+            if b > 0.0:
+                found.append(b)
+        elif im <= 1e-3 * mag and r.imag > 0.0:
+            # A near-real conjugate pair: two close real roots if P changes sign about its
+            # midpoint (P(m) and P''(m) of opposite signs), else a genuinely complex pair.
+            m = r.real
+            fm, cm = f(m), d2P(m)
+            if fm * cm < 0.0:
+                h = im
+                lo = m
+                for _ in range(60):
+                    lo = m - h
+                    if f(lo) * fm < 0.0:
+                        break
+                    h *= 2.0
+                hi = m
+                h = im
+                for _ in range(60):
+                    hi = m + h
+                    if f(hi) * fm < 0.0:
+                        break
+                    h *= 2.0
+                if lo > 0.0 and f(lo) * fm < 0.0:
+                    found.append(bracket_root(lo, m))
+                if f(hi) * fm < 0.0:
+                    found.append(bracket_root(m, hi))
+    found.sort()
+    out: list[float] = []
+    for b in found:
+        if not out or abs(b - out[-1]) > 1e-11 * max(abs(b), 1e-300):
+            out.append(b)
+    return np.array(out)
+
+
+def _one_dof_chain(chain_or_params: Any) -> Chain:
+    """A validated 1-DOF chain (N = 1, mu = 0) from a Chain, PhysicalParameters or preset name."""
+    if isinstance(chain_or_params, str):
+        from ..cases import preset
+        chain = preset(chain_or_params)
+    elif isinstance(chain_or_params, PhysicalParameters):
+        chain = chain_or_params.to_chain()
+    elif isinstance(chain_or_params, Chain):
+        chain = chain_or_params
+    else:
+        raise ParameterError([("chain", f"must be a Chain, PhysicalParameters or preset name, "
+                               f"got {type(chain_or_params).__name__}")])
+    problems = []
+    if chain.N != 1:
+        problems.append(("N", f"the 1-DOF analysis needs N = 1, got N = {chain.N}"))
+    if np.any(chain.mu != 0.0):
+        problems.append(("mu", "the 1-DOF formulas of table 'auxiliares_sen_coseno' assume mu = 0"))
+    if problems:
+        raise ParameterError(problems)
+    return chain
+
+
+def _check_Theta(Theta: float) -> None:
+    if not (isinstance(Theta, (int, float, np.integer, np.floating)) and math.isfinite(Theta)
+            and Theta > 0.0):
+        raise ParameterError([("Theta", f"must be a finite number > 0, got {Theta!r}")])
+    for s in (1.0, 3.0):
+        if abs(Theta - s) < 1e-9:
+            raise ParameterError([("Theta", f"Theta = {Theta} is a singularity of the 1-DOF "
+                                   f"amplitude formulas (Theta = 1 and 3 divide by zero)")])
+
+
+def _scalars(chain: Chain):
+    return (float(chain.Lambda[0]), float(chain.zeta_eps[0]), chain.Theta, chain.sigma,
+            chain.eps, chain.sign)
+
+
+def steady_states(chain: Chain, a_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Every steady state (a, gamma) of the 1-DOF order-2 equation at ``chain.Theta``.
+
+    Returns
+    -------
+    a, gamma : ndarray
+        Amplitudes sorted ascending (a > 0, a <= a_max when given) and phases
+        gamma = atan2(sin, cos) of Eqs. "seno_fase" / "coseno_fase", in (-pi, pi].
+    """
+    _check_Theta(chain.Theta)
+    Lam, zeta, Th, sg, eps, s = _scalars(chain)
+    pc = _pieces(Lam, zeta, Th, sg, eps, s)
+    b = _real_positive_roots(pc)
+    a = np.sqrt(b)
+    if a_max is not None:
+        a = a[a <= a_max]
+        b = a**2
+    D = pc.D(b)
+    sn = a * pc.S(b) / D
+    cs = -a * pc.C(b) / D
+    return a, np.arctan2(sn, cs)
+
+
+def jacobian(chain: Chain, a: float, gamma: float, order: int = 2, h: float = 1e-6) -> np.ndarray:
+    """2x2 Jacobian of ``AmplitudeEquation(chain, order).rhs`` at A = a e^{-i gamma}/2.
+
+    Central finite differences in the real layout [Re A, Im A] (step ``h`` times max(|A|, 1)).
+    """
+    eq = AmplitudeEquation(chain, order=order)
+    A = 0.5 * a * np.exp(-1j * gamma)
+    y0 = np.array([A.real, A.imag])
+    step = h * max(abs(A), 1.0)
+    J = np.empty((2, 2))
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = step
+        J[:, j] = (eq.rhs(0.0, y0 + e) - eq.rhs(0.0, y0 - e)) / (2.0 * step)
+    return J
+
+
+# --- the frequency response ------------------------------------------------------------------
+@dataclass
+class FrequencyResponse:
+    """Steady states of the 1-DOF oscillator on a grid of Theta (Fig. "1DOF").
+
+    Arrays have shape (n_Theta, n_max) and are NaN-padded (``valid`` marks real entries);
+    roots are sorted by a ascending along axis 1 (the *root index*).
+
+    Attributes
+    ----------
+    Theta : (n_Theta,)
+    n_roots : (n_Theta,) int
+    a, gamma : amplitude and phase of A = a e^{-i gamma}/2 (Eq. "polar")
+    u_amplitude : max_t |u(t)| of Eq. "solu_1DOF"
+    stable : bool, linear stability of the order-2 reduced equation (False where padded)
+    eigenvalues : (n_Theta, n_max, 2) complex, the Jacobian's eigenvalues
+    branch : int, continuation label (-1 where padded): roots are followed in Theta from one
+        grid point to the next; a pair born at a fold starts two new labels
+    residual : |G(A)| of Eq. "soliton" (order 2) at the root
+    chain : the chain at the first Theta (its other fields are those of every point)
+    """
+
+    Theta: np.ndarray
+    n_roots: np.ndarray
+    a: np.ndarray
+    gamma: np.ndarray
+    u_amplitude: np.ndarray
+    stable: np.ndarray
+    eigenvalues: np.ndarray
+    branch: np.ndarray
+    residual: np.ndarray
+    chain: Chain = field(repr=False)
+
+    @property
+    def valid(self) -> np.ndarray:
+        return np.isfinite(self.a)
+
+    def records(self) -> list[dict[str, Any]]:
+        """One dict per steady state (tidy table): Theta, root, branch, a, gamma, u_amplitude,
+        stable, residual."""
+        rows = []
+        for i, j in zip(*np.nonzero(self.valid)):
+            rows.append({"Theta": float(self.Theta[i]), "root": int(j), "branch": int(self.branch[i, j]),
+                         "a": float(self.a[i, j]), "gamma": float(self.gamma[i, j]),
+                         "u_amplitude": float(self.u_amplitude[i, j]), "stable": bool(self.stable[i, j]),
+                         "residual": float(self.residual[i, j])})
+        return rows
+
+    def branches(self) -> dict[int, dict[str, np.ndarray]]:
+        """The curve split by continuation label: {label: {"Theta", "a", "gamma", "u_amplitude",
+        "stable"}}."""
+        out: dict[int, dict[str, np.ndarray]] = {}
+        for lab in np.unique(self.branch[self.branch >= 0]):
+            i, j = np.nonzero(self.branch == lab)
+            out[int(lab)] = {"Theta": self.Theta[i], "a": self.a[i, j], "gamma": self.gamma[i, j],
+                             "u_amplitude": self.u_amplitude[i, j], "stable": self.stable[i, j]}
+        return out
+
+    def fold_intervals(self) -> list[tuple[float, float, int, int]]:
+        """Consecutive grid points where the root count changes: (Theta_i, Theta_{i+1}, n_i, n_{i+1})."""
+        n = self.n_roots
+        return [(float(self.Theta[i]), float(self.Theta[i + 1]), int(n[i]), int(n[i + 1]))
+                for i in range(len(n) - 1) if n[i] != n[i + 1]]
+
+
+def _track(a_rows: list[np.ndarray]) -> list[np.ndarray]:
+    """Continuation labels for sorted roots on consecutive Theta points."""
+    labels: list[np.ndarray] = []
+    next_label = 0
+    prev_a: np.ndarray | None = None
+    prev_lab: np.ndarray | None = None
+    for a in a_rows:
+        lab = np.full(a.size, -1, dtype=int)
+        if prev_a is not None and prev_a.size and a.size:
+            la, lp = np.log(a), np.log(prev_a)
+            if a.size == prev_a.size:
+                lab[:] = prev_lab
+            else:
+                # order-preserving matching of the smaller set into the larger one, min cost
+                small_is_prev = prev_a.size < a.size
+                s_, L_ = (lp, la) if small_is_prev else (la, lp)
+                import itertools
+                best, best_c = None, np.inf
+                for comb in itertools.combinations(range(L_.size), s_.size):
+                    cst = float(np.sum(np.abs(L_[list(comb)] - s_)))
+                    if cst < best_c:
+                        best, best_c = comb, cst
+                for k, idx in enumerate(best):
+                    if small_is_prev:
+                        lab[idx] = prev_lab[k]
+                    else:
+                        lab[k] = prev_lab[idx]
+        for k in range(a.size):
+            if lab[k] < 0:
+                lab[k] = next_label
+                next_label += 1
+        next_label = max(next_label, int(lab.max()) + 1 if lab.size else next_label)
+        labels.append(lab)
+        prev_a, prev_lab = a, lab
+    return labels
+
+
+def frequency_response(chain_or_params: Any, Theta_grid: Sequence[float], *,
+                       a_max: float | None = None, n_grid: int = 2048) -> FrequencyResponse:
+    """Every steady state of the isolated oscillator on ``Theta_grid`` (Section 3, Fig. "1DOF").
+
+    For each Theta: all real positive roots a of sin^2(gamma) + cos^2(gamma) = 1 with
+    Eqs. "seno_fase" / "coseno_fase" (the degree-7 polynomial of :func:`amplitude_polynomial`,
+    near-double roots at folds resolved by bracketing), gamma = atan2(sin, cos), the
+    displacement amplitude max_t |u(t)| of Eq. "solu_1DOF" (mu = 0), and linear stability from
+    the eigenvalues of the Jacobian of the order-2 reduced equation (Eq. "soliton", N = 1):
+    stable if every real part is < 0.
+
+    Parameters
+    ----------
+    chain_or_params : Chain, PhysicalParameters or preset name
+        A 1-DOF system (N = 1, mu = 0); its Theta is replaced by each grid value.
+    Theta_grid : sequence of float
+        Excitation frequencies Omega/omega0; Theta = 1 or 3 raises ParameterError ("Theta").
+    a_max : float, optional
+        Drop roots with a > a_max (e.g. the a ~ 23 roots of the hardening case, see the module
+        docstring). Default: keep every root.
+    n_grid : int
+        Points per forcing period for max |u|.
+    """
+    base = _one_dof_chain(chain_or_params)
+    Th = np.atleast_1d(np.asarray(Theta_grid, dtype=float))
+    if Th.ndim != 1 or Th.size == 0:
+        raise ParameterError([("Theta_grid", "must be a non-empty 1-D sequence of numbers")])
+    for t in Th:
+        _check_Theta(float(t))
+    rows = []
+    for t in Th:
+        c = base.replace(Theta=float(t))
+        a, g = steady_states(c, a_max=a_max)
+        rows.append((c, a, g))
+    n_max = max([r[1].size for r in rows] + [1])
+    n = Th.size
+    A = np.full((n, n_max), np.nan)
+    G = np.full((n, n_max), np.nan)
+    U = np.full((n, n_max), np.nan)
+    R = np.full((n, n_max), np.nan)
+    S = np.zeros((n, n_max), dtype=bool)
+    E = np.full((n, n_max, 2), np.nan + 0j)
+    B = np.full((n, n_max), -1, dtype=int)
+    labels = _track([r[1] for r in rows])
+    for i, (c, a, g) in enumerate(rows):
+        k = a.size
+        if k == 0:
+            continue
+        A[i, :k], G[i, :k], B[i, :k] = a, g, labels[i]
+        Lam, zeta, Thi, sg, eps, s = _scalars(c)
+        U[i, :k] = displacement_amplitude(a, g, Lam, zeta, Thi, eps, s, n_grid=n_grid)
+        eq = AmplitudeEquation(c, order=2)
+        for j in range(k):
+            Aj = 0.5 * a[j] * np.exp(-1j * g[j])
+            R[i, j] = abs(eq.G(np.array([Aj]))[0])
+            ev = np.linalg.eigvals(jacobian(c, a[j], g[j]))
+            E[i, j] = ev
+            S[i, j] = bool(np.all(ev.real < 0.0))
+    return FrequencyResponse(Theta=Th, n_roots=np.array([r[1].size for r in rows]), a=A, gamma=G,
+                             u_amplitude=U, stable=S, eigenvalues=E, branch=B, residual=R,
+                             chain=base.replace(Theta=float(Th[0])))
+
+
+def _count(base: Chain, Theta: float, a_max: float | None) -> int:
+    return steady_states(base.replace(Theta=float(Theta)), a_max=a_max)[0].size
+
+
+def find_folds(chain_or_params: Any, Theta_lo: float, Theta_hi: float, *, n: int = 2001,
+               a_max: float | None = None, tol: float = 1e-12) -> list[float]:
+    """Theta values in [Theta_lo, Theta_hi] where the number of steady states changes (folds,
+    saddle-node bifurcations), located on an ``n``-point grid and refined by bisection to ``tol``."""
+    base = _one_dof_chain(chain_or_params)
+    grid = np.linspace(Theta_lo, Theta_hi, n)
+    counts = [_count(base, t, a_max) for t in grid]
+    folds = []
+    for i in range(n - 1):
+        if counts[i] != counts[i + 1]:
+            lo, hi, clo = grid[i], grid[i + 1], counts[i]
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if _count(base, mid, a_max) == clo:
+                    lo = mid
+                else:
+                    hi = mid
+            folds.append(0.5 * (lo + hi))
+    return folds
+
+
+# --- numerical validation (Fig. "1DOF", black squares) ----------------------------------------
+def analytic_initial_state(chain: Chain, a: float, gamma: float) -> np.ndarray:
+    """[u(0), u'(0)] of Eq. "solu_1DOF" (mu = 0):
+
+    u(0) = a cos(gamma) + 2 Lambda + eps Pi_2,   u'(0) = 3 Theta a sin(gamma) + eps Theta Pi_1.
+    """
+    Lam, zeta, Th, _, eps, s = _scalars(chain)
+    c1, s1 = _u_coefficients(a, gamma, Lam, zeta, Th, eps, s)
+    return np.array([a * math.cos(gamma) + c1, 3.0 * Th * a * math.sin(gamma) + Th * s1])
+
+
+@dataclass(frozen=True)
+class ValidationPoint:
+    """One black square of Fig. "1DOF": the analytic steady state and the integrated response."""
+
+    Theta: float
+    a: float
+    gamma: float
+    stable: bool
+    u_analytic: float
+    u_numeric: float
+    success: bool
+    message: str
+
+    @property
+    def rel_error(self) -> float:
+        """(u_numeric - u_analytic) / u_analytic."""
+        return (self.u_numeric - self.u_analytic) / self.u_analytic
+
+
+def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "stable",
+                    a_max: float | None = None, n_cycles: int = 500, n_discard: int = 200,
+                    points_per_cycle: int = 1000, method: str = "LSODA", rtol: float = 1e-6,
+                    atol: float = 1e-8) -> list[ValidationPoint]:
+    """Integrate the full 1-DOF equation from points of the analytic curve (Fig. "1DOF").
+
+    For each Theta and each selected steady state, the analytic solution of Eq. "solu_1DOF" at
+    t = 0 is the initial state of u'' + u + eps (2 zeta_eps u' +- u^3) = -K cos(Theta t)
+    (``Lattice(chain).rhs``), integrated with ``solve_ivp`` over ``n_cycles`` forcing periods;
+    max |u| over the last ``n_cycles - n_discard`` periods, sampled at ``points_per_cycle`` points
+    per period, is compared with the analytic max_t |u(t)|.
+
+    Parameters
+    ----------
+    chain : Chain, PhysicalParameters or preset name (1-DOF)
+    Theta_values : sequence of float
+    which : "stable" | "all" | int
+        Steady states to use at each Theta: the stable ones, all, or the root index (sorted by a).
+    a_max : float, optional
+        Passed to :func:`frequency_response`.
+    """
+    from scipy.integrate import solve_ivp
+
+    from ..equations.lattice import Lattice
+
+    base = _one_dof_chain(chain)
+    if n_discard >= n_cycles or n_discard < 0:
+        raise ParameterError([("n_discard", f"must be in [0, n_cycles), got {n_discard}")])
+    out: list[ValidationPoint] = []
+    for Th in np.atleast_1d(np.asarray(Theta_values, dtype=float)):
+        fr = frequency_response(base, [Th], a_max=a_max)
+        c = base.replace(Theta=float(Th))
+        k = int(fr.n_roots[0])
+        if which == "stable":
+            sel = [j for j in range(k) if fr.stable[0, j]]
+        elif which == "all":
+            sel = list(range(k))
+        elif isinstance(which, (int, np.integer)) and not isinstance(which, bool):
+            if not (-k <= which < k):
+                raise ParameterError([("which", f"root index {which} out of range: {k} roots at Theta = {Th}")])
+            sel = [int(which) % k]
+        else:
+            raise ParameterError([("which", f"must be 'stable', 'all' or a root index, got {which!r}")])
+        T = 2.0 * math.pi / Th
+        t_eval = np.linspace(n_discard * T, n_cycles * T, (n_cycles - n_discard) * points_per_cycle + 1)
+        rhs = Lattice(c).rhs
+        for j in sel:
+            a, g = float(fr.a[0, j]), float(fr.gamma[0, j])
+            y0 = analytic_initial_state(c, a, g)
+            sol = solve_ivp(rhs, (0.0, n_cycles * T), y0, method=method, rtol=rtol, atol=atol,
+                            t_eval=t_eval)
+            u_num = float(np.max(np.abs(sol.y[0]))) if sol.success and sol.y.size else float("nan")
+            out.append(ValidationPoint(Theta=float(Th), a=a, gamma=g, stable=bool(fr.stable[0, j]),
+                                       u_analytic=float(fr.u_amplitude[0, j]), u_numeric=u_num,
+                                       success=bool(sol.success), message=str(sol.message)))
+    return out

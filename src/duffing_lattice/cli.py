@@ -1,0 +1,205 @@
+"""Command line: ``duffing-lattice simulate | steady | ...``.
+
+Invalid input ends with a one-line ``error: ...`` on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import typer
+
+from .cases import CASE_DEFAULTS, PRESETS, case_to_chain, merge_case, preset_case
+from .config import load_toml, parse_sets
+from .params import ParameterError, close_match
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Standing solitons in damped, disordered Duffing chains under superharmonic resonance.")
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(2)
+
+
+def load_case(preset: str | None, config: Path | None, sets: list[str] | None) -> dict[str, Any]:
+    """Preset, then config file, then --set overrides; every bad key reported at once."""
+    cfg: dict[str, Any] = load_toml(config) if config else {}
+    name = preset or cfg.pop("preset", None) or "paper-hardening"
+    cfg.pop("preset", None)
+    overrides = dict(cfg)
+    overrides.update(parse_sets(sets or []))
+    unknown = [(k, "unknown case parameter" + close_match(k, CASE_DEFAULTS)) for k in overrides
+               if k not in CASE_DEFAULTS]
+    case = merge_case(preset_case(name), {k: v for k, v in overrides.items() if k in CASE_DEFAULTS})
+    try:
+        case_to_chain(case)
+    except ParameterError as exc:
+        raise ParameterError(unknown + exc.problems) from None
+    if unknown:
+        raise ParameterError(unknown)
+    case["preset"] = name
+    return case
+
+
+def _chain(case: dict[str, Any]):
+    c = dict(case)
+    c.pop("preset", None)
+    return case_to_chain(c)
+
+
+def _summary(values: np.ndarray, chain, label: str) -> str:
+    centre = int(np.argmin(chain.mu)) if np.any(chain.mu != 0) else chain.N // 2
+    bulk = float(np.median(values))
+    ratio = float(np.max(values) / bulk) if bulk > 0 else float("nan")
+    return (f"{label}: centre (site {centre}) {values[centre]:.5g}, bulk median {bulk:.5g}, "
+            f"ends {values[0]:.5g} / {values[-1]:.5g}, localization ratio max/median {ratio:.3g}")
+
+
+def _amplitude_keys(A: np.ndarray, chain) -> dict[str, Any]:
+    from .equations import reconstruct
+    coeffs = reconstruct.harmonics(A, chain, order=1)
+    return {"A_abs": np.abs(A).tolist(), "u_amplitude": reconstruct.amplitude(coeffs, chain.Theta).tolist(),
+            "E_c": reconstruct.kinetic_energy(A, chain).tolist()}
+
+
+def _guard(fn):
+    """Turn input errors into exit code 2 with one line."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except ParameterError as exc:
+            _fail(str(exc))
+    return wrapper
+
+
+PresetOpt = typer.Option(None, "--preset", help=f"named case: {', '.join(PRESETS)}")
+ConfigOpt = typer.Option(None, "--config", help="TOML file of case parameters")
+SetOpt = typer.Option(None, "--set", help="override a case parameter, key=value (TOML literal); repeatable")
+
+
+@app.command()
+@_guard
+def simulate(
+    preset: Optional[str] = PresetOpt,
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+    model: str = typer.Option("lattice", "--model", help="lattice, order1 or order2"),
+    method: str = typer.Option("DOP853", "--method"),
+    rtol: float = typer.Option(1e-6, "--rtol"),
+    atol: float = typer.Option(1e-8, "--atol"),
+    periods: float = typer.Option(500, "--periods"),
+    discard: Optional[float] = typer.Option(None, "--discard", help="lattice: periods discarded (default 200, at most periods/2)"),
+    samples_per_period: int = typer.Option(1000, "--samples-per-period"),
+    terms: str = typer.Option("paper", "--terms"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/simulate.zarr"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+) -> None:
+    """Integrate one model of one case from rest (the paper's protocol by default)."""
+    from .solvers.run import MODELS, simulate as run_simulate
+    if model not in MODELS:
+        raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(model, MODELS))])
+    case = load_case(preset, config, set_)
+    chain = _chain(case)
+    if discard is None:
+        discard = min(200.0, periods / 2) if isinstance(periods, (int, float)) and periods > 0 else 0.0
+    res = run_simulate(chain, model, method=method, rtol=rtol, atol=atol, periods=periods,
+                       discard=discard if model == "lattice" else 0.0,
+                       samples_per_period=samples_per_period if model == "lattice" else max(4, min(samples_per_period, 20)),
+                       terms=terms)
+    payload: dict[str, Any] = {"model": model, "status": res.status, "nfev": res.nfev, "wall_s": res.wall_s,
+                               "t_end": res.t_end}
+    if model == "lattice":
+        payload.update(max_abs_u=res.max_abs_u.tolist(),
+                       harmonic_Theta_abs=np.abs(res.harmonics[1]).tolist(),
+                       harmonic_3Theta_abs=np.abs(res.harmonics[3]).tolist(),
+                       periodicity_residual=res.periodicity_residual)
+    else:
+        A = res.A[-1]
+        payload.update(_amplitude_keys(A, chain))
+    if out is not None:
+        from .store import result_dataset, write_zarr
+        if model == "lattice":
+            ds = result_dataset(res, {"case": case, "model": model})
+        else:
+            from .solvers.run import SteadyState
+            k = _amplitude_keys(res.A[-1], chain)
+            ss = SteadyState(model=model, chain=chain, status=res.status, message=res.message, A=res.A[-1],
+                             t_end=res.t_end, nfev=res.nfev, n_steps=res.n_steps, wall_s=res.wall_s,
+                             settings=res.settings, u_amplitude=np.array(k["u_amplitude"]), E_c=np.array(k["E_c"]))
+            ds = result_dataset(ss, {"case": case, "model": model})
+        path = write_zarr(ds, out / "simulate.zarr")
+        payload["store"] = str(path)
+    _report(payload, chain, as_json)
+
+
+@app.command()
+@_guard
+def steady(
+    preset: Optional[str] = PresetOpt,
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+    model: str = typer.Option("order2", "--model", help="order1 or order2"),
+    A0: str = typer.Option("rest", "--A0", help="rest (lattice at rest) or zero"),
+    t_max: Optional[float] = typer.Option(None, "--t-max", help="default 500 forcing periods"),
+    method: str = typer.Option("DOP853", "--method"),
+    rtol: float = typer.Option(1e-6, "--rtol"),
+    atol: float = typer.Option(1e-8, "--atol"),
+    terms: str = typer.Option("paper", "--terms"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/steady.zarr"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Integrate an amplitude equation to the paper's steady-state criterion."""
+    from .solvers.run import steady_state
+    case = load_case(preset, config, set_)
+    chain = _chain(case)
+    res = steady_state(chain, model, A0=A0, t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms)
+    payload = {"model": model, "status": res.status, "nfev": res.nfev, "wall_s": res.wall_s, "t_end": res.t_end,
+               "A_abs": res.A_abs.tolist(), "u_amplitude": res.u_amplitude.tolist(), "E_c": res.E_c.tolist()}
+    if out is not None:
+        from .store import result_dataset, write_zarr
+        payload["store"] = str(write_zarr(result_dataset(res, {"case": case, "model": model}), out / "steady.zarr"))
+    _report(payload, chain, as_json)
+
+
+def _report(payload: dict[str, Any], chain, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    typer.echo(f"{payload['model']}: {chain!r}")
+    typer.echo(f"status {payload['status']}, t_end {payload['t_end']:.6g}, nfev {payload['nfev']}, "
+               f"wall {payload['wall_s']:.2f} s")
+    if "max_abs_u" in payload:
+        typer.echo(_summary(np.array(payload["max_abs_u"]), chain, "max|u_n|"))
+        typer.echo(_summary(np.array(payload["harmonic_3Theta_abs"]) / 2, chain, "|u_n at 3 Theta| / 2"))
+    if "A_abs" in payload:
+        typer.echo(_summary(np.array(payload["A_abs"]), chain, "|A_n|"))
+        typer.echo(_summary(np.array(payload["u_amplitude"]), chain, "u amplitude"))
+    if "store" in payload:
+        typer.echo(f"results: {payload['store']}")
+
+
+@app.command()
+def presets() -> None:
+    """List the named cases."""
+    for name, over in PRESETS.items():
+        typer.echo(f"{name}: {over}")
+
+
+def main() -> None:
+    try:
+        app()
+    except ParameterError as exc:  # raised outside a command body
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""The coupling operator Delta_k{X} = 2 X_n - X_{n+k} - X_{n-k} under each boundary condition.
+
+Appendix table "auxiliares_sec_2", last row. Sites are axis 0 of ``X``; any trailing axes
+(a batch) are carried along. Cost O(N) per order k, no N x N matrix.
+
+Boundaries
+----------
+fixed
+    X = 0 outside the chain: a site within k of an end is tied to the wall by the k-th spring.
+free
+    no spring past the end: the missing neighbour contributes nothing.
+periodic
+    X_{n+N} = X_n.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def neighbour_difference(X: np.ndarray, k: int, boundary: str, side: int) -> np.ndarray:
+    """``X_n - X_{n + side*k}`` for every site n, with the chain's boundary (side = +1 or -1).
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, ...)
+    k : int, 1 <= k < N
+    boundary : {"fixed", "free", "periodic"}
+    side : {+1, -1}
+    """
+    if boundary == "periodic":
+        return X - np.roll(X, -side * k, axis=0)
+    out = X.copy()
+    if side > 0:
+        out[:-k] -= X[k:]
+        if boundary == "free":
+            out[-k:] = 0.0
+    else:
+        out[k:] -= X[:-k]
+        if boundary == "free":
+            out[:k] = 0.0
+    return out
+
+
+def delta(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
+    """Delta_k{X}_n = 2 X_n - X_{n+k} - X_{n-k}, shape of ``X``; Delta_0 = 0."""
+    if k == 0:
+        return np.zeros_like(X)
+    return neighbour_difference(X, k, boundary, +1) + neighbour_difference(X, k, boundary, -1)
+
+
+def bond_differences(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
+    """Elongation of every k-th-neighbour spring once (walls included for fixed ends).
+
+    Used for the potential energy: sum over bonds of b^2/2 has gradient Delta_k{X}.
+    """
+    if boundary == "periodic":
+        return X - np.roll(X, -k, axis=0)
+    if boundary == "free":
+        return X[:-k] - X[k:]
+    pad = np.zeros((k,) + X.shape[1:], dtype=X.dtype)
+    Xp = np.concatenate([pad, X, pad], axis=0)
+    return Xp[:-k] - Xp[k:]

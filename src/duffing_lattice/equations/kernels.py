@@ -1,0 +1,428 @@
+"""Compiled (numba) right-hand sides for a batch of chains, the batch innermost.
+
+These are the fast-path twins of :meth:`Lattice.rhs <duffing_lattice.equations.lattice.Lattice.rhs>`
+(Eq. "Eq mec normalizada") and :meth:`AmplitudeEquation.rhs
+<duffing_lattice.equations.amplitude.AmplitudeEquation.rhs>` (Eq. "soliton", order 1 = the eps
+part, Eq. "Seculares_1" in the rotating frame; order 2 = the whole equation with the coefficients
+L1..L5, F_chi_l, F_chi_l_chi_l, F_chi_nl and the quintic term of Appendix table
+"auxiliares_sec_2"). They compute the same terms in the same way (same boundary handling as
+:mod:`duffing_lattice.equations.coupling`), so they agree with the numpy code to rounding.
+
+Layout
+------
+A *lane group* of ``W`` trajectories is evaluated at once:
+
+``y``   : float64, shape (2N, W)  state; column ``b`` is trajectory ``b`` (lattice: [u; u'],
+          amplitude models: [Re A; Im A]).
+``P``   : float64, shape (n_par, N, W)  per-site, per-trajectory parameters packed by
+          :func:`pack_parameters` (zeta_eps, mu, K for the lattice; Lambda, mu, zeta_eps and the
+          site coefficients L1..L5 for the amplitude equations).
+``t``   : float64, shape (W,)  the time of each lane (only the lattice is non-autonomous).
+
+The lane index is the innermost (contiguous) axis, so the loops over lanes have no branches and
+vectorize (SIMD). Everything shared by a batch -- ``chi_l``, ``chi_nl``, ``sign``, ``eps``,
+``Theta``, the boundary -- is passed once. The cost is O(N alpha) per lane and evaluation; no
+N x N matrix is formed.
+
+Lanes never interact: a lane's result does not depend on which other lanes are evaluated with
+it, nor on its position (the kernels use no fast-math and no cross-lane reductions), which is
+what makes the batched integrator's results independent of batch size, order and worker count.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from ..params import BOUNDARIES, Chain, ParameterError, close_match
+from .amplitude import L1, L2, L3, L4, L5, TERMS
+
+#: Model codes used by the compiled code.
+MODEL_CODES = {"lattice": 0, "order1": 1, "order2": 2}
+#: Boundary codes used by the compiled code.
+BOUNDARY_CODES = {name: i for i, name in enumerate(BOUNDARIES)}  # fixed 0, free 1, periodic 2
+
+# Rows of the packed amplitude-equation parameters P[:, n, b].
+_A_LAM, _A_MU, _A_ZETA, _A_LAM3, _A_C1, _A_L1, _A_L2R, _A_L2I, _A_L3, _A_L4, _A_L5R, _A_L5I, _A_LAM2 = range(13)
+N_PAR = {"lattice": 3, "order1": 13, "order2": 13}
+#: Rows of the scratch array needed by :func:`eval_rhs` (shape (N_SCRATCH, N, W)).
+N_SCRATCH = 5
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _neighbour(n, m, N, bc, side):
+    """Index and weights of the m-th neighbour on ``side`` (+1/-1) of site n.
+
+    The neighbour difference X_n - X_{n+side*m} is ``ws * X_n - wn * X_j``:
+    inside the chain ``(j, 1, 1)``; fixed ends ``(n, 1, 0)`` (X = 0 outside); free ends
+    ``(n, 0, 0)`` (no spring); periodic wraps around (like ``np.roll``).
+    """
+    j = n + side * m
+    if bc == 2:
+        return j % N, 1.0, 1.0
+    if j >= 0 and j < N:
+        return j, 1.0, 1.0
+    if bc == 0:
+        return n, 1.0, 0.0
+    return n, 0.0, 0.0
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out):
+    """Eq. "Eq mec normalizada" for a lane group (see the module docstring for shapes).
+
+    u'' = -u - eps [2 zeta_eps u' +- u^3 + mu(n) u + sum_k chi_l^(k) Delta_k{u}]
+          - eps^2 sum_k chi_nl^(k) [(u_n - u_{n+k})^3 + (u_n - u_{n-k})^3] - K_n cos(Theta t)
+
+    Parameters
+    ----------
+    t : ndarray, shape (W,)
+    y : ndarray, shape (2N, W)
+    P : ndarray, shape (3, N, W)   rows zeta_eps, mu, K
+    chi_l, chi_nl : ndarray, shape (alpha,)
+    sign, eps, Theta : float
+    bc : int  (0 fixed, 1 free, 2 periodic)
+    work : ndarray, shape (>= 2, W)  scratch
+    out : ndarray, shape (2N, W)  written
+    """
+    n2, W = y.shape
+    N = n2 // 2
+    alpha = chi_l.size
+    cth = work[0]
+    coup = work[1]
+    for b in range(W):
+        cth[b] = math.cos(Theta * t[b])
+    for n in range(N):
+        for b in range(W):
+            coup[b] = 0.0
+        for k in range(1, alpha + 1):
+            cl = chi_l[k - 1]
+            cnl = chi_nl[k - 1]
+            if cl == 0.0 and cnl == 0.0:
+                continue
+            jp, wsp, wnp = _neighbour(n, k, N, bc, 1)
+            jm, wsm, wnm = _neighbour(n, k, N, bc, -1)
+            if cnl == 0.0:
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
+                    coup[b] += cl * (dp + dm)
+            else:
+                ecnl = eps * cnl
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
+                    coup[b] += cl * (dp + dm)
+                    coup[b] += ecnl * (dp * dp * dp + dm * dm * dm)
+        for b in range(W):
+            u = y[n, b]
+            v = y[N + n, b]
+            lin = 2.0 * P[0, n, b] * v + sign * (u * u * u) + P[1, n, b] * u
+            lin = lin + coup[b]
+            out[n, b] = v
+            out[N + n, b] = -u - eps * lin - P[2, n, b] * cth[b]
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def amplitude_rhs(order, y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out):
+    """Eq. "soliton" truncated at ``order`` (1 or 2) for a lane group: dA/dt = i G(A) / 2.
+
+    G = eps G1 (+ eps^2 G2 for order 2) with
+
+    G1 = +-Lambda^3 +- 3|A|^2 A + (+-6 Lambda^2 + 2 i zeta + mu - 2 sigma) A + sum_k chi_l^(k) Delta_k{A}
+    G2 = L1 A^2 + L2 + L3 |A|^2 + L4 A + L5 |A|^2 A - 15 |A|^4 A / 8
+         + F_chi_l + F_chi_l_chi_l + F_chi_nl            (Appendix table "auxiliares_sec_2")
+
+    F_chi_l = sum_k chi_l^(k) [ +-( 3 A^2 Delta_k{conj A}/4 - 3 Delta_k{A|A|^2}/4 - 3|A|^2 Delta_k{A}/2
+              - 3 Lambda^2 Delta_k{A} ) - mu Delta_k{A}/4 - Delta_k{mu A}/4 ],
+    F_chi_l_chi_l = sum_m wmix[m] Delta_m{A} (m = 1..2 alpha, weights from :func:`mix_weights`),
+    F_chi_nl = sum_k 3 chi_nl^(k) [ D_+ |D_+|^2 + D_- |D_-|^2 ], D_+- = A_n - A_{n+-k}.
+
+    Parameters
+    ----------
+    order : int, 1 or 2
+    y : ndarray, shape (2N, W)  [Re A; Im A]
+    P : ndarray, shape (13, N, W)  packed by :func:`pack_parameters`
+    chi_l, chi_nl : ndarray, shape (alpha,)
+    wmix : ndarray, shape (2 alpha + 1,)
+    sign, eps : float
+    bc : int  (0 fixed, 1 free, 2 periodic)
+    S : ndarray, shape (5, N, W)  scratch (|A|^2, A|A|^2, mu A)
+    work : ndarray, shape (>= 4, W)  scratch
+    out : ndarray, shape (2N, W)  written: [d Re A/dt; d Im A/dt]
+    """
+    n2, W = y.shape
+    N = n2 // 2
+    alpha = chi_l.size
+    eps2 = eps * eps
+    two = order == 2
+    if two:
+        for n in range(N):
+            for b in range(W):
+                ar = y[n, b]
+                ai = y[N + n, b]
+                a2 = ar * ar + ai * ai
+                S[0, n, b] = a2
+                S[1, n, b] = ar * a2
+                S[2, n, b] = ai * a2
+                mu = P[_A_MU, n, b]
+                S[3, n, b] = mu * ar
+                S[4, n, b] = mu * ai
+    g1r = work[0]
+    g1i = work[1]
+    g2r = work[2]
+    g2i = work[3]
+    mmax = 2 * alpha if two else alpha
+    for n in range(N):
+        # --- on-site terms ---
+        for b in range(W):
+            ar = y[n, b]
+            ai = y[N + n, b]
+            a2 = ar * ar + ai * ai
+            s3a2 = sign * 3.0 * a2
+            c1r = P[_A_C1, n, b]
+            c1i = 2.0 * P[_A_ZETA, n, b]
+            g1r[b] = P[_A_LAM3, n, b] + s3a2 * ar + (c1r * ar - c1i * ai)
+            g1i[b] = s3a2 * ai + (c1r * ai + c1i * ar)
+        if two:
+            for b in range(W):
+                ar = y[n, b]
+                ai = y[N + n, b]
+                a2 = ar * ar + ai * ai
+                l1 = P[_A_L1, n, b]
+                l5a2r = P[_A_L5R, n, b] * a2
+                l5a2i = P[_A_L5I, n, b] * a2
+                q = 15.0 / 8.0 * (a2 * a2)
+                l4 = P[_A_L4, n, b]
+                g2r[b] = (l1 * (ar * ar - ai * ai) + P[_A_L2R, n, b] + P[_A_L3, n, b] * a2 + l4 * ar
+                          + (l5a2r * ar - l5a2i * ai) - q * ar)
+                g2i[b] = (l1 * (ar * ai + ai * ar) + P[_A_L2I, n, b] + l4 * ai
+                          + (l5a2r * ai + l5a2i * ar) - q * ai)
+        # --- couplings, one neighbour distance m at a time ---
+        for m in range(1, mmax + 1):
+            cl = chi_l[m - 1] if m <= alpha else 0.0
+            cnl = chi_nl[m - 1] if (two and m <= alpha) else 0.0
+            wm = wmix[m] if two else 0.0
+            if cl == 0.0 and cnl == 0.0 and wm == 0.0:
+                continue
+            jp, wsp, wnp = _neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = _neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                # G1: chi_l Delta_m{A}
+                for b in range(W):
+                    arn = y[n, b]
+                    ain = y[N + n, b]
+                    dr = (wsp * arn - wnp * y[jp, b]) + (wsm * arn - wnm * y[jm, b])
+                    di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
+                    g1r[b] += cl * dr
+                    g1i[b] += cl * di
+                if two:
+                    # F_chi_l
+                    for b in range(W):
+                        arn = y[n, b]
+                        ain = y[N + n, b]
+                        dr = (wsp * arn - wnp * y[jp, b]) + (wsm * arn - wnm * y[jm, b])
+                        di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
+                        dBr = (wsp * S[1, n, b] - wnp * S[1, jp, b]) + (wsm * S[1, n, b] - wnm * S[1, jm, b])
+                        dBi = (wsp * S[2, n, b] - wnp * S[2, jp, b]) + (wsm * S[2, n, b] - wnm * S[2, jm, b])
+                        dMr = (wsp * S[3, n, b] - wnp * S[3, jp, b]) + (wsm * S[3, n, b] - wnm * S[3, jm, b])
+                        dMi = (wsp * S[4, n, b] - wnp * S[4, jp, b]) + (wsm * S[4, n, b] - wnm * S[4, jm, b])
+                        a2 = S[0, n, b]
+                        sqr = arn * arn - ain * ain
+                        sqi = arn * ain + ain * arn
+                        l2 = 3.0 * P[_A_LAM2, n, b]
+                        nlr = 0.75 * (sqr * dr + sqi * di) - 0.75 * dBr - 1.5 * a2 * dr - l2 * dr
+                        nli = 0.75 * (sqi * dr - sqr * di) - 0.75 * dBi - 1.5 * a2 * di - l2 * di
+                        mu = P[_A_MU, n, b]
+                        g2r[b] += cl * (sign * nlr - 0.25 * mu * dr - 0.25 * dMr)
+                        g2i[b] += cl * (sign * nli - 0.25 * mu * di - 0.25 * dMi)
+            if wm != 0.0:
+                # F_chi_l_chi_l
+                for b in range(W):
+                    arn = y[n, b]
+                    ain = y[N + n, b]
+                    dr = (wsp * arn - wnp * y[jp, b]) + (wsm * arn - wnm * y[jm, b])
+                    di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
+                    g2r[b] += wm * dr
+                    g2i[b] += wm * di
+            if cnl != 0.0:
+                # F_chi_nl
+                c3 = 3.0 * cnl
+                for b in range(W):
+                    arn = y[n, b]
+                    ain = y[N + n, b]
+                    pr = wsp * arn - wnp * y[jp, b]
+                    pi = wsp * ain - wnp * y[N + jp, b]
+                    qr = wsm * arn - wnm * y[jm, b]
+                    qi = wsm * ain - wnm * y[N + jm, b]
+                    p2 = pr * pr + pi * pi
+                    q2 = qr * qr + qi * qi
+                    g2r[b] += c3 * (pr * p2 + qr * q2)
+                    g2i[b] += c3 * (pi * p2 + qi * q2)
+        # --- dA/dt = i (eps G1 + eps^2 G2) / 2 ---
+        if two:
+            for b in range(W):
+                gr = eps * g1r[b] + eps2 * g2r[b]
+                gi = eps * g1i[b] + eps2 * g2i[b]
+                out[n, b] = -0.5 * gi
+                out[N + n, b] = 0.5 * gr
+        else:
+            for b in range(W):
+                out[n, b] = -0.5 * (eps * g1i[b])
+                out[N + n, b] = 0.5 * (eps * g1r[b])
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def eval_rhs(model, t, y, P, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, out):
+    """Dispatch on the model code (0 lattice, 1 order 1, 2 order 2); shapes as above."""
+    if model == 0:
+        lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out)
+    else:
+        amplitude_rhs(model, y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
+
+
+# --- packing (Python) ---------------------------------------------------------------------------
+SHARED_FIELDS = ("N", "alpha", "chi_l", "chi_nl", "sign", "eps", "Theta", "boundary")
+
+
+def check_model(model: str, terms: str = "paper") -> int:
+    """The model code of ``model`` (``lattice``, ``order1``, ``order2``); ParameterError otherwise."""
+    problems = []
+    if model not in MODEL_CODES:
+        problems.append(("model", f"unknown model {model!r}; use one of {tuple(MODEL_CODES)}"
+                         + close_match(str(model), MODEL_CODES)))
+    if terms not in TERMS:
+        problems.append(("terms", f"must be one of {TERMS}, got {terms!r}" + close_match(str(terms), TERMS)))
+    if problems:
+        raise ParameterError(problems)
+    return MODEL_CODES[model]
+
+
+def check_batch(chains: Sequence[Chain], model: str) -> Chain:
+    """Check that every chain of a batch shares the batch-wide parameters; return the first.
+
+    Only ``zeta_eps``, ``mu`` and ``K`` may differ between the chains of one batch.
+    """
+    if isinstance(chains, Chain):
+        chains = [chains]
+    chains = list(chains)
+    if not chains:
+        raise ParameterError([("chains", "must contain at least one Chain")])
+    bad = [i for i, c in enumerate(chains) if not isinstance(c, Chain)]
+    if bad:
+        raise ParameterError([("chains", f"items {bad[:5]} are not Chain objects")])
+    ref = chains[0]
+    problems = []
+    for name in SHARED_FIELDS:
+        v0 = getattr(ref, name)
+        diff = [i for i, c in enumerate(chains) if getattr(c, name) != v0]
+        if diff:
+            problems.append((name, f"must be the same for every chain of a batch (chain 0 has {v0!r}, "
+                                   f"chains {diff[:5]} differ); split the batch by {name}"))
+    if problems:
+        raise ParameterError(problems)
+    if model in ("order1", "order2"):
+        ref.check_amplitude_frequency()
+    return ref
+
+
+def mix_weights(chi_l: Sequence[float]) -> np.ndarray:
+    """Weights w_m, m = 0..2 alpha, with F_chi_l_chi_l = sum_m w_m Delta_m{A}.
+
+    From F = sum_k sum_j chi_l^(k) chi_l^(j) [Delta_{|k-j|}/4 + Delta_{k+j}/4 - Delta_j/2 - Delta_k/2]
+    (Appendix table "auxiliares_sec_2"; Delta_0 = 0).
+    """
+    alpha = len(chi_l)
+    w = np.zeros(2 * alpha + 1)
+    for k in range(1, alpha + 1):
+        for j in range(1, alpha + 1):
+            c = chi_l[k - 1] * chi_l[j - 1]
+            if c == 0.0:
+                continue
+            if k != j:
+                w[abs(k - j)] += 0.25 * c
+            w[k + j] += 0.25 * c
+            w[j] -= 0.5 * c
+            w[k] -= 0.5 * c
+    w[0] = 0.0
+    return w
+
+
+def pack_parameters(model: str, chains: Sequence[Chain]) -> np.ndarray:
+    """Per-site, per-chain parameters of a batch, shape (B, n_par, N), float64.
+
+    lattice: rows zeta_eps, mu, K. Amplitude models: Lambda, mu, zeta_eps, +-Lambda^3,
+    +-6 Lambda^2 + mu - 2 sigma, L1, Re L2, Im L2, L3, L4, Re L5, Im L5, Lambda^2 (the
+    coefficient functions of :mod:`duffing_lattice.equations.amplitude`).
+    """
+    chains = list(chains)
+    B, N = len(chains), chains[0].N
+    P = np.empty((B, N_PAR[model], N))
+    for i, c in enumerate(chains):
+        if model == "lattice":
+            P[i, 0], P[i, 1], P[i, 2] = c.zeta_eps, c.mu, c.K
+            continue
+        s, Th, sg = c.sign, c.Theta, c.sigma
+        Lam, mu, ze = c.Lambda, c.mu, c.zeta_eps
+        P[i, _A_LAM] = Lam
+        P[i, _A_MU] = mu
+        P[i, _A_ZETA] = ze
+        P[i, _A_LAM3] = s * Lam**3
+        P[i, _A_C1] = s * 6.0 * Lam**2 + mu - 2.0 * sg
+        P[i, _A_L1] = L1(Lam, Th)
+        l2 = L2(Lam, mu, ze, Th, sg, s)
+        P[i, _A_L2R], P[i, _A_L2I] = l2.real, l2.imag
+        P[i, _A_L3] = L3(Lam, Th)
+        P[i, _A_L4] = L4(Lam, mu, ze, Th, s)
+        l5 = L5(Lam, mu, ze, Th, s)
+        P[i, _A_L5R], P[i, _A_L5I] = l5.real, l5.imag
+        P[i, _A_LAM2] = Lam**2
+    return P
+
+
+def shared_arguments(chain: Chain):
+    """``(chi_l, chi_nl, wmix, sign, eps, Theta, bc)`` of a batch, typed for the kernels."""
+    chi_l = np.asarray(chain.chi_l, dtype=np.float64)
+    chi_nl = np.asarray(chain.chi_nl, dtype=np.float64)
+    if chi_l.size == 0:
+        chi_l = np.zeros(0)
+        chi_nl = np.zeros(0)
+    return (chi_l, chi_nl, mix_weights(chain.chi_l), float(chain.sign), float(chain.eps),
+            float(chain.Theta), int(BOUNDARY_CODES[chain.boundary]))
+
+
+def rhs_batch(model: str, chains: Sequence[Chain], t, Y: np.ndarray, terms: str = "paper") -> np.ndarray:
+    """Evaluate the compiled right-hand side for a batch, in the (B, 2N) layout.
+
+    Parameters
+    ----------
+    model : {"lattice", "order1", "order2"}
+    chains : sequence of Chain, length B (sharing everything but zeta_eps, mu, K)
+    t : float or array_like, shape (B,)
+    Y : ndarray, shape (B, 2N)
+
+    Returns
+    -------
+    ndarray, shape (B, 2N): row b equals ``make_equation(chains[b], model).rhs(t[b], Y[b])``.
+    """
+    code = check_model(model, terms)
+    ref = check_batch(chains, model)
+    chains = list(chains) if not isinstance(chains, Chain) else [chains]
+    Y = np.asarray(Y, dtype=np.float64)
+    B = len(chains)
+    if Y.shape != (B, 2 * ref.N):
+        raise ParameterError([("Y", f"must have shape (B, 2N) = {(B, 2 * ref.N)}, got {Y.shape}")])
+    tv = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (B,)))
+    P = np.ascontiguousarray(pack_parameters(model, chains).transpose(1, 2, 0))
+    yl = np.ascontiguousarray(Y.T)
+    out = np.empty_like(yl)
+    S = np.empty((N_SCRATCH, ref.N, B))
+    work = np.empty((4, B))
+    chi_l, chi_nl, wmix, sign, eps, Theta, bc = shared_arguments(ref)
+    eval_rhs(code, tv, yl, P, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, out)
+    return np.ascontiguousarray(out.T)

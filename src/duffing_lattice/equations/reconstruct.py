@@ -1,0 +1,109 @@
+"""The displacement u_n(t) rebuilt from A_n, and the kinetic energy E_c.
+
+Eq. "solu_1DOF" (valid for the chain with mu(n), per site):
+
+    u_n(t) = a_n cos(3 Theta t - gamma_n) + (2 Lambda_n + eps Pi_2) cos(Theta t)
+             + eps Pi_1 sin(Theta t) + NRT,
+
+with A_n = a_n e^{-i gamma_n} / 2 (Eq. "polar") and Pi_1, Pi_2 of Appendix table "tabela Ec".
+The non-resonant terms (NRT, harmonics 5, 7 and 9 Theta of u1 in Eq. "solu_u01") are dropped as
+in the paper unless ``nrt=True``.
+
+A reconstruction is returned as harmonic coefficients ``c_h`` (complex, per site) such that
+``u_n(t) = sum_h Re(c_h[n] exp(i h Theta t))``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import Chain
+
+
+def Pi_1(a, gamma, Lam, zeta, Theta, sign):
+    """Pi_1 = +-3 a Lambda^2 sin(gamma) / (4 Theta (Theta - 1)) - 4 Theta Lambda zeta / (Theta^2 - 1)."""
+    return (sign * 3.0 * a * Lam**2 * np.sin(gamma) / (4.0 * Theta * (Theta - 1.0))
+            - 4.0 * Theta * Lam * zeta / (Theta**2 - 1.0))
+
+
+def Pi_2(a, gamma, Lam, mu, Theta, sign):
+    """Pi_2 = +-3 a Lambda^2 cos(gamma) / (4 Theta (Theta - 1))
+    + (+-3 Lambda (a^2 + 2 Lambda^2) + 2 Lambda mu) / (Theta^2 - 1)."""
+    return (sign * 3.0 * a * Lam**2 * np.cos(gamma) / (4.0 * Theta * (Theta - 1.0))
+            + (sign * 3.0 * Lam * (a**2 + 2.0 * Lam**2) + 2.0 * Lam * mu) / (Theta**2 - 1.0))
+
+
+def polar(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a_n, gamma_n) with A_n = a_n e^{-i gamma_n} / 2 (Eq. "polar")."""
+    return 2.0 * np.abs(A), -np.angle(A)
+
+
+def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False) -> dict[int, np.ndarray]:
+    """Harmonic coefficients of the reconstructed u_n(t).
+
+    Parameters
+    ----------
+    A : complex ndarray, shape (N,)
+        Steady amplitude (rotating frame).
+    order : {0, 1}
+        0: leading order u0 = 2 Lambda cos(Theta t) + a cos(3 Theta t - gamma);
+        1: plus the eps u1 corrections at Theta (Eq. "solu_1DOF").
+    nrt : bool
+        Also keep the non-resonant harmonics 5, 7, 9 Theta of eps u1 (Eq. "solu_u01").
+
+    Returns
+    -------
+    dict h -> complex ndarray (N,), with u_n(t) = sum_h Re(c_h e^{i h Theta t}).
+    """
+    c = chain
+    Lam, mu, zeta, Th, s, eps = c.Lambda, c.mu, c.zeta_eps, c.Theta, c.sign, c.eps
+    A = np.asarray(A, dtype=complex)
+    out = {1: 2.0 * Lam + 0j, 3: 2.0 * A}
+    if order >= 1:
+        a, g = polar(A)
+        # Re(c e^{i Theta t}) = Re(c) cos - Im(c) sin, so c_1 gains eps (Pi_2 - i Pi_1).
+        out[1] = out[1] + eps * (Pi_2(a, g, Lam, mu, Th, s) - 1j * Pi_1(a, g, Lam, zeta, Th, s))
+        if nrt:
+            out[5] = 2.0 * eps * s * (3.0 * Lam * A**2 / ((Th - 1.0) * (Th - 3.0))
+                                      + 3.0 * Lam**2 * A / (4.0 * Th * (Th + 1.0)))
+            out[7] = 2.0 * eps * s * 3.0 * Lam * A**2 / ((Th + 1.0) * (Th + 3.0))
+            out[9] = 2.0 * eps * s * A**3 / 8.0
+    return out
+
+
+def evaluate(coeffs: dict[int, np.ndarray], Theta: float, t: np.ndarray) -> np.ndarray:
+    """u_n(t) from harmonic coefficients; t shape (M,) -> shape (N, M)."""
+    t = np.asarray(t, dtype=float)
+    return sum(np.real(np.multiply.outer(ch, np.exp(1j * h * Theta * t))) for h, ch in coeffs.items())
+
+
+def amplitude(coeffs: dict[int, np.ndarray], Theta: float, samples: int = 2048) -> np.ndarray:
+    """max_t |u_n(t)| over one forcing period 2 pi / Theta, shape (N,).
+
+    A uniform grid brackets the maximum; a parabola through the best sample and its neighbours
+    refines it (the signal is a trigonometric polynomial, smooth at that scale).
+    """
+    T = 2.0 * np.pi / Theta
+    dt = T / samples
+    t = np.arange(samples) * dt
+    u = np.abs(evaluate(coeffs, Theta, t))
+    j = np.argmax(u, axis=1)
+    n = np.arange(u.shape[0])
+    y0, y1, y2 = u[n, (j - 1) % samples], u[n, j], u[n, (j + 1) % samples]
+    den = y0 - 2.0 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        peak = np.where(den < 0, y1 - 0.125 * (y2 - y0) ** 2 / den, y1)
+    return np.maximum(peak, y1)
+
+
+def kinetic_energy(A: np.ndarray, chain: Chain) -> np.ndarray:
+    """E_c = int_0^{2 pi/Theta} (du_n/dt)^2 dt of Eq. "E_c", per site.
+
+    E_c = pi Theta (Pi_1^2 eps^2 + Pi_2^2 eps^2 + 4 Pi_2 Lambda_n eps + 9 a_n^2 + 4 Lambda_n^2).
+    """
+    c = chain
+    a, g = polar(np.asarray(A, dtype=complex))
+    Lam, eps, Th, s = c.Lambda, c.eps, c.Theta, c.sign
+    p1 = Pi_1(a, g, Lam, c.zeta_eps, Th, s)
+    p2 = Pi_2(a, g, Lam, c.mu, Th, s)
+    return np.pi * Th * (p1**2 * eps**2 + p2**2 * eps**2 + 4.0 * p2 * Lam * eps + 9.0 * a**2 + 4.0 * Lam**2)

@@ -1,0 +1,423 @@
+"""Physical (SI) parameters and the dimensionless chain of the paper.
+
+The paper's Eq. "Equação mecânica dim" is written per unit mass, so every physical parameter
+here is mass-normalized: stiffnesses are divided by ``m`` (1/s^2 for the linear ones,
+1/(s^2 m^2) = N/(kg m^3) for the cubic ones), the excitation is a base acceleration (m/s^2).
+The scaling to Eq. "Eq mec normalizada" follows the Appendix table "parâmetros_lattice" and the
+reading fixed in ``shared/docs/model-notes.md``:
+
+* ``beta = eps * beta_eps``, ``zeta = eps * zeta_eps``, ``f(n) = eps * f_eps(n)``,
+  ``C_l = eps * C_l_eps``, ``C_nl = eps**2 * C_nl_eps``;
+* ``t = omega0 t_f``, ``u = sqrt(beta_eps) U / omega0``, ``mu = f_eps / omega0^2``,
+  ``chi_l = C_l_eps / omega0^2``, ``chi_nl = C_nl_eps / beta_eps``,
+  ``K = F sqrt(beta_eps) / omega0^3``, ``Theta = Omega / omega0``;
+* ``Theta = (1 + eps sigma) / 3`` (Eq. "Theta") and ``Lambda = K / (2 (Theta^2 - 1))``
+  (Eq. "Lambda").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+BOUNDARIES = ("fixed", "free", "periodic")
+
+
+class ParameterError(ValueError):
+    """Invalid model input. ``problems`` lists every bad field as ``(field, message)``."""
+
+    def __init__(self, problems: Sequence[tuple[str, str]]):
+        self.problems = list(problems)
+        lines = [f"{name}: {msg}" for name, msg in self.problems]
+        if len(lines) == 1:
+            text = lines[0]
+        else:
+            text = f"{len(lines)} invalid parameters: " + "; ".join(lines)
+        super().__init__(text)
+
+
+def close_match(name: str, allowed: Iterable[str]) -> str:
+    """A ' (did you mean ...?)' hint for a misspelled key, or ''."""
+    hit = difflib.get_close_matches(name, list(allowed), n=1, cutoff=0.6)
+    return f" (did you mean '{hit[0]}'?)" if hit else ""
+
+
+class _Problems:
+    """Collects every invalid field so that one error reports them all."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, str]] = []
+
+    def add(self, name: str, msg: str) -> None:
+        self.items.append((name, msg))
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            raise ParameterError(self.items)
+
+    def finite(self, name: str, value: Any) -> bool:
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            self.add(name, f"must be finite, got {_show(value)}")
+            return False
+        return True
+
+
+def _show(value: Any) -> str:
+    arr = np.asarray(value)
+    if arr.ndim == 0:
+        return repr(value)
+    if arr.size > 6:
+        return f"array of length {arr.size}"
+    return repr(arr.tolist())
+
+
+def _per_site(problems: _Problems, name: str, value: Any, N: int) -> np.ndarray | None:
+    """A per-site array of length N from a scalar or a sequence, read-only."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        problems.add(name, f"must be a number or a list of {N} numbers, got {_show(value)}")
+        return None
+    if arr.ndim == 0:
+        arr = np.full(N, float(arr))
+    elif arr.ndim != 1 or arr.size != N:
+        problems.add(name, f"must be a scalar or have length N = {N}, got shape {arr.shape}")
+        return None
+    arr = arr.copy()
+    if not problems.finite(name, arr):
+        return None
+    arr.setflags(write=False)
+    return arr
+
+
+def _orders(problems: _Problems, name: str, value: Any) -> tuple[float, ...] | None:
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        problems.add(name, f"must be a list of numbers (one per coupling order), got {value!r}")
+        return None
+    if arr.ndim != 1:
+        problems.add(name, f"must be a flat list (one value per coupling order), got shape {arr.shape}")
+        return None
+    if not problems.finite(name, arr):
+        return None
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The dimensionless lattice of Eq. "Eq mec normalizada", immutable and validated.
+
+    Parameters
+    ----------
+    zeta_eps, mu, K : array_like, shape (N,) or scalar
+        Damping ratio divided by ``eps``, disorder ``mu(n)`` and forcing amplitude ``K_n`` per site.
+    chi_l, chi_nl : sequence of float, length alpha
+        Linear and nonlinear coupling to the k-th neighbour, k = 1..alpha. ``chi_nl`` may be
+        shorter than ``chi_l`` (missing orders are zero).
+    sign : {+1, -1}
+        +1 hardening, -1 softening (the paper's ``±``).
+    eps : float
+        Perturbation parameter, 0 < eps < 1.
+    Theta : float
+        Excitation frequency over omega0; superharmonic resonance near 1/3.
+    boundary : {"fixed", "free", "periodic"}
+        Chain ends: fixed (u = 0, A = 0 outside), free (no spring past the end) or periodic.
+    N : int, optional
+        Number of sites; inferred from the first per-site array when omitted.
+    """
+
+    zeta_eps: np.ndarray
+    mu: np.ndarray
+    K: np.ndarray
+    chi_l: tuple[float, ...] = ()
+    chi_nl: tuple[float, ...] = ()
+    sign: int = 1
+    eps: float = 0.01
+    Theta: float = 1.0 / 3.0
+    boundary: str = "fixed"
+    N: int = field(default=-1)
+
+    def __post_init__(self) -> None:
+        p = _Problems()
+        N = self.N
+        if N == -1:
+            for v in (self.zeta_eps, self.mu, self.K):
+                if np.ndim(v) == 1:
+                    N = len(v)
+                    break
+            else:
+                N = 1
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
+            p.add("N", f"must be an integer >= 1, got {N!r}")
+            N = 1
+        elif N < 1:
+            p.add("N", f"must be >= 1, got {N}")
+            N = 1
+        zeta = _per_site(p, "zeta_eps", self.zeta_eps, N)
+        mu = _per_site(p, "mu", self.mu, N)
+        K = _per_site(p, "K", self.K, N)
+        if zeta is not None and np.any(zeta < 0):
+            p.add("zeta_eps", "damping ratio must be >= 0")
+        chi_l = _orders(p, "chi_l", self.chi_l)
+        chi_nl = _orders(p, "chi_nl", self.chi_nl)
+        if chi_l is not None and chi_nl is not None:
+            alpha = max(len(chi_l), len(chi_nl))
+            chi_l = chi_l + (0.0,) * (alpha - len(chi_l))
+            chi_nl = chi_nl + (0.0,) * (alpha - len(chi_nl))
+            if alpha >= N and any(c != 0 for c in chi_l + chi_nl):
+                p.add("chi_l", f"coupling order alpha = {alpha} must be < N = {N}")
+        if self.sign not in (1, -1) or isinstance(self.sign, bool):
+            p.add("sign", f"must be +1 (hardening) or -1 (softening), got {self.sign!r}")
+        if not _is_real(self.eps) or not (0.0 < self.eps < 1.0):
+            p.add("eps", f"must satisfy 0 < eps < 1, got {self.eps!r}")
+        if not _is_real(self.Theta) or not (self.Theta > 0.0):
+            p.add("Theta", f"must be a finite number > 0, got {self.Theta!r}")
+        if self.boundary not in BOUNDARIES:
+            p.add("boundary", f"must be one of {BOUNDARIES}, got {self.boundary!r}"
+                  + close_match(str(self.boundary), BOUNDARIES))
+        p.raise_if_any()
+        set_ = object.__setattr__
+        set_(self, "N", int(N))
+        set_(self, "zeta_eps", zeta)
+        set_(self, "mu", mu)
+        set_(self, "K", K)
+        set_(self, "chi_l", chi_l)
+        set_(self, "chi_nl", chi_nl)
+        set_(self, "sign", int(self.sign))
+        set_(self, "eps", float(self.eps))
+        set_(self, "Theta", float(self.Theta))
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def alpha(self) -> int:
+        """Coupling order: number of neighbours on each side."""
+        return len(self.chi_l)
+
+    @property
+    def sigma(self) -> float:
+        """Detuning of Eq. "Theta": Theta = (1 + eps sigma) / 3."""
+        return (3.0 * self.Theta - 1.0) / self.eps
+
+    @property
+    def Lambda(self) -> np.ndarray:
+        """Forced amplitude Lambda_n = K_n / (2 (Theta^2 - 1)) of Eq. "Lambda", shape (N,)."""
+        return self.K / (2.0 * (self.Theta**2 - 1.0))
+
+    @property
+    def zeta(self) -> np.ndarray:
+        """Physical damping ratio zeta_n = eps zeta_eps(n)."""
+        return self.eps * self.zeta_eps
+
+    def replace(self, **changes: Any) -> "Chain":
+        """A new chain with some fields changed (validated again).
+
+        Changing ``N`` alone broadcasts uniform per-site arrays to the new length; a
+        non-uniform array must be given explicitly.
+        """
+        unknown = [k for k in changes if k not in _CHAIN_FIELDS]
+        if unknown:
+            raise ParameterError([(k, "unknown Chain field" + close_match(k, _CHAIN_FIELDS))
+                                  for k in unknown])
+        if "N" in changes and changes["N"] != self.N:
+            for name in ("zeta_eps", "mu", "K"):
+                if name not in changes:
+                    arr = getattr(self, name)
+                    if np.all(arr == arr[0]):
+                        changes[name] = float(arr[0])
+                    else:
+                        raise ParameterError([(name, f"is not uniform; give it explicitly with length {changes['N']}")])
+        return dataclasses.replace(self, **changes)
+
+    def check_amplitude_frequency(self) -> None:
+        """Raise unless Theta avoids the singularities of the amplitude equations.
+
+        Lambda and u1 divide by Theta^2 - 1, L1 by Theta (Theta - 3), L5 by Theta^2 - 9;
+        the full lattice has none of these and does not call this.
+        """
+        for s in (1.0, 3.0):
+            if abs(self.Theta - s) < 1e-9:
+                raise ParameterError([("Theta", f"Theta = {self.Theta} is a singularity of the amplitude "
+                                       f"equations (Theta = 1 and 3 divide by zero); use the lattice model")])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain Python values (JSON/TOML friendly)."""
+        return {
+            "N": self.N, "zeta_eps": self.zeta_eps.tolist(), "mu": self.mu.tolist(),
+            "K": self.K.tolist(), "chi_l": list(self.chi_l), "chi_nl": list(self.chi_nl),
+            "sign": self.sign, "eps": self.eps, "Theta": self.Theta, "boundary": self.boundary,
+        }
+
+    def __repr__(self) -> str:
+        return (f"Chain(N={self.N}, sign={self.sign:+d}, eps={self.eps}, Theta={self.Theta}, "
+                f"sigma={self.sigma:.4g}, alpha={self.alpha}, boundary={self.boundary!r})")
+
+
+_CHAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Chain))
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True, eq=False)
+class PhysicalParameters:
+    """Mass-normalized physical parameters of Eq. "Equação mecânica dim" (SI units).
+
+    Parameters
+    ----------
+    N : int
+        Number of oscillators.
+    omega0 : float
+        Natural angular frequency sqrt(k_l/m) in rad/s (``from_f0`` takes Hz).
+    zeta : float or array_like (N,)
+        Damping ratio b_n / (2 omega0 m) (the paper's ``zeta = 0.3/100``).
+    beta : float
+        Cubic stiffness k_nl/m in N/(kg m^3), >= 0; its sign is carried by ``sign``.
+    sign : {+1, -1}
+        +1 hardening, -1 softening.
+    eps : float
+        Perturbation parameter used for the scaling.
+    C_l, C_nl : sequence of float, length alpha
+        Linear (1/s^2) and cubic (N/(kg m^3)) coupling to the k-th neighbour.
+    f : float or array_like (N,)
+        Disorder Delta k_l(n)/m of the linear stiffness, 1/s^2.
+    F : float or array_like (N,)
+        Base-acceleration amplitude F_n = Omega^2 U_b, m/s^2.
+    Omega : float
+        Excitation angular frequency, rad/s.
+    boundary : {"fixed", "free", "periodic"}
+    """
+
+    N: int
+    omega0: float
+    zeta: Any
+    beta: float
+    sign: int
+    eps: float
+    C_l: tuple[float, ...]
+    C_nl: tuple[float, ...]
+    f: Any
+    F: Any
+    Omega: float
+    boundary: str = "fixed"
+
+    def __post_init__(self) -> None:
+        p = _Problems()
+        N = self.N
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+            p.add("N", f"must be an integer >= 1, got {N!r}")
+            N = 1
+        if not _is_real(self.omega0) or self.omega0 <= 0:
+            p.add("omega0", f"must be a finite number > 0 (rad/s), got {self.omega0!r}")
+        zeta = _per_site(p, "zeta", self.zeta, N)
+        if zeta is not None and np.any(zeta < 0):
+            p.add("zeta", "damping ratio must be >= 0")
+        if not _is_real(self.beta) or self.beta < 0:
+            p.add("beta", f"must be a finite number >= 0 (N/(kg m^3)); use sign=-1 for softening, got {self.beta!r}")
+        if self.sign not in (1, -1) or isinstance(self.sign, bool):
+            p.add("sign", f"must be +1 (hardening) or -1 (softening), got {self.sign!r}")
+        if not _is_real(self.eps) or not (0.0 < self.eps < 1.0):
+            p.add("eps", f"must satisfy 0 < eps < 1, got {self.eps!r}")
+        C_l = _orders(p, "C_l", self.C_l)
+        C_nl = _orders(p, "C_nl", self.C_nl)
+        f = _per_site(p, "f", self.f, N)
+        F = _per_site(p, "F", self.F, N)
+        if not _is_real(self.Omega) or self.Omega <= 0:
+            p.add("Omega", f"must be a finite number > 0 (rad/s), got {self.Omega!r}")
+        if self.boundary not in BOUNDARIES:
+            p.add("boundary", f"must be one of {BOUNDARIES}, got {self.boundary!r}"
+                  + close_match(str(self.boundary), BOUNDARIES))
+        if C_l is not None and C_nl is not None:
+            alpha = max(len(C_l), len(C_nl))
+            C_l = C_l + (0.0,) * (alpha - len(C_l))
+            C_nl = C_nl + (0.0,) * (alpha - len(C_nl))
+            if alpha >= N and any(c != 0 for c in C_l + C_nl):
+                p.add("C_l", f"coupling order alpha = {alpha} must be < N = {N}")
+        p.raise_if_any()
+        s = object.__setattr__
+        s(self, "N", int(N)); s(self, "zeta", zeta); s(self, "f", f); s(self, "F", F)
+        s(self, "C_l", C_l); s(self, "C_nl", C_nl)
+        s(self, "omega0", float(self.omega0)); s(self, "beta", float(self.beta))
+        s(self, "eps", float(self.eps)); s(self, "Omega", float(self.Omega)); s(self, "sign", int(self.sign))
+
+    # -- convenience constructors -------------------------------------------------------------
+    @classmethod
+    def from_f0(cls, f0: float, **kwargs: Any) -> "PhysicalParameters":
+        """Build from the natural frequency in Hz (omega0 = 2 pi f0)."""
+        return cls(omega0=2.0 * math.pi * f0, **kwargs)
+
+    @property
+    def f0(self) -> float:
+        return self.omega0 / (2.0 * math.pi)
+
+    @property
+    def alpha(self) -> int:
+        return len(self.C_l)
+
+    @property
+    def beta_eps(self) -> float:
+        return self.beta / self.eps
+
+    @property
+    def Theta(self) -> float:
+        return self.Omega / self.omega0
+
+    @property
+    def length_scale(self) -> float:
+        """U_n = length_scale * u_n, with length_scale = omega0 / sqrt(beta_eps) (m)."""
+        if self.beta == 0:
+            raise ParameterError([("beta", "beta = 0 (linear chain) has no dimensionless form; "
+                                   "use the dimensional lattice equation")])
+        return self.omega0 / math.sqrt(self.beta_eps)
+
+    # -- the scaling of Appendix table "parâmetros_lattice" -----------------------------------
+    def to_chain(self) -> Chain:
+        """Dimensionless chain of Eq. "Eq mec normalizada"."""
+        w2 = self.omega0**2
+        L = self.length_scale
+        return Chain(
+            N=self.N,
+            zeta_eps=self.zeta / self.eps,
+            mu=self.f / (self.eps * w2),
+            K=self.F / (L * w2),  # F sqrt(beta_eps) / omega0^3
+            chi_l=tuple(c / (self.eps * w2) for c in self.C_l),
+            chi_nl=tuple(c / (self.eps**2 * self.beta_eps) for c in self.C_nl),
+            sign=self.sign, eps=self.eps, Theta=self.Theta, boundary=self.boundary,
+        )
+
+    @classmethod
+    def from_chain(cls, chain: Chain, *, omega0: float, beta: float) -> "PhysicalParameters":
+        """Inverse of :meth:`to_chain` given the two scales the chain does not fix."""
+        eps = chain.eps
+        w2 = omega0**2
+        beta_eps = beta / eps
+        L = omega0 / math.sqrt(beta_eps)
+        return cls(
+            N=chain.N, omega0=omega0, zeta=chain.zeta_eps * eps, beta=beta, sign=chain.sign,
+            eps=eps, C_l=tuple(c * eps * w2 for c in chain.chi_l),
+            C_nl=tuple(c * eps**2 * beta_eps for c in chain.chi_nl),
+            f=chain.mu * eps * w2, F=chain.K * L * w2, Omega=chain.Theta * omega0,
+            boundary=chain.boundary,
+        )
+
+    def displacement(self, u: Any) -> np.ndarray:
+        """Physical displacement U_n(t_f) (m) from the dimensionless u_n(t)."""
+        return np.asarray(u) * self.length_scale
+
+    def time(self, t: Any) -> np.ndarray:
+        """Physical time t_f (s) from the dimensionless time t = omega0 t_f."""
+        return np.asarray(t) / self.omega0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "N": self.N, "omega0": self.omega0, "zeta": self.zeta.tolist(), "beta": self.beta,
+            "sign": self.sign, "eps": self.eps, "C_l": list(self.C_l), "C_nl": list(self.C_nl),
+            "f": self.f.tolist(), "F": self.F.tolist(), "Omega": self.Omega, "boundary": self.boundary,
+        }

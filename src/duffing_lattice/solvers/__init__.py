@@ -1,0 +1,1 @@
+"""Solvers: the scipy reference path and the public ``simulate`` / ``steady_state``."""

@@ -1,0 +1,194 @@
+"""The reference path: scipy's ``OdeSolver`` classes stepped one step at a time.
+
+Stepping by hand (rather than ``solve_ivp``) lets observers consume each step's dense output as
+it is produced, so that a 500-period run keeps O(N) numbers instead of 500 x 1000 x 2N, and lets
+a stop condition (the steady-state criterion) end the run between steps, as an event would.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+
+from ..params import ParameterError, close_match
+
+METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
+
+#: Run outcomes shared by every solver (architecture contract).
+STATUSES = ("converged", "not_converged", "periodic", "irregular", "diverged", "failed")
+
+
+class Observer(Protocol):
+    def update(self, t_old: float, t_new: float, sol: Callable[[np.ndarray], np.ndarray]) -> None: ...
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a stepping loop ended with (internal; the public results wrap it)."""
+
+    reason: str        # "t_end", "stop", "diverged", "failed"
+    message: str
+    t: float
+    y: np.ndarray
+    f: np.ndarray | None
+    nfev: int
+    n_steps: int
+    wall_s: float
+
+
+def check_method(method: str) -> type:
+    if method not in METHODS:
+        raise ParameterError([("method", f"unknown method {method!r}; use one of {tuple(METHODS)}"
+                               + close_match(str(method), METHODS))])
+    return METHODS[method]
+
+
+def check_tolerances(rtol: float, atol: float) -> None:
+    problems = []
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+            problems.append((name, f"must be a finite number > 0, got {v!r}"))
+    if problems:
+        raise ParameterError(problems)
+
+
+def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, t_end: float, *,
+              method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-8,
+              observers: Sequence[Observer] = (), stop: Callable[[float, np.ndarray, np.ndarray | None], bool] | None = None,
+              bound: float = np.inf, max_steps: int | None = None) -> Outcome:
+    """Step ``fun`` from ``t0`` to ``t_end``, feeding observers and testing ``stop`` after each step.
+
+    Parameters
+    ----------
+    fun : callable ``fun(t, y) -> dy/dt``, y shape (n,)
+    y0 : ndarray, shape (n,)
+    observers : objects with ``update(t_old, t_new, sol)``; ``sol(t)`` is the step's dense output.
+    stop : callable ``stop(t, y, f) -> bool``; ``f`` is dy/dt at (t, y) when the method keeps it.
+    bound : a state with ``max|y| > bound`` ends the run as diverged.
+    """
+    cls = check_method(method)
+    check_tolerances(rtol, atol)
+    start = time.perf_counter()
+    solver = cls(fun, t0, np.asarray(y0, dtype=float), t_end, rtol=rtol, atol=atol)
+    steps = 0
+    reason, message = "t_end", "reached the end time"
+    while solver.status == "running":
+        t_old = solver.t
+        msg = solver.step()
+        if solver.status == "failed":
+            reason, message = "failed", f"{method}: {msg}"
+            break
+        steps += 1
+        y = solver.y
+        if not np.all(np.isfinite(y)):
+            reason, message = "diverged", f"non-finite state at t = {solver.t:.6g}"
+            break
+        if np.max(np.abs(y)) > bound:
+            reason, message = "diverged", f"max|y| = {np.max(np.abs(y)):.3g} exceeded the bound {bound:g} at t = {solver.t:.6g}"
+            break
+        if observers:
+            sol = solver.dense_output()
+            for ob in observers:
+                ob.update(t_old, solver.t, sol)
+        if stop is not None and stop(solver.t, y, getattr(solver, "f", None)):
+            reason, message = "stop", f"steady-state criterion met at t = {solver.t:.6g}"
+            break
+        if max_steps is not None and steps >= max_steps:
+            reason, message = "failed", f"max_steps = {max_steps} reached at t = {solver.t:.6g}; increase max_steps"
+            break
+    return Outcome(reason=reason, message=message, t=float(solver.t), y=np.array(solver.y),
+                   f=getattr(solver, "f", None), nfev=int(solver.nfev), n_steps=steps,
+                   wall_s=time.perf_counter() - start)
+
+
+class UniformSampler:
+    """Evaluates the dense output on a uniform grid t_j = t_start + j dt, j = 0..M-1.
+
+    Subclasses consume the samples in blocks (``consume(t, Y)``, Y shape (n, m)), so memory stays
+    independent of M.
+    """
+
+    def __init__(self, t_start: float, dt: float, M: int):
+        self.t_start, self.dt, self.M = float(t_start), float(dt), int(M)
+        self.j = 0
+
+    def _times(self, t_old: float, t_new: float) -> np.ndarray:
+        # Samples in (t_old, t_new]; j = 0 at t_start == t0 is taken by `initial`.
+        j_end = min(self.M, int(np.floor((t_new - self.t_start) / self.dt + 1e-9)) + 1)
+        if j_end <= self.j:
+            return np.empty(0)
+        ts = self.t_start + self.dt * np.arange(self.j, j_end)
+        self.j = j_end
+        return ts
+
+    def initial(self, t0: float, y0: np.ndarray) -> None:
+        if self.M > 0 and abs(self.t_start - t0) <= 1e-12 * max(1.0, abs(t0)):
+            self.consume(np.array([t0]), y0[:, None])
+            self.j = 1
+
+    def update(self, t_old: float, t_new: float, sol) -> None:
+        ts = self._times(t_old, t_new)
+        if ts.size:
+            self.consume(ts, np.atleast_2d(sol(ts)).reshape(-1, ts.size))
+
+    def consume(self, t: np.ndarray, Y: np.ndarray) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class WindowStats(UniformSampler):
+    """Per-site running max |u_n| and harmonic projections over the retained window.
+
+    ``harmonic[h][n] = (2/M) sum_j u_n(t_j) exp(-i h Theta t_j)``: over whole forcing periods this
+    is the complex amplitude of u_n at h Theta, u_n ~ Re(c_h e^{i h Theta t}).
+    """
+
+    def __init__(self, N: int, t_start: float, dt: float, M: int, Theta: float,
+                 harmonics: Sequence[int] = (1, 3), t_ref: float | None = None):
+        super().__init__(t_start, dt, M)
+        self.N, self.Theta, self.h = N, Theta, tuple(harmonics)
+        self.max_abs = np.zeros(N)
+        self.sums = {h: np.zeros(N, dtype=complex) for h in self.h}
+        self.t_ref = t_ref
+        self.y_ref: np.ndarray | None = None
+
+    def consume(self, t: np.ndarray, Y: np.ndarray) -> None:
+        u = Y[: self.N]
+        self.max_abs = np.maximum(self.max_abs, np.max(np.abs(u), axis=1))
+        for h in self.h:
+            self.sums[h] += u @ np.exp(-1j * h * self.Theta * t)
+
+    def update(self, t_old: float, t_new: float, sol) -> None:
+        super().update(t_old, t_new, sol)
+        if self.t_ref is not None and self.y_ref is None and t_old < self.t_ref <= t_new:
+            self.y_ref = np.asarray(sol(self.t_ref), dtype=float)
+
+    def harmonic(self, h: int) -> np.ndarray:
+        return 2.0 * self.sums[h] / max(self.j, 1)
+
+
+class Recorder(UniformSampler):
+    """Stores the whole state on a uniform grid (time histories, space-time maps)."""
+
+    def __init__(self, n: int, t_start: float, dt: float, M: int):
+        super().__init__(t_start, dt, M)
+        self.t = np.empty(M)
+        self.Y = np.empty((M, n))
+
+    def consume(self, t: np.ndarray, Y: np.ndarray) -> None:
+        j0 = self.j - t.size if self.j >= t.size else 0
+        self.t[j0:j0 + t.size] = t
+        self.Y[j0:j0 + t.size] = Y.T
+
+    def initial(self, t0: float, y0: np.ndarray) -> None:
+        if self.M > 0 and abs(self.t_start - t0) <= 1e-12 * max(1.0, abs(t0)):
+            self.t[0] = t0
+            self.Y[0] = y0
+            self.j = 1
+
+    @property
+    def filled(self) -> int:
+        return self.j

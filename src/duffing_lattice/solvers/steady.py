@@ -1,0 +1,96 @@
+"""Steady state of the amplitude equations as an event of the integration.
+
+Eq. "critério de regime permanente": max_n |dA_n/dt| < 1e-7 and max_n |d^2A_n/dt^2| < 1e-8.
+The first derivative is the right-hand side the integrator already holds after each step (free);
+the second, d^2A/dt^2 = J(A) dA/dt for the autonomous rotating-frame system, is computed only when
+the first test passes, by a central difference along dA/dt (two extra evaluations).
+
+A run that ends without meeting the criterion is labelled from the recurrence of its late
+trajectory (:func:`classify_late`): ``periodic`` (a limit cycle: the sequence of maxima of
+sum_n |A_n|^2 repeats with some period m <= 8), ``not_converged`` (still settling: the
+oscillation shrinks), or ``irregular`` (bounded, non-recurring).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SteadyCriterion:
+    """Thresholds of Eq. "critério de regime permanente"."""
+
+    tol_d1: float = 1e-7
+    tol_d2: float = 1e-8
+
+    def site_modulus(self, dy: np.ndarray) -> np.ndarray:
+        N = dy.shape[0] // 2
+        return np.hypot(dy[:N], dy[N:])
+
+    def second_derivative(self, fun, t: float, y: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """J(y) f by a central difference along f, shape of y."""
+        nf = np.max(np.abs(f))
+        if nf == 0.0:
+            return np.zeros_like(f)
+        h = 1e-6 * max(1.0, np.max(np.abs(y))) / nf
+        return (fun(t, y + h * f) - fun(t, y - h * f)) / (2.0 * h)
+
+    def met(self, fun, t: float, y: np.ndarray, f: np.ndarray | None) -> tuple[bool, int]:
+        """(criterion met, extra rhs evaluations used)."""
+        extra = 0
+        if f is None:
+            f = fun(t, y)
+            extra += 1
+        if np.max(self.site_modulus(f)) >= self.tol_d1:
+            return False, extra
+        d2 = self.second_derivative(fun, t, y, f)
+        return bool(np.max(self.site_modulus(d2)) < self.tol_d2), extra + 2
+
+
+def _local_maxima(s: np.ndarray) -> np.ndarray:
+    i = np.flatnonzero((s[1:-1] > s[:-2]) & (s[1:-1] >= s[2:])) + 1
+    return s[i]
+
+
+def classify_late(s: np.ndarray, *, rtol: float = 1e-3, max_period: int = 8) -> str:
+    """Label a bounded run that did not meet the criterion from a late scalar observable.
+
+    Parameters
+    ----------
+    s : ndarray, shape (M,)
+        Observable sampled uniformly over the late part of the run (e.g. sum_n |A_n|^2).
+    rtol : float
+        Two maxima are "the same" when they differ by less than rtol times the oscillation range.
+
+    Returns
+    -------
+    "periodic", "not_converged" or "irregular".
+    """
+    s = np.asarray(s, dtype=float)
+    span = float(np.max(s) - np.min(s)) if s.size else 0.0
+    scale = max(float(np.max(np.abs(s))) if s.size else 0.0, 1e-300)
+    if span <= 1e-9 * scale:
+        return "not_converged"
+    peaks = _local_maxima(s)
+    if peaks.size < 2 * max_period + 2:
+        # Too few oscillations to judge recurrence; a monotone drift is still settling.
+        return "not_converged" if peaks.size < 3 else _settling_or_irregular(s, peaks, span, rtol)
+    tol = rtol * span
+    for m in range(1, max_period + 1):
+        if np.max(np.abs(peaks[m:] - peaks[:-m])) < tol:
+            return "periodic"
+    return _settling_or_irregular(s, peaks, span, rtol)
+
+
+def _settling_or_irregular(s: np.ndarray, peaks: np.ndarray, span: float, rtol: float) -> str:
+    q = max(len(s) // 4, 2)
+    first, last = np.ptp(s[:q]), np.ptp(s[-q:])
+    if last < 0.5 * first:
+        return "not_converged"
+    # Maxima converging monotonically to a cycle also count as settling.
+    d = np.diff(peaks)
+    if d.size >= 4 and (np.all(d <= 0) or np.all(d >= 0)):
+        return "not_converged"
+    return "irregular"
