@@ -5,6 +5,8 @@ __version__ = "0.1.0"
 
 from .cases import preset
 from .params import Chain, ParameterError, PhysicalParameters
+from . import solvers
+from .solvers import steady as _steady  # noqa: F401  (dl.solvers.steady)
 from .solvers.run import SimulationResult, SteadyState, simulate, steady_state
 
 __all__ = ["Chain", "ParameterError", "PhysicalParameters", "SimulationResult", "SteadyState",

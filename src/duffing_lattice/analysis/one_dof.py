@@ -36,14 +36,18 @@ given.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 from numpy.polynomial import Polynomial
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from ..equations.amplitude import AmplitudeEquation
+from ..equations.lattice import Lattice
 from ..params import Chain, ParameterError, PhysicalParameters
 
 __all__ = [
@@ -275,7 +279,6 @@ def _real_positive_roots(pc: _Pieces) -> np.ndarray:
         return b
 
     def bracket_root(lo, hi):
-        from scipy.optimize import brentq
         return brentq(f, lo, hi, xtol=1e-300, rtol=4e-16, maxiter=200)
 
     z = P.roots()
@@ -479,7 +482,6 @@ def _track(a_rows: list[np.ndarray]) -> list[np.ndarray]:
                 # order-preserving matching of the smaller set into the larger one, min cost
                 small_is_prev = prev_a.size < a.size
                 s_, L_ = (lp, la) if small_is_prev else (la, lp)
-                import itertools
                 best, best_c = None, np.inf
                 for comb in itertools.combinations(range(L_.size), s_.size):
                     cst = float(np.sum(np.abs(L_[list(comb)] - s_)))
@@ -494,7 +496,6 @@ def _track(a_rows: list[np.ndarray]) -> list[np.ndarray]:
             if lab[k] < 0:
                 lab[k] = next_label
                 next_label += 1
-        next_label = max(next_label, int(lab.max()) + 1 if lab.size else next_label)
         labels.append(lab)
         prev_a, prev_lab = a, lab
     return labels
@@ -630,6 +631,12 @@ def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "
     max |u| over the last ``n_cycles - n_discard`` periods, sampled at ``points_per_cycle`` points
     per period, is compared with the analytic max_t |u(t)|.
 
+    Measured (hardening preset, F = 700 m/s^2, eps = 0.01): relative errors 5.3e-4 at
+    Theta = 0.33, 2.7e-3 at 0.336, 1.7e-3 at 0.34, 5.5e-3 at 0.345. Near the folds
+    (0.34138 < Theta < 0.34152) the multiple-scales fold region does not match the full
+    equation's: at Theta = 0.3414 the lower-branch initial state ends on the upper branch
+    (rel. difference 13 %), and at 0.3416 the error is 3 %.
+
     Parameters
     ----------
     chain : Chain, PhysicalParameters or preset name (1-DOF)
@@ -639,10 +646,6 @@ def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "
     a_max : float, optional
         Passed to :func:`frequency_response`.
     """
-    from scipy.integrate import solve_ivp
-
-    from ..equations.lattice import Lattice
-
     base = _one_dof_chain(chain)
     if n_discard >= n_cycles or n_discard < 0:
         raise ParameterError([("n_discard", f"must be in [0, n_cycles), got {n_discard}")])

@@ -212,7 +212,7 @@ def amplitude_rhs(order, y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
                 continue
             jp, wsp, wnp = _neighbour(n, m, N, bc, 1)
             jm, wsm, wnm = _neighbour(n, m, N, bc, -1)
-            if cl != 0.0:
+            if not two:
                 # G1: chi_l Delta_m{A}
                 for b in range(W):
                     arn = y[n, b]
@@ -221,28 +221,9 @@ def amplitude_rhs(order, y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
                     di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
                     g1r[b] += cl * dr
                     g1i[b] += cl * di
-                if two:
-                    # F_chi_l
-                    for b in range(W):
-                        arn = y[n, b]
-                        ain = y[N + n, b]
-                        dr = (wsp * arn - wnp * y[jp, b]) + (wsm * arn - wnm * y[jm, b])
-                        di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
-                        dBr = (wsp * S[1, n, b] - wnp * S[1, jp, b]) + (wsm * S[1, n, b] - wnm * S[1, jm, b])
-                        dBi = (wsp * S[2, n, b] - wnp * S[2, jp, b]) + (wsm * S[2, n, b] - wnm * S[2, jm, b])
-                        dMr = (wsp * S[3, n, b] - wnp * S[3, jp, b]) + (wsm * S[3, n, b] - wnm * S[3, jm, b])
-                        dMi = (wsp * S[4, n, b] - wnp * S[4, jp, b]) + (wsm * S[4, n, b] - wnm * S[4, jm, b])
-                        a2 = S[0, n, b]
-                        sqr = arn * arn - ain * ain
-                        sqi = arn * ain + ain * arn
-                        l2 = 3.0 * P[_A_LAM2, n, b]
-                        nlr = 0.75 * (sqr * dr + sqi * di) - 0.75 * dBr - 1.5 * a2 * dr - l2 * dr
-                        nli = 0.75 * (sqi * dr - sqr * di) - 0.75 * dBi - 1.5 * a2 * di - l2 * di
-                        mu = P[_A_MU, n, b]
-                        g2r[b] += cl * (sign * nlr - 0.25 * mu * dr - 0.25 * dMr)
-                        g2i[b] += cl * (sign * nli - 0.25 * mu * di - 0.25 * dMi)
-            if wm != 0.0:
-                # F_chi_l_chi_l
+                continue
+            if cl == 0.0 and cnl == 0.0:
+                # F_chi_l_chi_l only (m > alpha)
                 for b in range(W):
                     arn = y[n, b]
                     ain = y[N + n, b]
@@ -250,16 +231,40 @@ def amplitude_rhs(order, y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
                     di = (wsp * ain - wnp * y[N + jp, b]) + (wsm * ain - wnm * y[N + jm, b])
                     g2r[b] += wm * dr
                     g2i[b] += wm * di
-            if cnl != 0.0:
+                continue
+            c3 = 3.0 * cnl
+            nonlinear = cnl != 0.0
+            for b in range(W):
+                arn = y[n, b]
+                ain = y[N + n, b]
+                pr = wsp * arn - wnp * y[jp, b]          # A_n - A_{n+m}
+                pi = wsp * ain - wnp * y[N + jp, b]
+                qr = wsm * arn - wnm * y[jm, b]          # A_n - A_{n-m}
+                qi = wsm * ain - wnm * y[N + jm, b]
+                dr = pr + qr                             # Delta_m{A}
+                di = pi + qi
+                # G1: chi_l Delta_m{A}
+                g1r[b] += cl * dr
+                g1i[b] += cl * di
+                # F_chi_l
+                dBr = (wsp * S[1, n, b] - wnp * S[1, jp, b]) + (wsm * S[1, n, b] - wnm * S[1, jm, b])
+                dBi = (wsp * S[2, n, b] - wnp * S[2, jp, b]) + (wsm * S[2, n, b] - wnm * S[2, jm, b])
+                dMr = (wsp * S[3, n, b] - wnp * S[3, jp, b]) + (wsm * S[3, n, b] - wnm * S[3, jm, b])
+                dMi = (wsp * S[4, n, b] - wnp * S[4, jp, b]) + (wsm * S[4, n, b] - wnm * S[4, jm, b])
+                a2 = S[0, n, b]
+                sqr = arn * arn - ain * ain
+                sqi = arn * ain + ain * arn
+                l2 = 3.0 * P[_A_LAM2, n, b]
+                nlr = 0.75 * (sqr * dr + sqi * di) - 0.75 * dBr - 1.5 * a2 * dr - l2 * dr
+                nli = 0.75 * (sqi * dr - sqr * di) - 0.75 * dBi - 1.5 * a2 * di - l2 * di
+                mu = P[_A_MU, n, b]
+                g2r[b] += cl * (sign * nlr - 0.25 * mu * dr - 0.25 * dMr)
+                g2i[b] += cl * (sign * nli - 0.25 * mu * di - 0.25 * dMi)
+                # F_chi_l_chi_l
+                g2r[b] += wm * dr
+                g2i[b] += wm * di
                 # F_chi_nl
-                c3 = 3.0 * cnl
-                for b in range(W):
-                    arn = y[n, b]
-                    ain = y[N + n, b]
-                    pr = wsp * arn - wnp * y[jp, b]
-                    pi = wsp * ain - wnp * y[N + jp, b]
-                    qr = wsm * arn - wnm * y[jm, b]
-                    qi = wsm * ain - wnm * y[N + jm, b]
+                if nonlinear:
                     p2 = pr * pr + pi * pi
                     q2 = qr * qr + qi * qi
                     g2r[b] += c3 * (pr * p2 + qr * q2)

@@ -166,10 +166,13 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
             resid = float(np.max(np.abs(out.y - stats.y_ref)) / max(np.max(np.abs(out.y)), 1e-300))
         status = out.reason if out.reason in ("diverged", "failed") else (
             "converged" if resid < periodic_tol else "not_converged")
+        complete = stats.j == M
+        nan_site = np.full(chain.N, np.nan)
         return SimulationResult(
             model=model, chain=chain, status=status, message=out.message, t_end=out.t, nfev=out.nfev,
-            n_steps=out.n_steps, wall_s=out.wall_s, settings=settings, max_abs_u=stats.max_abs,
-            harmonics={h: stats.harmonic(h) for h in (1, 3)}, periodicity_residual=resid,
+            n_steps=out.n_steps, wall_s=out.wall_s, settings=settings, max_abs_u=stats.max_abs if complete else nan_site,
+            harmonics={h: stats.harmonic(h) if complete else nan_site + 0j for h in (1, 3)},
+            periodicity_residual=resid,
             t=None if rec is None else rec.t[: rec.filled], y=None if rec is None else rec.Y[: rec.filled])
     M = int(np.floor(periods * samples_per_period)) + 1
     rec = Recorder(eq.n_state, 0.0, dt, M) if store is not False else None

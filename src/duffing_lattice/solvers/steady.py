@@ -7,7 +7,7 @@ the first test passes, by a central difference along dA/dt (two extra evaluation
 
 A run that ends without meeting the criterion is labelled from the recurrence of its late
 trajectory (:func:`classify_late`): ``periodic`` (a limit cycle: the sequence of maxima of
-sum_n |A_n|^2 repeats with some period m <= 8), ``not_converged`` (still settling: the
+sum_n |A_n|^2 repeats with some period m <= 8, to 1 % of its range), ``not_converged`` (still settling: the
 oscillation shrinks), or ``irregular`` (bounded, non-recurring).
 """
 
@@ -50,11 +50,15 @@ class SteadyCriterion:
 
 
 def _local_maxima(s: np.ndarray) -> np.ndarray:
+    """Values of the interior local maxima, refined by a parabola through each peak."""
     i = np.flatnonzero((s[1:-1] > s[:-2]) & (s[1:-1] >= s[2:])) + 1
-    return s[i]
+    y0, y1, y2 = s[i - 1], s[i], s[i + 1]
+    den = y0 - 2.0 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den < 0, y1 - 0.125 * (y2 - y0) ** 2 / den, y1)
 
 
-def classify_late(s: np.ndarray, *, rtol: float = 1e-3, max_period: int = 8) -> str:
+def classify_late(s: np.ndarray, *, rtol: float = 1e-2, max_period: int = 8) -> str:
     """Label a bounded run that did not meet the criterion from a late scalar observable.
 
     Parameters
@@ -62,35 +66,31 @@ def classify_late(s: np.ndarray, *, rtol: float = 1e-3, max_period: int = 8) -> 
     s : ndarray, shape (M,)
         Observable sampled uniformly over the late part of the run (e.g. sum_n |A_n|^2).
     rtol : float
-        Two maxima are "the same" when they differ by less than rtol times the oscillation range.
+        Two maxima are "the same" when they differ by less than rtol times the oscillation
+        range of ``s``; chaotic runs have maxima that differ by a sizeable part of the range.
 
     Returns
     -------
     "periodic", "not_converged" or "irregular".
     """
     s = np.asarray(s, dtype=float)
-    span = float(np.max(s) - np.min(s)) if s.size else 0.0
-    scale = max(float(np.max(np.abs(s))) if s.size else 0.0, 1e-300)
+    if s.size < 8:
+        return "not_converged"
+    span = float(np.max(s) - np.min(s))
+    scale = max(float(np.max(np.abs(s))), 1e-300)
     if span <= 1e-9 * scale:
         return "not_converged"
     peaks = _local_maxima(s)
-    if peaks.size < 2 * max_period + 2:
-        # Too few oscillations to judge recurrence; a monotone drift is still settling.
-        return "not_converged" if peaks.size < 3 else _settling_or_irregular(s, peaks, span, rtol)
+    if peaks.size < 3:
+        return "not_converged"  # a monotone drift or too short a window: still settling
     tol = rtol * span
-    for m in range(1, max_period + 1):
+    for m in range(1, min(max_period, (peaks.size - 1) // 2) + 1):
         if np.max(np.abs(peaks[m:] - peaks[:-m])) < tol:
             return "periodic"
-    return _settling_or_irregular(s, peaks, span, rtol)
-
-
-def _settling_or_irregular(s: np.ndarray, peaks: np.ndarray, span: float, rtol: float) -> str:
-    q = max(len(s) // 4, 2)
-    first, last = np.ptp(s[:q]), np.ptp(s[-q:])
-    if last < 0.5 * first:
-        return "not_converged"
-    # Maxima converging monotonically to a cycle also count as settling.
+    q = max(s.size // 4, 2)
+    if np.ptp(s[-q:]) < 0.5 * np.ptp(s[:q]):
+        return "not_converged"  # the oscillation is dying out
     d = np.diff(peaks)
     if d.size >= 4 and (np.all(d <= 0) or np.all(d >= 0)):
-        return "not_converged"
+        return "not_converged"  # maxima creeping monotonically towards a cycle
     return "irregular"

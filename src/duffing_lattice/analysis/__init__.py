@@ -1,0 +1,1 @@
+"""Analysis: steady-state labels, amplitudes and harmonics, localization, statistics, the 1-DOF response."""

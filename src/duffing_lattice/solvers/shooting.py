@@ -1,0 +1,106 @@
+"""Exact steady states without waiting for transients to die.
+
+* :func:`solve_amplitude`: Newton on G(A) = 0, the stationary rotating-frame amplitude equation.
+* :func:`periodic_orbit`: Newton shooting on the period map of the full lattice over one forcing
+  period T = 2 pi / Theta, with the variational equations for the monodromy matrix; its Floquet
+  multipliers are the eigenvalues of that matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import root
+
+from ..equations.amplitude import AmplitudeEquation
+from ..equations.lattice import Lattice
+from ..equations.state import join_complex, split_complex
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    x: np.ndarray
+    converged: bool
+    residual: float
+    iterations: int
+    message: str
+
+
+def solve_amplitude(eq: AmplitudeEquation, A_guess: np.ndarray, *, tol: float = 1e-13) -> NewtonResult:
+    """Solve G(A) = 0 (the stationary Eq. "soliton") from a nearby guess; A complex (N,)."""
+    fun = lambda y: split_complex(eq.G(join_complex(y)))  # noqa: E731
+    sol = root(fun, split_complex(np.asarray(A_guess, dtype=complex)), method="hybr", tol=tol)
+    res = float(np.max(np.abs(fun(sol.x))))
+    return NewtonResult(x=join_complex(sol.x), converged=bool(sol.success) or res < 1e-12,
+                        residual=res, iterations=int(sol.nfev), message=str(sol.message))
+
+
+def complex_step_jacobian(fun, t: float, y: np.ndarray, h: float = 1e-30) -> np.ndarray:
+    """Exact Jacobian of an analytic rhs (the lattice is polynomial in y) in one batched call."""
+    n = y.size
+    Y = y[:, None] + 1j * h * np.eye(n)
+    return fun(t, Y).imag / h
+
+
+def period_map(eq: Lattice, y0: np.ndarray, *, rtol: float = 1e-12, atol: float = 1e-14,
+               monodromy: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """State after one forcing period from y0 and, optionally, the monodromy matrix dy(T)/dy0."""
+    n = y0.size
+    T = 2.0 * np.pi / eq.chain.Theta
+    if not monodromy:
+        sol = solve_ivp(eq.rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol)
+        return sol.y[:, -1], None
+
+    def aug(t, z):
+        y = z[:n]
+        Phi = z[n:].reshape(n, n)
+        J = complex_step_jacobian(eq.rhs, t, y)
+        return np.concatenate([eq.rhs(t, y), (J @ Phi).ravel()])
+
+    z0 = np.concatenate([y0, np.eye(n).ravel()])
+    sol = solve_ivp(aug, (0.0, T), z0, method="DOP853", rtol=rtol, atol=atol)
+    z = sol.y[:, -1]
+    return z[:n], z[n:].reshape(n, n)
+
+
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    y0: np.ndarray                 # state at t = 0 (phase of the forcing cos(Theta t))
+    floquet: np.ndarray            # multipliers, eigenvalues of the monodromy matrix
+    converged: bool
+    residual: float
+    iterations: int
+
+    @property
+    def stable(self) -> bool:
+        return bool(np.all(np.abs(self.floquet) < 1.0))
+
+
+def periodic_orbit(eq: Lattice, y_guess: np.ndarray, *, tol: float = 1e-11, max_iter: int = 20,
+                   rtol: float = 1e-12, atol: float = 1e-14) -> PeriodicOrbit:
+    """Newton shooting for y0 with P(y0) = y0, P the period map over T = 2 pi / Theta."""
+    y = np.array(y_guess, dtype=float)
+    scale = max(np.max(np.abs(y)), 1.0)
+    res = np.inf
+    M = np.eye(y.size)
+    for it in range(1, max_iter + 1):
+        yT, M = period_map(eq, y, rtol=rtol, atol=atol)
+        r = yT - y
+        res = float(np.max(np.abs(r)) / scale)
+        if res < tol:
+            return PeriodicOrbit(y, np.linalg.eigvals(M), True, res, it)
+        y = y - np.linalg.solve(M - np.eye(y.size), r)
+    return PeriodicOrbit(y, np.linalg.eigvals(M), False, res, max_iter)
+
+
+def orbit_harmonics(eq: Lattice, y0: np.ndarray, harmonics=(1, 3), samples: int = 4096,
+                    rtol: float = 1e-12, atol: float = 1e-14) -> dict[int, np.ndarray]:
+    """Complex harmonics c_h of u_n on one period of an orbit, u_n ~ sum_h Re(c_h e^{i h Theta t})."""
+    Theta = eq.chain.Theta
+    T = 2.0 * np.pi / Theta
+    t = np.arange(samples) * (T / samples)
+    sol = solve_ivp(eq.rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=t)
+    u = sol.y[: eq.chain.N]
+    return {h: 2.0 * (u @ np.exp(-1j * h * Theta * t)) / samples for h in harmonics}

@@ -1,0 +1,232 @@
+"""The fast path against the numpy/scipy reference: kernels, DOP853 steps, observables, batching."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import DOP853, solve_ivp
+
+from duffing_lattice import Chain, ParameterError, preset
+from duffing_lattice.equations.amplitude import make_equation
+from duffing_lattice.equations.kernels import rhs_batch
+from duffing_lattice.solvers.batched import (CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES,
+                                             integrate_batch)
+
+RTOL, ATOL = 1e-6, 1e-8
+
+
+def random_chains(rng, B, N, alpha, boundary, sign, nonlinear=True, Theta=0.336):
+    chi_l = tuple(rng.uniform(0.3, 3.0, alpha))
+    chi_nl = tuple(rng.uniform(0.1, 1.0, alpha)) if nonlinear else ()
+    return [Chain(zeta_eps=rng.uniform(0.1, 0.5, N), mu=rng.uniform(-6.0, 1.0, N), K=rng.uniform(0.5, 2.0, N),
+                  chi_l=chi_l, chi_nl=chi_nl, sign=sign, eps=0.01, Theta=Theta, boundary=boundary)
+            for _ in range(B)]
+
+
+# --- kernels -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("model", ["lattice", "order1", "order2"])
+@pytest.mark.parametrize("boundary", ["fixed", "free", "periodic"])
+@pytest.mark.parametrize("alpha", [1, 2, 3])
+def test_kernel_equals_numpy_rhs(model, boundary, alpha):
+    rng = np.random.default_rng([alpha, len(boundary), len(model)])
+    for N, sign in ((alpha + 1, 1), (2 * alpha + 1, -1), (11, 1)):   # 2 alpha >= N included
+        chains = random_chains(rng, 6, N, alpha, boundary, sign)
+        Y = rng.normal(scale=1.5, size=(6, 2 * N))
+        t = rng.uniform(0.0, 200.0, 6)
+        got = rhs_batch(model, chains, t, Y)
+        want = np.array([make_equation(c, model).rhs(t[b], Y[b]) for b, c in enumerate(chains)])
+        assert np.max(np.abs(got - want)) <= 1e-13 * np.max(np.abs(want))
+        # each row is exact whatever the other rows: evaluate one lane alone
+        one = rhs_batch(model, chains[3:4], t[3:4], Y[3:4])
+        assert np.array_equal(one[0], got[3])
+
+
+# --- the same steps as scipy's DOP853 ------------------------------------------------------------
+def scipy_run(model, chain, y0, t_end, **kw):
+    eq = make_equation(chain, model)
+    return solve_ivp(eq.rhs, (0.0, t_end), y0, method="DOP853", rtol=RTOL, atol=ATOL, **kw)
+
+
+@pytest.mark.parametrize("case", ["paper", "nonlinear-free", "periodic-softening"])
+def test_lattice_takes_scipys_steps(case):
+    c = preset("paper-hardening")
+    if case == "nonlinear-free":
+        c = c.replace(chi_nl=(0.5, 0.2, 0.1), boundary="free")
+    elif case == "periodic-softening":
+        c = c.replace(sign=-1, Theta=0.312, boundary="periodic")
+    T = 2 * np.pi / c.Theta
+    t_end = 30 * T
+    r = integrate_batch("lattice", [c], "rest", t_end, workers=1)
+    s = scipy_run("lattice", c, np.zeros(2 * c.N), t_end)
+    assert r.status[0] == NOT_CONVERGED and r.t[0] == t_end
+    assert r.nfev[0] == s.nfev
+    assert r.n_accepted[0] == len(s.t) - 1
+    assert r.nfev[0] == 2 + 12 * (r.n_accepted[0] + r.n_rejected[0])
+    assert np.max(np.abs(r.y[0] - s.y[:, -1])) <= 1e-10 * np.max(np.abs(s.y[:, -1]))
+
+
+@pytest.mark.parametrize("model", ["order1", "order2"])
+def test_amplitude_takes_scipys_steps(model):
+    rng = np.random.default_rng(7)
+    c = random_chains(rng, 1, 15, 3, "fixed", 1)[0]
+    y0 = make_equation(c, model).initial_state("rest") + rng.normal(scale=0.05, size=30)
+    r = integrate_batch(model, [c], y0, 4000.0, workers=1)
+    s = scipy_run(model, c, y0, 4000.0)
+    assert r.status[0] == NOT_CONVERGED
+    assert r.nfev[0] == s.nfev
+    assert r.n_accepted[0] == len(s.t) - 1
+    assert np.max(np.abs(r.y[0] - s.y[:, -1])) <= 1e-10 * np.max(np.abs(s.y[:, -1]))
+
+
+def test_window_record_and_samples_match_scipy_dense_output():
+    c = preset("paper-hardening").replace(N=21, mu=np.where(np.arange(21) == 10, -5.0, 0.0))
+    T = 2 * np.pi / c.Theta
+    t_end = 12 * T
+    M = 4 * 40
+    dt = T / 40
+    t_start = t_end - (M - 1) * dt - 0.3 * dt
+    t_rec = t_end - T
+    t_eval = np.linspace(0.0, t_end, 7)
+    r = integrate_batch("lattice", [c], "rest", t_end, window=(t_start, dt, M), harmonics=(1, 3),
+                        t_record=t_rec, t_eval=t_eval, workers=1)
+    tj = t_start + np.arange(M) * dt
+    times = np.union1d(np.union1d(tj, [t_rec]), t_eval)
+    s = scipy_run("lattice", c, np.zeros(2 * c.N), t_end, t_eval=times)
+    # same evaluations: 12 per step + 3 in each step holding a requested time
+    assert r.nfev[0] == s.nfev
+    assert r.n_window[0] == M
+    u = s.y[: c.N, np.searchsorted(times, tj)]
+    scale = np.max(np.abs(u))
+    assert np.max(np.abs(r.max_abs[0] - np.max(np.abs(u), axis=1))) <= 1e-10 * scale
+    for h in (1, 3):
+        S = u @ np.exp(-1j * h * c.Theta * tj)
+        assert np.max(np.abs(r.harmonic_sums[h][0] - S)) <= 1e-10 * M * scale
+        assert np.allclose(r.harmonic(h)[0], 2 * S / M, rtol=0, atol=1e-10 * scale)
+    yrec = s.y[:, np.searchsorted(times, t_rec)]
+    assert np.max(np.abs(r.y_record[0] - yrec)) <= 1e-10 * np.max(np.abs(yrec))
+    ys = s.y[:, np.searchsorted(times, t_eval)].T
+    assert np.max(np.abs(r.samples[0] - ys)) <= 1e-10 * np.max(np.abs(ys))
+    # the harmonic at Theta is the forced response 2 Lambda (Eq. "solu_u0"), to O(eps)
+    for n in (0, 5, 20):
+        assert abs(abs(r.harmonic(1)[0][n]) - 2 * abs(c.Lambda[n])) < 0.1 * 2 * abs(c.Lambda[n])
+
+
+# --- steady state (Eq. "critério de regime permanente") ----------------------------------------
+def reference_steady_run(model, chain, y0, t_end, tol1=1e-7, tol2=1e-8):
+    """scipy's DOP853 stepped by hand with the same stop test as the fast path."""
+    eq = make_equation(chain, model)
+    N = chain.N
+    solver = DOP853(eq.rhs, 0.0, y0, t_end, rtol=RTOL, atol=ATOL)
+    extra = 0
+    while solver.status == "running":
+        solver.step()
+        f = solver.f
+        if np.max(np.abs(f[:N] + 1j * f[N:])) < tol1:
+            extra += 2
+            d = 6.0554544523933395e-06 * max(1.0, np.max(np.abs(solver.y))) / np.max(np.abs(f))
+            g = (eq.rhs(0.0, solver.y + d * f) - eq.rhs(0.0, solver.y - d * f)) / (2 * d)
+            if np.max(np.abs(g[:N] + 1j * g[N:])) < tol2:
+                return solver.t, solver.y, solver.nfev + extra, "converged"
+    return solver.t, solver.y, solver.nfev + extra, solver.status
+
+
+@pytest.mark.parametrize("model", ["order1", "order2"])
+def test_steady_state_stop_matches_reference(model):
+    c = preset("paper-hardening").replace(N=21, mu=np.where(np.arange(21) == 10, -5.0, 0.0))
+    y0 = make_equation(c, model).initial_state("rest")
+    r = integrate_batch(model, [c], "rest", 1e6, steady=True, workers=1)
+    t, y, nfev, st = reference_steady_run(model, c, y0, 1e6)
+    assert st == "converged" and r.status_names[0] == "converged"
+    assert r.t[0] == pytest.approx(t, rel=1e-8)
+    assert r.nfev[0] == nfev
+    assert np.max(np.abs(r.y[0] - y)) <= 1e-9 * np.max(np.abs(y))
+    f = make_equation(c, model).rhs(0.0, r.y[0])
+    assert np.max(np.hypot(f[:21], f[21:])) < 1e-7
+    # localized at the impurity (negative disorder at the centre)
+    A = np.hypot(r.y[0][:21], r.y[0][21:])
+    assert np.argmax(A) == 10
+
+
+# --- batching: bitwise independent of batch size, order, lanes and workers ----------------------
+@pytest.mark.parametrize("model", ["lattice", "order2"])
+def test_results_independent_of_batching(model):
+    rng = np.random.default_rng(3)
+    N = 13
+    chains = random_chains(rng, 11, N, 2, "fixed", 1, nonlinear=False)
+    if model == "lattice":
+        y0 = rng.normal(scale=0.3, size=(11, 2 * N))
+        T = 2 * np.pi / chains[0].Theta
+        kw = dict(t_end=15 * T, window=(10 * T, T / 16, 80), t_record=14 * T)
+    else:
+        y0 = np.array([make_equation(c, model).initial_state("rest") for c in chains])
+        y0 += rng.normal(scale=0.2, size=y0.shape)
+        kw = dict(t_end=2e5, steady=True)
+    base = integrate_batch(model, chains, y0, workers=1, lanes=8, **kw)
+    perm = rng.permutation(11)
+    runs = [
+        (np.arange(11), integrate_batch(model, chains, y0, workers=2, lanes=3, **kw)),
+        (perm, integrate_batch(model, [chains[i] for i in perm], y0[perm], workers=2, lanes=8, **kw)),
+        (np.array([4]), integrate_batch(model, [chains[4]], y0[4:5], workers=1, lanes=1, **kw)),
+        (np.arange(2, 9), integrate_batch(model, chains[2:9], y0[2:9], workers=1, lanes=16, **kw)),
+    ]
+    fields = ["status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "y_record", "n_window"]
+    for idx, r in runs:
+        for name in fields:
+            a, b = getattr(base, name), getattr(r, name)
+            if a is None:
+                assert b is None
+                continue
+            assert np.array_equal(a[idx], b, equal_nan=True), name
+        if model == "lattice":
+            for h in (1, 3):
+                assert np.array_equal(base.harmonic_sums[h][idx], r.harmonic_sums[h])
+    if model == "order2":
+        assert np.all(base.status == CONVERGED)
+        assert len(set(base.nfev.tolist())) > 1          # lanes really finished at different times
+
+
+# --- termination ---------------------------------------------------------------------------------
+def test_diverged_failed_and_max_steps():
+    c = preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    T = 2 * np.pi / c.Theta
+    r = integrate_batch("lattice", [c, c], "rest", 50 * T, bound=0.5, workers=1)
+    assert list(r.status_names) == ["diverged", "diverged"]
+    assert 0 < r.t[0] < 50 * T and np.max(np.abs(r.y[0])) > 0.5
+    r = integrate_batch("lattice", [c], "rest", 50 * T, max_steps=5, workers=1)
+    assert r.status[0] == FAILED and r.n_accepted[0] == 5
+    # softening escape (u -> infinity in finite time): scipy stops with "Required step size is
+    # less than spacing between numbers" at the same time and evaluation count
+    soft = c.replace(sign=-1, Theta=0.312, K=3.0)
+    r = integrate_batch("lattice", [soft], "rest", 500.0, bound=np.inf, workers=1)
+    s = scipy_run("lattice", soft, np.zeros(18), 500.0)
+    assert s.status == -1 and "step size" in s.message
+    assert r.status_names[0] == "failed"
+    assert r.nfev[0] == s.nfev and r.t[0] == pytest.approx(s.t[-1], rel=1e-10)
+    r = integrate_batch("lattice", [soft], "rest", 500.0, bound=10.0, workers=1)
+    assert r.status[0] == DIVERGED and r.t[0] < s.t[-1] and np.max(np.abs(r.y[0])) > 10.0
+
+
+# --- validation ----------------------------------------------------------------------------------
+def test_bad_input_is_reported():
+    c = preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    with pytest.raises(ParameterError, match="Theta: must be the same"):
+        integrate_batch("lattice", [c, c.replace(Theta=0.3)], "rest", 10.0)
+    with pytest.raises(ParameterError, match="boundary: must be the same"):
+        integrate_batch("order2", [c, c.replace(boundary="free")], "rest", 10.0)
+    with pytest.raises(ParameterError, match="did you mean 'order2'"):
+        integrate_batch("ordr2", [c], "rest", 10.0)
+    with pytest.raises(ParameterError, match="steady"):
+        integrate_batch("lattice", [c], "rest", 10.0, steady=True)
+    with pytest.raises(ParameterError, match="window"):
+        integrate_batch("order2", [c], "rest", 10.0, window=(0.0, 1.0, 5))
+    with pytest.raises(ParameterError, match="window"):
+        integrate_batch("lattice", [c], "rest", 10.0, window=(5.0, 1.0, 20))
+    with pytest.raises(ParameterError, match=r"y0: must have shape \(B, 2N\)"):
+        integrate_batch("lattice", [c, c], np.zeros((3, 18)), 10.0)
+    with pytest.raises(ParameterError, match="t_end"):
+        integrate_batch("lattice", [c], "rest", -1.0)
+    with pytest.raises(ParameterError, match="rtol") as e:
+        integrate_batch("lattice", [c], "rest", 10.0, rtol=0.0, atol=-1.0)
+    assert {p[0] for p in e.value.problems} == {"rtol", "atol"}
+    with pytest.raises(ParameterError, match="t_record"):
+        integrate_batch("lattice", [c], "rest", 10.0, t_record=20.0)
