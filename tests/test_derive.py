@@ -309,7 +309,7 @@ def _lattice_harmonic3(chain, B_guess):
 
     y = np.concatenate([2 * chain.Lambda + 2 * B_guess.real, -6 * chain.Theta * B_guess.imag])
     sol = root(lambda y0: pmap(y0).y[:, -1] - y0, y, method="hybr", tol=1e-12)
-    assert sol.success
+    assert np.abs(pmap(sol.x).y[:, -1] - sol.x).max() < 1e-10
     m = 512
     t = np.arange(m) * (T / m)
     u = pmap(sol.x, t_eval=t).y[: chain.N]
@@ -321,18 +321,21 @@ def _stationary(G, A0):
 
     from duffing_lattice.equations.state import join_complex, split_complex
 
-    sol = root(lambda y: split_complex(G(join_complex(y))), split_complex(A0), method="hybr", tol=1e-14)
-    assert sol.success
+    fun = lambda y: split_complex(G(join_complex(y)))  # noqa: E731
+    sol = root(fun, split_complex(A0), method="hybr", tol=1e-14)
+    assert np.abs(fun(sol.x)).max() < 1e-15
     return join_complex(sol.x)
 
 
-def test_fixed_ends_against_lattice_error_orders():
-    # the paper's default boundary (fixed ends) with uniform K: halving eps divides the error of
-    # the derived order-2 steady state by ~4 (O(eps^2)) and that of the printed one by ~2 (O(eps))
+@pytest.mark.parametrize("boundary, K", [("fixed", 1.4), ("periodic", (1.8, 0.7, 1.4, 0.5, 1.2))])
+def test_against_lattice_error_orders(boundary, K):
+    # fixed ends (the paper's default) with uniform K, and site-dependent K: halving eps divides
+    # the error of the derived order-2 steady state by ~4 (O(eps^2)) and that of the printed
+    # one by only ~2 (O(eps)); sigma = -2 fixed, Theta = (1 + eps sigma)/3
     errs = {}
     for eps in (0.01, 0.005):
-        c = dl.Chain(zeta_eps=0.3, mu=0.0, K=1.4, N=5, chi_l=(2.5, 0.6), chi_nl=(1.0, 0.5), sign=1, eps=eps,
-                     Theta=(1.0 - 2.0 * eps) / 3.0, boundary="fixed")
+        c = dl.Chain(zeta_eps=0.3, mu=0.0, K=K, N=5, chi_l=(2.5, 0.6), chi_nl=(1.0, 0.5), sign=1, eps=eps,
+                     Theta=(1.0 - 2.0 * eps) / 3.0, boundary=boundary)
         args = (c.Lambda, c.mu, c.zeta_eps, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
         paper = am.AmplitudeEquation(c, order=2).G
         derived = lambda A: eps * gen.G1_derived(A, *args) + eps**2 * gen.G2_derived(A, *args)  # noqa: E731
@@ -341,6 +344,7 @@ def test_fixed_ends_against_lattice_error_orders():
         B = _lattice_harmonic3(c, A_der)
         errs[eps] = (np.abs(A_paper - B).max(), np.abs(A_der - B).max())
     (p1, d1), (p2, d2) = errs[0.01], errs[0.005]
+    print(f"{boundary}: max|A - A_lattice| paper {p1:.3e} -> {p2:.3e}, derived {d1:.3e} -> {d2:.3e}")
     assert 3.3 < d1 / d2 < 4.5
     assert p1 / p2 < 2.3
     assert d2 < p2 / 3

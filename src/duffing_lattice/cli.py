@@ -187,6 +187,33 @@ def _report(payload: dict[str, Any], chain, as_json: bool) -> None:
 
 
 @app.command()
+@_guard
+def demo(out: Path = typer.Option(Path("results"), "--out", help="folder for the result stores")) -> None:
+    """Both paper presets: lattice from rest (paper protocol) and the order-1 / order-2 steady states."""
+    from .solvers.run import simulate as run_simulate, steady_state
+    from .store import result_dataset, write_zarr
+    written = []
+    for name in ("paper-hardening", "paper-softening"):
+        case = preset_case(name)
+        chain = case_to_chain(case)
+        typer.echo(f"== {name}: {chain!r}")
+        lat = run_simulate(chain, "lattice")
+        written.append(write_zarr(result_dataset(lat, {"case": case, "model": "lattice"}),
+                                  out / f"{name}-lattice.zarr"))
+        typer.echo(f"lattice ({lat.status}, {lat.wall_s:.1f} s)")
+        typer.echo("  " + _summary(lat.max_abs_u, chain, "max|u_n|"))
+        typer.echo("  " + _summary(np.abs(lat.harmonics[3]) / 2, chain, "|u_n at 3 Theta|/2"))
+        for model in ("order1", "order2"):
+            ss = steady_state(chain, model)
+            written.append(write_zarr(result_dataset(ss, {"case": case, "model": model}),
+                                      out / f"{name}-{model}.zarr"))
+            typer.echo(f"{model} ({ss.status} at t = {ss.t_end:.0f}, {ss.wall_s:.2f} s)")
+            typer.echo("  " + _summary(ss.A_abs, chain, "|A_n|"))
+            typer.echo("  " + _summary(ss.u_amplitude, chain, "u amplitude"))
+    typer.echo(f"results: {len(written)} Zarr stores in {out.resolve()}/")
+
+
+@app.command()
 def presets() -> None:
     """List the named cases."""
     for name, over in PRESETS.items():

@@ -136,8 +136,7 @@ def missing_expressions(alpha: int) -> dict:
 
     In the uniform case (and periodic ends or the bulk of the chain) every one of these is 0.
     """
-    L, z = site("Lam"), site("zeta")
-    A, Ab, B = site("A"), site("Ab"), _B()
+    L, z, B = site("Lam"), site("zeta"), _B()
     u1 = sp.Add(*[chi_l(k) * delta(L, k) for k in range(1, alpha + 1)]) / (Theta**2 - 1)
     Fl, Fnl = [], []
     for k in range(1, alpha + 1):
@@ -148,7 +147,6 @@ def missing_expressions(alpha: int) -> dict:
         for sd in (1, -1):
             DL, DB = L - site("Lam", sd * k), B - _B(sd * k)
             Fnl.append(chi_nl(k) * (6 * DL**2 * DB + DL**3))
-    del A, Ab
     return {"u1 e^{i Theta T0}": u1, "F_chi_l": sp.Add(*Fl), "F_chi_nl": sp.Add(*Fnl)}
 
 
@@ -413,7 +411,7 @@ def check_terms(order: int = 2, alpha: int = 2, seed: int = 0) -> list[Row]:
     return rows
 
 
-def format_table(rows: list[Row], width: int = 70) -> str:
+def format_table(rows: list[Row]) -> str:
     """Plain-text table of :func:`check_terms` rows."""
     lines = [f"{'term':58s} {'verdict':8s} {'max rel diff':>12s}"]
     for r in rows:
@@ -434,3 +432,16 @@ if __name__ == "__main__":  # pragma: no cover
     print("\nmissing terms:")
     for k, v in missing_terms().items():
         print(f"  {k}: {v}")
+
+
+def bond_form_text(alpha: int = 2) -> dict:
+    """The derived G2 in the boundary-correct bond form, as text.
+
+    ``G2 = local + sum_k chi_l^(k) sum_{+-} lin + sum_k chi_nl^(k) sum_{+-} nl`` with, for each
+    bond, dX = X_n - X_{n+-k} (``neighbour_difference``) and P = G1 + 2 sigma A.
+    """
+    d = en.derivation(alpha)
+    bf = en.bond_form(d.G2_bond, alpha)
+    st = [en.PLAIN[x] for x in ("B", "Bb", "dB", "dBb", "dP", "dLam")]
+    return {"local": str(en.tidy(bf.local, st)), "chi_l bond": str(en.tidy(bf.lin, st)),
+            "chi_nl bond": str(en.tidy(bf.nl, st))}

@@ -567,7 +567,8 @@ missing bond gives 0; periodic). P = G1 + 2 sigma A is the field of the O(eps) s
 (dA_m/dT1 = i e^{i sigma T1} P_m / 2 in the non-rotating frame), so Delta_k{P} carries the
 T1 derivative of the neighbours.
 
-Arguments: A complex, shape (N,) or (N, B); Lam, mu, zeta per-site arrays of shape (N,) (or
+Arguments: A complex, shape (N,) or (N, B); Lam (Lambda_n), mu (mu(n)), zeta (zeta_eps, as
+``Chain.zeta_eps``) per-site arrays of shape (N,) (or
 broadcastable to A, e.g. (N, 1)), or scalars; chi_l, chi_nl sequences (k = 1..alpha); Theta,
 sigma floats; sign +1 / -1; boundary "fixed" / "free" / "periodic".
 """
@@ -620,7 +621,6 @@ def G2_derived(A, Lam, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     B, Bb = A, A.conj()
     P = P_field(A, Lam, mu, zeta, chi_l, Theta, sigma, sign, boundary)
-    Pb = P.conj()
     out = np.zeros_like(A)
 {G2_local}
     for k, chi in enumerate(chi_l, start=1):
@@ -659,9 +659,10 @@ def generated_source(alpha: int = 2) -> str:
     st = [PLAIN[x] for x in ("B", "Bb", "P", "Pb", "dB", "dBb", "dP", "dPb", "dLam")]
     # the local part at order 2 must not involve P (it was eliminated); the local P part of
     # the chi_l bond terms is allowed only through dP.
-    for name, ex in (("G2 local", g2.local), ("G2 chi_nl", g2.nl)):
-        if ex.has(PLAIN["P"]) or ex.has(PLAIN["Pb"]) or ex.has(PLAIN["dP"]):
-            raise AssertionError(f"{name} depends on P")
+    for name, ex in (("G2 local", g2.local), ("G2 chi_nl", g2.nl), ("G2 chi_l", g2.lin)):
+        bad = [PLAIN[x] for x in ("P", "Pb", "dPb")] + ([] if name == "G2 chi_l" else [PLAIN["dP"]])
+        if any(ex.has(x) for x in bad):
+            raise AssertionError(f"{name} depends on P beyond the bond differences D{{P}}")
     text = _HEADER
     text = text.replace("{alpha}", str(alpha))
     text = text.replace("{P_local}", "\n".join(_collected_code(pf.local, st, "    ", "out")))

@@ -10,7 +10,8 @@ missing bond gives 0; periodic). P = G1 + 2 sigma A is the field of the O(eps) s
 (dA_m/dT1 = i e^{i sigma T1} P_m / 2 in the non-rotating frame), so Delta_k{P} carries the
 T1 derivative of the neighbours.
 
-Arguments: A complex, shape (N,) or (N, B); Lam, mu, zeta per-site arrays of shape (N,) (or
+Arguments: A complex, shape (N,) or (N, B); Lam (Lambda_n), mu (mu(n)), zeta (zeta_eps, as
+``Chain.zeta_eps``) per-site arrays of shape (N,) (or
 broadcastable to A, e.g. (N, 1)), or scalars; chi_l, chi_nl sequences (k = 1..alpha); Theta,
 sigma floats; sign +1 / -1; boundary "fixed" / "free" / "periodic".
 """
@@ -69,7 +70,6 @@ def G2_derived(A, Lam, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     B, Bb = A, A.conj()
     P = P_field(A, Lam, mu, zeta, chi_l, Theta, sigma, sign, boundary)
-    Pb = P.conj()
     out = np.zeros_like(A)
     # 1
     out = out + (-(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 2*1j*Theta**2*sign*zeta - 24*1j*Theta*sign*zeta - 13*mu*sign - 2*sigma*sign + 2*1j*sign*zeta)/((Theta - 1)*(Theta + 1)))
