@@ -15,7 +15,8 @@ table to benchmarks/results.md).
 
 Usage::
 
-    python benchmarks/bench_fast.py [--repeats 3] [--samples 128] [--scipy-samples 16] [--quick] [--append]
+    python benchmarks/bench_fast.py [--repeats 3] [--samples 128] [--scipy-samples 16] [--terms derived]
+                                    [--quick] [--append]
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from scipy.integrate import DOP853, solve_ivp
 from duffing_lattice import preset
 from duffing_lattice.equations.amplitude import make_equation
 from duffing_lattice.solvers.batched import integrate_batch
+from duffing_lattice.solvers.steady import SteadyCriterion
 
 RTOL, ATOL = 1e-6, 1e-8
 HERE = Path(__file__).resolve().parent
@@ -65,10 +67,16 @@ def bench_lattice(repeats, periods):
     dev = np.max(np.abs(r.y[0] - s.y[:, -1])) / np.max(np.abs(s.y[:, -1]))
     rows.append(("(a) lattice N=41, 500 periods", "scipy DOP853 (numpy rhs)", t_dop, s.nfev, ""))
     rows.append(("", "scipy LSODA (numpy rhs)", t_lsoda, sl.nfev, ""))
+    # How sensitive is this run to rounding? scipy itself from y0 perturbed by 1e-15.
+    y0p = y0.copy()
+    y0p[c.N:] = 1e-15 * np.random.default_rng(0).normal(size=c.N)
+    sp = solve_ivp(eq.rhs, (0, t_end), y0p, method="DOP853", rtol=RTOL, atol=ATOL)
+    dev_p = np.max(np.abs(sp.y[:, -1] - s.y[:, -1])) / np.max(np.abs(s.y[:, -1]))
     rows.append(("", "fast, 1 trajectory", t_fast, int(r.nfev[0]),
                  f"x{t_dop / t_fast:.1f} vs DOP853, x{t_lsoda / t_fast:.1f} vs LSODA; "
-                 f"same nfev: {int(r.nfev[0]) == s.nfev}; |dy|/|y| = {dev:.1e}"))
-    B = 32
+                 f"vs scipy DOP853: nfev {int(r.nfev[0]) - s.nfev:+d}, |dy|/|y| = {dev:.1e} "
+                 f"(scipy from y0 + 1e-15: nfev {sp.nfev - s.nfev:+d}, |dy|/|y| = {dev_p:.1e})"))
+    B = 64
     t_b1, rb = median_time(lambda: integrate_batch("lattice", [c] * B, "rest", t_end, workers=1), repeats)
     t_b2, _ = median_time(lambda: integrate_batch("lattice", [c] * B, "rest", t_end, workers=2), repeats)
     rows.append(("", f"fast, batch of {B}, 1 worker (per traj.)", t_b1 / B, int(rb.nfev[0]),
@@ -91,40 +99,38 @@ def mc_chains(B, delta=0.01, seed=0):
     return out
 
 
-def scipy_steady(eq, y0, t_end, tol1=1e-7, tol2=1e-8):
-    """scipy DOP853 stepped by hand with the fast path's stop test (as solvers.reference does)."""
-    N = eq.chain.N
+def scipy_steady(eq, y0, t_end):
+    """scipy DOP853 stepped by hand, stopped by the reference path's SteadyCriterion."""
+    crit = SteadyCriterion()
     solver = DOP853(eq.rhs, 0.0, y0, t_end, rtol=RTOL, atol=ATOL)
     while solver.status == "running":
         solver.step()
-        f = solver.f
-        if np.max(np.abs(f[:N] + 1j * f[N:])) < tol1:
-            d = 6.0554544523933395e-06 * max(1.0, np.max(np.abs(solver.y))) / np.max(np.abs(f))
-            g = (eq.rhs(0.0, solver.y + d * f) - eq.rhs(0.0, solver.y - d * f)) / (2 * d)
-            if np.max(np.abs(g[:N] + 1j * g[N:])) < tol2:
-                return solver.t, solver.y, "converged"
+        if crit.met(eq.rhs, solver.t, solver.y, solver.f)[0]:
+            return solver.t, solver.y, "converged"
     return solver.t, solver.y, solver.status
 
 
-def bench_order2(repeats, B, n_scipy):
+def bench_order2(repeats, B, n_scipy, terms):
     chains = mc_chains(B)
     t_end = 1e6
-    integrate_batch("order2", chains[:1], "rest", 1.0, workers=1)
+    integrate_batch("order2", chains[:1], "rest", 1.0, workers=1, terms=terms)
     per = []
     res = []
     for c in chains[:n_scipy]:
-        eq = make_equation(c, "order2")
+        eq = make_equation(c, "order2", terms)
         y0 = eq.initial_state("rest")
         t, out = median_time(lambda: scipy_steady(eq, y0, t_end), 1)
         per.append(t)
         res.append(out)
     t_sc = statistics.median(per)
-    t1, r = median_time(lambda: integrate_batch("order2", chains, "rest", t_end, steady=True, workers=1), repeats)
-    t2, _ = median_time(lambda: integrate_batch("order2", chains, "rest", t_end, steady=True, workers=2), repeats)
+    t1, r = median_time(lambda: integrate_batch("order2", chains, "rest", t_end, steady=True, workers=1,
+                                                terms=terms), repeats)
+    t2, _ = median_time(lambda: integrate_batch("order2", chains, "rest", t_end, steady=True, workers=2,
+                                                terms=terms), repeats)
     dev = max(np.max(np.abs(r.y[i] - res[i][1])) / np.max(np.abs(res[i][1])) for i in range(n_scipy))
     same = all(r.status_names[i] == res[i][2] for i in range(n_scipy))
     conv = int(np.sum(r.status == 0))
-    rows = [(f"(b) order 2, N=41, rest -> steady, {B} MC samples (delta 1 %)",
+    rows = [(f"(b) order 2 ({terms} terms), N=41, rest -> steady, {B} MC samples (delta 1 %)",
              f"scipy DOP853 (numpy rhs), median of {n_scipy} samples", t_sc, "", ""),
             ("", "fast, 1 worker (per sample)", t1 / B, int(np.median(r.nfev)),
              f"x{t_sc / (t1 / B):.0f}; {conv}/{B} converged; same status: {same}; max |dA|/|A| = {dev:.1e}"),
@@ -138,11 +144,13 @@ t = time.perf_counter()
 import numpy as np
 from duffing_lattice import preset
 from duffing_lattice.solvers.batched import integrate_batch
+from duffing_lattice.solvers.steady import SteadyCriterion
 t_imp = time.perf_counter() - t
 c = preset("paper-hardening").replace(N=5, mu=0.0)
 t = time.perf_counter()
 integrate_batch("lattice", [c], "rest", 1.0, workers=1)
-integrate_batch("order2", [c], "rest", 1.0, steady=True, workers=1)
+integrate_batch("order2", [c], "rest", 1.0, steady=True, workers=1, terms="paper")
+integrate_batch("order2", [c], "rest", 1.0, steady=True, workers=1, terms="derived")
 print(t_imp, time.perf_counter() - t)
 """
 
@@ -174,16 +182,19 @@ def main(argv=None):
     p.add_argument("--samples", type=int, default=128, help="Monte Carlo samples for (b), 64-256")
     p.add_argument("--scipy-samples", type=int, default=16, help="of which run with scipy as well")
     p.add_argument("--periods", type=float, default=500.0)
+    p.add_argument("--terms", default="derived", choices=("derived", "paper"), help="order-2 coefficients for (b)")
     p.add_argument("--quick", action="store_true", help="50 periods, 32 samples, 1 repeat (smoke test)")
     p.add_argument("--append", action="store_true", help="append the table to benchmarks/results.md")
     a = p.parse_args(argv)
     if a.quick:
         a.repeats, a.samples, a.scipy_samples, a.periods = 1, 32, 4, 50.0
-    rows = bench_lattice(a.repeats, a.periods) + bench_order2(a.repeats, a.samples, a.scipy_samples)
+    rows = bench_lattice(a.repeats, a.periods) + bench_order2(a.repeats, a.samples, a.scipy_samples, a.terms)
     rows += bench_compile(a.repeats)
     text = table(rows)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     hdr = (f"\n## bench_fast ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.processor() or platform.machine()}, "
-           f"{os.cpu_count()} cores; rtol {RTOL}, atol {ATOL}; medians of {a.repeats})\n\n")
+           f"{os.cpu_count()} cores, load average {load:.1f} at the end; rtol {RTOL}, atol {ATOL}; "
+           f"medians of {a.repeats})\n\n")
     print(hdr + text)
     if a.append:
         with open(HERE / "results.md", "a") as fh:

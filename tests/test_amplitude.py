@@ -63,7 +63,7 @@ def test_G1_is_the_discrete_damped_driven_nls(boundary, sign, rng):
 def test_dropping_eps2_terms_gives_order_one(rng):
     c = random_chain(rng, N=7, alpha=2, boundary="fixed")
     A = rand_complex(rng, 7)
-    o1, o2 = AmplitudeEquation(c, 1), AmplitudeEquation(c, 2)
+    o1, o2 = AmplitudeEquation(c, 1), AmplitudeEquation(c, 2, terms="paper")
     Lam, mu, z = c.Lambda, c.mu, c.zeta_eps
     G2 = am.G2(A, c, Lam, mu, z)
     assert np.max(np.abs(G2)) > 1.0  # the eps^2 part is not trivially small

@@ -11,6 +11,7 @@ from duffing_lattice.equations.amplitude import make_equation
 from duffing_lattice.equations.kernels import rhs_batch
 from duffing_lattice.solvers.batched import (CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES,
                                              integrate_batch)
+from duffing_lattice.solvers.steady import SteadyCriterion
 
 RTOL, ATOL = 1e-6, 1e-8
 
@@ -24,26 +25,29 @@ def random_chains(rng, B, N, alpha, boundary, sign, nonlinear=True, Theta=0.336)
 
 
 # --- kernels -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("model", ["lattice", "order1", "order2"])
+MODELS = [("lattice", "paper"), ("order1", "paper"), ("order2", "paper"), ("order2", "derived")]
+
+
+@pytest.mark.parametrize("model,terms", MODELS)
 @pytest.mark.parametrize("boundary", ["fixed", "free", "periodic"])
 @pytest.mark.parametrize("alpha", [1, 2, 3])
-def test_kernel_equals_numpy_rhs(model, boundary, alpha):
-    rng = np.random.default_rng([alpha, len(boundary), len(model)])
+def test_kernel_equals_numpy_rhs(model, terms, boundary, alpha):
+    rng = np.random.default_rng([alpha, len(boundary), len(model), len(terms)])
     for N, sign in ((alpha + 1, 1), (2 * alpha + 1, -1), (11, 1)):   # 2 alpha >= N included
         chains = random_chains(rng, 6, N, alpha, boundary, sign)
         Y = rng.normal(scale=1.5, size=(6, 2 * N))
         t = rng.uniform(0.0, 200.0, 6)
-        got = rhs_batch(model, chains, t, Y)
-        want = np.array([make_equation(c, model).rhs(t[b], Y[b]) for b, c in enumerate(chains)])
+        got = rhs_batch(model, chains, t, Y, terms=terms)
+        want = np.array([make_equation(c, model, terms).rhs(t[b], Y[b]) for b, c in enumerate(chains)])
         assert np.max(np.abs(got - want)) <= 1e-13 * np.max(np.abs(want))
         # each row is exact whatever the other rows: evaluate one lane alone
-        one = rhs_batch(model, chains[3:4], t[3:4], Y[3:4])
+        one = rhs_batch(model, chains[3:4], t[3:4], Y[3:4], terms=terms)
         assert np.array_equal(one[0], got[3])
 
 
 # --- the same steps as scipy's DOP853 ------------------------------------------------------------
-def scipy_run(model, chain, y0, t_end, **kw):
-    eq = make_equation(chain, model)
+def scipy_run(model, chain, y0, t_end, terms="paper", **kw):
+    eq = make_equation(chain, model, terms)
     return solve_ivp(eq.rhs, (0.0, t_end), y0, method="DOP853", rtol=RTOL, atol=ATOL, **kw)
 
 
@@ -65,13 +69,13 @@ def test_lattice_takes_scipys_steps(case):
     assert np.max(np.abs(r.y[0] - s.y[:, -1])) <= 1e-10 * np.max(np.abs(s.y[:, -1]))
 
 
-@pytest.mark.parametrize("model", ["order1", "order2"])
-def test_amplitude_takes_scipys_steps(model):
+@pytest.mark.parametrize("model,terms", MODELS[1:])
+def test_amplitude_takes_scipys_steps(model, terms):
     rng = np.random.default_rng(7)
     c = random_chains(rng, 1, 15, 3, "fixed", 1)[0]
-    y0 = make_equation(c, model).initial_state("rest") + rng.normal(scale=0.05, size=30)
-    r = integrate_batch(model, [c], y0, 4000.0, workers=1)
-    s = scipy_run(model, c, y0, 4000.0)
+    y0 = make_equation(c, model, terms).initial_state("rest") + rng.normal(scale=0.05, size=30)
+    r = integrate_batch(model, [c], y0, 4000.0, workers=1, terms=terms)
+    s = scipy_run(model, c, y0, 4000.0, terms)
     assert r.status[0] == NOT_CONVERGED
     assert r.nfev[0] == s.nfev
     assert r.n_accepted[0] == len(s.t) - 1
@@ -112,35 +116,32 @@ def test_window_record_and_samples_match_scipy_dense_output():
 
 
 # --- steady state (Eq. "critério de regime permanente") ----------------------------------------
-def reference_steady_run(model, chain, y0, t_end, tol1=1e-7, tol2=1e-8):
-    """scipy's DOP853 stepped by hand with the same stop test as the fast path."""
-    eq = make_equation(chain, model)
-    N = chain.N
+def reference_steady_run(model, chain, y0, t_end, terms):
+    """scipy's DOP853 stepped by hand, stopped by the reference path's SteadyCriterion."""
+    eq = make_equation(chain, model, terms)
+    crit = SteadyCriterion()
     solver = DOP853(eq.rhs, 0.0, y0, t_end, rtol=RTOL, atol=ATOL)
     extra = 0
     while solver.status == "running":
         solver.step()
-        f = solver.f
-        if np.max(np.abs(f[:N] + 1j * f[N:])) < tol1:
-            extra += 2
-            d = 6.0554544523933395e-06 * max(1.0, np.max(np.abs(solver.y))) / np.max(np.abs(f))
-            g = (eq.rhs(0.0, solver.y + d * f) - eq.rhs(0.0, solver.y - d * f)) / (2 * d)
-            if np.max(np.abs(g[:N] + 1j * g[N:])) < tol2:
-                return solver.t, solver.y, solver.nfev + extra, "converged"
+        met, used = crit.met(eq.rhs, solver.t, solver.y, solver.f)
+        extra += used
+        if met:
+            return solver.t, solver.y, solver.nfev + extra, "converged"
     return solver.t, solver.y, solver.nfev + extra, solver.status
 
 
-@pytest.mark.parametrize("model", ["order1", "order2"])
-def test_steady_state_stop_matches_reference(model):
+@pytest.mark.parametrize("model,terms", MODELS[1:])
+def test_steady_state_stop_matches_reference(model, terms):
     c = preset("paper-hardening").replace(N=21, mu=np.where(np.arange(21) == 10, -5.0, 0.0))
-    y0 = make_equation(c, model).initial_state("rest")
-    r = integrate_batch(model, [c], "rest", 1e6, steady=True, workers=1)
-    t, y, nfev, st = reference_steady_run(model, c, y0, 1e6)
+    y0 = make_equation(c, model, terms).initial_state("rest")
+    r = integrate_batch(model, [c], "rest", 1e6, steady=True, workers=1, terms=terms)
+    t, y, nfev, st = reference_steady_run(model, c, y0, 1e6, terms)
     assert st == "converged" and r.status_names[0] == "converged"
     assert r.t[0] == pytest.approx(t, rel=1e-8)
     assert r.nfev[0] == nfev
     assert np.max(np.abs(r.y[0] - y)) <= 1e-9 * np.max(np.abs(y))
-    f = make_equation(c, model).rhs(0.0, r.y[0])
+    f = make_equation(c, model, terms).rhs(0.0, r.y[0])
     assert np.max(np.hypot(f[:21], f[21:])) < 1e-7
     # localized at the impurity (negative disorder at the centre)
     A = np.hypot(r.y[0][:21], r.y[0][21:])

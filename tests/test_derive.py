@@ -1,5 +1,5 @@
 """The SymPy multiple-scales engine (derive/engine.py), its check against the printed equations
-(derive/check.py) and the generated numpy module (derive/generated.py)."""
+(derive/check.py) and the generated numpy module (equations/derived.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ sp = pytest.importorskip("sympy")
 import duffing_lattice as dl  # noqa: E402
 from duffing_lattice.derive import check as ck  # noqa: E402
 from duffing_lattice.derive import engine as en  # noqa: E402
-from duffing_lattice.derive import generated as gen  # noqa: E402
+from duffing_lattice.equations import derived as gen  # noqa: E402
 from duffing_lattice.equations import amplitude as am  # noqa: E402
 from duffing_lattice.equations.coupling import delta as num_delta  # noqa: E402
 
@@ -154,7 +154,7 @@ def test_generated_module_is_up_to_date():
 
 
 def test_generated_module_does_not_import_sympy():
-    code = "import sys, duffing_lattice.derive.generated; print('sympy' in sys.modules)"
+    code = "import sys, duffing_lattice.equations.derived; print('sympy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -337,8 +337,11 @@ def test_against_lattice_error_orders(boundary, K):
         c = dl.Chain(zeta_eps=0.3, mu=0.0, K=K, N=5, chi_l=(2.5, 0.6), chi_nl=(1.0, 0.5), sign=1, eps=eps,
                      Theta=(1.0 - 2.0 * eps) / 3.0, boundary=boundary)
         args = (c.Lambda, c.mu, c.zeta_eps, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
-        paper = am.AmplitudeEquation(c, order=2).G
+        paper = am.AmplitudeEquation(c, order=2, terms="paper").G
         derived = lambda A: eps * gen.G1_derived(A, *args) + eps**2 * gen.G2_derived(A, *args)  # noqa: E731
+        # the default order-2 model is the derived one
+        np.testing.assert_allclose(am.AmplitudeEquation(c, order=2).G(c.Lambda + 0.3j), derived(c.Lambda + 0.3j),
+                                   rtol=1e-13)
         A_paper = _stationary(paper, -c.Lambda.astype(complex))
         A_der = _stationary(derived, A_paper)
         B = _lattice_harmonic3(c, A_der)

@@ -60,11 +60,11 @@ def _summary(values: np.ndarray, chain, label: str) -> str:
             f"ends {values[0]:.5g} / {values[-1]:.5g}, localization ratio max/median {ratio:.3g}")
 
 
-def _amplitude_keys(A: np.ndarray, chain) -> dict[str, Any]:
+def _amplitude_keys(A: np.ndarray, chain, terms: str = "derived") -> dict[str, Any]:
     from .equations import reconstruct
-    coeffs = reconstruct.harmonics(A, chain, order=1)
+    coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
     return {"A_abs": np.abs(A).tolist(), "u_amplitude": reconstruct.amplitude(coeffs, chain.Theta).tolist(),
-            "E_c": reconstruct.kinetic_energy(A, chain).tolist()}
+            "E_c": reconstruct.kinetic_energy(A, chain, terms).tolist()}
 
 
 def _guard(fn):
@@ -98,7 +98,7 @@ def simulate(
     periods: float = typer.Option(500, "--periods"),
     discard: Optional[float] = typer.Option(None, "--discard", help="lattice: periods discarded (default 200, at most periods/2)"),
     samples_per_period: int = typer.Option(1000, "--samples-per-period"),
-    terms: str = typer.Option("paper", "--terms"),
+    terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
     out: Optional[Path] = typer.Option(None, "--out", help="write DIR/simulate.zarr"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
@@ -123,14 +123,14 @@ def simulate(
                        periodicity_residual=res.periodicity_residual)
     else:
         A = res.A[-1]
-        payload.update(_amplitude_keys(A, chain))
+        payload.update(_amplitude_keys(A, chain, terms))
     if out is not None:
         from .store import result_dataset, write_zarr
         if model == "lattice":
             ds = result_dataset(res, {"case": case, "model": model})
         else:
             from .solvers.run import SteadyState
-            k = _amplitude_keys(res.A[-1], chain)
+            k = _amplitude_keys(res.A[-1], chain, terms)
             ss = SteadyState(model=model, chain=chain, status=res.status, message=res.message, A=res.A[-1],
                              t_end=res.t_end, nfev=res.nfev, n_steps=res.n_steps, wall_s=res.wall_s,
                              settings=res.settings, u_amplitude=np.array(k["u_amplitude"]), E_c=np.array(k["E_c"]))
@@ -152,7 +152,7 @@ def steady(
     method: str = typer.Option("DOP853", "--method"),
     rtol: float = typer.Option(1e-6, "--rtol"),
     atol: float = typer.Option(1e-8, "--atol"),
-    terms: str = typer.Option("paper", "--terms"),
+    terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
     out: Optional[Path] = typer.Option(None, "--out", help="write DIR/steady.zarr"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
@@ -211,6 +211,40 @@ def demo(out: Path = typer.Option(Path("results"), "--out", help="folder for the
             typer.echo("  " + _summary(ss.A_abs, chain, "|A_n|"))
             typer.echo("  " + _summary(ss.u_amplitude, chain, "u amplitude"))
     typer.echo(f"results: {len(written)} Zarr stores in {out.resolve()}/")
+
+
+@app.command()
+@_guard
+def derive(
+    order: int = typer.Option(2, "--order", help="1 or 2"),
+    check: bool = typer.Option(True, "--check/--no-check", help="compare with the hand-coded equations"),
+    alpha: int = typer.Option(2, "--alpha", help="coupling order of the symbolic chain"),
+    latex: Optional[Path] = typer.Option(None, "--latex", help="write the derived terms as LaTeX"),
+    write: bool = typer.Option(False, "--write", help="regenerate equations/derived.py"),
+) -> None:
+    """Multiple-scales derivation (SymPy): verdict table against the paper's printed terms."""
+    if order not in (1, 2):
+        raise ParameterError([("--order", f"must be 1 or 2, got {order}")])
+    if alpha < 1 or alpha > 3:
+        raise ParameterError([("--alpha", f"must be 1, 2 or 3, got {alpha}")])
+    from .derive import check as ck, engine as en
+    if write:
+        typer.echo(f"wrote {en.write_generated()}")
+    if check:
+        rows = ck.check_terms(order=order, alpha=alpha)
+        typer.echo(ck.format_table(rows))
+        for r in rows:
+            if r.verdict == "differs" and "total" not in r.term:
+                typer.echo(f"\n{r.term}\n  derived: {r.derived}\n  printed: {r.printed}")
+        n_diff = sum(r.verdict == "differs" for r in rows)
+        typer.echo(f"\n{len(rows)} terms checked, {n_diff} differ from the paper")
+    if latex is not None:
+        import sympy as sp
+        from .store import write_text_atomic
+        d = en.derivation(alpha)
+        parts = [f"% duffing-lattice derive, alpha = {alpha}", "\\begin{align*}",
+                 f"G_1 &= {sp.latex(d.G1_bond)} \\\\", f"G_2 &= {sp.latex(d.G2_bond)}", "\\end{align*}"]
+        typer.echo(f"LaTeX: {write_text_atomic(latex, chr(10).join(parts) + chr(10))}")
 
 
 @app.command()

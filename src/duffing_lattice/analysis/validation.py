@@ -38,7 +38,7 @@ class ChainValidation:
 
 def validate_chain(chain: Chain, *, lattice_method: str = "LSODA", amplitude_method: str = "DOP853",
                    rtol: float = 1e-6, atol: float = 1e-8, periods: float = 500, discard: float = 200,
-                   samples_per_period: int = 1000, terms: str = "paper") -> ChainValidation:
+                   samples_per_period: int = 1000, terms: str = "derived") -> ChainValidation:
     """The paper's protocol: lattice by LSODA over 500 cycles (200 discarded, 1000 points per
     cycle), amplitude equations by DOP853 from the lattice-at-rest state, both at rtol 1e-6,
     atol 1e-8."""

@@ -2,7 +2,7 @@
 
 * :mod:`.engine` -- the SymPy derivation (``derive``, ``derivation``, ``write_generated``);
 * :mod:`.check` -- term-by-term comparison with the printed equations (``check_terms``);
-* :mod:`.generated` -- the generated plain-numpy ``G1_derived`` / ``G2_derived``.
+* :mod:`duffing_lattice.equations.derived` -- the generated plain-numpy ``G1_derived`` / ``G2_derived``.
 
 Importing this package does not import SymPy; ``engine`` and ``check`` do.
 """
@@ -20,6 +20,6 @@ def __getattr__(name):
         from . import check
         return getattr(check, name)
     if name in ("G1_derived", "G2_derived", "P_field"):
-        from . import generated
-        return getattr(generated, name)
+        from ..equations import derived
+        return getattr(derived, name)
     raise AttributeError(name)

@@ -324,7 +324,7 @@ def chain_comparison(boundary: str, uniform: bool, seed: int = 0, N: int = 16, a
     and the hand-coded G1 or G2 on a random chain, and the sites where it exceeds 1e-12."""
     from ..equations import amplitude as am
     from ..params import Chain
-    from . import generated as g
+    from ..equations import derived as g
 
     rng = np.random.default_rng(seed)
     K = np.full(N, 1.1) if uniform else rng.uniform(0.6, 1.5, N)

@@ -36,7 +36,7 @@ Two forms of the result are produced:
     This is the boundary-correct form: ``D`` is ``neighbour_difference`` of
     ``equations/coupling.py`` (fixed ends: X = 0 outside the chain, including Lambda and P;
     free ends: a missing bond contributes nothing), and it is what :func:`write_generated`
-    prints into ``derive/generated.py``.
+    prints into ``equations/derived.py``.
 """
 
 from __future__ import annotations
@@ -508,7 +508,7 @@ def bond_form(expr: sp.Expr, alpha: int) -> BondForm:
 
 
 # --- code generation --------------------------------------------------------------------------
-_GEN_PATH = Path(__file__).with_name("generated.py")
+_GEN_PATH = Path(__file__).resolve().parent.parent / "equations" / "derived.py"
 
 
 def _py(expr: sp.Expr) -> str:
@@ -577,7 +577,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..equations.coupling import neighbour_difference
+from .coupling import neighbour_difference
 
 ALPHA_DERIVED = {alpha}  # coupling order of the derivation this file was generated from
 
@@ -649,7 +649,7 @@ def G2_derived(A, Lam, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
 
 
 def generated_source(alpha: int = 2) -> str:
-    """The text of ``derive/generated.py`` as the engine produces it now."""
+    """The text of ``equations/derived.py`` as the engine produces it now."""
     d = derivation(alpha)
     P_bond = reduce_sign(_to_bond(d.P))
     pf = bond_form(P_bond, alpha)
@@ -674,7 +674,7 @@ def generated_source(alpha: int = 2) -> str:
 
 
 def write_generated(path: str | Path | None = None, alpha: int = 2) -> Path:
-    """Write ``derive/generated.py`` (or ``path``) from the engine; returns the path."""
+    """Write ``equations/derived.py`` (or ``path``) from the engine; returns the path."""
     path = Path(path) if path is not None else _GEN_PATH
     path.write_text(generated_source(alpha))
     return path

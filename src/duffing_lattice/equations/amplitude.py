@@ -22,11 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import Chain, ParameterError, close_match
+from . import derived
 from .coupling import delta, neighbour_difference
 from .state import explicit_state, join_complex, split_complex
 
 MODELS = ("order1", "order2")
-TERMS = ("paper",)
+TERMS = ("derived", "paper")
 
 
 # --- Appendix table "auxiliares_sec_2": the on-site coefficients L1..L5 ----------------------
@@ -109,7 +110,7 @@ def F_chi_nl(A, chi_nl, boundary):
     return out
 
 
-def G1(A, chain: Chain, Lam=None, mu=None, zeta=None):
+def G1(A, chain: Chain, Lam, mu, zeta):
     """The eps-order secular terms of Eq. "soliton" (Eq. "Seculares_1" in the rotating frame):
 
     G1 = +-Lambda^3 +- 3 |A|^2 A + (+-6 Lambda^2 + 2 i zeta + mu - 2 sigma) A + sum_k chi_l^(k) Delta_k{A}.
@@ -124,7 +125,7 @@ def G1(A, chain: Chain, Lam=None, mu=None, zeta=None):
     return g
 
 
-def G2(A, chain: Chain, Lam=None, mu=None, zeta=None):
+def G2(A, chain: Chain, Lam, mu, zeta):
     """The eps^2-order secular terms of Eq. "soliton" (Eq. "Seculares_2" in the rotating frame):
 
     G2 = L1 A^2 + L2 + L3 |A|^2 + L4 A + L5 |A|^2 A - 15 |A|^4 A / 8
@@ -159,13 +160,17 @@ class AmplitudeEquation:
     ----------
     chain : Chain
     order : {1, 2}
-    terms : {"paper"}
-        Which coefficients: as printed in the paper's appendix tables.
+    terms : {"derived", "paper"}
+        ``"paper"``: the coefficients as printed in the appendix tables. ``"derived"`` (default):
+        the complete order-2 secular terms of the project's own multiple-scales derivation
+        (``duffing_lattice.derive``, generated into ``equations/derived.py``). They coincide for
+        uniform K_n and zeta_n on a periodic chain; with fixed ends or site-dependent K_n, zeta_n
+        the printed F_chi_l, F_chi_nl and F_chi_l chi_l lack terms and fall back to O(eps).
     """
 
     chain: Chain
     order: int = 2
-    terms: str = "paper"
+    terms: str = "derived"
 
     def __post_init__(self) -> None:
         if self.order not in (1, 2):
@@ -191,10 +196,15 @@ class AmplitudeEquation:
     def G(self, A: np.ndarray) -> np.ndarray:
         """eps G1 + eps^2 G2 (order 2) or eps G1 (order 1); A complex, shape (N,) or (N, B)."""
         Lam, mu, zeta = self._params(A.ndim)
-        eps = self.chain.eps
-        g = eps * G1(A, self.chain, Lam, mu, zeta)
+        c = self.chain
+        eps = c.eps
+        g = eps * G1(A, c, Lam, mu, zeta)
         if self.order == 2:
-            g = g + eps**2 * G2(A, self.chain, Lam, mu, zeta)
+            if self.terms == "paper":
+                g = g + eps**2 * G2(A, c, Lam, mu, zeta)
+            else:
+                g = g + eps**2 * derived.G2_derived(A, Lam, mu, zeta, c.chi_l, c.chi_nl, c.Theta, c.sigma,
+                                                    c.sign, c.boundary)
         return g
 
     def dA_dt(self, A: np.ndarray) -> np.ndarray:
@@ -234,7 +244,7 @@ class AmplitudeEquation:
         return join_complex(y)
 
 
-def make_equation(chain: Chain, model: str, terms: str = "paper"):
+def make_equation(chain: Chain, model: str, terms: str = "derived"):
     """The equation object of a model name: ``lattice``, ``order1`` or ``order2``."""
     from .lattice import Lattice
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import Chain
+from .coupling import delta
 
 
 def Pi_1(a, gamma, Lam, zeta, Theta, sign):
@@ -38,7 +39,23 @@ def polar(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return 2.0 * np.abs(A), -np.angle(A)
 
 
-def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False) -> dict[int, np.ndarray]:
+def lambda_coupling(chain: Chain) -> np.ndarray:
+    """sum_k chi_l^(k) Delta_k{Lambda} / (Theta^2 - 1), shape (N,).
+
+    The term of u1 at Theta that the printed Eq. "solu_u01" lacks (``terms="derived"``): the
+    coupling acting on the forced part Lambda_n e^{i Theta T0}. It vanishes for uniform K_n on a
+    periodic chain, not at fixed ends (Lambda = 0 beyond the wall) or with site-dependent K_n.
+    """
+    c = chain
+    out = np.zeros(c.N)
+    for k, chi in enumerate(c.chi_l, start=1):
+        if chi != 0.0:
+            out += chi * delta(c.Lambda, k, c.boundary)
+    return out / (c.Theta**2 - 1.0)
+
+
+def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False,
+              terms: str = "derived") -> dict[int, np.ndarray]:
     """Harmonic coefficients of the reconstructed u_n(t).
 
     Parameters
@@ -50,6 +67,8 @@ def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False)
         1: plus the eps u1 corrections at Theta (Eq. "solu_1DOF").
     nrt : bool
         Also keep the non-resonant harmonics 5, 7, 9 Theta of eps u1 (Eq. "solu_u01").
+    terms : {"derived", "paper"}
+        ``"derived"`` adds :func:`lambda_coupling` to u1 at Theta.
 
     Returns
     -------
@@ -63,6 +82,8 @@ def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False)
         a, g = polar(A)
         # Re(c e^{i Theta t}) = Re(c) cos - Im(c) sin, so c_1 gains eps (Pi_2 - i Pi_1).
         out[1] = out[1] + eps * (Pi_2(a, g, Lam, mu, Th, s) - 1j * Pi_1(a, g, Lam, zeta, Th, s))
+        if terms == "derived":
+            out[1] = out[1] + 2.0 * eps * lambda_coupling(c)
         if nrt:
             out[5] = 2.0 * eps * s * (3.0 * Lam * A**2 / ((Th - 1.0) * (Th - 3.0))
                                       + 3.0 * Lam**2 * A / (4.0 * Th * (Th + 1.0)))
@@ -96,14 +117,17 @@ def amplitude(coeffs: dict[int, np.ndarray], Theta: float, samples: int = 2048) 
     return np.maximum(peak, y1)
 
 
-def kinetic_energy(A: np.ndarray, chain: Chain) -> np.ndarray:
+def kinetic_energy(A: np.ndarray, chain: Chain, terms: str = "derived") -> np.ndarray:
     """E_c = int_0^{2 pi/Theta} (du_n/dt)^2 dt of Eq. "E_c", per site.
 
-    E_c = pi Theta (Pi_1^2 eps^2 + Pi_2^2 eps^2 + 4 Pi_2 Lambda_n eps + 9 a_n^2 + 4 Lambda_n^2).
+    E_c = pi Theta (Pi_1^2 eps^2 + Pi_2^2 eps^2 + 4 Pi_2 Lambda_n eps + 9 a_n^2 + 4 Lambda_n^2),
+    with Pi_2 gaining 2 :func:`lambda_coupling` for ``terms="derived"``.
     """
     c = chain
     a, g = polar(np.asarray(A, dtype=complex))
     Lam, eps, Th, s = c.Lambda, c.eps, c.Theta, c.sign
     p1 = Pi_1(a, g, Lam, c.zeta_eps, Th, s)
     p2 = Pi_2(a, g, Lam, c.mu, Th, s)
+    if terms == "derived":
+        p2 = p2 + 2.0 * lambda_coupling(c)
     return np.pi * Th * (p1**2 * eps**2 + p2**2 * eps**2 + 4.0 * p2 * Lam * eps + 9.0 * a**2 + 4.0 * Lam**2)

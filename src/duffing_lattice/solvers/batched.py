@@ -1,9 +1,10 @@
 """The fast path: a compiled DOP853 integrator for batches of independent chains.
 
 :func:`integrate_batch` integrates B trajectories of one model -- the lattice (Eq. "Eq mec
-normalizada") or the amplitude equations of order 1 or 2 (Eq. "soliton") -- with numba-compiled
-right-hand sides (:mod:`duffing_lattice.equations.kernels`) and an explicit Runge-Kutta method of
-order 8(5,3) that reproduces scipy's ``solve_ivp(method="DOP853")`` step for step:
+normalizada") or the amplitude equations of order 1 or 2 (Eq. "soliton", with the paper's or the
+derived order-2 terms) -- with numba-compiled right-hand sides
+(:mod:`duffing_lattice.equations.kernels`) and an explicit Runge-Kutta method of order 8(5,3)
+that reproduces scipy's ``solve_ivp(method="DOP853")`` step for step:
 
 * the same tableau (``scipy.integrate._ivp.dop853_coefficients``), the same error estimate
   (``DOP853._estimate_error_norm``: the 5th-order estimate corrected by the 3rd-order one), the
@@ -32,7 +33,8 @@ Termination (per trajectory)
                    max_n |d2A_n/dt2| < 1e-8. The first is read from the derivative at the end of
                    the step (the last DOP853 stage, no extra cost); only when it passes is
                    d2A/dt2 = J(A) dA/dt computed by a central finite-difference directional
-                   derivative (2 extra evaluations).
+                   derivative (2 extra evaluations, step 1e-6 max(1, max|y|) / max|f|), as
+                   ``solvers.steady.SteadyCriterion`` does.
 ``not_converged``  ``t_end`` reached.
 ``diverged``       after an accepted step the state is non-finite or max|y| > ``bound``.
 ``failed``         the step size fell below 10 ulp(t) (scipy's "Required step size is less than
@@ -49,13 +51,17 @@ forcing periods (as ``solvers.reference.WindowStats``). Optionally the state at 
 
 Caching
 -------
-The compiled code is cached on disk (numba ``cache=True``); numba invalidates a cache only when
-the file of the cached function changes, so after editing ``equations/kernels.py`` delete the
-``__pycache__/*.nbi|*.nbc`` files of ``solvers/`` too.
+The compiled code is cached on disk (numba ``cache=True``). Numba invalidates a cache only when
+the file of the cached function changes, not when a compiled callee in another file does; the
+integrator inlines the kernels of ``equations/kernels.py``, so on import this module compares a
+hash of that file with the one stored next to its cache and flushes its cache when they differ
+(:func:`_guard_cache`).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 import os
 import time
@@ -67,13 +73,16 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from ..equations.amplitude import make_equation
+from ..equations import kernels as _kernels
+from ..equations.amplitude import AmplitudeEquation, make_equation
 from ..equations.kernels import (N_SCRATCH, check_batch, check_model, eval_rhs, pack_parameters,
                                  shared_arguments)
 from ..params import Chain, ParameterError
 
 __all__ = ["integrate_batch", "BatchResult", "STATUS_NAMES", "CONVERGED", "NOT_CONVERGED",
            "DIVERGED", "FAILED"]
+
+_DEFAULT_TERMS = {f.name: f.default for f in dataclasses.fields(AmplitudeEquation)}["terms"]
 
 #: Status codes of :class:`BatchResult` (names as in ``solvers.reference.STATUSES``).
 CONVERGED, NOT_CONVERGED, DIVERGED, FAILED = 0, 1, 2, 3
@@ -90,7 +99,7 @@ _E5 = np.ascontiguousarray(_dop.E5, dtype=np.float64)
 _D = np.ascontiguousarray(_dop.D, dtype=np.float64)
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 _ERR_EXP = -1.0 / (7 + 1)               # error estimator order 7
-_FD_REL = 6.0554544523933395e-06        # cbrt(machine eps): central-difference step scale
+_FD_REL = 1e-6                          # central-difference step scale (as solvers.steady.SteadyCriterion)
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -469,8 +478,8 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
                 if fin[b] < 0 and steady and model != 0:
                     d1 = 0.0
                     for i in range(N):
-                        m2 = math.sqrt(f[i, b] * f[i, b] + f[N + i, b] * f[N + i, b])
-                        if m2 > d1:
+                        m2 = math.hypot(f[i, b], f[N + i, b])
+                        if not (m2 <= d1):
                             d1 = m2
                     if d1 < tol_d1:
                         cand[b] = True
@@ -506,7 +515,7 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
                     for i in range(N):
                         gr = (fa[i, b] - fb[i, b]) * inv
                         gi = (fa[N + i, b] - fb[N + i, b]) * inv
-                        m2 = math.sqrt(gr * gr + gi * gi)
+                        m2 = math.hypot(gr, gi)
                         if not (m2 <= d2):
                             d2 = m2
                 if d2 < tol_d2:
@@ -544,6 +553,32 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
                 f[i, b] = 0.0
             hab[b] = 0.0
             tl[b] = t0
+
+
+def _guard_cache() -> None:
+    """Flush the on-disk numba cache of this module when ``equations/kernels.py`` changed.
+
+    The compiled integrator contains the kernels' code, but numba keys its cache on this file
+    only; a stale cache would run old kernels silently.
+    """
+    try:
+        with open(_kernels.__file__, "rb") as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+        stamp = os.path.join(_run_lanes._cache.cache_path, "batched.kernels-sha256")
+        if os.path.exists(stamp):
+            with open(stamp) as fh:
+                if fh.read().strip() == digest:
+                    return
+        for fn in (_stage_input, _dense_value, _run_lanes):
+            fn._cache.flush()
+        os.makedirs(os.path.dirname(stamp), exist_ok=True)
+        with open(stamp, "w") as fh:
+            fh.write(digest)
+    except (OSError, AttributeError):    # read-only install or another numba: keep numba's own rule
+        pass
+
+
+_guard_cache()
 
 
 @dataclass(frozen=True, eq=False)
@@ -641,7 +676,7 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
                     steady_tol: tuple[float, float] = (1e-7, 1e-8),
                     window: tuple[float, float, int] | None = None, harmonics: Sequence[int] = (1, 3),
                     t_record: float | None = None, t_eval=None, bound: float = 1e6,
-                    workers: int | None = None, terms: str = "paper", lanes: int = 32,
+                    workers: int | None = None, terms: str | None = None, lanes: int = 32,
                     max_steps: int | None = None) -> BatchResult:
     """Integrate a batch of chains with the compiled DOP853 (scipy's steps, compiled and batched).
 
@@ -675,8 +710,11 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
         A state with max|y| > bound after an accepted step is ``diverged``.
     workers : int or None
         Threads (None: all cores). Results do not depend on it.
-    terms : {"paper"}
-        Coefficients of the amplitude equations.
+    terms : {"paper", "derived"} or None
+        Order-2 coefficients: the paper's Appendix table "auxiliares_sec_2" or the project's
+        derivation (``equations/derived.py``). None: the default of
+        :class:`~duffing_lattice.equations.amplitude.AmplitudeEquation`, so that the fast and the
+        reference path integrate the same equation unless told otherwise.
     lanes : int
         Trajectories integrated side by side (SIMD width of the batch). Results do not depend on it.
     max_steps : int or None
@@ -694,6 +732,8 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     >>> r.status_names[0]
     'converged'
     """
+    if terms is None:
+        terms = _DEFAULT_TERMS
     code = check_model(model, terms)
     if isinstance(chains, Chain):
         chains = [chains]
@@ -774,7 +814,7 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
         raise ParameterError(problems)
     Y0 = _initial_states(model, chains, y0, terms)
 
-    P = np.ascontiguousarray(pack_parameters(model, chains))
+    P = np.ascontiguousarray(pack_parameters(model, chains, terms))
     chi_l, chi_nl, wmix, sign, eps, Theta, bc = shared_arguments(ref)
     status = np.full(B, FAILED, dtype=np.int64)
     t_out = np.full(B, np.nan)

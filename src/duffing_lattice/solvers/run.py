@@ -117,7 +117,7 @@ class SteadyState:
 
 def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rtol: float = 1e-6,
              atol: float = 1e-8, periods: float = 500, discard: float = 200, samples_per_period: int = 1000,
-             y0: Any = "rest", store: bool | None = None, terms: str = "paper", backend: str = "scipy",
+             y0: Any = "rest", store: bool | None = None, terms: str = "derived", backend: str = "scipy",
              bound: float | None = None, periodic_tol: float = 1e-3) -> SimulationResult:
     """Integrate a model from its initial state over ``periods`` forcing periods T = 2 pi / Theta.
 
@@ -202,7 +202,7 @@ def _late_label(Y: np.ndarray, N: int, fraction: float = 0.3) -> str:
 
 
 def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max: float | None = None,
-                 method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-8, terms: str = "paper",
+                 method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-8, terms: str = "derived",
                  backend: str = "scipy", criterion: SteadyCriterion | None = None,
                  late_samples: int = 4000, bound: float | None = None) -> SteadyState:
     """Integrate an amplitude equation until Eq. "critério de regime permanente" holds.
@@ -253,7 +253,7 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
     else:
         status = classify_late(late.s[: late.j])
     A = eq.A(out.y)
-    coeffs = reconstruct.harmonics(A, chain, order=1)
+    coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
     settings = dict(method=method, rtol=rtol, atol=atol, t_max=t_max, A0=A0 if isinstance(A0, str) else "explicit",
                     terms=terms, backend=backend, tol_d1=crit.tol_d1, tol_d2=crit.tol_d2)
     finite = np.all(np.isfinite(A))
@@ -261,7 +261,7 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
         model=model, chain=chain, status=status, message=out.message, A=A, t_end=out.t,
         nfev=out.nfev + extra[0], n_steps=out.n_steps, wall_s=out.wall_s, settings=settings,
         u_amplitude=reconstruct.amplitude(coeffs, chain.Theta) if finite else np.full(chain.N, np.nan),
-        E_c=reconstruct.kinetic_energy(A, chain) if finite else np.full(chain.N, np.nan))
+        E_c=reconstruct.kinetic_energy(A, chain, terms) if finite else np.full(chain.N, np.nan))
 
 
 class _LateObservable(UniformSampler):

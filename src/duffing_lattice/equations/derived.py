@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..equations.coupling import neighbour_difference
+from .coupling import neighbour_difference
 
 ALPHA_DERIVED = 2  # coupling order of the derivation this file was generated from
 
