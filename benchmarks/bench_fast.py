@@ -65,7 +65,7 @@ def bench_lattice(repeats, periods):
                               repeats)
     t_fast, r = median_time(lambda: integrate_batch("lattice", [c], "rest", t_end, workers=1), repeats)
     dev = np.max(np.abs(r.y[0] - s.y[:, -1])) / np.max(np.abs(s.y[:, -1]))
-    rows.append(("(a) lattice N=41, 500 periods", "scipy DOP853 (numpy rhs)", t_dop, s.nfev, ""))
+    rows.append((f"(a) lattice N=41, {periods:g} periods", "scipy DOP853 (numpy rhs)", t_dop, s.nfev, ""))
     rows.append(("", "scipy LSODA (numpy rhs)", t_lsoda, sl.nfev, ""))
     # How sensitive is this run to rounding? scipy itself from y0 perturbed by 1e-15.
     y0p = y0.copy()

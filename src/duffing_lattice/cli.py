@@ -247,6 +247,116 @@ def derive(
         typer.echo(f"LaTeX: {write_text_atomic(latex, chr(10).join(parts) + chr(10))}")
 
 
+def _study_overrides(config: Path | None, sets: list[str] | None) -> dict[str, Any]:
+    cfg: dict[str, Any] = load_toml(config) if config else {}
+    cfg.update(parse_sets(sets or []))
+    return cfg
+
+
+def _executor(executor: str, workers: int | None, scheduler: str | None, dask_local: int | None):
+    from .execution import make_executor
+    if executor == "dask" or scheduler or dask_local:
+        return make_executor("dask", workers=workers, scheduler=scheduler, local_workers=dask_local)
+    return make_executor(executor, workers)
+
+
+def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Path, resume: bool,
+                  executor, quiet: bool) -> dict[str, Any]:
+    """Run a study with a progress bar, then its figures and tables from the stored data."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from . import plots, report
+    from .execution import run_study
+    from .studies.base import get_study
+    from .store import open_zarr
+    study = get_study(name)
+    if quiet:
+        run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume)
+    else:
+        with Progress(TextColumn(f"[bold]{name}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                      TimeRemainingColumn(), transient=False) as bar:
+            tid = bar.add_task(name, total=None, rate="")
+            t0 = [None, 0]
+
+            def progress(done, total):
+                import time as _t
+                if t0[0] is None:
+                    t0[0], t0[1] = _t.perf_counter(), done
+                el = _t.perf_counter() - t0[0]
+                rate = f"{(done - t0[1]) / el:.2f} tasks/s" if el > 0 and done > t0[1] else ""
+                bar.update(tid, completed=done, total=total, rate=rate)
+
+            run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume, progress=progress)
+    stored = open_zarr(run.path)
+    figs = plots.figures(stored, out)
+    tables = report.write_tables(stored, out)
+    if not quiet:
+        typer.echo(f"{name}: {run.tasks_total} tasks, {run.wall_s:.1f} s; store {run.path}")
+        for f in figs + tables:
+            typer.echo(f"  {f}")
+    return {"name": name, "title": study.title, "caption": study.caption(stored), "figures": figs, "tables": tables,
+            "wall_s": run.wall_s, "compute_s": run.compute_s, "statuses": report.status_counts(stored),
+            "attrs": dict(stored.attrs)}
+
+
+ExecOpt = typer.Option("processes", "--executor", help="serial, processes or dask")
+WorkersOpt = typer.Option(None, "--workers", help="worker processes (default: all cores)")
+SchedOpt = typer.Option(None, "--scheduler", help="dask: address of a running scheduler, tcp://HOST:PORT")
+DaskLocalOpt = typer.Option(None, "--dask-local", help="dask: start a LocalCluster of N workers")
+
+
+@app.command()
+@_guard
+def study(
+    name: str = typer.Argument(..., help="one-dof, validation, disorder-sweep, time-evolution, disorder-toggle, "
+                                         "saturation, nonlinear-coupling, robustness"),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML file of study settings"),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help="override a setting, key=value (TOML literal)"),
+    quick: bool = typer.Option(False, "--quick", help="the coarse version used by reproduce --quick"),
+    out: Path = typer.Option(Path("results"), "--out"),
+    resume: bool = typer.Option(False, "--resume", help="continue an interrupted run"),
+    executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
+    scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Run one study of the paper: DIR/NAME.zarr, its figures and tables."""
+    from .studies.base import get_study
+    get_study(name)
+    ex = _executor(executor, workers, scheduler, dask_local)
+    run_one_study(name, _study_overrides(config, set_), quick=quick, out=out, resume=resume, executor=ex, quiet=quiet)
+
+
+@app.command()
+@_guard
+def reproduce(
+    quick: bool = typer.Option(False, "--quick", help="coarse grids, few samples (minutes)"),
+    out: Path = typer.Option(Path("results"), "--out"),
+    resume: bool = typer.Option(False, "--resume"),
+    executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
+    scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Every study of the paper, then DIR/report.md and DIR/report.html."""
+    import time as _t
+
+    from . import report
+    from .studies import STUDY_MODULES, load_all
+    from .studies.base import REGISTRY
+    load_all()
+    t0 = _t.perf_counter()
+    entries = []
+    for mod in STUDY_MODULES:
+        name = mod.replace("_", "-")
+        if name not in REGISTRY:
+            continue
+        ex = _executor(executor, workers, scheduler, dask_local)
+        entries.append(run_one_study(name, {}, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet))
+    paths = report.write_report(entries, out)
+    typer.echo(f"reproduce{' --quick' if quick else ''}: {len(entries)} studies in {_t.perf_counter() - t0:.0f} s; "
+               f"report: {paths[0].resolve()} and {paths[1].name}")
+
+
 @app.command()
 def presets() -> None:
     """List the named cases."""

@@ -69,7 +69,7 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
-    ds.to_zarr(tmp, mode="w", consolidated=False)
+    ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
     old = None
     if path.exists():
         old = path.parent / f".{path.name}.old-{uuid.uuid4().hex[:8]}"

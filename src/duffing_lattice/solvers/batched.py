@@ -645,6 +645,15 @@ class BatchResult:
         return self.status.size
 
 
+def _default_bound(code: int) -> float:
+    """The reference path's divergence bound for the model (lazy import: no import cycle)."""
+    try:
+        from .run import AMPLITUDE_BOUND, LATTICE_BOUND
+    except ImportError:                      # pragma: no cover - run.py reorganised
+        LATTICE_BOUND, AMPLITUDE_BOUND = 1e3, 1e2
+    return float(LATTICE_BOUND if code == 0 else AMPLITUDE_BOUND)
+
+
 def _initial_states(model: str, chains: list[Chain], y0, terms: str) -> np.ndarray:
     B, n = len(chains), 2 * chains[0].N
     if isinstance(y0, str):
@@ -675,7 +684,7 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
                     rtol: float = 1e-6, atol: float = 1e-8, steady: bool = False,
                     steady_tol: tuple[float, float] = (1e-7, 1e-8),
                     window: tuple[float, float, int] | None = None, harmonics: Sequence[int] = (1, 3),
-                    t_record: float | None = None, t_eval=None, bound: float = 1e6,
+                    t_record: float | None = None, t_eval=None, bound: float | None = None,
                     workers: int | None = None, terms: str | None = None, lanes: int = 32,
                     max_steps: int | None = None) -> BatchResult:
     """Integrate a batch of chains with the compiled DOP853 (scipy's steps, compiled and batched).
@@ -706,8 +715,10 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
         Also return the state at this time (e.g. ``t_end - 2 pi / Theta``), t0 < t_record <= t_end.
     t_eval : array_like, shape (n_eval,), or None
         Common times (increasing, in [t0, t_end]) at which to store the whole state.
-    bound : float
-        A state with max|y| > bound after an accepted step is ``diverged``.
+    bound : float or None
+        A state with max|y| > bound after an accepted step is ``diverged`` (may be inf). None:
+        the reference path's defaults (``solvers.run.LATTICE_BOUND`` = 1e3 for the lattice,
+        ``AMPLITUDE_BOUND`` = 1e2 for the amplitude models).
     workers : int or None
         Threads (None: all cores). Results do not depend on it.
     terms : {"paper", "derived"} or None
@@ -751,6 +762,8 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     _positive(problems, "atol", atol)
     if not problems and rtol < 100 * np.finfo(float).eps:
         problems.append(("rtol", f"must be >= 100 * machine eps = {100 * np.finfo(float).eps:.3g}, got {rtol!r}"))
+    if bound is None:
+        bound = _default_bound(code)
     _positive(problems, "bound", bound, allow_inf=True)
     if steady and code == 0:
         problems.append(("steady", "the steady-state criterion is defined for the amplitude models "

@@ -33,6 +33,7 @@ Public functions
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,79 +55,67 @@ LINEAR_SOLVERS = ("auto", "banded", "sparse", "dense")
 
 # --- banded operators with per-row coefficients ----------------------------------------------
 class Band:
-    """An N x N complex operator stored by diagonals: ``M[n, n + o] = d[o][n]``.
+    """An N x N complex operator stored by diagonals: ``M[n, n + o] = D[o + w, n]``, |o| <= w.
 
     For a periodic chain the column index wraps (``(n + o) mod N``, duplicates add up); otherwise
     entries whose column falls outside 0..N-1 are kept at zero. Every operator of Eq. "soliton"
-    is a sum of ``diag(v) Delta_k``, ``Delta_k diag(v)`` and ``diag(v)`` terms, and each is built
-    here in O(N) per diagonal.
+    is a sum of ``diag(v) Delta_k``, ``Delta_k diag(v)``, ``diag(v)`` and (``terms="derived"``)
+    products of two bond differences; each is built here in O(N w) vectorized operations.
     """
 
-    __slots__ = ("N", "periodic", "d")
+    __slots__ = ("N", "periodic", "w", "D", "_idx")
 
-    def __init__(self, N: int, periodic: bool):
+    def __init__(self, N: int, periodic: bool, w: int, D: np.ndarray | None = None):
         self.N = N
         self.periodic = periodic
-        self.d: dict[int, np.ndarray] = {}
+        self.w = w
+        self.D = np.zeros((2 * w + 1, N), dtype=complex) if D is None else D
+        self._idx = _index(N, w)
 
     # construction
-    def add(self, off: int, rows: np.ndarray | complex) -> None:
-        if not self.periodic and abs(off) >= self.N:
-            return
-        rows = np.broadcast_to(rows, (self.N,))
-        if off in self.d:
-            self.d[off] = self.d[off] + rows
-        else:
-            self.d[off] = np.array(rows, dtype=complex)
+    def add(self, off: int, rows) -> None:
+        self.D[off + self.w] += rows
 
     def add_diag(self, v) -> None:
-        self.add(0, v)
+        self.D[self.w] += v
 
     def add_scaled(self, other: "Band", left=None, right=None, c: complex = 1.0) -> None:
         """self += c diag(left) other diag(right) (``None`` means the identity)."""
-        idx = np.arange(self.N)
-        for off, rows in other.d.items():
-            r = c * rows
-            if left is not None:
-                r = r * left
-            if right is not None:
-                r = r * np.take(right, idx + off, mode="wrap")
-            self.add(off, r)
+        r = other.D if c == 1.0 else c * other.D
+        if left is not None:
+            r = r * left
+        if right is not None:
+            r = r * np.asarray(right)[self._idx]
+        self.D += r
 
     def matmul(self, other: "Band") -> "Band":
-        """The product self @ other, as a Band (offsets add up)."""
-        out = Band(self.N, self.periodic)
-        idx = np.arange(self.N)
-        for o1, r1 in self.d.items():
-            for o2, r2 in other.d.items():
-                out.add(o1 + o2, r1 * np.take(r2, idx + o1, mode="wrap"))
+        """The product self @ other (offsets add up; must stay within the width)."""
+        w = self.w
+        out = Band(self.N, self.periodic, w)
+        for i in np.flatnonzero(np.any(self.D != 0, axis=1)):
+            o1 = i - w
+            shifted = other.D[:, self._idx[i]] * self.D[i]      # other rows taken at n + o1
+            lo, hi = max(0, -o1), min(2 * w + 1, 2 * w + 1 - o1)  # keep o1 + o2 within [-w, w]
+            if np.any(shifted[:lo] != 0) or np.any(shifted[hi:] != 0):
+                raise ValueError("band product exceeds the band width")
+            out.D[lo + o1:hi + o1] += shifted[lo:hi]
         return out
 
     @property
     def bandwidth(self) -> int:
-        nz = [abs(o) for o, r in self.d.items() if np.any(r != 0)]
-        return max(nz, default=0)
+        nz = np.flatnonzero(np.any(self.D != 0, axis=1)) - self.w
+        return int(np.max(np.abs(nz))) if nz.size else 0
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
-        idx = np.arange(self.N)
-        out = np.zeros(self.N, dtype=complex)
-        for off, rows in self.d.items():
-            out += rows * np.take(x, idx + off, mode="wrap")
-        return out
+        return np.sum(self.D * np.asarray(x)[self._idx], axis=0)
 
     def triplets(self):
-        """(rows, cols, values) of the nonzero pattern (duplicates possible when periodic)."""
-        idx = np.arange(self.N)
-        R, C, V = [], [], []
-        for off, rows in self.d.items():
-            cols = idx + off
-            keep = np.ones(self.N, bool) if self.periodic else (cols >= 0) & (cols < self.N)
-            R.append(idx[keep])
-            C.append(np.mod(cols[keep], self.N))
-            V.append(rows[keep])
-        if not R:
-            return np.zeros(0, int), np.zeros(0, int), np.zeros(0, complex)
-        return np.concatenate(R), np.concatenate(C), np.concatenate(V)
+        """(rows, cols, values) of the pattern (duplicates possible when periodic)."""
+        N, w = self.N, self.w
+        rows = np.broadcast_to(np.arange(N), (2 * w + 1, N))
+        cols = rows + np.arange(-w, w + 1)[:, None]
+        keep = np.ones(cols.shape, bool) if self.periodic else (cols >= 0) & (cols < N)
+        return rows[keep], np.mod(cols[keep], N), self.D[keep]
 
     def dense(self) -> np.ndarray:
         M = np.zeros((self.N, self.N), dtype=complex)
@@ -135,28 +124,51 @@ class Band:
         return M
 
 
-def delta_band(N: int, k: int, boundary: str) -> Band:
-    """Delta_k{X}_n = 2 X_n - X_{n+k} - X_{n-k} as a :class:`Band` (``equations.coupling.delta``)."""
-    B = Band(N, boundary == "periodic")
+@functools.lru_cache(maxsize=64)
+def _index(N: int, w: int) -> np.ndarray:
+    """IDX[o + w, n] = (n + o) mod N."""
+    idx = np.mod(np.arange(N)[None, :] + np.arange(-w, w + 1)[:, None], N)
+    idx.setflags(write=False)
+    return idx
+
+
+@functools.lru_cache(maxsize=256)
+def _delta_rows(N: int, k: int, boundary: str, w: int) -> np.ndarray:
+    B = np.zeros((2 * w + 1, N))
     if k == 0:
         return B
     n = np.arange(N)
     if boundary == "periodic":
-        B.add(0, 2.0)
-        B.add(k, -1.0)
-        B.add(-k, -1.0)
+        B[w] += 2.0
+        if k <= w:
+            B[w + k] -= 1.0
+            B[w - k] -= 1.0
         return B
     up = (n + k < N).astype(float)
     dn = (n - k >= 0).astype(float)
-    B.add(0, 2.0 if boundary == "fixed" else up + dn)
-    B.add(k, -up)
-    B.add(-k, -dn)
+    B[w] += 2.0 if boundary == "fixed" else up + dn
+    if k <= w:
+        B[w + k] -= up
+        B[w - k] -= dn
     return B
 
 
-def difference_band(N: int, k: int, boundary: str, side: int) -> Band:
+def delta_band(N: int, k: int, boundary: str, w: int | None = None) -> Band:
+    """Delta_k{X}_n = 2 X_n - X_{n+k} - X_{n-k} as a :class:`Band` (``equations.coupling.delta``).
+
+    The width ``w`` (default k) must hold the offsets +-k, except where they fall outside a
+    non-periodic chain (k >= N).
+    """
+    w = k if w is None else w
+    if k > w and (boundary == "periodic" or k < N):
+        raise ValueError(f"Delta_{k} does not fit a band of width {w}")
+    return Band(N, boundary == "periodic", w, _delta_rows(N, k, boundary, w).astype(complex))
+
+
+def difference_band(N: int, k: int, boundary: str, side: int, w: int | None = None) -> Band:
     """X_n - X_{n + side k} as a :class:`Band` (``equations.coupling.neighbour_difference``)."""
-    B = Band(N, boundary == "periodic")
+    w = k if w is None else w
+    B = Band(N, boundary == "periodic", w)
     n = np.arange(N)
     if boundary == "periodic":
         B.add(0, 1.0)
@@ -169,15 +181,16 @@ def difference_band(N: int, k: int, boundary: str, side: int) -> Band:
 
 
 # --- the Wirtinger derivatives of Eq. "soliton" ----------------------------------------------
-def as_equation(obj: Any, model: str = "order2") -> AmplitudeEquation:
-    """An :class:`AmplitudeEquation` from itself or from a chain and a model name."""
+def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> AmplitudeEquation:
+    """An :class:`AmplitudeEquation` from itself or from a chain, a model name and ``terms``
+    (None: the equation's default)."""
     if isinstance(obj, AmplitudeEquation):
         return obj
     if isinstance(obj, Chain):
         if model not in ("order1", "order2"):
             raise ParameterError([("model", f"must be 'order1' or 'order2', got {model!r}"
                                    + close_match(str(model), ("order1", "order2")))])
-        return make_equation(obj, model)
+        return make_equation(obj, model) if terms is None else make_equation(obj, model, terms)
     raise ParameterError([("chain", f"must be a Chain or an AmplitudeEquation, got {type(obj).__name__}")])
 
 
@@ -196,7 +209,10 @@ def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
 
     Notes
     -----
-    Term by term (s = +-1 the sign, D = Delta_k, n.d. = on-site):
+    The on-site part of G2 is the same for ``terms="paper"`` and ``"derived"`` (the derived
+    on-site coefficients equal L1..L5); the coupling part follows ``eq.terms``: the printed
+    F_chi_l, F_chi_l_chi_l, F_chi_nl below, or :func:`_derived_coupling`. Term by term for
+    ``"paper"`` (s = +-1 the sign, D = Delta_k, n.d. = on-site):
 
     * G1: P = 6 s |A|^2 + s 6 Lambda^2 + 2 i zeta + mu - 2 sigma + sum_k chi_k D_k,  Q = 3 s A^2;
     * L1 A^2 -> P += 2 L1 A;  L3 |A|^2 -> P += L3 conj A, Q += L3 A;  L4 A -> P += L4;
@@ -398,13 +414,13 @@ def _check_of(of: str) -> None:
 
 
 def jacobian(eq: Any, A: np.ndarray, *, of: str = "G", layout: str = "split", sparse: bool = False,
-             model: str = "order2"):
+             model: str = "order2", terms: str | None = None):
     """Real Jacobian of the stationary residual or of the rotating-frame right-hand side.
 
     Parameters
     ----------
     eq : AmplitudeEquation or Chain
-        A chain is wrapped with ``model``.
+        A chain is wrapped with ``model`` and ``terms``.
     A : complex ndarray, shape (N,)
     of : {"G", "rhs"}
         "G": d[Re G; Im G]/d[Re A; Im A] (Eq. "soliton", the Newton residual);
@@ -423,7 +439,7 @@ def jacobian(eq: Any, A: np.ndarray, *, of: str = "G", layout: str = "split", sp
     _check_of(of)
     if layout not in ("split", "interleaved"):
         raise ParameterError([("layout", f"must be 'split' or 'interleaved', got {layout!r}")])
-    eq = as_equation(eq, model)
+    eq = as_equation(eq, model, terms)
     P, Q = wirtinger(eq, A)
     n = 2 * eq.chain.N
     r, c, v = _triplets_real(P, Q, of, layout)
@@ -452,13 +468,13 @@ def _banded_ab(P: Band, Q: Band) -> tuple[np.ndarray, int]:
     return ab, u
 
 
-def eigenvalues(eq: Any, A: np.ndarray, *, model: str = "order2") -> np.ndarray:
+def eigenvalues(eq: Any, A: np.ndarray, *, model: str = "order2", terms: str | None = None) -> np.ndarray:
     """Eigenvalues of the Jacobian of dA/dt = i G(A) / 2 at a steady state (dense, 2N values).
 
     The state is linearly stable when every real part is negative; a real eigenvalue crossing
     zero is a fold (or branch point), a complex pair crossing the imaginary axis a Hopf point.
     """
-    return np.linalg.eigvals(jacobian(eq, A, of="rhs", model=model))
+    return np.linalg.eigvals(jacobian(eq, A, of="rhs", model=model, terms=terms))
 
 
 def residual(eq: AmplitudeEquation, A: np.ndarray) -> float:
@@ -563,7 +579,7 @@ def _check_newton_options(tol, step_tol, max_iter, bound, solver) -> None:
 
 def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: float = 1e-12,
                   step_tol: float = 1e-9, max_iter: int = 30, damped: bool = True,
-                  solver: str = "auto", bound: float = 1e2) -> NewtonResult:
+                  solver: str = "auto", bound: float = 1e2, terms: str | None = None) -> NewtonResult:
     """Solve the stationary amplitude equation G(A) = 0 (Eq. "soliton", dA/dt = 0) by Newton.
 
     Parameters
@@ -571,6 +587,8 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     chain : Chain or AmplitudeEquation
     model : {"order1", "order2"}
         Ignored when ``chain`` is already an equation.
+    terms : {"derived", "paper"}, optional
+        Coefficients of the order-2 equation (default: the equation's default, "derived").
     A0 : "rest", "zero", complex array (N,) or real array (2N,) [Re A; Im A]
         Initial guess ("rest" is A = -Lambda, the lattice at rest).
     tol : float
@@ -601,7 +619,7 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     >>> r.status, r.residual < 1e-12
     ('converged', True)
     """
-    eq = as_equation(chain, model)
+    eq = as_equation(chain, model, terms)
     _check_newton_options(tol, step_tol, max_iter, bound, solver)
     if solver == "banded" and eq.chain.boundary == "periodic":
         raise ParameterError([("solver", "'banded' cannot hold the corners of a periodic chain; "

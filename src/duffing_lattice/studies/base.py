@@ -1,5 +1,5 @@
-"""What every study shares: a validated config, a task list, a chunked Zarr store written as tasks
-finish, resume, and figures drawn from the stored data only.
+"""What every study shares: a validated config, the layout of its Dataset, a task list, and the
+compute of one task. Running, storing and resuming are in ``execution.py``; figures in ``plots.py``.
 
 A study is a pure function of its configuration: its tasks are fixed by the config, every random
 draw comes from ``SeedSequence(seed, spawn_key=(...sample index...))`` (identical to
@@ -15,21 +15,15 @@ atomic rename and the partial store is removed.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import shutil
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 import xarray as xr
-import zarr
 
-from ..execution import SerialExecutor
 from ..params import ParameterError, close_match
-from ..store import _jsonable, open_zarr, provenance, write_zarr
 
 #: Per-sample outcome codes stored in the data (CF flag convention).
 STATUS_CODES = {"pending": -1, "converged": 0, "not_converged": 1, "periodic": 2, "irregular": 3,
@@ -82,7 +76,8 @@ def _check_type(name: str, value: Any, default: Any) -> str | None:
 
 class Study:
     """Base class. Subclasses set ``name``, ``title``, ``defaults``, ``quick`` and implement
-    ``layout``, ``tasks``, ``compute`` and ``figures``; ``finalize`` is optional."""
+    ``layout``, ``tasks`` and ``compute``; ``finalize`` (derived variables from the stored raw
+    results) is optional."""
 
     name: str = ""
     title: str = ""
@@ -147,9 +142,6 @@ class Study:
     def finalize(self, ds: xr.Dataset, cfg: dict[str, Any]) -> xr.Dataset:
         return ds
 
-    def figures(self, ds: xr.Dataset, out: Path) -> list[Path]:
-        return []
-
     def caption(self, ds: xr.Dataset) -> str:
         return self.title
 
@@ -169,141 +161,6 @@ def get_study(name: str) -> Study:
         raise ParameterError([("study", f"unknown study {name!r}; known: {sorted(REGISTRY)}"
                                + close_match(str(name), REGISTRY))])
     return REGISTRY[name]
-
-
-def config_hash(cfg: Mapping[str, Any]) -> str:
-    return hashlib.sha256(json.dumps(_jsonable(cfg), sort_keys=True).encode()).hexdigest()[:16]
-
-
-def run_task(job: tuple[str, dict[str, Any], Task]) -> tuple[dict[str, np.ndarray], float]:
-    """Executed on a worker: the study's compute for one task, and its wall time."""
-    name, cfg, task = job
-    study = get_study(name)
-    t0 = time.perf_counter()
-    out = study.compute(cfg, task)
-    return out, time.perf_counter() - t0
-
-
-def _region_index(var: Var, region: Mapping[str, tuple[int, int]]) -> tuple[slice, ...]:
-    return tuple(slice(*region[d]) if d in region else slice(None) for d in var.dims)
-
-
-def _skeleton(study: Study, cfg: dict[str, Any], tasks: list[Task], path: Path) -> None:
-    coords, variables = study.layout(cfg)
-    data = {}
-    encoding = {}
-    for name, var in variables.items():
-        shape = tuple(len(coords[d]) for d in var.dims)
-        dt = np.dtype(var.dtype)
-        fill = np.nan if np.issubdtype(dt, np.floating) else (False if dt == np.bool_ else -1)
-        data[name] = xr.DataArray(np.full(shape, fill, dtype=dt), dims=var.dims, attrs=dict(var.attrs))
-        # Chunks follow the task regions so that each task writes whole chunks.
-        t0 = tasks[0].region if tasks else {}
-        encoding[name] = {"chunks": tuple((t0[d][1] - t0[d][0]) if d in t0 else len(coords[d]) for d in var.dims)}
-    data["task_done"] = xr.DataArray(np.zeros(len(tasks), dtype=bool), dims=("task",),
-                                     attrs={"long_name": "task finished and written"})
-    ds = xr.Dataset(data, coords={k: v for k, v in coords.items()})
-    ds.attrs.update({"study": study.name, "config_hash": config_hash(cfg),
-                     "config": json.dumps(_jsonable(cfg), sort_keys=True), "compute_s": 0.0})
-    if path.exists():
-        shutil.rmtree(path)
-    ds.to_zarr(path, mode="w", consolidated=False, encoding=encoding)
-
-
-@dataclass
-class StudyRun:
-    """What :func:`run_study` returns: the stored Dataset, where it is, its figures and timings."""
-
-    name: str
-    path: Path
-    dataset: xr.Dataset
-    figures: list[Path]
-    wall_s: float
-    compute_s: float
-    tasks_run: int
-    tasks_total: int
-
-
-def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: bool = False,
-              out: str | Path = "results", executor=None, resume: bool = False,
-              progress: Callable[[int, int], None] | None = None, figures: bool = True,
-              stop_after: int | None = None) -> StudyRun:
-    """Run (or resume) a study and write ``out/NAME.zarr`` and its figures.
-
-    Parameters
-    ----------
-    progress : callable ``progress(done, total)`` after each finished task.
-    stop_after : int
-        Stop after this many tasks (testing interruption); the partial store is kept.
-    """
-    study = get_study(name)
-    cfg = study.config(overrides, quick=quick)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    final = out / f"{name}.zarr"
-    partial = out / f"{name}.zarr.partial"
-    tasks = study.tasks(cfg)
-    _, variables = study.layout(cfg)
-    h = config_hash(cfg)
-    if resume and partial.exists():
-        root = zarr.open_group(str(partial), mode="r+")
-        if root.attrs.get("config_hash") != h:
-            raise ParameterError([("--resume", f"{partial} was made with another configuration; "
-                                   "rerun without --resume to start over")])
-    else:
-        _skeleton(study, cfg, tasks, partial)
-        root = zarr.open_group(str(partial), mode="r+")
-    done = np.asarray(root["task_done"][:], dtype=bool)
-    todo = [t for t in tasks if not done[t.id]]
-    executor = executor or SerialExecutor()
-    compute_s = float(root.attrs.get("compute_s", 0.0))
-    failures = dict(root.attrs.get("failures", {}))
-    start = time.perf_counter()
-    n_done = int(done.sum())
-    if progress:
-        progress(n_done, len(tasks))
-    jobs = [(name, cfg, t) for t in todo]
-    ran = 0
-    gen = executor.run(run_task, jobs)
-    try:
-        for job, result, error in gen:
-            task = job[2]
-            if error is None:
-                values, dt = result
-                compute_s += dt
-            else:
-                values = study.failed(cfg, task, error)
-                failures[str(task.id)] = error.splitlines()[0][:500]
-                root.attrs["failures"] = failures
-            for vname, arr in values.items():
-                root[vname][_region_index(variables[vname], task.region)] = arr
-            root["task_done"][task.id] = True
-            root.attrs["compute_s"] = compute_s
-            ran += 1
-            n_done += 1
-            if progress:
-                progress(n_done, len(tasks))
-            if stop_after is not None and ran >= stop_after:
-                break
-    finally:
-        gen.close()
-        if hasattr(executor, "close"):
-            executor.close()
-    wall = time.perf_counter() - start
-    if n_done < len(tasks):
-        return StudyRun(name, partial, xr.open_zarr(partial, consolidated=False).load(), [], wall, compute_s,
-                        ran, len(tasks))
-    ds = xr.open_zarr(partial, consolidated=False).load()
-    ds = ds.drop_vars("task_done")
-    ds = study.finalize(ds, cfg)
-    ds.attrs = {}
-    ds.attrs.update(provenance(cfg, study=name, title=study.title, quick=quick, tasks=len(tasks),
-                               compute_s=compute_s, failures=failures))
-    write_zarr(ds, final)
-    shutil.rmtree(partial, ignore_errors=True)
-    stored = open_zarr(final)
-    figs = study.figures(stored, out) if figures else []
-    return StudyRun(name, final, stored, figs, wall, compute_s, ran, len(tasks))
 
 
 def sample_rng(seed: int, *key: int) -> np.random.Generator:

@@ -1,0 +1,300 @@
+"""Amplitude equations of the lattice at primary resonance and at the 1/3 subharmonic.
+
+Plain numpy; derived by :mod:`duffing_lattice.derive.resonances` (the paper's multiple-scales
+method of Section 2 for ``Theta = r (1 + eps sigma)``) and checked against that derivation in
+``tests/test_resonances.py``. Both are order-1 (eps) truncations in the rotating frame
+``A_n e^{i eps sigma t} -> A_n``, written like Eq. "soliton":
+
+    2 i dA_n/dt + eps G1_n(A) = 0,   dA/dt = i G / 2,   G = eps G1.
+
+``PrimaryEquation`` -- ``Theta = 1 + eps sigma``, weak forcing ``K_n = eps k_n``
+    (the classical damped driven discrete NLS):
+    G1 = k_n / 2 + (2 i zeta_n + mu_n - 2 sigma) A_n +- 3 |A_n|^2 A_n + sum_k chi_l^(k) Delta_k{A},
+    u_n ~ A_n e^{i Theta t} + c.c.
+``SubharmonicEquation`` -- ``Theta = 3 (1 + eps sigma)``, O(1) forcing,
+    ``Lambda_n = K_n / (2 (Theta^2 - 1))``:
+    G1 = (2 i zeta_n + mu_n - 2 sigma +- 6 Lambda_n^2) A_n +- 3 |A_n|^2 A_n +- 3 Lambda_n conj(A_n)^2
+         + sum_k chi_l^(k) Delta_k{A},
+    u_n ~ 2 Lambda_n cos(Theta t) + A_n e^{i Theta t / 3} + c.c.
+    A = 0 (no subharmonic) is always a solution; the non-trivial branch exists in a window
+    of (sigma, Lambda, zeta) and comes with its images A e^{2 pi i j / 3}.
+
+The ``chain`` is the usual :class:`~duffing_lattice.params.Chain` (``K`` is the physical
+dimensionless forcing; the primary model reads ``k = K / eps``). ``Chain.sigma`` and
+``Chain.check_amplitude_frequency`` belong to the superharmonic case and are not used here:
+``sigma`` is ``(Theta / r - 1) / eps``.
+
+State layout: ``y = [Re A_0 .. Re A_{N-1}, Im A_0 .. Im A_{N-1}]``, shape (2N,) or (2N, B).
+
+:func:`lattice_orbit` shoots the periodic orbit of the full lattice (over ``r`` forcing periods
+for the subharmonic) from a model prediction and returns the lattice's harmonic at the response
+frequency ``Theta / r`` to compare with ``2 A``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import Chain, ParameterError, close_match
+from .coupling import delta
+from .state import explicit_state, join_complex, split_complex
+
+KINDS = ("primary", "subharmonic")
+RATIO = {"primary": 1, "subharmonic": 3}
+
+
+def detuning(chain: Chain, kind: str) -> float:
+    """sigma of ``Theta = r (1 + eps sigma)`` for the resonance ``kind``."""
+    return (chain.Theta / RATIO[kind] - 1.0) / chain.eps
+
+
+def theta_for(kind: str, eps: float, sigma: float) -> float:
+    """``Theta = r (1 + eps sigma)``."""
+    return RATIO[kind] * (1.0 + eps * sigma)
+
+
+def _coupling(A: np.ndarray, chain: Chain) -> np.ndarray:
+    out = np.zeros_like(A)
+    for k, chi in enumerate(chain.chi_l, start=1):
+        if chi != 0.0:
+            out = out + chi * delta(A, k, chain.boundary)
+    return out
+
+
+def G1_primary(A, k, mu, zeta, chi_l, sigma, sign, boundary):
+    """G1 of the primary resonance (see the module docstring); per-site k, mu, zeta."""
+    A = np.asarray(A, dtype=complex)
+    absA2 = (A * A.conj()).real
+    g = 0.5 * k + (2j * zeta + mu - 2.0 * sigma) * A + sign * 3.0 * absA2 * A
+    for kk, chi in enumerate(chi_l, start=1):
+        if chi != 0.0:
+            g = g + chi * delta(A, kk, boundary)
+    return g
+
+
+def G1_subharmonic(A, Lam, mu, zeta, chi_l, sigma, sign, boundary):
+    """G1 of the 1/3 subharmonic (see the module docstring); per-site Lambda, mu, zeta."""
+    A = np.asarray(A, dtype=complex)
+    absA2 = (A * A.conj()).real
+    g = ((2j * zeta + mu - 2.0 * sigma + sign * 6.0 * Lam**2) * A + sign * 3.0 * absA2 * A
+         + sign * 3.0 * Lam * A.conj()**2)
+    for kk, chi in enumerate(chi_l, start=1):
+        if chi != 0.0:
+            g = g + chi * delta(A, kk, boundary)
+    return g
+
+
+@dataclass(frozen=True, eq=False)
+class _ResonanceEquation:
+    chain: Chain
+    order: int = 1
+
+    kind = ""
+
+    def __post_init__(self) -> None:
+        if self.order != 1:
+            raise ParameterError([("order", f"only order 1 is implemented for {self.kind}, got {self.order!r}")])
+
+    # -- frequencies ----------------------------------------------------------------------------
+    @property
+    def ratio(self) -> int:
+        return RATIO[self.kind]
+
+    @property
+    def sigma(self) -> float:
+        return detuning(self.chain, self.kind)
+
+    @property
+    def response_frequency(self) -> float:
+        """Theta / r, the frequency of A e^{i Theta t / r}."""
+        return self.chain.Theta / self.ratio
+
+    @property
+    def period(self) -> float:
+        """Period of the steady response, r 2 pi / Theta."""
+        return 2.0 * np.pi / self.response_frequency
+
+    @property
+    def name(self) -> str:
+        return f"{self.kind}-order{self.order}"
+
+    @property
+    def n_state(self) -> int:
+        return 2 * self.chain.N
+
+    def _cols(self, ndim: int, *arrs):
+        return tuple(a if ndim == 1 else a[:, None] for a in arrs)
+
+    # -- dynamics -------------------------------------------------------------------------------
+    def G1(self, A: np.ndarray) -> np.ndarray:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def G(self, A: np.ndarray) -> np.ndarray:
+        """eps G1; A complex, shape (N,) or (N, B)."""
+        return self.chain.eps * self.G1(np.asarray(A, dtype=complex))
+
+    def dA_dt(self, A: np.ndarray) -> np.ndarray:
+        return 0.5j * self.G(A)
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt for the real layout [Re A; Im A]; autonomous (t unused)."""
+        return split_complex(self.dA_dt(join_complex(y)))
+
+    def A(self, y: np.ndarray) -> np.ndarray:
+        return join_complex(y)
+
+    def rest_amplitude(self) -> np.ndarray:
+        raise NotImplementedError  # pragma: no cover
+
+    def initial_state(self, kind="zero") -> np.ndarray:
+        """``"zero"`` (A = 0), ``"rest"`` (the lattice at rest at leading order) or explicit A."""
+        N = self.chain.N
+        if isinstance(kind, str):
+            if kind == "zero":
+                return np.zeros(2 * N)
+            if kind == "rest":
+                return split_complex(self.rest_amplitude())
+            raise ParameterError([("A0", f"unknown initial state {kind!r}; use 'rest', 'zero' or an array"
+                                   + close_match(kind, ("rest", "zero")))])
+        arr = np.asarray(kind)
+        if np.iscomplexobj(arr):
+            flat = arr.reshape(-1)
+            if flat.size != N:
+                raise ParameterError([("A0", f"complex A0 must have length N = {N}, got {flat.size}")])
+            if not np.all(np.isfinite(flat)):
+                raise ParameterError([("A0", "must be finite (no NaN or inf)")])
+            return split_complex(flat.astype(complex))
+        if arr.size == N:
+            return explicit_state(np.concatenate([np.ravel(arr), np.zeros(N)]), 2 * N, "A0")
+        return explicit_state(arr, 2 * N, "A0")
+
+    # -- reconstruction -------------------------------------------------------------------------
+    def harmonics(self, A: np.ndarray) -> dict[float, np.ndarray]:
+        """{frequency w: c_w} with u_n ~ sum_w Re(c_w e^{i w t}) at leading order."""
+        return {self.response_frequency: 2.0 * np.asarray(A, dtype=complex)}
+
+    def response_harmonic(self, A: np.ndarray) -> np.ndarray:
+        """The complex harmonic of u_n at Theta / r: 2 A_n (u ~ A e^{i Theta t / r} + c.c.)."""
+        return 2.0 * np.asarray(A, dtype=complex)
+
+    def displacement(self, A: np.ndarray, t) -> np.ndarray:
+        """u_n(t) at leading order, shape (N, len(t))."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return sum(np.real(np.multiply.outer(c, np.exp(1j * w * t))) for w, c in self.harmonics(A).items())
+
+    def lattice_state(self, A: np.ndarray) -> np.ndarray:
+        """Lattice state [u; u'] at t = 0 from the leading-order reconstruction."""
+        co = self.harmonics(A)
+        u = sum(np.real(c) for c in co.values())
+        v = sum(np.real(1j * w * c) for w, c in co.items())
+        return np.concatenate([u, v])
+
+
+@dataclass(frozen=True, eq=False)
+class PrimaryEquation(_ResonanceEquation):
+    """Primary resonance Theta = 1 + eps sigma with K = eps k: the damped driven DNLS (order 1)."""
+
+    kind = "primary"
+
+    @property
+    def k(self) -> np.ndarray:
+        """k_n = K_n / eps."""
+        return self.chain.K / self.chain.eps
+
+    def G1(self, A: np.ndarray) -> np.ndarray:
+        c = self.chain
+        k, mu, z = self._cols(A.ndim, self.k, c.mu, c.zeta_eps)
+        return G1_primary(A, k, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
+
+    def rest_amplitude(self) -> np.ndarray:
+        """u = u' = 0 at t = 0: A = 0."""
+        return np.zeros(self.chain.N, dtype=complex)
+
+
+@dataclass(frozen=True, eq=False)
+class SubharmonicEquation(_ResonanceEquation):
+    """1/3 subharmonic Theta = 3 (1 + eps sigma), O(1) forcing (order 1)."""
+
+    kind = "subharmonic"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if abs(self.chain.Theta - 1.0) < 1e-9:
+            raise ParameterError([("Theta", "Theta = 1 makes Lambda = K / (2 (Theta^2 - 1)) infinite")])
+
+    @property
+    def Lambda(self) -> np.ndarray:
+        """Lambda_n = K_n / (2 (Theta^2 - 1))."""
+        return self.chain.K / (2.0 * (self.chain.Theta**2 - 1.0))
+
+    def G1(self, A: np.ndarray) -> np.ndarray:
+        c = self.chain
+        L, mu, z = self._cols(A.ndim, self.Lambda, c.mu, c.zeta_eps)
+        return G1_subharmonic(A, L, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
+
+    def harmonics(self, A: np.ndarray) -> dict[float, np.ndarray]:
+        out = super().harmonics(A)
+        out[self.chain.Theta] = 2.0 * self.Lambda.astype(complex)
+        return out
+
+    def rest_amplitude(self) -> np.ndarray:
+        """u(0) = 2 Lambda + 2 Re A = 0 and u'(0) = -2 (Theta/3) Im A = 0: A = -Lambda."""
+        return -self.Lambda.astype(complex)
+
+    def subharmonic_images(self, A: np.ndarray) -> list[np.ndarray]:
+        """The three equivalent states A e^{2 pi i j / 3} (time shifts by one forcing period)."""
+        return [np.asarray(A, dtype=complex) * np.exp(2j * np.pi * j / 3) for j in range(3)]
+
+
+def make_resonance_equation(chain: Chain, kind: str, order: int = 1):
+    """``"primary"`` or ``"subharmonic"`` model of ``chain``."""
+    if kind == "primary":
+        return PrimaryEquation(chain, order)
+    if kind == "subharmonic":
+        return SubharmonicEquation(chain, order)
+    raise ParameterError([("kind", f"unknown resonance {kind!r}; use one of {KINDS}"
+                           + close_match(str(kind), KINDS))])
+
+
+# --- validation against the full lattice ------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _OverPeriods:
+    """The lattice seen with period m 2 pi / Theta (for the shooting and harmonic routines)."""
+
+    lattice: object
+    periods: int
+
+    @property
+    def chain(self) -> Chain:
+        c = self.lattice.chain
+        return c.replace(Theta=c.Theta / self.periods)
+
+    def rhs(self, t, y):
+        return self.lattice.rhs(t, y)
+
+
+@dataclass(frozen=True)
+class LatticeResponse:
+    harmonic: np.ndarray      # complex harmonic of u_n at Theta / r
+    forced: np.ndarray        # complex harmonic of u_n at Theta
+    orbit: object             # solvers.shooting.PeriodicOrbit (period r 2 pi / Theta)
+
+
+def lattice_orbit(model: _ResonanceEquation, A_guess: np.ndarray, *, tol: float = 1e-11,
+                  samples: int = 2048) -> LatticeResponse:
+    """Periodic orbit of the full lattice started from the model's A, and its harmonics.
+
+    Newton shooting (``solvers.shooting.periodic_orbit``) over ``r`` forcing periods; the
+    returned ``harmonic`` is c with u_n ~ Re(c e^{i Theta t / r}) + ..., to compare with 2 A.
+    """
+    from ..solvers.shooting import orbit_harmonics, periodic_orbit
+    from .lattice import Lattice
+
+    lat = Lattice(model.chain)
+    m = model.ratio
+    eq = lat if m == 1 else _OverPeriods(lat, m)
+    orb = periodic_orbit(eq, model.lattice_state(A_guess), tol=tol)
+    co = orbit_harmonics(eq, orb.y0, harmonics=(1, m), samples=samples)
+    return LatticeResponse(harmonic=co[1], forced=co[m], orbit=orb)

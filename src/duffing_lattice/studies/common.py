@@ -1,0 +1,65 @@
+"""Pieces several studies share: the regime presets, many steady states at once, colour maps."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..cases import case_to_chain, merge_case, preset_case
+from ..params import Chain
+from ..solvers.run import steady_state
+from .base import STATUS_CODES
+
+REGIMES = ("hardening", "softening")
+#: The paper's colour convention: viridis for hardening, plasma for softening.
+CMAPS = {"hardening": "viridis", "softening": "plasma", 1: "viridis", -1: "plasma"}
+
+
+def regime_chain(regime: str, case: Mapping[str, Any] | None = None, **overrides: Any) -> Chain:
+    """The paper's preset of a regime with case overrides (paper units, see ``cases.py``)."""
+    base = preset_case(f"paper-{regime}")
+    merged = merge_case(base, dict(case or {}))
+    merged = merge_case(merged, overrides)
+    return case_to_chain(merged)
+
+
+def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived", A0: Any = "rest",
+               t_max: float | None = None, backend: str = "scipy", rtol: float = 1e-6, atol: float = 1e-8,
+               A0s: Sequence[Any] | None = None) -> dict[str, np.ndarray]:
+    """Steady states of many chains of one shape; arrays stacked over the first axis.
+
+    Returns ``status`` (int8 codes), ``A`` (complex, (B, N)), ``u_amplitude``, ``E_c`` (B, N),
+    ``t_end``, ``nfev`` (B,).
+    """
+    B = len(chains)
+    N = chains[0].N if B else 0
+    out = {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
+           "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+    for i, c in enumerate(chains):
+        a0 = A0s[i] if A0s is not None else A0
+        try:
+            s = steady_state(c, model, A0=a0, t_max=t_max, terms=terms, backend=backend, rtol=rtol, atol=atol)
+        except Exception:  # a single bad sample is recorded, never fatal
+            out["status"][i] = STATUS_CODES["failed"]
+            out["A"][i] = np.nan
+            out["u_amplitude"][i] = out["E_c"][i] = np.nan
+            out["t_end"][i] = np.nan
+            out["nfev"][i] = -1
+            continue
+        out["status"][i] = STATUS_CODES[s.status]
+        out["A"][i] = s.A
+        out["u_amplitude"][i] = s.u_amplitude
+        out["E_c"][i] = s.E_c
+        out["t_end"][i] = s.t_end
+        out["nfev"][i] = s.nfev
+    return out
+
+
+def grid(start: float, stop: float, num: int) -> np.ndarray:
+    return np.linspace(float(start), float(stop), int(num))
+
+
+def disordered_site(chain: Chain) -> int:
+    """The site of the impurity (the most negative mu), or the centre for a periodic chain."""
+    return int(np.argmin(chain.mu)) if np.any(chain.mu != chain.mu[0]) else chain.N // 2
