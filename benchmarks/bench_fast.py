@@ -119,7 +119,7 @@ def bench_order2(repeats, B, n_scipy, terms):
     for c in chains[:n_scipy]:
         eq = make_equation(c, "order2", terms)
         y0 = eq.initial_state("rest")
-        t, out = median_time(lambda: scipy_steady(eq, y0, t_end), 1)
+        t, out = median_time(lambda eq=eq, y0=y0: scipy_steady(eq, y0, t_end), 1)
         per.append(t)
         res.append(out)
     t_sc = statistics.median(per)
@@ -192,7 +192,8 @@ def main(argv=None):
     rows += bench_compile(a.repeats)
     text = table(rows)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    hdr = (f"\n## bench_fast ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {platform.processor() or platform.machine()}, "
+    when = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
+    hdr = (f"\n## bench_fast ({when}; {platform.processor() or platform.machine()}, "
            f"{os.cpu_count()} cores, load average {load:.1f} at the end; rtol {RTOL}, atol {ATOL}; "
            f"medians of {a.repeats})\n\n")
     print(hdr + text)

@@ -11,7 +11,8 @@ from duffing_lattice.equations.amplitude import make_equation
 from duffing_lattice.equations.kernels import rhs_batch
 from duffing_lattice.solvers.batched import (CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES,
                                              integrate_batch)
-from duffing_lattice.solvers.steady import SteadyCriterion
+from duffing_lattice.solvers.reference import STATUSES
+from duffing_lattice.solvers.steady import SteadyCriterion, classify_late
 
 RTOL, ATOL = 1e-6, 1e-8
 
@@ -108,6 +109,8 @@ def test_window_record_and_samples_match_scipy_dense_output():
         assert np.allclose(r.harmonic(h)[0], 2 * S / M, rtol=0, atol=1e-10 * scale)
     yrec = s.y[:, np.searchsorted(times, t_rec)]
     assert np.max(np.abs(r.y_record[0] - yrec)) <= 1e-10 * np.max(np.abs(yrec))
+    res = np.max(np.abs(s.y[:, -1] - yrec)) / np.max(np.abs(s.y[:, -1]))
+    assert r.periodicity_residual[0] == pytest.approx(res, rel=1e-6)
     ys = s.y[:, np.searchsorted(times, t_eval)].T
     assert np.max(np.abs(r.samples[0] - ys)) <= 1e-10 * np.max(np.abs(ys))
     # the harmonic at Theta is the forced response 2 Lambda (Eq. "solu_u0"), to O(eps)
@@ -148,6 +151,25 @@ def test_steady_state_stop_matches_reference(model, terms):
     assert np.argmax(A) == 10
 
 
+def test_amplitude_window_and_late_label_match_scipy():
+    # softening preset driven 1.5 times harder: order 1 settles on a limit cycle (no steady state)
+    base = preset("paper-softening")
+    c = base.replace(K=1.5 * base.K)
+    t_max = 500 * 2 * np.pi / c.Theta
+    t_late = 0.7 * t_max
+    M = 2000
+    dt = (t_max - t_late) / M
+    r = integrate_batch("order1", [c], "rest", t_max, steady=True, window=(t_late, dt, M), workers=1)
+    tj = t_late + np.arange(M) * dt
+    s = scipy_run("order1", c, make_equation(c, "order1").initial_state("rest"), t_max, t_eval=tj)
+    assert r.status_names[0] == "not_converged" and r.nfev[0] == s.nfev
+    A = s.y[:41] + 1j * s.y[41:]
+    power = np.sum(np.abs(A) ** 2, axis=0)
+    assert np.max(np.abs(r.window_power[0] - power)) <= 1e-8 * np.max(power)
+    assert np.max(np.abs(r.max_abs[0] - np.max(np.abs(A), axis=1))) <= 1e-8 * np.max(np.abs(A))
+    assert r.labels()[0] == classify_late(power) == "periodic"
+
+
 # --- batching: bitwise independent of batch size, order, lanes and workers ----------------------
 @pytest.mark.parametrize("model", ["lattice", "order2"])
 def test_results_independent_of_batching(model):
@@ -161,7 +183,7 @@ def test_results_independent_of_batching(model):
     else:
         y0 = np.array([make_equation(c, model).initial_state("rest") for c in chains])
         y0 += rng.normal(scale=0.2, size=y0.shape)
-        kw = dict(t_end=2e5, steady=True)
+        kw = dict(t_end=2e5, steady=True, window=(0.0, 50.0, 400))
     base = integrate_batch(model, chains, y0, workers=1, lanes=8, **kw)
     perm = rng.permutation(11)
     runs = [
@@ -170,7 +192,8 @@ def test_results_independent_of_batching(model):
         (np.array([4]), integrate_batch(model, [chains[4]], y0[4:5], workers=1, lanes=1, **kw)),
         (np.arange(2, 9), integrate_batch(model, chains[2:9], y0[2:9], workers=1, lanes=16, **kw)),
     ]
-    fields = ["status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "y_record", "n_window"]
+    fields = ["status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "y_record", "n_window",
+              "window_power"]
     for idx, r in runs:
         for name in fields:
             a, b = getattr(base, name), getattr(r, name)
@@ -182,7 +205,10 @@ def test_results_independent_of_batching(model):
             for h in (1, 3):
                 assert np.array_equal(base.harmonic_sums[h][idx], r.harmonic_sums[h])
     if model == "order2":
-        assert np.all(base.status == CONVERGED)
+        assert np.all(base.status == CONVERGED) and np.all(base.labels() == "converged")
+        early = base.n_window < 400
+        assert early.sum() >= 5 and np.all(np.isnan(base.window_power[early, -1]))
+        assert np.all(np.isfinite(base.window_power[np.arange(11), base.n_window - 1]))
         assert len(set(base.nfev.tolist())) > 1          # lanes really finished at different times
 
 
@@ -205,6 +231,8 @@ def test_diverged_failed_and_max_steps():
     assert r.nfev[0] == s.nfev and r.t[0] == pytest.approx(s.t[-1], rel=1e-10)
     r = integrate_batch("lattice", [soft], "rest", 500.0, bound=10.0, workers=1)
     assert r.status[0] == DIVERGED and r.t[0] < s.t[-1] and np.max(np.abs(r.y[0])) > 10.0
+    # the status names are the reference path's
+    assert set(STATUS_NAMES) <= set(STATUSES)
 
 
 # --- validation ----------------------------------------------------------------------------------
@@ -219,11 +247,15 @@ def test_bad_input_is_reported():
     with pytest.raises(ParameterError, match="steady"):
         integrate_batch("lattice", [c], "rest", 10.0, steady=True)
     with pytest.raises(ParameterError, match="window"):
-        integrate_batch("order2", [c], "rest", 10.0, window=(0.0, 1.0, 5))
-    with pytest.raises(ParameterError, match="window"):
         integrate_batch("lattice", [c], "rest", 10.0, window=(5.0, 1.0, 20))
     with pytest.raises(ParameterError, match=r"y0: must have shape \(B, 2N\)"):
         integrate_batch("lattice", [c, c], np.zeros((3, 18)), 10.0)
+    with pytest.raises(ParameterError, match="complex y0"):
+        integrate_batch("lattice", [c], np.zeros(9, dtype=complex), 10.0)
+    A0 = np.linspace(0.1, 0.5, 9) * (1 + 1j)
+    r1 = integrate_batch("order2", [c, c], A0, 10.0)
+    r2 = integrate_batch("order2", [c, c], np.concatenate([A0.real, A0.imag]), 10.0)
+    assert np.array_equal(r1.y, r2.y)
     with pytest.raises(ParameterError, match="t_end"):
         integrate_batch("lattice", [c], "rest", -1.0)
     with pytest.raises(ParameterError, match="rtol") as e:

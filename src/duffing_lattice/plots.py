@@ -96,3 +96,238 @@ def robustness(ds: xr.Dataset, out: Path) -> list[Path]:
             fig.suptitle(f"{regime}, terms = {terms}: {int(ds.sizes['sample'])} samples per δ", fontsize=10)
             paths += save(fig, out, f"robustness-{regime}-{terms}")
     return paths
+
+
+def _gray_nonconverged(ax, x, status, label=True):
+    """Shade the points that did not meet the steady-state criterion (the paper's gray region)."""
+    bad = np.asarray(status) != 0
+    if not np.any(bad):
+        return
+    dx = np.diff(x).mean() / 2 if len(x) > 1 else 0.5
+    first = True
+    for xi in np.asarray(x)[bad]:
+        ax.axvspan(xi - dx, xi + dx, color="0.8", alpha=0.6, lw=0,
+                   label="no steady state" if (label and first) else None)
+        first = False
+
+
+# --- disorder sweep ------------------------------------------------------------------------------
+@figure("disorder-sweep")
+def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
+    paths = []
+    for pol in ds.polarity.values:
+        fig, axes = plt.subplots(2, ds.sizes["regime"] * 2, figsize=(4.2 * ds.sizes["regime"] * 2, 6.4), squeeze=False)
+        for ir, reg in enumerate(ds.regime.values):
+            cm = cmap(reg)
+            for jp, (panel, xname, xlabel) in enumerate((("disorder", "disorder", "f(20) / ω0²"),
+                                                          ("Theta", "Theta", "Θ = Ω / ω0"))):
+                col = 2 * ir + jp
+                sub = ds.sel(regime=reg, polarity=pol)
+                x = (sub.disorder.values if panel == "disorder" else sub.Theta.values)
+                up = sub.sel(direction="up")
+                u = up[f"{panel}_sweep_u_amplitude"].values
+                ax = axes[0, col]
+                im = ax.pcolormesh(x, ds.site.values, u.T, cmap=cm, shading="nearest")
+                fig.colorbar(im, ax=ax, label="u amplitude")
+                ax.set_xlabel(xlabel)
+                ax.set_ylabel("site n")
+                ax.set_title(f"{reg}: {panel} sweep (up)", fontsize=9)
+                ax2 = axes[1, col]
+                site = int(ds.sizes["site"] // 2)
+                for d, ls in (("up", "-"), ("down", "--")):
+                    s = sub.sel(direction=d)
+                    ax2.plot(x, s[f"{panel}_sweep_u_amplitude"].values[:, site], ls, color=cm(0.3 if d == "up" else 0.7),
+                             marker="o", ms=3, label=f"sweep {d}")
+                _gray_nonconverged(ax2, x, up[f"{panel}_sweep_status"].values)
+                ax2.set_xlabel(xlabel)
+                ax2.set_ylabel(f"u amplitude, site {site}")
+                ax2.legend(fontsize=7)
+        fig.suptitle(f"Soliton nucleation, {pol} disorder, numerical continuation", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, f"disorder-sweep-{pol}")
+    return paths
+
+
+# --- time evolution ------------------------------------------------------------------------------
+@figure("time-evolution")
+def time_evolution(ds: xr.Dataset, out: Path) -> list[Path]:
+    from .studies.base import STATUS_NAMES
+    nT = ds.sizes["Theta"]
+    fig, axes = plt.subplots(nT, 2, figsize=(10, 3.0 * nT), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    cm = cmap(json_regime(ds))
+    for i, Th in enumerate(ds.Theta.values):
+        s = ds.sel(Theta=Th)
+        ax = axes[i, 0]
+        im = ax.pcolormesh(ds.time.values, ds.site.values, s.A_abs.values.T, cmap=cm, shading="nearest")
+        fig.colorbar(im, ax=ax, label="|A_n(t)|")
+        label = STATUS_NAMES.get(int(s.status), "?")
+        ax.set_title(f"Θ = {Th:g}: {label}", fontsize=9)
+        ax.set_ylabel("site n")
+        ax.set_xlabel("t (dimensionless)")
+        ax2 = axes[i, 1]
+        ax2.fill_between(ds.site.values, s.late_min.values, s.late_max.values, color=cm(0.6), alpha=0.4,
+                         label="late window min-max")
+        ax2.plot(ds.site.values, s.final_A_abs.values, color=cm(0.1), label="t = t_max")
+        ax2.set_xlabel("site n")
+        ax2.set_ylabel("|A_n|")
+        ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, out, "time-evolution")
+
+
+def json_regime(ds: xr.Dataset) -> str:
+    import json
+    try:
+        return json.loads(ds.attrs.get("config", "{}")).get("regime", "softening")
+    except ValueError:
+        return "softening"
+
+
+# --- saturation ------------------------------------------------------------------------------------
+@figure("saturation")
+def saturation(ds: xr.Dataset, out: Path) -> list[Path]:
+    paths = []
+    for reg in ds.regime.values:
+        nC = ds.sizes["C_l1"]
+        fig, axes = plt.subplots(1, nC, figsize=(4.4 * nC, 3.8), squeeze=False)
+        s = ds.sel(regime=reg)
+        Th = s.Theta.values
+        for j, C in enumerate(ds.C_l1.values):
+            ax = axes[0, j]
+            z = s.log10_E_c.sel(C_l1=C).values
+            z = np.where(s.status.sel(C_l1=C).values == 0, z, np.nan)  # non-converged left blank
+            im = ax.pcolormesh(Th, ds.N.values, z, cmap=cmap(reg), shading="nearest")
+            fig.colorbar(im, ax=ax, label="log10 E_c (disordered site)")
+            ax.set_xlabel("Θ = Ω / ω0")
+            ax.set_ylabel("N")
+            ax.set_title(f"C_l(1) = {100 * C:g} % ω0²; blank: no steady state", fontsize=9)
+        fig.suptitle(f"Saturation in N, {reg}", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, f"saturation-{reg}")
+    return paths
+
+
+# --- one-dof -------------------------------------------------------------------------------------
+@figure("one-dof")
+def one_dof(ds: xr.Dataset, out: Path) -> list[Path]:
+    nr = ds.sizes["regime"]
+    fig, axes = plt.subplots(nr, 3, figsize=(13, 3.6 * nr), squeeze=False)
+    for i, reg in enumerate(ds.regime.values):
+        s = ds.sel(regime=reg)
+        cm = cmap(reg)
+        Th = ds.Theta.values
+        for j, (var, lab) in enumerate((("u_amplitude", "u amplitude"), ("a", "a"), ("gamma", "γ (rad)"))):
+            ax = axes[i, j]
+            for r in ds.root.values:
+                y = s[var].sel(root=r).values
+                st = s.stable.sel(root=r).values
+                ax.plot(Th, np.where(st == 1, y, np.nan), "-", color=cm(0.25 + 0.15 * r), lw=1.6,
+                        label="stable" if r == 0 else None)
+                ax.plot(Th, np.where(st == 0, y, np.nan), ":", color=cm(0.25 + 0.15 * r), lw=1.2,
+                        label="unstable" if r == 0 else None)
+            if var == "u_amplitude":
+                ax.plot(s.validation_Theta.values, s.validation_u_numeric.values, "ks", ms=4, mfc="none",
+                        label="full equation")
+            ax.set_xlabel("Θ = Ω / ω0")
+            ax.set_ylabel(lab)
+            ax.set_title(f"{reg}", fontsize=9)
+            if j == 0:
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, out, "one-dof")
+
+
+# --- validation ----------------------------------------------------------------------------------
+@figure("validation")
+def validation(ds: xr.Dataset, out: Path) -> list[Path]:
+    paths = []
+    site = ds.site.values
+    for reg in ds.regime.values:
+        nF = ds.sizes["F"]
+        fig, axes = plt.subplots(1, nF, figsize=(4.2 * nF, 3.6), squeeze=False)
+        cm = cmap(reg)
+        for j, F in enumerate(ds.F.values):
+            s = ds.sel(regime=reg, F=F)
+            ax = axes[0, j]
+            ax.plot(site, s.lattice_u.values, "ks", ms=3.5, mfc="none", label="lattice (from rest)")
+            ax.plot(site, s.order1_u.values, "-", color=cm(0.25), label=f"order 1, RMSE {float(s.rmse_eps):.4f}")
+            ax.plot(site, s.order2_u.values, "--", color=cm(0.7), label=f"order 2, RMSE {float(s.rmse_eps2):.4f}")
+            ax.set_title(f"{reg}, F = {F:g} m/s²", fontsize=9)
+            ax.set_xlabel("site n")
+            ax.set_ylabel("u amplitude (dimensionless)")
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        paths += save(fig, out, f"validation-{reg}")
+    # Appendix: the order-2 solution continued in Theta, lattice points from rest.
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    z = ds.surface_order2_u.values
+    im = ax.pcolormesh(ds.surface_Theta.values, site, z.T, cmap="viridis", shading="nearest")
+    fig.colorbar(im, ax=ax, label="u amplitude (order 2, continuation)")
+    lat = ds.surface_lattice_u.values
+    for i, th in enumerate(ds.surface_Theta.values):
+        if np.all(np.isfinite(lat[i])):
+            err = np.max(np.abs(lat[i] - z[i]))
+            ax.plot([th], [site[np.argmax(lat[i])]], "ks", ms=5, mfc="none")
+            ax.annotate(f"{err:.3f}", (th, site[np.argmax(lat[i])]), fontsize=6, xytext=(2, 4), textcoords="offset points")
+    ax.set_xlabel("Θ = Ω / ω0")
+    ax.set_ylabel("site n")
+    ax.set_title("order 2 (surface) vs lattice (squares: peak site, max |difference|)", fontsize=9)
+    fig.tight_layout()
+    return paths + save(fig, out, "validation-surface")
+
+
+# --- disorder toggle -----------------------------------------------------------------------------
+@figure("disorder-toggle")
+def disorder_toggle(ds: xr.Dataset, out: Path) -> list[Path]:
+    import json
+    cfg = json.loads(ds.attrs.get("config", "{}"))
+    nr = ds.sizes["regime"]
+    fig, axes = plt.subplots(2, nr, figsize=(6 * nr, 6.5), squeeze=False, gridspec_kw={"height_ratios": [2, 1]})
+    for j, reg in enumerate(ds.regime.values):
+        s = ds.sel(regime=reg)
+        ax = axes[0, j]
+        im = ax.pcolormesh(ds.period.values, ds.site.values, s.envelope.values.T, cmap=cmap(reg), shading="nearest")
+        fig.colorbar(im, ax=ax, label="max |u_n| per period")
+        for key in ("on_period", "off_period"):
+            if key in cfg:
+                ax.axvline(cfg[key], color="w", ls="--", lw=1)
+        ax.set_title(f"{reg}: disorder on at period {cfg.get('on_period')}, off at {cfg.get('off_period')}", fontsize=9)
+        ax.set_ylabel("site n")
+        ax2 = axes[1, j]
+        T = 2 * np.pi / float(cfg.get(f"Theta_{reg}", 1 / 3))
+        ax2.plot(s.t_probe.values / T, s.u_probe.values, color=colour(reg, 0.3), lw=0.3)
+        ax2.set_xlabel("forcing periods")
+        ax2.set_ylabel("u of the perturbed oscillator")
+    fig.tight_layout()
+    return save(fig, out, "disorder-toggle")
+
+
+# --- nonlinear coupling --------------------------------------------------------------------------
+@figure("nonlinear-coupling")
+def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
+    paths = []
+    for reg in ds.regime.values:
+        s = ds.sel(regime=reg)
+        nC = ds.sizes["C_nl1"]
+        fig, axes = plt.subplots(1, nC + 1, figsize=(4 * (nC + 1), 3.6), squeeze=False)
+        Th = s.Theta.values
+        for j, C in enumerate(ds.C_nl1.values):
+            ax = axes[0, j]
+            z = np.where(s.status.sel(C_nl1=C).values[:, None] == 0, s.u_amplitude.sel(C_nl1=C).values, np.nan)
+            im = ax.pcolormesh(Th, ds.site.values, z.T, cmap=cmap(reg), shading="nearest")
+            fig.colorbar(im, ax=ax, label="u amplitude")
+            ax.set_title(f"C_nl(1) = {C:g} β", fontsize=9)
+            ax.set_xlabel("Θ")
+            ax.set_ylabel("site n")
+        ax = axes[0, -1]
+        centre = ds.sizes["site"] // 2
+        for j, C in enumerate(ds.C_nl1.values):
+            ax.plot(Th, s.u_amplitude.sel(C_nl1=C).values[:, centre], "o-", ms=3, color=cmap(reg)(0.15 + 0.7 * j / max(nC - 1, 1)),
+                    label=f"C_nl(1) = {C:g} β")
+        ax.set_xlabel("Θ")
+        ax.set_ylabel(f"u amplitude, site {centre}")
+        ax.legend(fontsize=7)
+        fig.suptitle(f"Nonlinear coupling, {reg}", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, f"nonlinear-coupling-{reg}")
+    return paths

@@ -243,6 +243,29 @@ class SubharmonicEquation(_ResonanceEquation):
         """u(0) = 2 Lambda + 2 Re A = 0 and u'(0) = -2 (Theta/3) Im A = 0: A = -Lambda."""
         return -self.Lambda.astype(complex)
 
+    def uniform_branches(self) -> list[np.ndarray]:
+        """Non-trivial uniform states A_n = b e^{i phi} of G1 = 0 without coupling (one per root).
+
+        Exact for one oscillator or a uniform periodic chain (Delta_k{A} = 0), a guess otherwise;
+        needs uniform Lambda, mu, zeta. With c = 2 i zeta + mu - 2 sigma +- 6 Lambda^2 and x = b^2:
+        |c +- 3 x|^2 = 9 Lambda^2 x, and e^{3 i phi} = -+3 Lambda b / (c +- 3 x). Sorted by b, largest
+        first (typically the stable node; the smaller one is the saddle). Each has two more
+        images A e^{2 pi i j / 3}.
+        """
+        c = self.chain
+        L, mu, z = (np.asarray(v, dtype=float) for v in (self.Lambda, c.mu, c.zeta_eps))
+        if np.ptp(L) > 0 or np.ptp(mu) > 0 or np.ptp(z) > 0:
+            raise ParameterError([("K", "uniform_branches needs uniform K, mu and zeta_eps")])
+        L, mu, z, s = float(L[0]), float(mu[0]), float(z[0]), c.sign
+        cc = 2j * z + mu - 2.0 * self.sigma + s * 6.0 * L**2
+        roots = np.roots([9.0, 6.0 * s * cc.real - 9.0 * L**2, abs(cc)**2])
+        out = []
+        for x in sorted((r.real for r in roots if abs(r.imag) < 1e-12 and r.real > 0), reverse=True):
+            b = np.sqrt(x)
+            phi = np.angle(-s * 3.0 * L * b / (cc + s * 3.0 * x)) / 3.0
+            out.append(np.full(c.N, b * np.exp(1j * phi)))
+        return out
+
     def subharmonic_images(self, A: np.ndarray) -> list[np.ndarray]:
         """The three equivalent states A e^{2 pi i j / 3} (time shifts by one forcing period)."""
         return [np.asarray(A, dtype=complex) * np.exp(2j * np.pi * j / 3) for j in range(3)]

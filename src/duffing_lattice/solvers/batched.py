@@ -40,11 +40,13 @@ Termination (per trajectory)
 ``failed``         the step size fell below 10 ulp(t) (scipy's "Required step size is less than
                    spacing between numbers"), or ``max_steps`` accepted steps were taken.
 
-Streaming observables (lattice)
--------------------------------
+Streaming observables
+---------------------
 Over a retained window t_j = t_start + j dt, j = 0..M-1, evaluated from the dense output inside
-the loop: the running max_j |u_n(t_j)| and the harmonic sums
+the loop. Lattice: the running max_j |u_n(t_j)| and the harmonic sums
 S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j) for h in ``harmonics`` -- O(B N) memory whatever M.
+Amplitude models: max_j |A_n(t_j)| and the late observable sum_n |A_n(t_j)|^2 (O(B M)), which
+:meth:`BatchResult.labels` turns into the reference path's periodic / irregular labels.
 ``BatchResult.harmonic(h) = 2 S_h / M`` is the complex amplitude of u_n at h Theta over whole
 forcing periods (as ``solvers.reference.WindowStats``). Optionally the state at ``t_record``
 (e.g. t_end - 2 pi / Theta for a periodicity residual) and the states at common times ``t_eval``.
@@ -106,19 +108,26 @@ _FD_REL = 1e-6                          # central-difference step scale (as solv
 def _stage_input(s, y, K, h, ys):
     """ys = y + (sum_j A[s, j] K[j]) h  (scipy ``rk_step``: ``y + np.dot(K[:s].T, a[:s]) * h``)."""
     n, W = y.shape
-    for i in range(n):
-        for b in range(W):
-            ys[i, b] = 0.0
+    nW = n * W
+    yf = y.reshape(nW)
+    ysf = ys.reshape(nW)
+    Kf = K.reshape((K.shape[0], nW))
+    for q in range(nW):
+        ysf[q] = 0.0
     for j in range(s):
         a = _A[s, j]
         if a == 0.0:
             continue
+        for q in range(nW):
+            ysf[q] += a * Kf[j, q]
+    if W == 1:
+        h0 = h[0]
+        for q in range(nW):
+            ysf[q] = yf[q] + ysf[q] * h0
+    else:
         for i in range(n):
             for b in range(W):
-                ys[i, b] += a * K[j, i, b]
-    for i in range(n):
-        for b in range(W):
-            ys[i, b] = y[i, b] + ys[i, b] * h[b]
+                ys[i, b] = y[i, b] + ys[i, b] * h[b]
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -139,7 +148,7 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
                t0, t_end, rtol, atol, bound, max_steps, steady, tol_d1, tol_d2,
                win_M, t_start, dt_win, harm, t_rec, t_eval,
                status, t_out, nfev_out, nacc_out, nrej_out, y_out,
-               maxabs, hre, him, nwin, yrec, samples):
+               maxabs, hre, him, wpow, nwin, yrec, samples):
     """Integrate the trajectories ``traj`` (indices into the batch) on ``W`` lanes.
 
     Outputs are written into the batch-sized arrays at the trajectories' indices only.
@@ -441,18 +450,30 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
                     if not (tj <= tn):
                         break
                     x = (tj - told) / hd
-                    for k in range(H):
-                        ang = (harm[k] * Theta) * tj
-                        cs[k] = math.cos(ang)
-                        sn[k] = math.sin(ang)
-                    for i in range(N):
-                        u = _dense_value(Fd, y, i, b, x)
-                        au = abs(u)
-                        if au > maxabs[q, i]:
-                            maxabs[q, i] = au
+                    if model == 0:
                         for k in range(H):
-                            hre[q, k, i] += u * cs[k]
-                            him[q, k, i] -= u * sn[k]
+                            ang = (harm[k] * Theta) * tj
+                            cs[k] = math.cos(ang)
+                            sn[k] = math.sin(ang)
+                        for i in range(N):
+                            u = _dense_value(Fd, y, i, b, x)
+                            au = abs(u)
+                            if au > maxabs[q, i]:
+                                maxabs[q, i] = au
+                            for k in range(H):
+                                hre[q, k, i] += u * cs[k]
+                                him[q, k, i] -= u * sn[k]
+                    else:
+                        pw = 0.0
+                        for i in range(N):
+                            ar = _dense_value(Fd, y, i, b, x)
+                            ai = _dense_value(Fd, y, N + i, b, x)
+                            a2 = ar * ar + ai * ai
+                            pw += a2
+                            aa = math.sqrt(a2)
+                            if aa > maxabs[q, i]:
+                                maxabs[q, i] = aa
+                        wpow[q, jw[b]] = pw
                     jw[b] += 1
                 if rec_on and (not recd[b]) and told < t_rec and t_rec <= tn:
                     x = (t_rec - told) / hd
@@ -593,9 +614,13 @@ class BatchResult:
     t : ndarray, shape (B,)  time reached.
     nfev, n_accepted, n_rejected : ndarray of int64, shape (B,)
     y : ndarray, shape (B, 2N)  final state (the offending state for ``diverged``).
-    max_abs : ndarray, shape (B, N) or None  max over the window samples of |u_n(t_j)|.
+    max_abs : ndarray, shape (B, N) or None
+        max over the window samples of |u_n(t_j)| (lattice) or |A_n(t_j)| (amplitude models).
     harmonic_sums : dict h -> complex ndarray, shape (B, N), or None
-        sum_j u_n(t_j) exp(-i h Theta t_j) over the window.
+        Lattice: sum_j u_n(t_j) exp(-i h Theta t_j) over the window.
+    window_power : ndarray, shape (B, M) or None
+        Amplitude models: sum_n |A_n(t_j)|^2 at each window sample (NaN after an early stop),
+        the late observable that :func:`duffing_lattice.solvers.steady.classify_late` labels.
     n_window : ndarray of int64, shape (B,)  window samples taken (M unless stopped early).
     y_record : ndarray, shape (B, 2N) or None  state at ``t_record`` (NaN if not reached).
     t_eval : ndarray, shape (n_eval,) or None;  samples : ndarray, shape (B, n_eval, 2N) or None
@@ -612,6 +637,7 @@ class BatchResult:
     y: np.ndarray
     max_abs: np.ndarray | None = None
     harmonic_sums: dict | None = None
+    window_power: np.ndarray | None = None
     n_window: np.ndarray | None = None
     y_record: np.ndarray | None = None
     t_eval: np.ndarray | None = None
@@ -620,7 +646,7 @@ class BatchResult:
     options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "n_window",
+        for name in ("status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "window_power", "n_window",
                      "y_record", "t_eval", "samples"):
             v = getattr(self, name)
             if isinstance(v, np.ndarray):
@@ -633,6 +659,33 @@ class BatchResult:
     def status_names(self) -> np.ndarray:
         """Status of each trajectory as a string (``converged``, ``not_converged``, ...)."""
         return np.array(STATUS_NAMES, dtype=object)[self.status]
+
+    @property
+    def periodicity_residual(self) -> np.ndarray:
+        """max|y(t_end) - y(t_record)| / max|y(t_end)| per trajectory, shape (B,) (NaN where the
+        state at ``t_record`` was not recorded); with t_record = t_end - T, as
+        ``SimulationResult.periodicity_residual`` of the reference path."""
+        if self.y_record is None:
+            return np.full(self.status.size, np.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.max(np.abs(self.y - self.y_record), axis=1) / np.max(np.abs(self.y), axis=1)
+
+    def labels(self) -> np.ndarray:
+        """Status names with runs that reached t_end labelled as the reference path does.
+
+        An amplitude-model run that is ``not_converged`` is labelled by
+        :func:`~duffing_lattice.solvers.steady.classify_late` from its ``window_power`` samples
+        (``periodic``, ``irregular`` or ``not_converged``); other statuses are kept. Without a
+        window (or for the lattice) this is :attr:`status_names`.
+        """
+        names = self.status_names.copy()
+        if self.window_power is None:
+            return names
+        from .steady import classify_late
+
+        for b in np.flatnonzero(self.status == NOT_CONVERGED):
+            names[b] = classify_late(self.window_power[b, : self.n_window[b]])
+        return names
 
     def harmonic(self, h: int) -> np.ndarray:
         """Complex amplitude 2 S_h / M of u_n at h Theta over the window, shape (B, N)."""
@@ -658,6 +711,13 @@ def _initial_states(model: str, chains: list[Chain], y0, terms: str) -> np.ndarr
     B, n = len(chains), 2 * chains[0].N
     if isinstance(y0, str):
         return np.array([make_equation(c, model, terms).initial_state(y0) for c in chains])
+    if np.iscomplexobj(y0):
+        A = np.asarray(y0)
+        if model == "lattice" or A.shape not in ((B, n // 2), (n // 2,)):
+            raise ParameterError([("y0", f"a complex y0 is A0 of an amplitude model, shape (B, N) = {(B, n // 2)} "
+                                         f"or (N,); got shape {A.shape} for model {model!r}")])
+        A = np.broadcast_to(A, (B, n // 2))
+        y0 = np.concatenate([A.real, A.imag], axis=1)
     try:
         arr = np.asarray(y0, dtype=np.float64)
     except (TypeError, ValueError):
@@ -696,8 +756,9 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     chains : sequence of Chain, length B
         They may differ in ``zeta_eps``, ``mu`` and ``K`` only (ParameterError otherwise).
     y0 : ndarray, shape (B, 2N) or (2N,), or "rest" / "zero"
-        Initial states in the model's layout (lattice [u; u'], amplitude [Re A; Im A]);
-        ``"rest"`` is the lattice at rest (A = -Lambda for the amplitude equations).
+        Initial states in the model's layout (lattice [u; u'], amplitude [Re A; Im A]; a complex
+        array of shape (B, N) or (N,) is taken as A0); ``"rest"`` is the lattice at rest
+        (A = -Lambda for the amplitude equations).
     t_end : float
         End time (> t0).
     t0 : float
@@ -708,9 +769,11 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     steady_tol : (float, float)
         Thresholds on max_n |dA_n/dt| and max_n |d2A_n/dt2|.
     window : (t_start, dt, M) or None
-        Lattice only: streaming max |u_n| and harmonic sums over t_j = t_start + j dt, j < M.
+        Samples t_j = t_start + j dt, j < M, from the dense output. Lattice: streaming max |u_n|
+        and harmonic sums (O(B N) memory). Amplitude models: max |A_n| and sum_n |A_n|^2 per
+        sample (O(B M)), to label runs that do not converge (:meth:`BatchResult.labels`).
     harmonics : sequence of int
-        Harmonics h of Theta for the window sums.
+        Harmonics h of Theta for the lattice's window sums.
     t_record : float or None
         Also return the state at this time (e.g. ``t_end - 2 pi / Theta``), t0 < t_record <= t_end.
     t_eval : array_like, shape (n_eval,), or None
@@ -778,9 +841,6 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     win_M, t_start, dt_win = 0, 0.0, 1.0
     harm = np.zeros(0, dtype=np.int64)
     if window is not None:
-        if code != 0:
-            problems.append(("window", "window observables (max |u_n|, harmonics) are defined for the "
-                                       "lattice model; use t_eval for the amplitude models"))
         try:
             t_start, dt_win, win_M = float(window[0]), float(window[1]), window[2]
             if isinstance(win_M, bool) or not isinstance(win_M, (int, np.integer)) or win_M < 1:
@@ -837,12 +897,13 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     y_out = np.full((B, n), np.nan)
     H = harm.size if win_M else 0
     maxabs = np.zeros((B, N if win_M else 0))
-    hre = np.zeros((B, H, N))
-    him = np.zeros((B, H, N))
+    hre = np.zeros((B, H if code == 0 else 0, N))
+    him = np.zeros((B, H if code == 0 else 0, N))
+    wpow = np.full((B, win_M if code != 0 else 0), np.nan)
     nwin = np.zeros(B, dtype=np.int64)
     yrec = np.full((B, n if not math.isnan(rec) else 0), np.nan)
     samples = np.full((B, te.size, n), np.nan)
-    harm_run = harm if win_M else np.zeros(0, dtype=np.int64)
+    harm_run = harm if (win_M and code == 0) else np.zeros(0, dtype=np.int64)
 
     lanes = int(lanes)
     workers = int(workers)
@@ -859,7 +920,7 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
         _run_lanes(code, idx, min(lanes, idx.size), Y0, P, chi_l, chi_nl, wmix, sign, eps, Theta, bc,
                    float(t0), float(t_end), float(rtol), float(atol), float(bound), np.int64(max_steps),
                    bool(steady), tol1, tol2, np.int64(win_M), t_start, dt_win, harm_run, rec, te,
-                   status, t_out, nfev, nacc, nrej, y_out, maxabs, hre, him, nwin, yrec, samples)
+                   status, t_out, nfev, nacc, nrej, y_out, maxabs, hre, him, wpow, nwin, yrec, samples)
 
     start = time.perf_counter()
     if workers == 1 or len(chunks) == 1:
@@ -871,11 +932,12 @@ def integrate_batch(model: str, chains: Sequence[Chain], y0, t_end: float, *, t0
     wall = time.perf_counter() - start
 
     sums = None
-    if win_M:
+    if win_M and code == 0:
         sums = {int(h): hre[:, k] + 1j * him[:, k] for k, h in enumerate(harm)}
     return BatchResult(
         model=model, status=status.astype(np.int8), t=t_out, nfev=nfev, n_accepted=nacc,
         n_rejected=nrej, y=y_out, max_abs=maxabs if win_M else None, harmonic_sums=sums,
+        window_power=wpow if (win_M and code != 0) else None,
         n_window=nwin, y_record=yrec if not math.isnan(rec) else None,
         t_eval=te if t_eval is not None else None, samples=samples if t_eval is not None else None,
         wall_s=wall, options=dict(rtol=rtol, atol=atol, steady=steady, steady_tol=(tol1, tol2),

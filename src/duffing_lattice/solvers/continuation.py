@@ -397,11 +397,11 @@ class _Problem:
         n = 2 * self.N
         x = x_a + s * t_a
         row = w * t_a
+        Fp = self.Fp(x[:n], float(x[n]))  # F_p frozen over the corrector (it varies slowly)
         for it in range(1, self.opts.max_corrector + 1):
             y, p = x[:n], float(x[n])
             Fv = self.F(y, p)
             J = self.J(y, p)
-            Fp = self.Fp(y, p)
             rhs = -np.concatenate([Fv, [np.dot(row, x - x_a) - s]])
             dx = self.bordered_solve(J, Fp, row[:n], row[n], rhs)
             x = x + dx
@@ -462,8 +462,9 @@ def _counts(eig: np.ndarray) -> tuple[int, int]:
 
 # --- the driver --------------------------------------------------------------------------------
 def continuation(chain: Chain, param: str, start: float, stop: float, *, model: str = "order2",
-                 method: str = "arclength", ds: float = 1e-3, ds_min: float = 1e-8, ds_max: float = 5e-2,
-                 max_points: int = 2000, A0: Any = None, terms: str | None = None,
+                 method: str = "arclength", ds: float | None = None, ds_min: float | None = None,
+                 ds_max: float | None = None, max_points: int | None = None, A0: Any = None,
+                 terms: str | None = None,
                  options: ContinuationOptions | None = None, **option_overrides: Any) -> Branch:
     """Follow a branch of steady states of Eq. "soliton" in one parameter, from ``start`` to ``stop``.
 
@@ -479,9 +480,11 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
         [min(start, stop), max(start, stop)] (the last point lands exactly on the end it crossed).
     model : {"order1", "order2"}
     method : {"arclength", "natural"}
-    ds, ds_min, ds_max : float
-        Step control (arclength for "arclength", |dp| for "natural").
-    max_points : int
+    ds, ds_min, ds_max : float, optional
+        Step control (arclength for "arclength", |dp| for "natural"); defaults 1e-3, 1e-8, 5e-2
+        (or those of ``options``).
+    max_points : int, optional
+        Default 2000 (or that of ``options``).
     A0 : None, "rest", "zero" or array
         The initial guess at ``start``. None: the time-domain steady state from rest
         (:func:`~duffing_lattice.solvers.run.steady_state`, the paper's protocol), falling back to
@@ -521,8 +524,11 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
         problems.append(("stop", "must differ from start"))
     if problems:
         raise ParameterError(problems)
+    if options is not None and not isinstance(options, ContinuationOptions):
+        raise ParameterError([("options", f"must be a ContinuationOptions, got {type(options).__name__}")])
     base = options or ContinuationOptions()
-    fields = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, max_points=max_points) if options is None else {}
+    fields = {k: v for k, v in dict(ds=ds, ds_min=ds_min, ds_max=ds_max, max_points=max_points).items()
+              if v is not None}
     bad = [k for k in option_overrides if k not in ContinuationOptions.__dataclass_fields__]
     if bad:
         raise ParameterError([(k, "unknown continuation option" + close_match(k, ContinuationOptions.__dataclass_fields__))
@@ -598,6 +604,8 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
                 new = prob.correct_arclength(np.concatenate([cur.y, [cur.p]]), cur.t, ds)
             else:
                 dp = direction * ds
+                if (cur.p + dp - stop) * direction > -1e-9 * ds:
+                    dp = stop - cur.p                   # land on the end of the interval exactly
                 new = prob.correct_natural(cur.y, cur.t[:n] * direction, cur.p, dp, direction)
         except _Failed as exc:
             ds *= 0.5
@@ -609,8 +617,8 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
         if method == "arclength" and np.dot(prob.weights() * new.t, cur.t) < 0.5 and ds > opts.ds_min:
             ds = max(0.5 * ds, opts.ds_min)  # the tangent turned too much: refine
             continue
-        ended = not (lo <= new.p <= hi)
-        if ended:
+        ended = not (lo < new.p < hi)
+        if not (lo <= new.p <= hi):
             bound = hi if new.p > hi else lo
             land = _land(prob, cur, new, bound)
             if land is not None:
@@ -631,7 +639,8 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
 
 
 def _land(prob: _Problem, a: _Point, b: _Point, bound: float) -> _Point | None:
-    """The point at p = bound between a (inside) and b (outside), by Newton at fixed p."""
+    """The point at p = bound between a (inside) and b (outside), by Newton at fixed p (arclength;
+    the natural method lands on the end by its last step)."""
     f = (bound - a.p) / (b.p - a.p)
     y = a.y + f * (b.y - a.y)
     eq = prob.eq(bound)
@@ -644,14 +653,10 @@ def _land(prob: _Problem, a: _Point, b: _Point, bound: float) -> _Point | None:
     Fp = prob.Fp(yb, bound)
     pt = _Point(y=yb, p=bound, t=b.t, eig=prob.eigs(J), iterations=r.iterations, residual=r.residual,
                 ds=b.ds * f, J=J, Fp=Fp)
-    if b.t is not None and a.t is not None and b.t.size == a.t.size:
-        try:
-            if b.t[-1] == a.t[-1] and abs(b.t[-1]) == 1.0:   # natural: t = (dy/dp, 1) * dir
-                pt.t = np.concatenate([pt_dydp(prob, pt), [1.0]]) * b.t[-1]
-            else:
-                pt.t = prob.tangent(J, Fp, b.t)
-        except _Failed:
-            pass
+    try:
+        pt.t = prob.tangent(J, Fp, b.t)
+    except _Failed:
+        pass
     return pt
 
 
@@ -670,17 +675,29 @@ def _detect(prob: _Problem, a: _Point, b: _Point, index: int, method: str, direc
             out.append(sp)
             d_fold = (_counts(phi.eig)[0] - _counts(phi.eig)[1]) - (_counts(plo.eig)[0] - _counts(plo.eig)[1])
     if d_cplx != 0 and d_cplx != -d_real:
-        sp, _, _ = _locate(prob, a, b, index, "hopf", method, direction)
-        if sp is not None:
-            out.append(sp)
+        out.extend(_locate_all(prob, a, b, index, "hopf", method, direction))
     elif d_real - d_fold != 0 and d_real != -d_cplx:
         # a real eigenvalue crossing other than the fold's own: a branch point
         def ind(pt, s):
             r, c = _counts(pt.eig)
             return r - c - (d_fold if s >= s_fold else 0)
-        sp, _, _ = _locate(prob, a, b, index, "bp", method, direction, indicator=ind)
-        if sp is not None:
-            out.append(sp)
+        out.extend(_locate_all(prob, a, b, index, "bp", method, direction, indicator=ind))
+    return out
+
+
+def _locate_all(prob, a, b, index, kind, method, direction, indicator=None, max_events: int = 8):
+    """Every crossing of ``kind`` between a and b: bisect to the first, then go on from there."""
+    out = []
+    lo_pt, s0 = a, 0.0
+    for _ in range(max_events):
+        sp, s_hi, (plo, phi) = _locate(prob, a, b, index, kind, method, direction, indicator=indicator,
+                                       s_start=s0, p_start=lo_pt)
+        if sp is None:
+            break
+        out.append(sp)
+        if phi is b:
+            break
+        lo_pt, s0 = phi, s_hi
     return out
 
 
@@ -704,8 +721,10 @@ def _critical(kind: str, eig: np.ndarray) -> complex:
 
 
 def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method: str,
-            direction: float, indicator: Callable | None = None):
-    """Bisection between a and b (arclength along a's tangent, or p) on the indicator of ``kind``.
+            direction: float, indicator: Callable | None = None, s_start: float = 0.0,
+            p_start: _Point | None = None):
+    """Bisection between a and b (arclength along a's tangent, or p) on the indicator of ``kind``,
+    from the bracket end ``s_start`` (the point ``p_start``, default a).
 
     Returns (SpecialPoint or None, upper bracket end s, (lower point, upper point)).
     """
@@ -725,11 +744,12 @@ def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method:
             return prob.correct_arclength(x_a, a.t, s)
         return prob.correct_natural(a.y, dydp_a, a.p, direction * s, direction)
 
-    ia = ind(a, 0.0)
+    start_pt = a if p_start is None else p_start
+    ia = ind(start_pt, s_start)
     if ind(b, s_b) == ia:
-        return None, s_b, (a, b)
-    lo, hi = 0.0, s_b
-    plo, phi = a, b
+        return None, s_b, (start_pt, b)
+    lo, hi = s_start, s_b
+    plo, phi = start_pt, b
     it = 0
     while hi - lo > opts.bisect_tol and it < 80:
         mid = 0.5 * (lo + hi)
@@ -837,7 +857,10 @@ class _Recorder:
         N = prob.N
         states = np.array(self.states).reshape(-1, N) if prob.opts.save_states else None
         eigs = np.array(self.eigs).reshape(-1, 2 * N) if prob.opts.save_eigenvalues else None
-        settings = dict(terms=prob.terms, end_state=self.last)
+        from .. import __version__
+
+        terms = prob.terms or AmplitudeEquation.__dataclass_fields__["terms"].default
+        settings = dict(terms=terms, end_state=self.last, version=__version__)
         return Branch(param=prob.param, model=prob.model, method=method, chain=prob.chain, site=self.site,
                       states=states, eigenvalues=eigs, special_points=tuple(specials), status=status,
                       message=message, options=prob.opts, settings=settings, wall_s=wall, **arrs)

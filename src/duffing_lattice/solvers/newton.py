@@ -235,23 +235,24 @@ def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
     a2 = (A * Ab).real
     Lam, mu, zeta = c.Lambda, c.mu, c.zeta_eps
     eps = c.eps
+    W = max(2 * c.alpha, 1)  # band width: Delta_(k+j) and the derived dP reach 2 alpha
     # order 1 ------------------------------------------------------------------------------
-    P1 = Band(N, per)
-    Q1 = Band(N, per)
+    P1 = Band(N, per, W)
+    Q1 = Band(N, per, W)
     P1.add_diag(6.0 * s * a2 + s * 6.0 * Lam**2 + 2j * zeta + mu - 2.0 * c.sigma)
     Q1.add_diag(3.0 * s * A**2)
     D = {}
 
     def Dk(k):
         if k not in D:
-            D[k] = delta_band(N, k, bnd)
+            D[k] = delta_band(N, k, bnd, W)
         return D[k]
 
     for k, chi in enumerate(c.chi_l, start=1):
         if chi != 0.0:
             P1.add_scaled(Dk(k), c=chi)
-    P = Band(N, per)
-    Q = Band(N, per)
+    P = Band(N, per, W)
+    Q = Band(N, per, W)
     P.add_scaled(P1, c=eps)
     Q.add_scaled(Q1, c=eps)
     if eq.order == 1:
@@ -260,8 +261,8 @@ def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
     Th = c.Theta
     l1, l3 = L1(Lam, Th), L3(Lam, Th)
     l4, l5 = L4(Lam, mu, zeta, Th, s), L5(Lam, mu, zeta, Th, s)
-    P2 = Band(N, per)
-    Q2 = Band(N, per)
+    P2 = Band(N, per, W)
+    Q2 = Band(N, per, W)
     P2.add_diag(2.0 * l1 * A + l3 * Ab + l4 + 2.0 * l5 * a2 - 45.0 / 8.0 * a2**2)
     Q2.add_diag(l3 * A + l5 * A**2 - 15.0 / 4.0 * a2 * A**2)
     if eq.terms == "paper":
@@ -276,6 +277,7 @@ def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
 def _paper_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain, Dk) -> None:
     """Wirtinger derivatives of the printed F_chi_l, F_chi_l_chi_l, F_chi_nl (``terms="paper"``)."""
     N, s, bnd = c.N, c.sign, c.boundary
+    W = P2.w
     Ab = A.conj()
     a2 = (A * Ab).real
     Lam, mu = c.Lambda, c.mu
@@ -311,10 +313,27 @@ def _paper_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain, Dk) -> None:
         if chn == 0.0:
             continue
         for side in (+1, -1):
-            Nb = difference_band(N, k, bnd, side)
+            Nb = difference_band(N, k, bnd, side, W)
             d = Nb.matvec(A)
             P2.add_scaled(Nb, left=6.0 * (d * d.conj()).real, c=chn)
             Q2.add_scaled(Nb, left=3.0 * d**2, c=chn)
+
+
+@functools.lru_cache(maxsize=32)
+def _bond_coupling_product(N: int, boundary: str, chi_l: tuple, w: int) -> Band:
+    """sum_(k, side) chi_k N_(k, side) @ sum_(j, side') chi_j N_(j, side'): constant, cached."""
+    L = Band(N, boundary == "periodic", w)
+    for j, chi in enumerate(chi_l, start=1):
+        if chi != 0.0:
+            for side in (+1, -1):
+                L.add_scaled(difference_band(N, j, boundary, side, w), c=chi)
+    out = Band(N, boundary == "periodic", w)
+    for k, chi in enumerate(chi_l, start=1):
+        if chi != 0.0:
+            for side in (+1, -1):
+                out.add_scaled(difference_band(N, k, boundary, side, w).matmul(L), c=chi)
+    out.D.setflags(write=False)
+    return out
 
 
 def _derived_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain) -> None:
@@ -331,39 +350,34 @@ def _derived_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain) -> None:
     """
     N, s, bnd = c.N, c.sign, c.boundary
     per = bnd == "periodic"
+    W = P2.w
     Ab = A.conj()
     a2 = (A * Ab).real
     Lam, mu, zeta, Th = c.Lambda, c.mu, c.zeta_eps, c.Theta
     d = Th**2 - 1.0
     if any(chi != 0.0 for chi in c.chi_l):
-        # Jacobian of the O(eps) field P = G1 + 2 sigma A
-        PP = Band(N, per)
-        PQ = Band(N, per)
-        PP.add_diag(6.0 * s * Lam**2 + mu + 2j * zeta + 6.0 * s * a2)
-        PQ.add_diag(3.0 * s * A**2)
-        for k, chi in enumerate(c.chi_l, start=1):
-            if chi != 0.0:
-                for side in (+1, -1):
-                    PP.add_scaled(difference_band(N, k, bnd, side), c=chi)
+        # -dP/4 with dP = N P(A): P's Jacobian is diag(pd) + L (L = sum chi N, constant) in A and
+        # diag(3 s A^2) in conj A, so -N (diag(pd) + L) / 4 = -(N diag(pd) + N L) / 4.
+        pd = 6.0 * s * Lam**2 + mu + 2j * zeta + 6.0 * s * a2
+        P2.add_scaled(_bond_coupling_product(N, bnd, tuple(c.chi_l), W), c=-0.25)
         for k, chi in enumerate(c.chi_l, start=1):
             if chi == 0.0:
                 continue
             for side in (+1, -1):
-                Nb = difference_band(N, k, bnd, side)
+                Nb = difference_band(N, k, bnd, side, W)
                 dB = Nb.matvec(A)
                 dLam = Nb.matvec(Lam).real
-                P2.add_scaled(Nb, left=-0.25 * (6.0 * s * Lam**2 + mu - 2j * zeta), c=chi)
-                P2.add_scaled(Nb.matmul(PP), c=-0.25 * chi)
-                Q2.add_scaled(Nb.matmul(PQ), c=-0.25 * chi)
+                P2.add_scaled(Nb, left=-0.25 * (6.0 * s * Lam**2 + mu - 2j * zeta) - 1.5 * s * a2, c=chi)
+                P2.add_scaled(Nb, right=pd, c=-0.25 * chi)
+                Q2.add_scaled(Nb, right=3.0 * s * A**2, c=-0.25 * chi)
                 P2.add_diag(chi * (12.0 * s * Lam * dLam / d + 1.5 * s * A * dB.conj() - 1.5 * s * Ab * dB))
                 Q2.add_scaled(Nb, left=0.75 * s * A**2, c=chi)
-                P2.add_scaled(Nb, left=-1.5 * s * a2, c=chi)
                 Q2.add_diag(chi * (-1.5 * s * A * dB))
     for k, chn in enumerate(c.chi_nl, start=1):
         if chn == 0.0:
             continue
         for side in (+1, -1):
-            Nb = difference_band(N, k, bnd, side)
+            Nb = difference_band(N, k, bnd, side, W)
             dB = Nb.matvec(A)
             dLam = Nb.matvec(Lam).real
             P2.add_scaled(Nb, left=6.0 * (dB * dB.conj()).real + 6.0 * dLam**2, c=chn)
@@ -371,41 +385,36 @@ def _derived_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain) -> None:
 
 
 # --- real Jacobians ----------------------------------------------------------------------------
-def _blocks(P: Band, Q: Band, of: str):
-    """Per-diagonal 2x2 real blocks ((a, b), (c, d)) for the interleaved ordering."""
-    out = {}
-    for off in set(P.d) | set(Q.d):
-        p = P.d.get(off, 0.0)
-        q = Q.d.get(off, 0.0)
-        p = np.broadcast_to(p, (P.N,))
-        q = np.broadcast_to(q, (P.N,))
-        S, Dm = p + q, p - q
-        if of == "G":
-            blk = ((S.real, -Dm.imag), (S.imag, Dm.real))
-        else:  # rhs = i G / 2
-            blk = ((-0.5 * S.imag, -0.5 * Dm.real), (0.5 * S.real, -0.5 * Dm.imag))
-        out[off] = blk
-    return out
+def _blocks(P: Band, Q: Band, of: str) -> np.ndarray:
+    """Real 2x2 blocks per diagonal, shape (2, 2, 2w + 1, N): block[i, j] couples the
+    component i (0 = Re, 1 = Im) of row n with component j of column n + o."""
+    S, Dm = P.D + Q.D, P.D - Q.D
+    if of == "G":
+        return np.array([[S.real, -Dm.imag], [S.imag, Dm.real]])
+    # rhs = i G / 2
+    return 0.5 * np.array([[-S.imag, -Dm.real], [S.real, -Dm.imag]])
+
+
+def _pattern(P: Band):
+    N, w = P.N, P.w
+    rows = np.broadcast_to(np.arange(N), (2 * w + 1, N))
+    cols = rows + np.arange(-w, w + 1)[:, None]
+    keep = np.ones(cols.shape, bool) if P.periodic else (cols >= 0) & (cols < N)
+    return rows[keep], np.mod(cols[keep], N), keep
 
 
 def _triplets_real(P: Band, Q: Band, of: str, layout: str):
     N = P.N
-    idx = np.arange(N)
-    R, C, V = [], [], []
-    for off, blk in _blocks(P, Q, of).items():
-        cols = idx + off
-        keep = np.ones(N, bool) if P.periodic else (cols >= 0) & (cols < N)
-        r0, c0 = idx[keep], np.mod(cols[keep], N)
-        for i in range(2):
-            for j in range(2):
-                if layout == "interleaved":
-                    R.append(2 * r0 + i)
-                    C.append(2 * c0 + j)
-                else:
-                    R.append(r0 + i * N)
-                    C.append(c0 + j * N)
-                V.append(np.asarray(blk[i][j])[keep])
-    return np.concatenate(R), np.concatenate(C), np.concatenate(V).astype(float)
+    r0, c0, keep = _pattern(P)
+    blk = _blocks(P, Q, of)[:, :, keep]           # (2, 2, nnz)
+    i = np.arange(2)[:, None, None]
+    j = np.arange(2)[None, :, None]
+    if layout == "interleaved":
+        R, C = 2 * r0 + i, 2 * c0 + j
+    else:
+        R, C = r0 + i * N, c0 + j * N
+    R, C = np.broadcast_arrays(R, C)
+    return R.ravel(), C.ravel(), blk.ravel()
 
 
 def _check_of(of: str) -> None:
@@ -454,17 +463,8 @@ def _banded_ab(P: Band, Q: Band) -> tuple[np.ndarray, int]:
     b = max(P.bandwidth, Q.bandwidth)
     u = 2 * b + 1
     ab = np.zeros((2 * u + 1, 2 * N))
-    idx = np.arange(N)
-    for off, blk in _blocks(P, Q, "G").items():
-        if abs(off) > b:
-            continue
-        cols = idx + off
-        keep = (cols >= 0) & (cols < N)
-        r0, c0 = idx[keep], cols[keep]
-        for i in range(2):
-            for j in range(2):
-                rr, cc = 2 * r0 + i, 2 * c0 + j
-                ab[u + rr - cc, cc] += np.asarray(blk[i][j])[keep]
+    r, c, v = _triplets_real(P, Q, "G", "interleaved")
+    ab[u + r - c, c] = v  # each (row, col) appears once for a non-periodic chain
     return ab, u
 
 

@@ -192,3 +192,24 @@ class Recorder(UniformSampler):
     @property
     def filled(self) -> int:
         return self.j
+
+
+class PeriodEnvelope(UniformSampler):
+    """max |u_n| over each forcing period (the envelope of a heat map), plus one site's samples.
+
+    ``envelope`` has shape (n_periods, N); ``trace`` the samples of site ``probe``.
+    """
+
+    def __init__(self, N: int, T: float, n_periods: int, samples_per_period: int, probe: int):
+        super().__init__(0.0, T / samples_per_period, n_periods * samples_per_period)
+        self.N, self.spp, self.probe = N, samples_per_period, probe
+        self.envelope = np.zeros((n_periods, N))
+        self.trace = np.empty(self.M)
+        self.t = self.t_start + self.dt * np.arange(self.M)
+
+    def consume(self, t: np.ndarray, Y: np.ndarray) -> None:
+        j0 = self.j - t.size if self.j >= t.size else 0
+        u = Y[: self.N]
+        self.trace[j0:j0 + t.size] = u[self.probe]
+        per = (j0 + np.arange(t.size)) // self.spp
+        np.maximum.at(self.envelope, (per[:, None], np.arange(self.N)[None, :]), np.abs(u.T))

@@ -63,3 +63,22 @@ def grid(start: float, stop: float, num: int) -> np.ndarray:
 def disordered_site(chain: Chain) -> int:
     """The site of the impurity (the most negative mu), or the centre for a periodic chain."""
     return int(np.argmin(chain.mu)) if np.any(chain.mu != chain.mu[0]) else chain.N // 2
+
+
+def continuation_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived",
+                       t_max: float | None = None, backend: str = "scipy") -> dict[str, np.ndarray]:
+    """Numerical continuation as the paper does it: the first point from rest, each next one
+    from the previous point's final state (its basin's neighbour); a point that did not
+    converge hands on its state all the same, unless it diverged (then the next starts from rest)."""
+    B = len(chains)
+    N = chains[0].N
+    out = {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
+           "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+    A0: Any = "rest"
+    for i, c in enumerate(chains):
+        r = solve_many([c], model=model, terms=terms, A0=A0, t_max=t_max, backend=backend)
+        for k in out:
+            out[k][i] = r[k][0]
+        ok = r["status"][0] not in (STATUS_CODES["diverged"], STATUS_CODES["failed"])
+        A0 = r["A"][0] if ok and np.all(np.isfinite(r["A"][0])) else "rest"
+    return out
