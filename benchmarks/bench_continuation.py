@@ -9,8 +9,8 @@ uniform grid of ``--points`` Theta values in [--start, --stop] (default 200 poin
 (b) the time-domain sweep the paper uses for numerical continuation: at each grid point
     ``steady_state`` (DOP853, rtol 1e-6, atol 1e-8, Eq. "critério de regime permanente") started
     from the previous point's steady state;
-(c) for information, ``continuation(..., method="arclength")`` over [--start, --arc-stop] with the
-    same number of points, through the folds, with fold / Hopf detection.
+(c) for information, ``continuation(..., method="arclength")`` over [--start, --arc-stop] (adaptive
+    step, through the folds, with fold / Hopf / branch-point detection).
 
 Both (a) and (b) start from the same state: the time-domain steady state from rest at the first
 grid point (not timed). ``--subset K`` times the time-domain sweep on the first K grid points only
@@ -81,7 +81,7 @@ def main(argv=None) -> None:
 
     # (c) arclength through the folds, for information --------------------------------------------
     t = time.perf_counter()
-    arc = continuation(chain, "Theta", float(grid[0]), args.arc_stop, A0=s0.A, ds=1e-2, max_points=args.points)
+    arc = continuation(chain, "Theta", float(grid[0]), args.arc_stop, A0=s0.A, ds=1e-2, max_points=2000)
     t_arc = time.perf_counter() - t
 
     # differences on the stable, converged part ---------------------------------------------------
@@ -118,7 +118,7 @@ def main(argv=None) -> None:
     print("(the time-domain state meets max|dA/dt| < 1e-7 with an error ~ 1e-5 in A; Newton's residual "
           f"max|G| <= {br.residual.max():.2g})")
     for f in arc.special_points:
-        print(f"  {f.kind:5s} Theta = {f.param:.10f}  interval [{f.interval[0]:.10f}, {f.interval[1]:.10f}]")
+        print(f"  {f.kind:5s} Theta = {f.param:.12f}  interval [{f.interval[0]:.12f}, {f.interval[1]:.12f}]")
 
 
 if __name__ == "__main__":

@@ -84,6 +84,12 @@ def test_newton_statuses_and_validation(hardening):
     assert newton_steady(hardening, A0="rest", max_iter=1).status == "max_iter"
     far = newton_steady(hardening, A0=np.full(hardening.N, 50.0 + 0j), bound=5.0)
     assert far.status == "diverged" and not far.converged and "max|A|" in far.message
+    # site 1 decoupled, unforced, undamped, with mu = 2 sigma: its rows of J vanish at A_1 = 0
+    c = dl.Chain(zeta_eps=0.0, mu=[0.0, 0.0], K=0.0, eps=0.01, Theta=0.34)
+    c = c.replace(mu=[0.0, 2.0 * c.sigma])
+    for solver in ("banded", "sparse", "dense"):
+        sing = newton_steady(c, "order1", A0=np.array([0.5, 0.0j]), solver=solver)
+        assert sing.status == "singular" and sing.iterations == 0
     with pytest.raises(ParameterError, match="tol"):
         newton_steady(hardening, tol=-1.0)
     with pytest.raises(ParameterError, match="max_iter"):
@@ -212,9 +218,11 @@ def test_softening_chain_hopf_search(softening):
     folds = [s for s in between if s.kind == "fold"]
     assert len(folds) == 1
     assert folds[0].param == pytest.approx(0.3239665, abs=2e-7)
-    before = br.p < folds[0].param - 1e-6
-    assert np.all(br.n_unstable[: np.argmax(~before)] == 0)   # stable up to the fold
-    assert np.all(br.n_unstable[br.p < 0.3235][np.argmax(br.n_unstable > 0):] >= 1)
+    i_f = int(np.argmax(br.n_unstable > 0))
+    assert folds[0].index == i_f - 1
+    assert np.all(br.n_unstable[:i_f] == 0)                  # stable up to the fold ...
+    assert np.all(br.n_unstable[i_f:] == 2)                  # ... saddle (fold + bp) beyond it
+    assert np.all(br.n_unstable_complex == 0)
 
 
 def test_floquet_multipliers_agree_with_amplitude_stability():
@@ -291,7 +299,7 @@ def test_softening_hopf_points_on_the_lower_branch(softening):
     assert np.all(br.n_unstable[br.p < 0.3267] >= 2)                             # unstable at 0.326..
 
 
-def test_periodic_chain_branch_uses_the_corner_terms(rng):
+def test_periodic_chain_branch_uses_the_corner_terms():
     c = dl.preset("paper-hardening", N=13, boundary="periodic")
     br = continuation(c, "Theta", 0.336, 0.3375, A0="rest", ds=1e-2, save_states=True)
     assert br.status == "completed"

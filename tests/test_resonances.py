@@ -62,38 +62,47 @@ def test_primary_order_two_backbone_is_the_classical_one():
     assert en.is_zero(G2 + sp.Rational(15, 8) * B()**3 * Bb()**2)
 
 
-def _eval_site_form(expr, n, A, pars):
-    rep = {}
+def _eval_site_form(expr, A, pars):
+    """A site-form expression at every site of a periodic chain (site n + o -> (n + o) mod N)."""
     N = len(A)
-    for x in en.site_symbols(expr):
-        fam, o = en._INFO[x]
-        m = (n + o) % N
-        rep[x] = {"B": A[m], "Bb": np.conj(A[m])}.get(fam, pars.get(fam, np.zeros(N))[m])
-    return complex(expr.xreplace(rep).xreplace(pars["scalars"]).evalf())
+    syms = en.site_symbols(expr)
+    f = sp.lambdify(syms + list(pars["scalars"]), expr, "numpy")
+    out = []
+    for n in range(N):
+        vals = []
+        for x in syms:
+            fam, o = en._INFO[x]
+            m = (n + o) % N
+            vals.append({"B": A[m], "Bb": np.conj(A[m])}.get(fam, pars.get(fam, np.zeros(N))[m]))
+        out.append(complex(f(*vals, *pars["scalars"].values())))
+    return np.array(out)
 
 
 @pytest.mark.parametrize("kind", ["primary", "subharmonic"])
 def test_numpy_models_equal_the_derivation(kind, rng):
-    N, alpha = 6, 2
+    N, alpha = 9, 2
     eps, sg = 0.01, rng.uniform(-2, 2)
     c = dl.Chain(zeta_eps=rng.uniform(0.1, 0.5, N), mu=rng.uniform(-1, 1, N), K=rng.uniform(0.5, 1.5, N) * 5 * eps,
                  chi_l=tuple(rng.uniform(0.2, 1.0, alpha)), chi_nl=(0.7, 0.2), sign=-1, eps=eps,
                  Theta=R.theta_for(kind, eps, sg), boundary="periodic")
-    m = R.make_resonance_equation(c, kind)
+    m1, m2 = R.make_resonance_equation(c, kind, 1), R.make_resonance_equation(c, kind, 2)
     A = rng.normal(size=N) + 1j * rng.normal(size=N)
-    d = rs.derive_resonance(kind, alpha, order=1)
-    pars = {"mu": c.mu, "zeta": c.zeta_eps, "kap": c.K / eps,
-            "Lam": c.K / (2 * (c.Theta**2 - 1)),
-            "scalars": {s: c.sign, sigma: m.sigma, chi_l(1): c.chi_l[0], chi_l(2): c.chi_l[1]}}
-    want = np.array([_eval_site_form(d.G1, n, A, pars) for n in range(N)])
-    np.testing.assert_allclose(m.G1(A), want, rtol=1e-12)
-    assert m.sigma == pytest.approx(sg, rel=1e-9)
-    # 2 i dA/dt + eps G1 = 0 in the real layout, batched too
-    y = m.initial_state(A)
-    dA = m.A(m.rhs(0.0, y))
-    np.testing.assert_allclose(2j * dA + eps * want, 0, atol=1e-14)
+    d = rs.derive_resonance(kind, alpha, order=2)
+    pars = {"mu": c.mu, "zeta": c.zeta_eps, "kap": c.K / eps, "Lam": c.K / (2 * (c.Theta**2 - 1)),
+            "scalars": {s: c.sign, sigma: m1.sigma, en.Theta: c.Theta, chi_l(1): c.chi_l[0], chi_l(2): c.chi_l[1],
+                        en.chi_nl(1): c.chi_nl[0], en.chi_nl(2): c.chi_nl[1]}}
+    g1 = _eval_site_form(d.G1, A, pars)
+    g2 = _eval_site_form(d.G2, A, pars)
+    np.testing.assert_allclose(m1.G1(A), g1, rtol=1e-12)
+    np.testing.assert_allclose(m2.G2(A), g2, rtol=1e-10)      # generated bond form = site form
+    assert np.max(np.abs(g2)) > 1.0
+    np.testing.assert_allclose(m2.G(A), eps * g1 + eps**2 * g2, rtol=1e-12)
+    assert m1.sigma == pytest.approx(sg, rel=1e-9)
+    # 2 i dA/dt + G = 0 in the real layout, batched too
+    y = m2.initial_state(A)
+    np.testing.assert_allclose(2j * m2.A(m2.rhs(0.0, y)) + m2.G(A), 0, atol=1e-14)
     Y = np.stack([y, 2 * y], axis=1)
-    np.testing.assert_allclose(m.rhs(0.0, Y)[:, 1], m.rhs(0.0, 2 * y), rtol=1e-14)
+    np.testing.assert_allclose(m2.rhs(0.0, Y)[:, 1], m2.rhs(0.0, 2 * y), rtol=1e-13)
 
 
 def test_model_interface():
@@ -140,18 +149,31 @@ def _jacobian_eigs(m, A):
 
 
 def _validate(kind, make_chain, guess, zeta):
-    errs = []
+    """max_n |c_n - 2 A_n| of the order-1 and order-2 models against the lattice orbit, per eps."""
+    errs = {1: [], 2: []}
     for eps in EPSS:
-        m = R.make_resonance_equation(make_chain(eps), kind)
-        A = _settle(m, guess(m), zeta)
-        assert np.max(_jacobian_eigs(m, A).real) < 0          # a stable state of the model
-        lr = R.lattice_orbit(m, A)
+        c = make_chain(eps)
+        m1, m2 = (R.make_resonance_equation(c, kind, order) for order in (1, 2))
+        A = {1: _settle(m1, guess(m1), zeta)}
+        A[2] = _settle(m2, A[1], zeta)
+        for o, m in ((1, m1), (2, m2)):
+            assert np.max(_jacobian_eigs(m, A[o]).real) < 0      # a stable state of the model
+        lr = R.lattice_orbit(m2, A[2])
         assert lr.orbit.converged and lr.orbit.stable
-        errs.append(np.max(np.abs(lr.harmonic - m.response_harmonic(A))))
-    slope = np.polyfit(np.log(EPSS), np.log(errs), 1)[0]
-    shown = ", ".join(f"{e:.3e}" for e in errs)
-    print(f"{kind}: max|c_lattice - 2A| = {shown}, slope {slope:.3f}")
-    return slope, errs, A, lr
+        for o, m in ((1, m1), (2, m2)):
+            errs[o].append(np.max(np.abs(lr.harmonic - m.response_harmonic(A[o]))))
+    slopes = {o: np.polyfit(np.log(EPSS), np.log(e), 1)[0] for o, e in errs.items()}
+    for o in (1, 2):
+        shown = ", ".join(f"{e:.3e}" for e in errs[o])
+        print(f"{kind} order {o}: max|c_lattice - 2A| = {shown}, slope {slopes[o]:.3f}")
+    return slopes, errs, A[1], lr
+
+
+def _check_orders(slopes, errs):
+    assert slopes[1] == pytest.approx(1.0, abs=0.3)
+    assert slopes[2] == pytest.approx(2.0, abs=0.3)
+    assert 1e-2 < errs[1][0] / EPSS[0] < 3.0          # err ~ eps with an O(1) constant
+    assert errs[2][-1] < 0.05 * errs[1][-1]
 
 
 PRIMARY = {
@@ -163,7 +185,7 @@ PRIMARY = {
 
 
 @pytest.mark.parametrize("case", list(PRIMARY))
-def test_primary_model_against_lattice_is_order_eps(case):
+def test_primary_model_against_lattice(case):
     p, sg = PRIMARY[case]
 
     def make(eps):
@@ -171,9 +193,8 @@ def test_primary_model_against_lattice_is_order_eps(case):
         q["K"] = eps * np.asarray(q.pop("k"))   # K = eps k, with k, zeta_eps, mu, chi, sigma fixed
         return dl.Chain(eps=eps, Theta=R.theta_for("primary", eps, sg), **q)
 
-    slope, errs, A, lr = _validate("primary", make, lambda m: np.full(m.chain.N, -0.5 + 0j), 0.3)
-    assert slope == pytest.approx(1.0, abs=0.3)
-    assert 1e-2 < errs[0] / EPSS[0] < 3.0            # err ~ eps with an O(1) constant
+    slopes, errs, A, lr = _validate("primary", make, lambda m: np.full(m.chain.N, -0.5 + 0j), 0.3)
+    _check_orders(slopes, errs)
     assert np.min(np.abs(A)) > 0.3                     # a genuinely nonlinear response
 
 
@@ -182,28 +203,40 @@ SUB = {  # Lambda = K / (2 (Theta^2 - 1)) fixed while eps shrinks
     "1dof-softening": (dict(zeta_eps=0.1, mu=0.0, sign=-1), 0.5, -0.75),
     "chain-N4-fixed": (dict(zeta_eps=0.3, mu=(0.0, 0.3, -0.2, 0.1), chi_l=(0.5,), chi_nl=(1.0,), sign=1,
                             boundary="fixed", N=4), 0.7, 2.5),
+    "chain-N4-free-site-dependent": (dict(zeta_eps=(0.3, 0.35, 0.3, 0.25), mu=(0.0, 0.3, -0.2, 0.1),
+                                          chi_l=(0.5, 0.2), chi_nl=(1.0, 0.5), sign=1, boundary="free"),
+                                     np.array([0.7, 0.6, 0.75, 0.65]), 2.5),
 }
 
 
 @pytest.mark.parametrize("case", list(SUB))
-def test_subharmonic_model_against_lattice_is_order_eps(case):
+def test_subharmonic_model_against_lattice(case):
     p, Lam, sg = SUB[case]
 
     def make(eps):
         Th = R.theta_for("subharmonic", eps, sg)
         return dl.Chain(eps=eps, Theta=Th, K=2 * Lam * (Th**2 - 1), **p)
 
-    def guess(m):   # the largest uniform branch of the uncoupled, uniform problem
-        m0 = R.SubharmonicEquation(m.chain.replace(mu=0.0, chi_l=(), chi_nl=()))
+    def guess(m):   # the largest uniform branch of the uncoupled problem with mean parameters
+        c = m.chain
+        m0 = R.SubharmonicEquation(c.replace(K=float(np.mean(c.K)), zeta_eps=float(np.mean(c.zeta_eps)),
+                                             mu=0.0, chi_l=(), chi_nl=()))
         return m0.uniform_branches()[0]
 
-    slope, errs, A, lr = _validate("subharmonic", make, guess, p["zeta_eps"])
-    assert slope == pytest.approx(1.0, abs=0.3)
-    assert 1e-2 < errs[0] / EPSS[0] < 3.0
+    slopes, errs, A, lr = _validate("subharmonic", make, guess, np.min(p["zeta_eps"]))
+    _check_orders(slopes, errs)
     assert np.min(np.abs(A)) > 0.3                     # the non-trivial subharmonic branch, not A = 0
-    # the lattice orbit really has the period 3 (2 pi / Theta): a large Theta/3 harmonic
+    # the lattice orbit really has the period 3 (2 pi / Theta): a large Theta/3 harmonic ...
     assert np.min(np.abs(lr.harmonic)) > 0.6
-    np.testing.assert_allclose(lr.forced, 2 * Lam, atol=0.05)   # and the forced part 2 Lambda cos(Theta t)
+    np.testing.assert_allclose(lr.forced, 2 * Lam * np.ones(len(A)), atol=0.05)   # ... and 2 Lambda cos(Theta t)
+
+
+def test_generated_order_two_terms_are_up_to_date():
+    from pathlib import Path
+
+    import duffing_lattice.equations.resonances_generated as gen
+
+    assert Path(gen.__file__).read_text() == rs.generated_source(gen.ALPHA_DERIVED)
 
 
 def test_uniform_subharmonic_branches_solve_the_model():

@@ -102,6 +102,30 @@ def lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out):
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
+    if W == 1:
+        # one lane: the same arithmetic, in the same order, without the lane loops
+        c0 = math.cos(Theta * t[0])
+        for n in range(N):
+            cp = 0.0
+            u = y[n, 0]
+            for k in range(1, alpha + 1):
+                cl = chi_l[k - 1]
+                cnl = chi_nl[k - 1]
+                if cl == 0.0 and cnl == 0.0:
+                    continue
+                jp, wsp, wnp = _neighbour(n, k, N, bc, 1)
+                jm, wsm, wnm = _neighbour(n, k, N, bc, -1)
+                dp = wsp * u - wnp * y[jp, 0]
+                dm = wsm * u - wnm * y[jm, 0]
+                cp += cl * (dp + dm)
+                if cnl != 0.0:
+                    cp += (eps * cnl) * (dp * dp * dp + dm * dm * dm)
+            v = y[N + n, 0]
+            lin = 2.0 * P[0, n, 0] * v + sign * (u * u * u) + P[1, n, 0] * u
+            lin = lin + cp
+            out[n, 0] = v
+            out[N + n, 0] = -u - eps * lin - P[2, n, 0] * c0
+        return
     cth = work[0]
     coup = work[1]
     for b in range(W):

@@ -2,10 +2,13 @@
 
 Plain numpy; derived by :mod:`duffing_lattice.derive.resonances` (the paper's multiple-scales
 method of Section 2 for ``Theta = r (1 + eps sigma)``) and checked against that derivation in
-``tests/test_resonances.py``. Both are order-1 (eps) truncations in the rotating frame
-``A_n e^{i eps sigma t} -> A_n``, written like Eq. "soliton":
+``tests/test_resonances.py``, in the rotating frame ``A_n e^{i eps sigma t} -> A_n`` and written
+like Eq. "soliton":
 
-    2 i dA_n/dt + eps G1_n(A) = 0,   dA/dt = i G / 2,   G = eps G1.
+    2 i dA_n/dt + G_n(A) = 0,   dA/dt = i G / 2,   G = eps G1 (order 1) or eps G1 + eps^2 G2 (order 2).
+
+G1 is written out below; G2 (all the O(eps^2) secular terms, boundary-correct bond form) is
+generated into ``equations/resonances_generated.py`` by ``derive.resonances.write_generated``.
 
 ``PrimaryEquation`` -- ``Theta = 1 + eps sigma``, weak forcing ``K_n = eps k_n``
     (the classical damped driven discrete NLS):
@@ -38,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import Chain, ParameterError, close_match
+from . import resonances_generated as generated
 from .coupling import delta
 from .state import explicit_state, join_complex, split_complex
 
@@ -53,14 +57,6 @@ def detuning(chain: Chain, kind: str) -> float:
 def theta_for(kind: str, eps: float, sigma: float) -> float:
     """``Theta = r (1 + eps sigma)``."""
     return RATIO[kind] * (1.0 + eps * sigma)
-
-
-def _coupling(A: np.ndarray, chain: Chain) -> np.ndarray:
-    out = np.zeros_like(A)
-    for k, chi in enumerate(chain.chi_l, start=1):
-        if chi != 0.0:
-            out = out + chi * delta(A, k, chain.boundary)
-    return out
 
 
 def G1_primary(A, k, mu, zeta, chi_l, sigma, sign, boundary):
@@ -94,8 +90,8 @@ class _ResonanceEquation:
     kind = ""
 
     def __post_init__(self) -> None:
-        if self.order != 1:
-            raise ParameterError([("order", f"only order 1 is implemented for {self.kind}, got {self.order!r}")])
+        if self.order not in (1, 2):
+            raise ParameterError([("order", f"must be 1 or 2, got {self.order!r}")])
 
     # -- frequencies ----------------------------------------------------------------------------
     @property
@@ -131,9 +127,24 @@ class _ResonanceEquation:
     def G1(self, A: np.ndarray) -> np.ndarray:  # pragma: no cover - overridden
         raise NotImplementedError
 
+    def _lam_kap(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def G2(self, A: np.ndarray) -> np.ndarray:
+        """The derived eps^2-order terms (``equations/resonances_generated.py``)."""
+        c = self.chain
+        A = np.asarray(A, dtype=complex)
+        Lam, kap, mu, z = self._cols(A.ndim, *self._lam_kap(), c.mu, c.zeta_eps)
+        f = getattr(generated, f"G2_{self.kind}")
+        return f(A, Lam, kap, mu, z, c.chi_l, c.chi_nl, c.Theta, self.sigma, c.sign, c.boundary)
+
     def G(self, A: np.ndarray) -> np.ndarray:
-        """eps G1; A complex, shape (N,) or (N, B)."""
-        return self.chain.eps * self.G1(np.asarray(A, dtype=complex))
+        """eps G1 (order 1) or eps G1 + eps^2 G2 (order 2); A complex, shape (N,) or (N, B)."""
+        A = np.asarray(A, dtype=complex)
+        g = self.chain.eps * self.G1(A)
+        if self.order == 2:
+            g = g + self.chain.eps**2 * self.G2(A)
+        return g
 
     def dA_dt(self, A: np.ndarray) -> np.ndarray:
         return 0.5j * self.G(A)
@@ -194,7 +205,8 @@ class _ResonanceEquation:
 
 @dataclass(frozen=True, eq=False)
 class PrimaryEquation(_ResonanceEquation):
-    """Primary resonance Theta = 1 + eps sigma with K = eps k: the damped driven DNLS (order 1)."""
+    """Primary resonance Theta = 1 + eps sigma with K = eps k: the damped driven DNLS (order 1),
+    plus the derived eps^2 terms at order 2."""
 
     kind = "primary"
 
@@ -208,6 +220,9 @@ class PrimaryEquation(_ResonanceEquation):
         k, mu, z = self._cols(A.ndim, self.k, c.mu, c.zeta_eps)
         return G1_primary(A, k, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
 
+    def _lam_kap(self):
+        return np.zeros(self.chain.N), self.k
+
     def rest_amplitude(self) -> np.ndarray:
         """u = u' = 0 at t = 0: A = 0."""
         return np.zeros(self.chain.N, dtype=complex)
@@ -215,7 +230,7 @@ class PrimaryEquation(_ResonanceEquation):
 
 @dataclass(frozen=True, eq=False)
 class SubharmonicEquation(_ResonanceEquation):
-    """1/3 subharmonic Theta = 3 (1 + eps sigma), O(1) forcing (order 1)."""
+    """1/3 subharmonic Theta = 3 (1 + eps sigma), O(1) forcing; order 1 or 2."""
 
     kind = "subharmonic"
 
@@ -233,6 +248,9 @@ class SubharmonicEquation(_ResonanceEquation):
         c = self.chain
         L, mu, z = self._cols(A.ndim, self.Lambda, c.mu, c.zeta_eps)
         return G1_subharmonic(A, L, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
+
+    def _lam_kap(self):
+        return self.Lambda, np.zeros(self.chain.N)
 
     def harmonics(self, A: np.ndarray) -> dict[float, np.ndarray]:
         out = super().harmonics(A)

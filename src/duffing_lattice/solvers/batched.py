@@ -105,29 +105,33 @@ _FD_REL = 1e-6                          # central-difference step scale (as solv
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def _stage_input(s, y, K, h, ys):
-    """ys = y + (sum_j A[s, j] K[j]) h  (scipy ``rk_step``: ``y + np.dot(K[:s].T, a[:s]) * h``)."""
+def _combine(coef, s, y, K, h, out):
+    """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane.
+
+    The stages of scipy's ``rk_step`` (``y + np.dot(K[:s].T, a[:s]) * h``) and the new state
+    (``y + h * np.dot(K[:-1].T, B)``); the sum runs over j in order, zero coefficients skipped.
+    """
     n, W = y.shape
     nW = n * W
     yf = y.reshape(nW)
-    ysf = ys.reshape(nW)
+    of = out.reshape(nW)
     Kf = K.reshape((K.shape[0], nW))
     for q in range(nW):
-        ysf[q] = 0.0
+        of[q] = 0.0
     for j in range(s):
-        a = _A[s, j]
+        a = coef[j]
         if a == 0.0:
             continue
         for q in range(nW):
-            ysf[q] += a * Kf[j, q]
+            of[q] += a * Kf[j, q]
     if W == 1:
         h0 = h[0]
         for q in range(nW):
-            ysf[q] = yf[q] + ysf[q] * h0
+            of[q] = yf[q] + of[q] * h0
     else:
         for i in range(n):
             for b in range(W):
-                ys[i, b] = y[i, b] + ys[i, b] * h[b]
+                out[i, b] = y[i, b] + out[i, b] * h[b]
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -318,24 +322,12 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
             for b in range(W):
                 K[0, i, b] = f[i, b]
         for s in range(1, _NS):
-            _stage_input(s, y, K, hv, ys)
+            _combine(_A[s], s, y, K, hv, ys)
             for b in range(W):
                 tv[b] = tl[b] + _C[s] * hv[b]
             eval_rhs(model, tv, ys, Pl, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, K[s])
         # y_new = y + h * (K[:12].T @ B)
-        for i in range(n):
-            for b in range(W):
-                ynew[i, b] = 0.0
-        for j in range(_NS):
-            a = _B[j]
-            if a == 0.0:
-                continue
-            for i in range(n):
-                for b in range(W):
-                    ynew[i, b] += a * K[j, i, b]
-        for i in range(n):
-            for b in range(W):
-                ynew[i, b] = y[i, b] + hv[b] * ynew[i, b]
+        _combine(_B, _NS, y, K, hv, ynew)
         for b in range(W):
             tv[b] = tl[b] + hv[b]
         eval_rhs(model, tv, ynew, Pl, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, K[_NS])
@@ -422,7 +414,7 @@ def _run_lanes(model, traj, W, y0_all, P_all, chi_l, chi_nl, wmix, sign, eps, Th
         # ---- dense output (Dop853DenseOutput) where a requested time lies in the step ----
         if any_dense:
             for s in range(_NS + 1, _NSE):
-                _stage_input(s, y, K, hv, ys)
+                _combine(_A[s], s, y, K, hv, ys)
                 for b in range(W):
                     tv[b] = tl[b] + _C[s] * hv[b]
                 eval_rhs(model, tv, ys, Pl, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, K[s])
@@ -590,7 +582,7 @@ def _guard_cache() -> None:
             with open(stamp) as fh:
                 if fh.read().strip() == digest:
                     return
-        for fn in (_stage_input, _dense_value, _run_lanes):
+        for fn in (_combine, _dense_value, _run_lanes):
             fn._cache.flush()
         os.makedirs(os.path.dirname(stamp), exist_ok=True)
         with open(stamp, "w") as fh:

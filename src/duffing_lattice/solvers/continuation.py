@@ -197,6 +197,8 @@ class SpecialPoint:
     bisections : int
     bracket : float
         Final bracket length (arclength or |dp|).
+    n_unstable : (int, int)
+        Unstable eigenvalues at the two ends of the final bracket (before, after along the branch).
     """
 
     kind: str
@@ -207,10 +209,12 @@ class SpecialPoint:
     eigenvalue: complex
     bisections: int
     bracket: float
+    n_unstable: tuple[int, int] = (0, 0)
 
     def __repr__(self) -> str:
         return (f"SpecialPoint({self.kind}, param={self.param:.12g}, interval=({self.interval[0]:.12g}, "
-                f"{self.interval[1]:.12g}), eigenvalue={self.eigenvalue:.3g})")
+                f"{self.interval[1]:.12g}), eigenvalue={self.eigenvalue:.3g}, "
+                f"n_unstable={self.n_unstable[0]}->{self.n_unstable[1]})")
 
 
 @dataclass(frozen=True, eq=False)
@@ -398,9 +402,9 @@ class _Problem:
         x = x_a + s * t_a
         row = w * t_a
         Fp = self.Fp(x[:n], float(x[n]))  # F_p frozen over the corrector (it varies slowly)
+        Fv = self.F(x[:n], float(x[n]))
         for it in range(1, self.opts.max_corrector + 1):
             y, p = x[:n], float(x[n])
-            Fv = self.F(y, p)
             J = self.J(y, p)
             rhs = -np.concatenate([Fv, [np.dot(row, x - x_a) - s]])
             dx = self.bordered_solve(J, Fp, row[:n], row[n], rhs)
@@ -408,7 +412,8 @@ class _Problem:
             if not np.all(np.isfinite(x)):
                 raise _Failed("non-finite corrector iterate")
             y, p = x[:n], float(x[n])
-            res = float(np.max(np.abs(join_complex(self.F(y, p)))))
+            Fv = self.F(y, p)
+            res = float(np.max(np.abs(join_complex(Fv))))
             if self.converged(res, float(np.max(np.abs(dx))), y):
                 return self.finish(y, p, it, res, t_a, s)
         raise _Failed(f"corrector did not converge in {self.opts.max_corrector} iterations")
@@ -418,8 +423,8 @@ class _Problem:
         """Newton on F(y, p_a + dp) = 0 from the tangent predictor y_a + dp dy/dp."""
         p = p_a + dp
         y = y_a + dp * dydp
+        Fv = self.F(y, p)
         for it in range(1, self.opts.max_corrector + 1):
-            Fv = self.F(y, p)
             J = self.J(y, p)
             try:
                 with np.errstate(all="ignore"):
@@ -429,7 +434,8 @@ class _Problem:
             if not np.all(np.isfinite(dy)):
                 raise _Failed("non-finite Newton step")
             y = y + dy
-            res = float(np.max(np.abs(join_complex(self.F(y, p)))))
+            Fv = self.F(y, p)
+            res = float(np.max(np.abs(join_complex(Fv))))
             if self.converged(res, float(np.max(np.abs(dy))), y):
                 pt = self.finish(y, p, it, res, None, abs(dp))
                 pt.t = np.concatenate([pt_dydp(self, pt), [1.0]]) * t_sign
@@ -781,7 +787,7 @@ def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method:
         near = plo if abs(ea.real) < abs(eb.real) else phi
     sp = SpecialPoint(kind=kind, index=index, param=float(p_star), interval=(float(interval[0]), float(interval[1])),
                       A=join_complex(near.y), eigenvalue=_critical(kind, near.eig), bisections=it,
-                      bracket=float(hi - lo))
+                      bracket=float(hi - lo), n_unstable=(_counts(plo.eig)[0], _counts(phi.eig)[0]))
     return sp, hi, (plo, phi)
 
 

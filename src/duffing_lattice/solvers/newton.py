@@ -464,7 +464,8 @@ def _banded_ab(P: Band, Q: Band) -> tuple[np.ndarray, int]:
     u = 2 * b + 1
     ab = np.zeros((2 * u + 1, 2 * N))
     r, c, v = _triplets_real(P, Q, "G", "interleaved")
-    ab[u + r - c, c] = v  # each (row, col) appears once for a non-periodic chain
+    keep = np.abs(r - c) <= u          # diagonals beyond the actual bandwidth hold zeros only
+    ab[u + r[keep] - c[keep], c[keep]] = v[keep]  # each (row, col) appears once (non-periodic)
     return ab, u
 
 
@@ -639,6 +640,8 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
 
     if not np.isfinite(res[0]):
         return done("diverged", "initial residual is not finite")
+    if res[0] == 0.0:
+        return done("converged", "the initial guess solves G(A) = 0 exactly")
     for _ in range(max_iter):
         try:
             dA = _solve(eq, A, g, solver)

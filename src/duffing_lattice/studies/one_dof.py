@@ -8,7 +8,7 @@ import numpy as np
 
 from ..analysis.one_dof import frequency_response, validate_points
 from ..cases import preset
-from .base import Study, Task, Var, register
+from .base import STATUS_ATTRS, STATUS_CODES, Study, Task, Var, register
 
 MAX_ROOTS = 5
 
@@ -57,6 +57,7 @@ class OneDof(Study):
             "stable": Var(d, np.int8, {"long_name": "linearly stable (1) / unstable (0) / no root (-1)"}),
             "branch": Var(d, np.int64, {"long_name": "continuation label of the root (-1: none)"}),
             "validation_Theta": Var(("regime", "point"), np.float64, {"long_name": "Theta of the validation point"}),
+            "validation_status": Var(("regime", "point"), np.int8, STATUS_ATTRS),
             "validation_u_analytic": Var(("regime", "point"), np.float64, {"long_name": "u amplitude, analytic"}),
             "validation_u_numeric": Var(("regime", "point"), np.float64,
                                         {"long_name": "max |u| of the full equation from the analytic state"}),
@@ -99,4 +100,7 @@ class OneDof(Study):
             first.setdefault(round(p.Theta, 12), p)
         ua = np.array([first[round(t, 12)].u_analytic if round(t, 12) in first else np.nan for t in Th])
         un = np.array([first[round(t, 12)].u_numeric if round(t, 12) in first else np.nan for t in Th])
-        return {"validation_Theta": Th[None], "validation_u_analytic": ua[None], "validation_u_numeric": un[None]}
+        ok = np.array([round(t, 12) in first and first[round(t, 12)].success for t in Th])
+        st = np.where(ok, STATUS_CODES["completed"], STATUS_CODES["failed"]).astype(np.int8)
+        return {"validation_Theta": Th[None], "validation_u_analytic": ua[None], "validation_u_numeric": un[None],
+                "validation_status": st[None]}

@@ -193,7 +193,8 @@ class Robustness(Study):
         ds["acceptance_rate"] = (dims, k / n, {"long_name": "acceptance rate", "units": "1"})
         ds["acceptance_ci_low"] = (dims, lo, {"long_name": "Clopper-Pearson 95 % lower bound"})
         ds["acceptance_ci_high"] = (dims, hi, {"long_name": "Clopper-Pearson 95 % upper bound"})
-        ds["converged_fraction"] = (("terms", "regime", "delta"), conv.mean(axis=-1), {"units": "1"})
+        ds["converged_fraction"] = (("terms", "regime", "delta"), conv.mean(axis=-1),
+                                    {"long_name": "fraction of samples that met the steady-state criterion", "units": "1"})
         # Mean / SD profiles and RSD over the accepted samples (literal rule).
         acc = soliton[0][..., None]
         for name, src in (("u", ds["u_amplitude"].values), ("a", 2.0 * A)):
