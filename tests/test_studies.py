@@ -22,6 +22,7 @@ from duffing_lattice.store import open_zarr
 from duffing_lattice.studies.base import STATUS_CODES, get_study, sample_rng
 
 TINY = {
+    "continuation": {"cases": ["one-dof-hardening"], "max_points": 80},
     "robustness": {"samples": 3, "chunk": 3, "deltas": [0.01, 0.1], "terms": ["derived"], "case": {"N": 13},
                    "t_max_periods": 300.0},
     "saturation": {"C_l1": [0.025], "N": [5, 9], "n_Theta": 2, "t_max_periods": 200.0},
@@ -217,3 +218,24 @@ def test_cli_study_bad_config_exit_code():
     assert r.returncode == 2 and "samples: must be >= 1" in r.stderr and "Traceback" not in r.stderr
     r = subprocess.run(_cli("nope"), capture_output=True, text=True)
     assert r.returncode == 2 and "unknown study" in r.stderr
+
+
+def test_continuation_study_finds_the_one_dof_folds(tmp_path):
+    ds = run_study("continuation", TINY["continuation"], out=tmp_path).dataset
+    folds = ds.special_Theta.values[0][ds.special_kind.values[0] == 0]
+    # The analytic folds of the polynomial (analysis/one_dof.py) lie at 0.3413792 and 0.3415187.
+    assert np.sort(folds) == pytest.approx([0.3413792031, 0.3415187125], abs=1e-8)
+    assert np.nanmax(ds.one_dof_root_distance.values) < 1e-6   # every branch point is a polynomial root
+
+
+def test_cli_continue_json(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "duffing_lattice", "continue", "--preset", "one-dof-hardening",
+                        "--from", "0.338", "--to", "0.345", "--json", "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert [sp["kind"] for sp in d["special_points"]].count("fold") == 2 and d["status"] == "completed"
+    assert (tmp_path / "continue.zarr").exists()
+    r = subprocess.run([sys.executable, "-m", "duffing_lattice", "continue", "--param", "Thta", "--from", "0.3",
+                        "--to", "0.31"], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr

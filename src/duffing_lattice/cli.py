@@ -357,6 +357,53 @@ def reproduce(
                f"report: {paths[0].resolve()} and {paths[1].name}")
 
 
+@app.command("continue")
+@_guard
+def continue_(
+    preset: Optional[str] = PresetOpt,
+    config: Optional[Path] = ConfigOpt,
+    set_: Optional[list[str]] = SetOpt,
+    param: str = typer.Option("Theta", "--param", help="Theta, mu, K, zeta_eps, chi_l, chi_nl or eps"),
+    start: float = typer.Option(..., "--from", help="start value of the parameter"),
+    stop: float = typer.Option(..., "--to", help="end value of the parameter"),
+    model: str = typer.Option("order2", "--model"),
+    method: str = typer.Option("arclength", "--method", help="arclength or natural"),
+    max_points: int = typer.Option(2000, "--max-points"),
+    terms: str = typer.Option("derived", "--terms"),
+    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/continue.zarr"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Trace a branch of steady states (stable and unstable) with folds and Hopf points."""
+    import xarray as xr
+
+    from .solvers.continuation import continuation
+    case = load_case(preset, config, set_)
+    chain = _chain(case)
+    if param == "Theta":
+        chain = chain.replace(Theta=start)
+    br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points, terms=terms)
+    specials = [{"kind": sp.kind, "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
+                for sp in br.special_points]
+    payload = {"status": br.status, "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,
+               "param": param, "p": np.asarray(br.p).tolist(), "max_abs_A": np.asarray(br.max_abs_A).tolist(),
+               "n_unstable": np.asarray(br.n_unstable).tolist(), "special_points": specials}
+    if out is not None:
+        from .store import provenance, write_zarr
+        ds = xr.Dataset({k: (("point",), np.asarray(getattr(br, k)), {"long_name": k})
+                         for k in ("p", "max_abs_A", "u_amplitude", "E_c", "n_unstable", "iterations")})
+        ds.attrs.update(provenance({"case": case, "param": param, "from": start, "to": stop, "model": model,
+                                    "method": method}, special_points=specials, status=br.status))
+        payload["store"] = str(write_zarr(ds, out / "continue.zarr"))
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    typer.echo(f"{param}: {start} -> {stop}, {len(br.p)} points, {br.status} ({br.message}), {br.wall_s:.2f} s")
+    for sp in specials:
+        typer.echo(f"  {sp['kind']:13s} {param} = {sp['param']:.10g}  in [{sp['interval'][0]:.10g}, {sp['interval'][1]:.10g}]")
+    if "store" in payload:
+        typer.echo(f"results: {payload['store']}")
+
+
 @app.command()
 def presets() -> None:
     """List the named cases."""

@@ -331,3 +331,50 @@ def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
         fig.tight_layout()
         paths += save(fig, out, f"nonlinear-coupling-{reg}")
     return paths
+
+
+# --- continuation --------------------------------------------------------------------------------
+@figure("continuation")
+def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Branches coloured by stability; special points marked; the time-domain disorder sweep of
+    the same folder overlaid when its store exists."""
+    sweep = None
+    p = Path(out) / "disorder-sweep.zarr"
+    if p.exists():
+        from .store import open_zarr
+        sweep = open_zarr(p)
+    cases = [str(c) for c in ds.case.values]
+    groups = {}
+    for c in cases:
+        key = "one-dof" if c.startswith("one-dof") else c.split("-")[1]
+        groups.setdefault(key, []).append(c)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4), squeeze=False)
+    marks = {0: ("o", "fold"), 1: ("*", "Hopf"), 2: ("d", "branch point")}
+    for ax, (key, cs) in zip(axes[0], groups.items()):
+        cm = cmap("softening" if key == "softening" else "hardening")
+        for k, c in enumerate(cs):
+            s = ds.sel(case=c)
+            th, a, nu = s.Theta.values, s.u_amplitude.values, s.n_unstable.values
+            ax.plot(th, np.where(nu == 0, a, np.nan), "-", color=cm(0.2 + 0.5 * k), lw=1.6, label=f"{c} stable")
+            ax.plot(th, np.where(nu > 0, a, np.nan), ":", color=cm(0.2 + 0.5 * k), lw=1.2, label=f"{c} unstable")
+            for j in range(ds.sizes["special"]):
+                kind = int(s.special_kind.values[j])
+                if kind < 0:
+                    continue
+                x = s.special_Theta.values[j]
+                y = np.interp(x, *zip(*sorted(zip(th[np.isfinite(th)], a[np.isfinite(th)])))) if np.any(np.isfinite(th)) else np.nan
+                ax.plot([x], [y], marks[kind][0], color="k", ms=6, mfc="none")
+        if sweep is not None and key in [str(r) for r in sweep.regime.values] and "negative" in [str(x) for x in sweep.polarity.values]:
+            sw = sweep.sel(regime=key, polarity="negative")
+            site = sw.sizes["site"] // 2
+            for d, mk in (("up", "^"), ("down", "v")):
+                ax.plot(sw.Theta.values, sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site], mk, color="0.3",
+                        ms=4, mfc="none", label=f"time domain, sweep {d}")
+        for kind, (m, lab) in marks.items():
+            ax.plot([], [], m, color="k", mfc="none", label=lab)
+        ax.set_xlabel("Θ = Ω / ω0")
+        ax.set_ylabel("u amplitude at the disordered site")
+        ax.set_title(key, fontsize=9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return save(fig, out, "continuation")

@@ -254,5 +254,14 @@ def make_equation(chain: Chain, model: str, terms: str = "derived"):
         return AmplitudeEquation(chain, order=1, terms=terms)
     if model == "order2":
         return AmplitudeEquation(chain, order=2, terms=terms)
-    raise ParameterError([("model", f"unknown model {model!r}; use one of ('lattice', 'order1', 'order2')"
-                           + close_match(str(model), ("lattice", "order1", "order2")))])
+    if model in RESONANCE_MODELS:
+        from .resonances import make_resonance_equation
+        kind, order = model.rsplit("-order", 1)
+        return make_resonance_equation(chain, kind, int(order))
+    known = ("lattice", "order1", "order2") + RESONANCE_MODELS
+    raise ParameterError([("model", f"unknown model {model!r}; use one of {known}" + close_match(str(model), known))])
+
+
+#: Beyond the paper: the same method at the primary resonance and the 1/3 subharmonic
+#: (equations/resonances.py, derived by derive/resonances.py).
+RESONANCE_MODELS = ("primary-order1", "primary-order2", "subharmonic-order1", "subharmonic-order2")

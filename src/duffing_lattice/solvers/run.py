@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 
 from ..equations import reconstruct
-from ..equations.amplitude import AmplitudeEquation, make_equation
+from ..equations.amplitude import RESONANCE_MODELS, AmplitudeEquation, make_equation
 from ..params import Chain, ParameterError, close_match
 from .reference import Recorder, UniformSampler, WindowStats, check_method, check_tolerances, integrate
 from .steady import SteadyCriterion, classify_late
 
 BACKENDS = ("scipy",)
-MODELS = ("lattice", "order1", "order2")
+MODELS = ("lattice", "order1", "order2") + RESONANCE_MODELS
 
 #: Default divergence bounds on max|y| (dimensionless): far above any weakly nonlinear state.
 LATTICE_BOUND = 1e3
@@ -224,11 +224,12 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
     or "failed".
     """
     _check_backend(backend)
-    if model not in ("order1", "order2"):
-        raise ParameterError([("model", f"steady_state needs an amplitude model ('order1' or 'order2'), got {model!r}")])
+    if model not in ("order1", "order2") + RESONANCE_MODELS:
+        raise ParameterError([("model", f"steady_state needs an amplitude model (order1, order2, "
+                               f"{', '.join(RESONANCE_MODELS)}), got {model!r}")])
     check_method(method)
     check_tolerances(rtol, atol)
-    eq: AmplitudeEquation = make_equation(chain, model, terms)
+    eq = make_equation(chain, model, terms)
     if t_max is None:
         t_max = 500 * 2.0 * np.pi / chain.Theta
     if not isinstance(t_max, (int, float)) or not np.isfinite(t_max) or t_max <= 0:
@@ -253,15 +254,29 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
     else:
         status = classify_late(late.s[: late.j])
     A = eq.A(out.y)
-    coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
+    finite = np.all(np.isfinite(A))
+    if model in RESONANCE_MODELS:
+        u_amp, E_c = _frequency_dict_amplitude(eq.harmonics(A), chain.N) if finite else (np.full(chain.N, np.nan),) * 2
+    else:
+        coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
+        u_amp = reconstruct.amplitude(coeffs, chain.Theta) if finite else np.full(chain.N, np.nan)
+        E_c = reconstruct.kinetic_energy(A, chain, terms) if finite else np.full(chain.N, np.nan)
     settings = dict(method=method, rtol=rtol, atol=atol, t_max=t_max, A0=A0 if isinstance(A0, str) else "explicit",
                     terms=terms, backend=backend, tol_d1=crit.tol_d1, tol_d2=crit.tol_d2)
-    finite = np.all(np.isfinite(A))
     return SteadyState(
         model=model, chain=chain, status=status, message=out.message, A=A, t_end=out.t,
         nfev=out.nfev + extra[0], n_steps=out.n_steps, wall_s=out.wall_s, settings=settings,
-        u_amplitude=reconstruct.amplitude(coeffs, chain.Theta) if finite else np.full(chain.N, np.nan),
-        E_c=reconstruct.kinetic_energy(A, chain, terms) if finite else np.full(chain.N, np.nan))
+        u_amplitude=u_amp, E_c=E_c)
+
+
+def _frequency_dict_amplitude(coeffs: dict, N: int, samples: int = 2048):
+    """max_t |u_n| and int (du/dt)^2 over the common period of u ~ sum_w Re(c_w e^{i w t})."""
+    w_min = min(coeffs)
+    T = 2.0 * np.pi / w_min
+    t = np.arange(samples) * (T / samples)
+    u = sum(np.real(np.multiply.outer(np.asarray(c), np.exp(1j * w * t))) for w, c in coeffs.items())
+    E = sum(0.5 * T * w**2 * np.abs(np.asarray(c)) ** 2 for w, c in coeffs.items())
+    return np.max(np.abs(np.reshape(u, (N, samples))), axis=1), np.broadcast_to(E, (N,)).astype(float)
 
 
 class _LateObservable(UniformSampler):

@@ -3,7 +3,7 @@
 import importlib
 
 STUDY_MODULES = ("one_dof", "validation", "disorder_sweep", "time_evolution", "disorder_toggle",
-                 "saturation", "nonlinear_coupling", "robustness")
+                 "saturation", "nonlinear_coupling", "robustness", "continuation")
 
 
 def load_all() -> None:
