@@ -73,6 +73,9 @@ def test_undamped_unforced_energy_is_conserved(boundary, rng):
     class Energy:
         drift = 0.0
 
+        def wants(self, t_old, t_new):
+            return True
+
         def update(self, t_old, t_new, sol):
             Energy.drift = max(Energy.drift, abs(eq.energy(sol(t_new)) - E0) / E0)
 

@@ -7,7 +7,7 @@ from .cases import preset
 from .params import Chain, ParameterError, PhysicalParameters
 from . import solvers
 from .solvers import steady as _steady  # noqa: F401  (dl.solvers.steady)
-from .solvers.run import SimulationResult, SteadyState, simulate, steady_state
+from .solvers.run import SimulationResult, SteadyState, ensemble, simulate, steady_state, steady_states
 
 __all__ = ["Chain", "ParameterError", "PhysicalParameters", "SimulationResult", "SteadyState",
-           "preset", "simulate", "steady_state", "__version__"]
+           "ensemble", "preset", "simulate", "steady_state", "steady_states", "__version__"]

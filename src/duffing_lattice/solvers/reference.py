@@ -23,6 +23,8 @@ STATUSES = ("converged", "not_converged", "periodic", "irregular", "diverged", "
 
 
 class Observer(Protocol):
+    def wants(self, t_old: float, t_new: float) -> bool: ...
+
     def update(self, t_old: float, t_new: float, sol: Callable[[np.ndarray], np.ndarray]) -> None: ...
 
 
@@ -90,9 +92,11 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
         if np.max(np.abs(y)) > bound:
             reason, message = "diverged", f"max|y| = {np.max(np.abs(y)):.3g} exceeded the bound {bound:g} at t = {solver.t:.6g}"
             break
-        if observers:
+        # Dense output costs extra stages (3 evaluations for DOP853): only for steps an observer needs.
+        needy = [ob for ob in observers if ob.wants(t_old, solver.t)]
+        if needy:
             sol = solver.dense_output()
-            for ob in observers:
+            for ob in needy:
                 ob.update(t_old, solver.t, sol)
         if stop is not None and stop(solver.t, y, getattr(solver, "f", None)):
             reason, message = "stop", f"steady-state criterion met at t = {solver.t:.6g}"
@@ -130,6 +134,10 @@ class UniformSampler:
             self.consume(np.array([t0]), y0[:, None])
             self.j = 1
 
+    def wants(self, t_old: float, t_new: float) -> bool:
+        """Whether a sample falls in (t_old, t_new]."""
+        return self.j < self.M and self.t_start + self.j * self.dt <= t_new + 1e-9 * self.dt
+
     def update(self, t_old: float, t_new: float, sol) -> None:
         ts = self._times(t_old, t_new)
         if ts.size:
@@ -160,6 +168,10 @@ class WindowStats(UniformSampler):
         self.max_abs = np.maximum(self.max_abs, np.max(np.abs(u), axis=1))
         for h in self.h:
             self.sums[h] += u @ np.exp(-1j * h * self.Theta * t)
+
+    def wants(self, t_old: float, t_new: float) -> bool:
+        ref = self.t_ref is not None and self.y_ref is None and t_old < self.t_ref <= t_new
+        return ref or super().wants(t_old, t_new)
 
     def update(self, t_old: float, t_new: float, sol) -> None:
         super().update(t_old, t_new, sol)

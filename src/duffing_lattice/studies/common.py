@@ -8,7 +8,7 @@ import numpy as np
 
 from ..cases import case_to_chain, merge_case, preset_case
 from ..params import Chain
-from ..solvers.run import steady_state
+from ..solvers.run import steady_state, steady_states
 from .base import STATUS_CODES
 
 REGIMES = ("hardening", "softening")
@@ -24,29 +24,47 @@ def regime_chain(regime: str, case: Mapping[str, Any] | None = None, **overrides
     return case_to_chain(merged)
 
 
-def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived", A0: Any = "rest",
-               t_max: float | None = None, backend: str = "scipy", rtol: float = 1e-6, atol: float = 1e-8,
-               A0s: Sequence[Any] | None = None) -> dict[str, np.ndarray]:
-    """Steady states of many chains of one shape; arrays stacked over the first axis.
+def _batch_key(c: Chain) -> tuple:
+    return (c.N, c.chi_l, c.chi_nl, c.sign, c.eps, c.Theta, c.boundary)
 
-    Returns ``status`` (int8 codes), ``A`` (complex, (B, N)), ``u_amplitude``, ``E_c`` (B, N),
-    ``t_end``, ``nfev`` (B,).
+
+def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived", A0: Any = "rest",
+               t_max: float | None = None, backend: str = "fast", rtol: float = 1e-6, atol: float = 1e-8,
+               A0s: Sequence[Any] | None = None) -> dict[str, np.ndarray]:
+    """Steady states of many chains of one N; arrays stacked over the first axis.
+
+    On the fast path, chains that share couplings, sign, eps, Theta and boundary are integrated
+    as one batch (the compiled DOP853 of ``solvers/batched.py``). Returns ``status`` (int8 codes),
+    ``A`` (complex, (B, N)), ``u_amplitude``, ``E_c`` (B, N), ``t_end``, ``nfev`` (B,).
     """
     B = len(chains)
     N = chains[0].N if B else 0
     out = {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
            "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+    a0s = list(A0s) if A0s is not None else [A0] * B
+    results: dict[int, Any] = {}
+    if backend == "fast" and model in ("order1", "order2") and B:
+        groups: dict[tuple, list[int]] = {}
+        for i, c in enumerate(chains):
+            groups.setdefault(_batch_key(c), []).append(i)
+        for idx in groups.values():
+            try:
+                res = steady_states([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx], t_max=t_max,
+                                    rtol=rtol, atol=atol, terms=terms)
+            except Exception:  # fall back to one at a time, so that one bad sample stays one
+                continue
+            results.update(zip(idx, res))
     for i, c in enumerate(chains):
-        a0 = A0s[i] if A0s is not None else A0
-        try:
-            s = steady_state(c, model, A0=a0, t_max=t_max, terms=terms, backend=backend, rtol=rtol, atol=atol)
-        except Exception:  # a single bad sample is recorded, never fatal
-            out["status"][i] = STATUS_CODES["failed"]
-            out["A"][i] = np.nan
-            out["u_amplitude"][i] = out["E_c"][i] = np.nan
-            out["t_end"][i] = np.nan
-            out["nfev"][i] = -1
-            continue
+        s = results.get(i)
+        if s is None:
+            try:
+                s = steady_state(c, model, A0=a0s[i], t_max=t_max, terms=terms, backend=backend, rtol=rtol, atol=atol)
+            except Exception:  # a single bad sample is recorded, never fatal
+                out["status"][i] = STATUS_CODES["failed"]
+                out["A"][i] = np.nan
+                out["u_amplitude"][i] = out["E_c"][i] = out["t_end"][i] = np.nan
+                out["nfev"][i] = -1
+                continue
         out["status"][i] = STATUS_CODES[s.status]
         out["A"][i] = s.A
         out["u_amplitude"][i] = s.u_amplitude
@@ -66,7 +84,7 @@ def disordered_site(chain: Chain) -> int:
 
 
 def continuation_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived",
-                       t_max: float | None = None, backend: str = "scipy") -> dict[str, np.ndarray]:
+                       t_max: float | None = None, backend: str = "fast") -> dict[str, np.ndarray]:
     """Numerical continuation as the paper does it: the first point from rest, each next one
     from the previous point's final state (its basin's neighbour); a point that did not
     converge hands on its state all the same, unless it diverged (then the next starts from rest)."""

@@ -35,7 +35,7 @@ class DisorderSweep(Study):
         "n_Theta": 41,
         "t_max_periods": 500.0,
         "model": "order2", "terms": "derived",
-        "case": {}, "backend": "scipy",
+        "case": {}, "backend": "fast",
     }
     quick = {"n_disorder": 6, "n_Theta": 6, "polarities": ["negative"]}
 

@@ -21,7 +21,7 @@ class NonlinearCoupling(Study):
         "n_Theta": 17,
         "t_max_periods": 500.0,
         "model": "order2", "terms": "derived",
-        "case": {}, "backend": "scipy",
+        "case": {}, "backend": "fast",
     }
     quick = {"C_nl1": [0.0, 0.02], "n_Theta": 4}
 

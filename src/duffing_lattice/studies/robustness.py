@@ -68,9 +68,9 @@ class Robustness(Study):
         "terms": ["derived", "paper"],
         "stiffness_law": "total",
         "t_max_periods": 500.0,
-        "chunk": 50,
+        "chunk": 250,
         "case": {},
-        "backend": "scipy",
+        "backend": "fast",
     }
     quick = {"samples": 12, "chunk": 6, "terms": ["derived"]}
 

@@ -23,7 +23,7 @@ class Saturation(Study):
         "n_Theta": 33,
         "t_max_periods": 500.0,
         "model": "order2", "terms": "derived",
-        "case": {}, "backend": "scipy",
+        "case": {}, "backend": "fast",
     }
     quick = {"C_l1": [0.025], "N": [9, 21, 41], "n_Theta": 5}
 

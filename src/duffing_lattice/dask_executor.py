@@ -1,0 +1,75 @@
+"""Studies on a Dask distributed cluster (``--executor dask``).
+
+Tasks are submitted with ``Client.map`` (one future per study task: a chunk of samples or grid
+points, seconds of work each) and gathered with ``as_completed``; the caller writes each result
+to the study's store as it arrives, so the store stays the record of what is done. A worker that
+dies mid-task costs only time: the scheduler reruns its tasks elsewhere (up to
+``distributed.scheduler.allowed-failures`` times). Results are identical to a serial run because
+every random draw is seeded per sample, not per worker.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Iterable, Iterator
+
+from .params import ParameterError
+
+
+class DaskExecutor:
+    """Run tasks on an existing scheduler (``scheduler="tcp://HOST:PORT"``) or on a
+    ``LocalCluster`` of ``local_workers`` single-threaded worker processes started for the run."""
+
+    name = "dask"
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, local_workers: int | None = None,
+                 connect_timeout: float = 5.0, client: Any = None):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - optional dependency
+            raise ParameterError([("--executor", "dask needs the 'distributed' package: pip install 'duffing-lattice[dask]'")]) from None
+        self._cluster = None
+        self._own_client = client is None
+        if client is not None:
+            self.client = client
+        elif scheduler:
+            try:
+                self.client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, TimeoutError) as exc:
+                raise ParameterError([("--scheduler", f"no Dask scheduler answered at {scheduler} within "
+                                       f"{connect_timeout:g} s ({type(exc).__name__}); start one with "
+                                       "'dask scheduler' or use --dask-local N")]) from None
+        else:
+            n = local_workers or workers or 2
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ParameterError([("--dask-local", f"must be an integer >= 1, got {n!r}")])
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            self.client = Client(self._cluster)
+        self.workers = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
+
+    def run(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any, str | None]]:
+        from distributed import as_completed
+        items = list(items)
+        if not items:
+            return
+        futures = self.client.map(fn, items, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for fut in as_completed(futures):
+                item = items[index[fut.key]]
+                if fut.status == "error":
+                    exc = fut.exception()
+                    yield item, None, f"{type(exc).__name__}: {exc}"
+                else:
+                    yield item, fut.result(), None
+                fut.release()
+        finally:
+            for f in futures:
+                if not f.done():
+                    f.cancel()
+
+    def close(self) -> None:
+        if self._own_client:
+            self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
