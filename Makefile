@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/duffing-lattice demo --out $(OUT)
+	$(VENV)/bin/duffing-lattice reproduce --quick --out $(OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

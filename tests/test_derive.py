@@ -327,14 +327,15 @@ def _stationary(G, A0):
     return join_complex(sol.x)
 
 
-@pytest.mark.parametrize("boundary, K", [("fixed", 1.4), ("periodic", (1.8, 0.7, 1.4, 0.5, 1.2))])
-def test_against_lattice_error_orders(boundary, K):
+@pytest.mark.parametrize("boundary, K, zeta", [("fixed", 1.4, 0.3), ("periodic", (1.8, 0.7, 1.4, 0.5, 1.2), 0.3),
+                                               ("periodic", (1.8, 0.7, 1.4, 0.5, 1.2), (0.1, 0.6, 0.2, 0.5, 0.3))])
+def test_against_lattice_error_orders(boundary, K, zeta):
     # fixed ends (the paper's default) with uniform K, and site-dependent K: halving eps divides
     # the error of the derived order-2 steady state by ~4 (O(eps^2)) and that of the printed
     # one by only ~2 (O(eps)); sigma = -2 fixed, Theta = (1 + eps sigma)/3
     errs = {}
     for eps in (0.01, 0.005):
-        c = dl.Chain(zeta_eps=0.3, mu=0.0, K=K, N=5, chi_l=(2.5, 0.6), chi_nl=(1.0, 0.5), sign=1, eps=eps,
+        c = dl.Chain(zeta_eps=zeta, mu=0.0, K=K, N=5, chi_l=(2.5, 0.6), chi_nl=(1.0, 0.5), sign=1, eps=eps,
                      Theta=(1.0 - 2.0 * eps) / 3.0, boundary=boundary)
         args = (c.Lambda, c.mu, c.zeta_eps, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
         paper = am.AmplitudeEquation(c, order=2, terms="paper").G

@@ -239,3 +239,40 @@ def test_cli_continue_json(tmp_path):
     r = subprocess.run([sys.executable, "-m", "duffing_lattice", "continue", "--param", "Thta", "--from", "0.3",
                         "--to", "0.31"], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+class _Flaky:
+    """A study whose second task raises: the run must record it as failed and go on."""
+
+
+def _register_flaky():
+    from duffing_lattice.studies.base import STATUS_ATTRS, REGISTRY, Study, Task, Var
+
+    class Flaky(Study):
+        name = "flaky-test"
+        title = "test"
+        defaults = {"n": 4}
+
+        def layout(self, cfg):
+            return {"i": np.arange(cfg["n"])}, {"status": Var(("i",), np.int8, STATUS_ATTRS),
+                                                "x": Var(("i",), np.float64, {"long_name": "x"})}
+
+        def tasks(self, cfg):
+            return [Task(k, {"i": (k, k + 1)}, {}) for k in range(cfg["n"])]
+
+        def compute(self, cfg, task):
+            k = task.region["i"][0]
+            if k == 1:
+                raise RuntimeError("boom in task 1")
+            return {"status": np.array([0], np.int8), "x": np.array([float(k)])}
+
+    REGISTRY["flaky-test"] = Flaky()
+
+
+@pytest.mark.parametrize("executor", [SerialExecutor, lambda: ProcessExecutor(2)])
+def test_a_task_that_raises_is_recorded_as_failed(executor, tmp_path):
+    _register_flaky()
+    ds = run_study("flaky-test", out=tmp_path, executor=executor()).dataset
+    np.testing.assert_array_equal(ds.status.values, [0, STATUS_CODES["failed"], 0, 0])
+    assert np.isnan(ds.x.values[1]) and ds.x.values[3] == 3.0
+    assert "boom in task 1" in json.loads(ds.attrs["failures"])["1"]
