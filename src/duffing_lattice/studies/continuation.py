@@ -31,7 +31,7 @@ class Continuation(Study):
         "one_dof_Theta": [0.338, 0.345],
         "Theta_range_hardening": [0.320, 0.352],
         "Theta_range_softening": [0.300, 0.332],
-        "max_points": 600,
+        "max_points": 2000,
         "ds": 0.0005,
         "model": "order2", "terms": "derived",
         "case": {},
