@@ -65,19 +65,23 @@ def main(argv=None) -> None:
     assert br.status == "completed" and len(br) == args.points, (br.status, br.message, len(br))
     np.testing.assert_allclose(br.p, grid, rtol=0, atol=1e-12)
 
-    # (b) the time-domain sweep ------------------------------------------------------------------
+    # (b) the time-domain sweep, on the scipy path (the paper's tool) and on the compiled path ---
     K = args.points if args.subset is None else max(2, min(args.subset, args.points))
-    A_prev = s0.A
-    A_td, status, nfev = [s0.A], [s0.status], []
-    t = time.perf_counter()
-    for th in grid[1:K]:
-        s = steady_state(chain.replace(Theta=float(th)), "order2", A0=A_prev)
-        A_td.append(s.A)
-        status.append(s.status)
-        nfev.append(s.nfev)
-        A_prev = s.A
-    t_td_run = time.perf_counter() - t
-    t_td = t_td_run * (args.points - 1) / (K - 1)
+    sweeps = {}
+    for backend in ("scipy", "fast"):
+        A_prev = s0.A
+        A_td, status, nfev = [s0.A], [s0.status], []
+        t = time.perf_counter()
+        for th in grid[1:K]:
+            s = steady_state(chain.replace(Theta=float(th)), "order2", A0=A_prev, backend=backend)
+            A_td.append(s.A)
+            status.append(s.status)
+            nfev.append(s.nfev)
+            A_prev = s.A
+        t_run = time.perf_counter() - t
+        sweeps[backend] = (t_run * (args.points - 1) / (K - 1), t_run, A_td, status, nfev)
+    t_td, t_td_run, A_td, status, nfev = sweeps["scipy"]
+    t_fast = sweeps["fast"][0]
 
     # (c) arclength through the folds, for information --------------------------------------------
     t = time.perf_counter()
@@ -103,7 +107,9 @@ def main(argv=None) -> None:
     print(f"| Newton continuation (natural, fixed step) | {len(br)} | {t_newton:.3f} | {1e3 * t_newton / len(br):.2f} "
           f"| mean {np.mean(br.iterations[1:]):.2f} Newton iterations, eigenvalues + observables per point |")
     extra = "" if K == args.points else f" (ran {K - 1} points in {t_td_run:.2f} s, extrapolated)"
-    print(f"| time-domain sweep (steady_state from the previous point) | {args.points - 1} | {t_td:.3f} | "
+    print(f"| time-domain sweep, compiled path (backend fast) | {args.points - 1} | {t_fast:.3f} | "
+          f"{1e3 * t_fast / (args.points - 1):.1f} | same steps as scipy |")
+    print(f"| time-domain sweep, scipy path (steady_state from the previous point) | {args.points - 1} | {t_td:.3f} | "
           f"{1e3 * t_td / (args.points - 1):.1f} | mean nfev {np.mean(nfev):.0f}; statuses "
           f"{ {str(k): int(v) for k, v in zip(*np.unique(status[1:], return_counts=True))} }{extra} |")
     print(f"| pseudo-arclength to Theta = {args.arc_stop} (through folds) | {len(arc)} | {t_arc:.3f} | "
@@ -111,7 +117,8 @@ def main(argv=None) -> None:
           f"{len(arc.folds)} folds, {len(arc.hopfs)} Hopf, "
           f"{sum(s.kind == 'bp' for s in arc.special_points)} branch points |")
     print()
-    print(f"ratio time-domain / Newton (per point): {(t_td / (args.points - 1)) / (t_newton / len(br)):.1f}x")
+    print(f"ratio time-domain (scipy path) / Newton (per point): {(t_td / (args.points - 1)) / (t_newton / len(br)):.1f}x; "
+          f"time-domain (compiled path) / Newton: {(t_fast / (args.points - 1)) / (t_newton / len(br)):.1f}x")
     print(f"stable & converged points compared: {int(ok.sum())} of {K}")
     print(f"largest max_n |A_newton - A_time| = {dA.max():.3g} (median {np.median(dA):.3g}); "
           f"largest |u_amplitude difference| at site {site} = {max(du):.3g}")

@@ -1,7 +1,6 @@
 """Studies: tiny runs of each, resume after a kill, classification rules, intervals, bad configs."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -10,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import xarray as xr
 from scipy.stats import binomtest
 
 from duffing_lattice import plots, report
@@ -241,11 +239,8 @@ def test_cli_continue_json(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
-class _Flaky:
-    """A study whose second task raises: the run must record it as failed and go on."""
-
-
 def _register_flaky():
+    """A study whose second task raises: the run must record it as failed and go on."""
     from duffing_lattice.studies.base import STATUS_ATTRS, REGISTRY, Study, Task, Var
 
     class Flaky(Study):

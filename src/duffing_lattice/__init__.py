@@ -5,7 +5,7 @@ __version__ = "0.1.0"
 
 from .cases import preset
 from .params import Chain, ParameterError, PhysicalParameters
-from . import solvers
+from . import solvers  # noqa: F401  (dl.solvers.*)
 from .solvers import steady as _steady  # noqa: F401  (dl.solvers.steady)
 from .solvers.run import SimulationResult, SteadyState, ensemble, simulate, steady_state, steady_states
 

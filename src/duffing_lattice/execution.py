@@ -29,7 +29,7 @@ import zarr
 
 from .params import ParameterError, close_match
 from .store import _jsonable, open_zarr, provenance, write_zarr
-from .studies.base import STATUS_CODES, Study, Task, Var, get_study
+from .studies.base import Study, Task, Var, get_study
 
 EXECUTORS = ("serial", "processes", "dask")
 

@@ -24,7 +24,7 @@ import numpy as np
 from ..params import Chain, ParameterError, close_match
 from . import derived
 from .coupling import delta, neighbour_difference
-from .state import explicit_state, join_complex, split_complex
+from .state import amplitude_state, join_complex, split_complex
 
 MODELS = ("order1", "order2")
 TERMS = ("derived", "paper")
@@ -220,25 +220,7 @@ class AmplitudeEquation:
 
         An explicit value may be complex of length N or real of length 2N ([Re A; Im A]).
         """
-        N = self.chain.N
-        if isinstance(kind, str):
-            if kind == "rest":
-                return split_complex(rest_amplitude(self.chain))
-            if kind == "zero":
-                return np.zeros(2 * N)
-            raise ParameterError([("A0", f"unknown initial state {kind!r}; use 'rest', 'zero' or an array"
-                                   + close_match(kind, ("rest", "zero")))])
-        arr = np.asarray(kind)
-        if np.iscomplexobj(arr):
-            flat = arr.reshape(-1)
-            if flat.size != N:
-                raise ParameterError([("A0", f"complex A0 must have length N = {N}, got {flat.size}")])
-            if not np.all(np.isfinite(flat)):
-                raise ParameterError([("A0", "must be finite (no NaN or inf)")])
-            return split_complex(flat.astype(complex))
-        if arr.size == N:
-            return explicit_state(np.concatenate([np.ravel(arr), np.zeros(N)]), 2 * N, "A0")
-        return explicit_state(arr, 2 * N, "A0")
+        return amplitude_state(kind, self.chain.N, lambda: rest_amplitude(self.chain))
 
     def A(self, y: np.ndarray) -> np.ndarray:
         return join_complex(y)

@@ -43,7 +43,7 @@ import numpy as np
 from ..params import Chain, ParameterError, close_match
 from . import resonances_generated as generated
 from .coupling import delta
-from .state import explicit_state, join_complex, split_complex
+from .state import amplitude_state, join_complex, split_complex
 
 KINDS = ("primary", "subharmonic")
 RATIO = {"primary": 1, "subharmonic": 3}
@@ -161,25 +161,7 @@ class _ResonanceEquation:
 
     def initial_state(self, kind="zero") -> np.ndarray:
         """``"zero"`` (A = 0), ``"rest"`` (the lattice at rest at leading order) or explicit A."""
-        N = self.chain.N
-        if isinstance(kind, str):
-            if kind == "zero":
-                return np.zeros(2 * N)
-            if kind == "rest":
-                return split_complex(self.rest_amplitude())
-            raise ParameterError([("A0", f"unknown initial state {kind!r}; use 'rest', 'zero' or an array"
-                                   + close_match(kind, ("rest", "zero")))])
-        arr = np.asarray(kind)
-        if np.iscomplexobj(arr):
-            flat = arr.reshape(-1)
-            if flat.size != N:
-                raise ParameterError([("A0", f"complex A0 must have length N = {N}, got {flat.size}")])
-            if not np.all(np.isfinite(flat)):
-                raise ParameterError([("A0", "must be finite (no NaN or inf)")])
-            return split_complex(flat.astype(complex))
-        if arr.size == N:
-            return explicit_state(np.concatenate([np.ravel(arr), np.zeros(N)]), 2 * N, "A0")
-        return explicit_state(arr, 2 * N, "A0")
+        return amplitude_state(kind, self.chain.N, self.rest_amplitude)
 
     # -- reconstruction -------------------------------------------------------------------------
     def harmonics(self, A: np.ndarray) -> dict[float, np.ndarray]:

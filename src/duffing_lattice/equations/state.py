@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import ParameterError
+from ..params import ParameterError, close_match
 
 
 def explicit_state(value, n: int, name: str) -> np.ndarray:
@@ -29,3 +29,26 @@ def join_complex(y: np.ndarray) -> np.ndarray:
     """Real state [Re A; Im A], shape (2N, ...) -> complex A, shape (N, ...)."""
     N = y.shape[0] // 2
     return y[:N] + 1j * y[N:]
+
+
+def amplitude_state(kind, N: int, rest) -> np.ndarray:
+    """Initial state of an amplitude model: ``"rest"`` (``rest()``, complex (N,)), ``"zero"``, a
+    complex A of length N, a real Re A of length N, or the real layout of length 2N."""
+    if isinstance(kind, str):
+        if kind == "rest":
+            return split_complex(np.asarray(rest(), dtype=complex))
+        if kind == "zero":
+            return np.zeros(2 * N)
+        raise ParameterError([("A0", f"unknown initial state {kind!r}; use 'rest', 'zero' or an array"
+                               + close_match(kind, ("rest", "zero")))])
+    arr = np.asarray(kind)
+    if np.iscomplexobj(arr):
+        flat = arr.reshape(-1)
+        if flat.size != N:
+            raise ParameterError([("A0", f"complex A0 must have length N = {N}, got {flat.size}")])
+        if not np.all(np.isfinite(flat)):
+            raise ParameterError([("A0", "must be finite (no NaN or inf)")])
+        return split_complex(flat.astype(complex))
+    if arr.size == N:
+        return explicit_state(np.concatenate([np.ravel(arr), np.zeros(N)]), 2 * N, "A0")
+    return explicit_state(arr, 2 * N, "A0")

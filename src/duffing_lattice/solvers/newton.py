@@ -349,7 +349,6 @@ def _derived_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain) -> None:
     The dP term is the product of two bands (N_+- times the Jacobian of P): reach 2 alpha.
     """
     N, s, bnd = c.N, c.sign, c.boundary
-    per = bnd == "periodic"
     W = P2.w
     Ab = A.conj()
     a2 = (A * Ab).real

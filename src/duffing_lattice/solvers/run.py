@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..equations import reconstruct
-from ..equations.amplitude import RESONANCE_MODELS, AmplitudeEquation, make_equation
+from ..equations.amplitude import RESONANCE_MODELS, make_equation
 from ..params import Chain, ParameterError, close_match
 from .reference import Recorder, UniformSampler, WindowStats, check_method, check_tolerances, integrate
 from .steady import SteadyCriterion, classify_late

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -143,7 +142,19 @@ class Study:
         return ds
 
     def caption(self, ds: xr.Dataset) -> str:
-        return self.title
+        """Title, the lattice parameters (paper units) and the study settings, from the stored config."""
+        from ..cases import CASE_DEFAULTS
+        cfg = json.loads(ds.attrs.get("config", "{}"))
+        case = {**CASE_DEFAULTS, **cfg.get("case", {})}
+        site = case["disorder_site"] if case["disorder_site"] is not None else f"{case['N'] // 2} (centre)"
+        lattice = (f"zeta = {case['zeta']:g}, f0 = {case['f0']:g} Hz, beta = {case['beta']:g} N/(kg m^3), "
+                   f"eps = {case['eps']:g}, F = {case['F']} m/s^2, N = {case['N']}, alpha = {case['alpha']}, "
+                   f"C_l(1) = {100 * case['C_l1']:g} % omega0^2 ({case['coupling_law']}), "
+                   f"C_nl(1) = {case['C_nl1']:g} beta, disorder {case['disorder']:g} omega0^2 at site {site}, "
+                   f"{case['boundary']} ends")
+        settings = ", ".join(f"{k} = {v}" for k, v in cfg.items() if k != "case")
+        return (f"{self.title}. Lattice: {lattice}. Study settings: {settings}. Integration: DOP853, "
+                "rtol 1e-6, atol 1e-8 unless a setting says otherwise.")
 
 
 REGISTRY: dict[str, Study] = {}

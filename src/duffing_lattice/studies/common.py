@@ -74,8 +74,24 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = "
     return out
 
 
-def grid(start: float, stop: float, num: int) -> np.ndarray:
-    return np.linspace(float(start), float(stop), int(num))
+def theta_range_problems(cfg: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Check ``Theta_range_<regime>`` = [low, high] (low < high) and ``n_Theta`` >= 2."""
+    p = []
+    if cfg.get("n_Theta", 2) < 2:
+        p.append(("n_Theta", f"must be >= 2 (an empty or single-point range), got {cfg['n_Theta']}"))
+    for r in REGIMES:
+        key = f"Theta_range_{r}"
+        if key in cfg:
+            lo, hi = cfg[key]
+            if not lo < hi:
+                p.append((key, f"must be [low, high] with low < high, got {[lo, hi]}"))
+    return p
+
+
+def theta_grid(cfg: Mapping[str, Any], regime: str) -> np.ndarray:
+    """The Theta grid of a regime: ``n_Theta`` points over ``Theta_range_<regime>``."""
+    lo, hi = cfg[f"Theta_range_{regime}"]
+    return np.linspace(lo, hi, cfg["n_Theta"])
 
 
 def disordered_site(chain: Chain) -> int:

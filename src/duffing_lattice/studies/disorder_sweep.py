@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import STATUS_ATTRS, Study, Task, Var, register
-from .common import REGIMES, continuation_sweep, regime_chain
+from .common import REGIMES, continuation_sweep, regime_chain, theta_grid, theta_range_problems
 
 POLARITIES = ("negative", "positive")
 PANELS = ("disorder", "Theta")
@@ -41,13 +41,9 @@ class DisorderSweep(Study):
 
     def check(self, cfg):
         p = []
-        for k in ("n_disorder", "n_Theta"):
-            if cfg[k] < 2:
-                p.append((k, f"must be >= 2 (an empty or single-point range), got {cfg[k]}"))
-        for r in REGIMES:
-            lo, hi = cfg[f"Theta_range_{r}"]
-            if not lo < hi:
-                p.append((f"Theta_range_{r}", f"must be [low, high] with low < high, got {[lo, hi]}"))
+        if cfg["n_disorder"] < 2:
+            p.append(("n_disorder", f"must be >= 2 (an empty or single-point range), got {cfg['n_disorder']}"))
+        p += theta_range_problems(cfg)
         if any(x not in POLARITIES for x in cfg["polarities"]) or not cfg["polarities"]:
             p.append(("polarities", f"must be a non-empty subset of {POLARITIES}"))
         if any(x not in REGIMES for x in cfg["regimes"]) or not cfg["regimes"]:
@@ -58,8 +54,7 @@ class DisorderSweep(Study):
         sgn = -1.0 if polarity == "negative" else 1.0
         if panel == "disorder":
             return sgn * np.linspace(0.0, cfg["disorder_max"], cfg["n_disorder"])
-        lo, hi = cfg[f"Theta_range_{regime}"]
-        return np.linspace(lo, hi, cfg["n_Theta"])
+        return theta_grid(cfg, regime)
 
     def layout(self, cfg):
         N = regime_chain(cfg["regimes"][0], cfg["case"]).N

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import STATUS_ATTRS, Study, Task, Var, register
-from .common import REGIMES, regime_chain, solve_many
+from .common import regime_chain, solve_many, theta_grid, theta_range_problems
 
 
 @register
@@ -27,19 +27,12 @@ class NonlinearCoupling(Study):
 
     def check(self, cfg):
         p = []
-        if cfg["n_Theta"] < 2:
-            p.append(("n_Theta", f"must be >= 2, got {cfg['n_Theta']}"))
         if not cfg["C_nl1"] or any(c < 0 for c in cfg["C_nl1"]):
             p.append(("C_nl1", "must be a non-empty list of numbers >= 0"))
-        for r in REGIMES:
-            lo, hi = cfg[f"Theta_range_{r}"]
-            if not lo < hi:
-                p.append((f"Theta_range_{r}", f"must be [low, high] with low < high, got {[lo, hi]}"))
-        return p
+        return p + theta_range_problems(cfg)
 
     def Thetas(self, cfg, regime):
-        lo, hi = cfg[f"Theta_range_{regime}"]
-        return np.linspace(lo, hi, cfg["n_Theta"])
+        return theta_grid(cfg, regime)
 
     def layout(self, cfg):
         N = regime_chain(cfg["regimes"][0], cfg["case"]).N

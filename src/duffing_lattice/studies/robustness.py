@@ -141,7 +141,7 @@ class Robustness(Study):
                 "t_end": r["t_end"].reshape(sh), "nfev": r["nfev"].reshape(sh)}
 
     def finalize(self, ds: xr.Dataset, cfg) -> xr.Dataset:
-        terms, regimes, deltas = list(ds.terms.values), list(ds.regime.values), ds.delta.values
+        terms, regimes = list(ds.terms.values), list(ds.regime.values)
         N = ds.sizes["site"]
         ref_A = np.full((len(terms), len(regimes), N), np.nan)
         ref_u = np.full_like(ref_A, np.nan)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import STATUS_ATTRS, Study, Task, Var, register
-from .common import REGIMES, disordered_site, regime_chain, solve_many
+from .common import disordered_site, regime_chain, solve_many, theta_grid, theta_range_problems
 
 
 @register
@@ -29,21 +29,14 @@ class Saturation(Study):
 
     def check(self, cfg):
         p = []
-        if cfg["n_Theta"] < 2:
-            p.append(("n_Theta", f"must be >= 2, got {cfg['n_Theta']}"))
         if not cfg["N"] or any((not isinstance(n, int)) or n < 1 for n in cfg["N"]):
             p.append(("N", f"must be a non-empty list of integers >= 1, got {cfg['N']}"))
         if not cfg["C_l1"]:
             p.append(("C_l1", "must be a non-empty list"))
-        for r in REGIMES:
-            lo, hi = cfg[f"Theta_range_{r}"]
-            if not lo < hi:
-                p.append((f"Theta_range_{r}", f"must be [low, high] with low < high, got {[lo, hi]}"))
-        return p
+        return p + theta_range_problems(cfg)
 
     def Thetas(self, cfg, regime):
-        lo, hi = cfg[f"Theta_range_{regime}"]
-        return np.linspace(lo, hi, cfg["n_Theta"])
+        return theta_grid(cfg, regime)
 
     def layout(self, cfg):
         coords = {"regime": np.array(cfg["regimes"]), "C_l1": np.array(cfg["C_l1"], float),
