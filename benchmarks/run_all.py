@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 
 here = Path(__file__).resolve().parent
-SCRIPTS = [("bench_fast.py", []), ("bench_scaling.py", []), ("bench_studies.py", []), ("bench_continuation.py", [])]
+SCRIPTS = [("bench_fast.py", []), ("bench_scaling.py", []), ("bench_studies.py", []), ("bench_continuation.py", []),
+           ("bench_peers.py", [])]
 
 parts = [f"# Benchmark results\n\nWritten by `make bench` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
          f"{platform.node()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start. "

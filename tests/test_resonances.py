@@ -11,7 +11,7 @@ from duffing_lattice.derive import engine as en
 from duffing_lattice.derive import resonances as rs
 from duffing_lattice.derive.engine import I, chi_l, s, sigma, site
 from duffing_lattice.equations import resonances as R
-from duffing_lattice.solvers.shooting import solve_amplitude
+from duffing_lattice.solvers.shooting import lattice_orbit, solve_amplitude
 
 B, Bb = (lambda o=0: site("B", o)), (lambda o=0: site("Bb", o))
 
@@ -158,7 +158,7 @@ def _validate(kind, make_chain, guess, zeta):
         A[2] = _settle(m2, A[1], zeta)
         for o, m in ((1, m1), (2, m2)):
             assert np.max(_jacobian_eigs(m, A[o]).real) < 0      # a stable state of the model
-        lr = R.lattice_orbit(m2, A[2])
+        lr = lattice_orbit(m2, A[2])
         assert lr.orbit.converged and lr.orbit.stable
         for o, m in ((1, m1), (2, m2)):
             errs[o].append(np.max(np.abs(lr.harmonic - m.response_harmonic(A[o]))))

@@ -29,7 +29,7 @@ dimensionless forcing; the primary model reads ``k = K / eps``). ``Chain.sigma``
 
 State layout: ``y = [Re A_0 .. Re A_{N-1}, Im A_0 .. Im A_{N-1}]``, shape (2N,) or (2N, B).
 
-:func:`lattice_orbit` shoots the periodic orbit of the full lattice (over ``r`` forcing periods
+:func:`duffing_lattice.solvers.shooting.lattice_orbit` shoots the periodic orbit of the full lattice (over ``r`` forcing periods
 for the subharmonic) from a model prediction and returns the lattice's harmonic at the response
 frequency ``Theta / r`` to compare with ``2 A``.
 """
@@ -281,43 +281,3 @@ def make_resonance_equation(chain: Chain, kind: str, order: int = 1):
                            + close_match(str(kind), KINDS))])
 
 
-# --- validation against the full lattice ------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class _OverPeriods:
-    """The lattice seen with period m 2 pi / Theta (for the shooting and harmonic routines)."""
-
-    lattice: object
-    periods: int
-
-    @property
-    def chain(self) -> Chain:
-        c = self.lattice.chain
-        return c.replace(Theta=c.Theta / self.periods)
-
-    def rhs(self, t, y):
-        return self.lattice.rhs(t, y)
-
-
-@dataclass(frozen=True)
-class LatticeResponse:
-    harmonic: np.ndarray      # complex harmonic of u_n at Theta / r
-    forced: np.ndarray        # complex harmonic of u_n at Theta
-    orbit: object             # solvers.shooting.PeriodicOrbit (period r 2 pi / Theta)
-
-
-def lattice_orbit(model: _ResonanceEquation, A_guess: np.ndarray, *, tol: float = 1e-11,
-                  samples: int = 2048) -> LatticeResponse:
-    """Periodic orbit of the full lattice started from the model's A, and its harmonics.
-
-    Newton shooting (``solvers.shooting.periodic_orbit``) over ``r`` forcing periods; the
-    returned ``harmonic`` is c with u_n ~ Re(c e^{i Theta t / r}) + ..., to compare with 2 A.
-    """
-    from ..solvers.shooting import orbit_harmonics, periodic_orbit
-    from .lattice import Lattice
-
-    lat = Lattice(model.chain)
-    m = model.ratio
-    eq = lat if m == 1 else _OverPeriods(lat, m)
-    orb = periodic_orbit(eq, model.lattice_state(A_guess), tol=tol)
-    co = orbit_harmonics(eq, orb.y0, harmonics=(1, m), samples=samples)
-    return LatticeResponse(harmonic=co[1], forced=co[m], orbit=orb)

@@ -104,3 +104,43 @@ def orbit_harmonics(eq: Lattice, y0: np.ndarray, harmonics=(1, 3), samples: int 
     sol = solve_ivp(eq.rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=t)
     u = sol.y[: eq.chain.N]
     return {h: 2.0 * (u @ np.exp(-1j * h * Theta * t)) / samples for h in harmonics}
+
+
+# --- validation against the full lattice ------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _OverPeriods:
+    """The lattice seen with period m 2 pi / Theta (for the shooting and harmonic routines)."""
+
+    lattice: Lattice
+    periods: int
+
+    @property
+    def chain(self):
+        c = self.lattice.chain
+        return c.replace(Theta=c.Theta / self.periods)
+
+    def rhs(self, t, y):
+        return self.lattice.rhs(t, y)
+
+
+@dataclass(frozen=True)
+class LatticeResponse:
+    harmonic: np.ndarray      # complex harmonic of u_n at Theta / r
+    forced: np.ndarray        # complex harmonic of u_n at Theta
+    orbit: "PeriodicOrbit"    # period r 2 pi / Theta
+
+
+def lattice_orbit(model, A_guess: np.ndarray, *, tol: float = 1e-11,
+                  samples: int = 2048) -> LatticeResponse:
+    """Periodic orbit of the full lattice started from a resonance model's A, and its harmonics
+    (``equations/resonances.py``: the primary resonance, r = 1, and the 1/3 subharmonic, r = 3).
+
+    Newton shooting (``solvers.shooting.periodic_orbit``) over ``r`` forcing periods; the
+    returned ``harmonic`` is c with u_n ~ Re(c e^{i Theta t / r}) + ..., to compare with 2 A.
+    """
+    lat = Lattice(model.chain)
+    m = model.ratio
+    eq = lat if m == 1 else _OverPeriods(lat, m)
+    orb = periodic_orbit(eq, model.lattice_state(A_guess), tol=tol)
+    co = orbit_harmonics(eq, orb.y0, harmonics=(1, m), samples=samples)
+    return LatticeResponse(harmonic=co[1], forced=co[m], orbit=orb)
