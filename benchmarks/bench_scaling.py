@@ -5,6 +5,7 @@ ru_maxrss is that case's peak). Order-2 equation (derived terms), rtol 1e-6, ato
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 
@@ -26,14 +27,20 @@ print(json.dumps({"N": N, "B": B, "wall_s": dt, "nfev": int(r.nfev.sum()),
 """
 
 
-def run(N, B, t_end):
-    out = subprocess.run([sys.executable, "-c", CASE, str(N), str(B), str(t_end)], capture_output=True, text=True,
-                         check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def run(N, B, t_end, repeats=3):
+    """Median wall time over ``repeats`` fresh processes (the peak memory of the last)."""
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, "-c", CASE, str(N), str(B), str(t_end)], capture_output=True,
+                             text=True, check=True)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    r = dict(runs[-1])
+    r["wall_s"] = statistics.median(x["wall_s"] for x in runs)
+    return r
 
 
 def main() -> None:
-    print("## Scaling of the fast path (order 2, derived terms, 1 worker)\n")
+    print("## Scaling of the fast path (order 2, derived terms, 1 worker, medians of 3 processes)\n")
     print("Cost per right-hand-side evaluation against N (one trajectory, t = 0 .. 3000 from rest):\n")
     print("| N | wall (s) | nfev | us per evaluation | per evaluation / N (ns) | peak RSS (MiB) |")
     print("|---|---|---|---|---|---|")

@@ -159,7 +159,8 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
     settings = dict(method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
                     samples_per_period=samples_per_period, terms=terms, backend=backend)
     dt = T / samples_per_period
-    fast = _use_fast(backend, model, method) and not store
+    # Stored lattice samples (2N x samples) are kept on the scipy path only.
+    fast = _use_fast(backend, model, method) and not (model == "lattice" and store)
     settings["backend"] = "fast" if fast else "scipy"
     if fast:
         return _simulate_fast(chain, model, eq, y_init, t_end, T, dt, periods, discard, samples_per_period,
