@@ -150,7 +150,7 @@ def test_generated_module_is_up_to_date():
     text = en.generated_source(ALPHA)
     if time.perf_counter() - t > 60.0 and not SLOW_OK:
         pytest.skip("derivation slower than 60 s; run with DUFFING_SLOW_DERIVATION=1")
-    assert path.read_text() == text, "run: python -m duffing_lattice.derive.engine"
+    assert path.read_text() == text, "regenerate with: duffing-lattice derive --write"
 
 
 def test_generated_module_does_not_import_sympy():

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..analysis.validation import rmse
+from ..analysis.validation import rmse, validate_chain
 from ..solvers.run import simulate
 from .base import STATUS_ATTRS, STATUS_CODES, Study, Task, Var, register
-from .common import REGIMES, continuation_sweep, regime_chain, solve_many
+from .common import REGIMES, continuation_sweep, regime_chain
 
 
 @register
@@ -92,16 +92,16 @@ class Validation(Study):
         if kind == "profile":
             regime = cfg["regimes"][task.region["regime"][0]]
             chain = regime_chain(regime, cfg["case"], F=cfg["F"][task.region["F"][0]])
-            lat = self._lattice(cfg, chain)
-            o = {m: solve_many([chain], model=m, terms=cfg["terms"]) for m in ("order1", "order2")}
+            v = validate_chain(chain, lattice_method=cfg["lattice_method"], periods=cfg["periods"],
+                               discard=cfg["discard"], samples_per_period=cfg["samples_per_period"], terms=cfg["terms"])
             sh = (1, 1)
-            out = {"lattice_status": np.array([STATUS_CODES[lat.status]], np.int8).reshape(sh),
-                   "lattice_u": lat.max_abs_u.reshape(sh + (-1,)),
-                   "lattice_a": np.abs(lat.harmonics[3]).reshape(sh + (-1,))}
-            for m, r in o.items():
-                out[f"{m}_status"] = r["status"].reshape(sh)
-                out[f"{m}_u"] = r["u_amplitude"].reshape(sh + (-1,))
-                out[f"{m}_a"] = (2 * np.abs(r["A"])).reshape(sh + (-1,))
+            out = {"lattice_status": np.array([STATUS_CODES[v.lattice.status]], np.int8).reshape(sh),
+                   "lattice_u": v.lattice.max_abs_u.reshape(sh + (-1,)),
+                   "lattice_a": np.abs(v.lattice.harmonics[3]).reshape(sh + (-1,))}
+            for m, r in (("order1", v.order1), ("order2", v.order2)):
+                out[f"{m}_status"] = np.array([STATUS_CODES[r.status]], np.int8).reshape(sh)
+                out[f"{m}_u"] = r.u_amplitude.reshape(sh + (-1,))
+                out[f"{m}_a"] = (2 * r.A_abs).reshape(sh + (-1,))
             return out
         Thetas = np.linspace(*cfg["surface_Theta_range"], cfg["surface_n_Theta"])
         s, e = task.region["surface_Theta"]
