@@ -145,12 +145,9 @@ def test_check_terms_table():
 
 # --- the generated module --------------------------------------------------------------------
 def test_generated_module_is_up_to_date():
+    # The generation takes ~1.5 s here, well inside the CI budget, so it always runs.
     path = Path(gen.__file__)
-    t = time.perf_counter()
-    text = en.generated_source(ALPHA)
-    if time.perf_counter() - t > 60.0 and not SLOW_OK:
-        pytest.skip("derivation slower than 60 s; run with DUFFING_SLOW_DERIVATION=1")
-    assert path.read_text() == text, "regenerate with: duffing-lattice derive --write"
+    assert path.read_text() == en.generated_source(ALPHA), "regenerate with: duffing-lattice derive --write"
 
 
 def test_generated_module_does_not_import_sympy():

@@ -311,18 +311,7 @@ def P_{kind}(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
     B, Bb = A, A.conj()
-    out = np.zeros_like(A)
-{P_local}
-    for k, chi in enumerate(chi_l, start=1):
-        if chi == 0.0:
-            continue
-        for side in (1, -1):
-            dB = neighbour_difference(B, k, boundary, side)
-            acc = np.zeros_like(A)
-{P_lin}
-            out = out + chi * acc
-    return out
-
+''' + en.P_LOOP + '''
 
 def G2_{kind}(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
     """eps^2-order terms G2 of the {kind} resonance as derived."""
@@ -330,36 +319,11 @@ def G2_{kind}(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
     B, Bb = A, A.conj()
     P = P_{kind}(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary)
-    out = np.zeros_like(A)
-{G2_local}
-    for k, chi in enumerate(chi_l, start=1):
-        if chi == 0.0:
-            continue
-        for side in (1, -1):
-            dB = neighbour_difference(B, k, boundary, side)
-            dBb = dB.conj()
-            dLam = neighbour_difference(Lam, k, boundary, side)
-            dP = neighbour_difference(P, k, boundary, side)
-            acc = np.zeros_like(A)
-{G2_lin}
-            out = out + chi * acc
-    for k, chi in enumerate(chi_nl, start=1):
-        if chi == 0.0:
-            continue
-        for side in (1, -1):
-            dB = neighbour_difference(B, k, boundary, side)
-            dBb = dB.conj()
-            dLam = neighbour_difference(Lam, k, boundary, side)
-            acc = np.zeros_like(A)
-{G2_nl}
-            out = out + chi * acc
-    return out
-'''
+''' + en.G2_LOOP + ''''''
 
 
 def generated_source(alpha: int = 2) -> str:
     """The text of ``equations/resonances_generated.py`` as derived now."""
-    st = [en.PLAIN[x] for x in ("B", "Bb", "P", "Pb", "dB", "dBb", "dP", "dPb", "dLam")]
     text = _HEADER.replace("{alpha}", str(alpha))
     for kind in GENERATED_KINDS:
         d = resonance_derivation(kind, alpha, 2)
@@ -368,18 +332,7 @@ def generated_source(alpha: int = 2) -> str:
         g2 = en.bond_form(d.G2_bond.xreplace(kap), alpha)
         if pf.nl != 0:
             raise AssertionError("chi_nl enters at order 1")
-        for name, ex in (("G2 local", g2.local), ("G2 chi_nl", g2.nl), ("G2 chi_l", g2.lin)):
-            bad = [en.PLAIN[x] for x in ("P", "Pb", "dPb")] + ([] if name == "G2 chi_l" else [en.PLAIN["dP"]])
-            if any(ex.has(x) for x in bad):
-                raise AssertionError(f"{kind}: {name} depends on P beyond the bond differences D{{P}}")
-        part = _TEMPLATE.replace("{kind}", kind)
-        code = lambda e, ind, tgt: "\n".join(en._collected_code(e, st, ind, tgt)) or f"{ind}pass"  # noqa: E731
-        part = part.replace("{P_local}", code(pf.local, "    ", "out"))
-        part = part.replace("{P_lin}", code(pf.lin, "            ", "acc"))
-        part = part.replace("{G2_local}", code(g2.local, "    ", "out"))
-        part = part.replace("{G2_lin}", code(g2.lin, "            ", "acc"))
-        part = part.replace("{G2_nl}", code(g2.nl, "            ", "acc"))
-        text += part
+        text += en.fill_bond_code(_TEMPLATE.replace("{kind}", kind), pf, g2, label=f"{kind}: ")
     return text
 
 
