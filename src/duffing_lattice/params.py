@@ -25,20 +25,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from .errors import ParameterError
+
 BOUNDARIES = ("fixed", "free", "periodic")
-
-
-class ParameterError(ValueError):
-    """Invalid model input. ``problems`` lists every bad field as ``(field, message)``."""
-
-    def __init__(self, problems: Sequence[tuple[str, str]]):
-        self.problems = list(problems)
-        lines = [f"{name}: {msg}" for name, msg in self.problems]
-        if len(lines) == 1:
-            text = lines[0]
-        else:
-            text = f"{len(lines)} invalid parameters: " + "; ".join(lines)
-        super().__init__(text)
 
 
 def close_match(name: str, allowed: Iterable[str]) -> str:
