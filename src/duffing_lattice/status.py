@@ -27,6 +27,17 @@ class Status(IntEnum):
     def __str__(self) -> str:
         return self.name.lower()
 
+    # A status also equals its label, so ``result.status == "converged"`` reads as it should.
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, str):
+            return self.name.lower() == other
+        return int(self) == other
+
+    def __ne__(self, other: object) -> bool:
+        return not self.__eq__(other)
+
+    __hash__ = IntEnum.__hash__
+
     @property
     def label(self) -> str:
         """The stored meaning, e.g. ``"not_converged"``."""
