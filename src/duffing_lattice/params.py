@@ -204,6 +204,20 @@ class Chain:
         """Physical damping ratio zeta_n = eps zeta_eps(n)."""
         return self.eps * self.zeta_eps
 
+    @property
+    def disordered_site(self) -> int:
+        """The impurity: the site whose mu(n) stands furthest from the median of mu.
+
+        Either sign of disorder is found (the paper's negative impurity and its positive one of
+        Fig. "prova_de_solitonIMPpos"), also on a chain whose every site is perturbed a little
+        (the robustness study); a chain with uniform mu has no impurity and gives the centre N // 2.
+        This is the one rule the CLI, the studies and continuation use.
+        """
+        dev = np.abs(self.mu - np.median(self.mu))
+        if not np.any(dev > 0.0):
+            return self.N // 2
+        return int(np.argmax(dev))
+
     def replace(self, **changes: Any) -> "Chain":
         """A new chain with some fields changed (validated again).
 

@@ -1,0 +1,77 @@
+"""The base of every result object: how the run ended, what it cost, how it was asked for.
+
+Results are immutable: the dataclass is frozen and ``settings`` is a read-only mapping. Every
+solver's result (time integrations, batches, Newton, continuation branches, shooting) derives
+from :class:`Result`, so a caller reads ``status``, ``message``, ``nfev``, ``t_end`` and
+``settings`` the same way everywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from ..errors import SolverError
+from ..provenance import provenance
+from ..status import Status
+
+
+def _frozen(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return MappingProxyType(dict(mapping or {}))
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Result:
+    """Fields shared by every result (keyword-only, after each subclass's own fields).
+
+    Attributes
+    ----------
+    status : Status
+        How the run ended (one vocabulary for every solver and store).
+    message : str
+        Why, in words (the solver's own message where it gave one).
+    nfev : int
+        Right-hand-side (or residual) evaluations.
+    t_end : float
+        Time reached (time integrations); NaN where there is no time.
+    settings : Mapping[str, Any]
+        The options the run was made with (read-only).
+    provenance : Mapping[str, str]
+        Package version and git revision.
+    """
+
+    status: Status
+    message: str = ""
+    nfev: int = 0
+    t_end: float = float("nan")
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    provenance: Mapping[str, str] = field(default_factory=provenance)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", Status.parse(self.status))
+        object.__setattr__(self, "settings", _frozen(self.settings))
+        object.__setattr__(self, "provenance", _frozen(self.provenance))
+
+    # mappingproxy does not pickle: send plain dicts, freeze again on arrival (process pools).
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["settings"] = dict(self.settings)
+        state["provenance"] = dict(self.provenance)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "settings", _frozen(self.settings))
+        object.__setattr__(self, "provenance", _frozen(self.provenance))
+
+    @property
+    def ok(self) -> bool:
+        """True where the run reached its goal (converged, or completed where there is no criterion)."""
+        return self.status in (Status.CONVERGED, Status.COMPLETED)
+
+    def raise_for_status(self) -> None:
+        """Raise :class:`~duffing_lattice.errors.SolverError` unless :attr:`ok`."""
+        if not self.ok:
+            raise SolverError(f"{self.status}: {self.message or self.status.message}", self.status)
