@@ -20,12 +20,12 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Iterable
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError as ParameterError  # re-exported: params.ParameterError is errors.ParameterError
 
 BOUNDARIES = ("fixed", "free", "periodic")
 
@@ -36,8 +36,48 @@ def close_match(name: str, allowed: Iterable[str]) -> str:
     return f" (did you mean '{hit[0]}'?)" if hit else ""
 
 
+#: Theta within this distance of 1 or 3 counts as the singularity itself: the amplitude
+#: equations divide by Theta^2 - 1, Theta (Theta - 3) and Theta^2 - 9, and closer than this the
+#: coefficients exceed a billion times their size at the superharmonic resonance Theta ~ 1/3.
+THETA_SINGULARITY_TOL = 1e-9
+
+#: The excitation frequencies at which the amplitude equations (Eqs. "soliton", "Lambda",
+#: table "auxiliares_sen_coseno") are singular.
+SINGULAR_THETAS = (1.0, 3.0)
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_amplitude_Theta(Theta: Any) -> None:
+    """Raise ``ParameterError`` ("Theta") unless Theta > 0 avoids the amplitude singularities.
+
+    Lambda and u1 divide by Theta^2 - 1, L1 by Theta (Theta - 3), L5 by Theta^2 - 9; the full
+    lattice has none of these. This is the one check the amplitude equations, the kernels,
+    continuation and the 1-DOF analysis use.
+
+    Examples
+    --------
+    >>> check_amplitude_Theta(0.336)
+    >>> check_amplitude_Theta(1.0)
+    Traceback (most recent call last):
+    ...
+    duffing_lattice.errors.ParameterError: Theta: Theta = 1.0 is a singularity of the amplitude equations (Theta = 1 and 3 divide by zero); use the lattice model
+    """
+    if not _is_real(Theta) or Theta <= 0.0:
+        raise ParameterError([("Theta", f"must be a finite number > 0, got {Theta!r}")])
+    for s in SINGULAR_THETAS:
+        if abs(Theta - s) < THETA_SINGULARITY_TOL:
+            raise ParameterError([("Theta", f"Theta = {Theta} is a singularity of the amplitude "
+                                   "equations (Theta = 1 and 3 divide by zero); use the lattice model")])
+
+
 class _Problems:
-    """Collects every invalid field so that one error reports them all."""
+    """Collects every invalid field so that one error reports them all.
+
+    The field checks shared by :class:`Chain` and :class:`PhysicalParameters` live here, once.
+    """
 
     def __init__(self) -> None:
         self.items: list[tuple[str, str]] = []
@@ -55,6 +95,56 @@ class _Problems:
             self.add(name, f"must be finite, got {_show(value)}")
             return False
         return True
+
+    def count(self, N: Any) -> int:
+        """The number of sites, or 1 (a stand-in that lets the other checks run) when invalid."""
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+            self.add("N", f"must be an integer >= 1, got {N!r}")
+            return 1
+        return int(N)
+
+    def damping(self, name: str, value: Any, N: int) -> np.ndarray | None:
+        arr = _per_site(self, name, value, N)
+        if arr is not None and np.any(arr < 0):
+            self.add(name, "damping ratio must be >= 0")
+        return arr
+
+    def sign(self, value: Any) -> int:
+        if value not in (1, -1) or isinstance(value, bool):
+            self.add("sign", f"must be +1 (hardening) or -1 (softening), got {value!r}")
+            return 1
+        return int(value)
+
+    def eps(self, value: Any) -> float:
+        if not _is_real(value) or not (0.0 < value < 1.0):
+            self.add("eps", f"must satisfy 0 < eps < 1, got {value!r}")
+            return 0.5
+        return float(value)
+
+    def positive(self, name: str, value: Any, unit: str = "") -> float:
+        if not _is_real(value) or not (value > 0.0):
+            self.add(name, f"must be a finite number > 0{unit}, got {value!r}")
+            return 1.0
+        return float(value)
+
+    def boundary(self, value: Any) -> str:
+        if value not in BOUNDARIES:
+            self.add("boundary", f"must be one of {BOUNDARIES}, got {value!r}" + close_match(str(value), BOUNDARIES))
+        return str(value)
+
+    def couplings(self, lin_name: str, nl_name: str, lin: Any, nl: Any,
+                  N: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Linear and nonlinear couplings padded to one order alpha, which must be < N."""
+        a = _orders(self, lin_name, lin)
+        b = _orders(self, nl_name, nl)
+        if a is None or b is None:
+            return (), ()
+        alpha = max(len(a), len(b))
+        a = a + (0.0,) * (alpha - len(a))
+        b = b + (0.0,) * (alpha - len(b))
+        if alpha >= N and any(c != 0 for c in a + b):
+            self.add(lin_name, f"coupling order alpha = {alpha} must be < N = {N}")
+        return a, b
 
 
 def _show(value: Any) -> str:
@@ -99,9 +189,28 @@ def _orders(problems: _Problems, name: str, value: Any) -> tuple[float, ...] | N
     return tuple(float(x) for x in arr)
 
 
+def _value_key(obj: Any) -> tuple[Any, ...]:
+    """The fields of a parameter dataclass as hashable values (arrays as tuples, exactly)."""
+    return tuple(tuple(v.tolist()) if isinstance(v, np.ndarray) else v
+                 for v in (getattr(obj, f.name) for f in dataclasses.fields(obj)))
+
+
+def _same_values(a: Any, b: Any) -> bool:
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not np.array_equal(x, y):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
 @dataclass(frozen=True, eq=False)
 class Chain:
     """The dimensionless lattice of Eq. "Eq mec normalizada", immutable and validated.
+
+    Two chains are equal when every field is (arrays compared exactly); chains hash by value.
 
     Parameters
     ----------
@@ -119,69 +228,51 @@ class Chain:
     boundary : {"fixed", "free", "periodic"}
         Chain ends: fixed (u = 0, A = 0 outside), free (no spring past the end) or periodic.
     N : int, optional
-        Number of sites; inferred from the first per-site array when omitted.
+        Number of sites; inferred from the first per-site array when omitted (1 if all are scalars).
+
+    Examples
+    --------
+    >>> c = Chain(zeta_eps=0.3, mu=[0.0, -5.0, 0.0], K=1.4, chi_l=(2.5,))
+    >>> c.N, c.alpha, c.disordered_site
+    (3, 1, 1)
+    >>> c == Chain(zeta_eps=[0.3, 0.3, 0.3], mu=[0.0, -5.0, 0.0], K=1.4, chi_l=[2.5], chi_nl=[0.0])
+    True
     """
 
     zeta_eps: np.ndarray
     mu: np.ndarray
     K: np.ndarray
-    chi_l: tuple[float, ...] = ()
-    chi_nl: tuple[float, ...] = ()
-    sign: int = 1
-    eps: float = 0.01
-    Theta: float = 1.0 / 3.0
-    boundary: str = "fixed"
-    N: int = field(default=-1)
+    chi_l: tuple[float, ...]
+    chi_nl: tuple[float, ...]
+    sign: int
+    eps: float
+    Theta: float
+    boundary: str
+    N: int
 
-    def __post_init__(self) -> None:
+    def __init__(self, zeta_eps: Any, mu: Any, K: Any, chi_l: Any = (), chi_nl: Any = (), sign: Any = 1,
+                 eps: Any = 0.01, Theta: Any = 1.0 / 3.0, boundary: str = "fixed", N: Any = None) -> None:
         p = _Problems()
-        N = self.N
-        if N == -1:
-            for v in (self.zeta_eps, self.mu, self.K):
-                if np.ndim(v) == 1:
-                    N = len(v)
-                    break
-            else:
-                N = 1
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
-            p.add("N", f"must be an integer >= 1, got {N!r}")
-            N = 1
-        elif N < 1:
-            p.add("N", f"must be >= 1, got {N}")
-            N = 1
-        zeta = _per_site(p, "zeta_eps", self.zeta_eps, N)
-        mu = _per_site(p, "mu", self.mu, N)
-        K = _per_site(p, "K", self.K, N)
-        if zeta is not None and np.any(zeta < 0):
-            p.add("zeta_eps", "damping ratio must be >= 0")
-        chi_l = _orders(p, "chi_l", self.chi_l)
-        chi_nl = _orders(p, "chi_nl", self.chi_nl)
-        if chi_l is not None and chi_nl is not None:
-            alpha = max(len(chi_l), len(chi_nl))
-            chi_l = chi_l + (0.0,) * (alpha - len(chi_l))
-            chi_nl = chi_nl + (0.0,) * (alpha - len(chi_nl))
-            if alpha >= N and any(c != 0 for c in chi_l + chi_nl):
-                p.add("chi_l", f"coupling order alpha = {alpha} must be < N = {N}")
-        if self.sign not in (1, -1) or isinstance(self.sign, bool):
-            p.add("sign", f"must be +1 (hardening) or -1 (softening), got {self.sign!r}")
-        if not _is_real(self.eps) or not (0.0 < self.eps < 1.0):
-            p.add("eps", f"must satisfy 0 < eps < 1, got {self.eps!r}")
-        if not _is_real(self.Theta) or not (self.Theta > 0.0):
-            p.add("Theta", f"must be a finite number > 0, got {self.Theta!r}")
-        if self.boundary not in BOUNDARIES:
-            p.add("boundary", f"must be one of {BOUNDARIES}, got {self.boundary!r}"
-                  + close_match(str(self.boundary), BOUNDARIES))
+        if N is None:
+            N = next((len(v) for v in (zeta_eps, mu, K) if np.ndim(v) == 1), 1)
+        n = p.count(N)
+        zeta = p.damping("zeta_eps", zeta_eps, n)
+        mu_ = _per_site(p, "mu", mu, n)
+        K_ = _per_site(p, "K", K, n)
+        lin, nl = p.couplings("chi_l", "chi_nl", chi_l, chi_nl, n)
+        values = dict(zeta_eps=zeta, mu=mu_, K=K_, chi_l=lin, chi_nl=nl, sign=p.sign(sign), eps=p.eps(eps),
+                      Theta=p.positive("Theta", Theta), boundary=p.boundary(boundary), N=n)
         p.raise_if_any()
-        set_ = object.__setattr__
-        set_(self, "N", int(N))
-        set_(self, "zeta_eps", zeta)
-        set_(self, "mu", mu)
-        set_(self, "K", K)
-        set_(self, "chi_l", chi_l)
-        set_(self, "chi_nl", chi_nl)
-        set_(self, "sign", int(self.sign))
-        set_(self, "eps", float(self.eps))
-        set_(self, "Theta", float(self.Theta))
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Chain):
+            return NotImplemented
+        return _same_values(self, other)
+
+    def __hash__(self) -> int:
+        return hash(_value_key(self))
 
     # -- derived quantities -------------------------------------------------------------------
     @property
@@ -239,15 +330,9 @@ class Chain:
         return dataclasses.replace(self, **changes)
 
     def check_amplitude_frequency(self) -> None:
-        """Raise unless Theta avoids the singularities of the amplitude equations.
-
-        Lambda and u1 divide by Theta^2 - 1, L1 by Theta (Theta - 3), L5 by Theta^2 - 9;
-        the full lattice has none of these and does not call this.
-        """
-        for s in (1.0, 3.0):
-            if abs(self.Theta - s) < 1e-9:
-                raise ParameterError([("Theta", f"Theta = {self.Theta} is a singularity of the amplitude "
-                                       f"equations (Theta = 1 and 3 divide by zero); use the lattice model")])
+        """Raise unless Theta avoids the singularities of the amplitude equations
+        (:func:`check_amplitude_Theta`); the full lattice has none and does not call this."""
+        check_amplitude_Theta(self.Theta)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain Python values (JSON/TOML friendly)."""
@@ -263,10 +348,6 @@ class Chain:
 
 
 _CHAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Chain))
-
-
-def _is_real(x: Any) -> bool:
-    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,42 +394,28 @@ class PhysicalParameters:
 
     def __post_init__(self) -> None:
         p = _Problems()
-        N = self.N
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-            p.add("N", f"must be an integer >= 1, got {N!r}")
-            N = 1
-        if not _is_real(self.omega0) or self.omega0 <= 0:
-            p.add("omega0", f"must be a finite number > 0 (rad/s), got {self.omega0!r}")
-        zeta = _per_site(p, "zeta", self.zeta, N)
-        if zeta is not None and np.any(zeta < 0):
-            p.add("zeta", "damping ratio must be >= 0")
+        N = p.count(self.N)
+        omega0 = p.positive("omega0", self.omega0, " (rad/s)")
+        zeta = p.damping("zeta", self.zeta, N)
         if not _is_real(self.beta) or self.beta < 0:
             p.add("beta", f"must be a finite number >= 0 (N/(kg m^3)); use sign=-1 for softening, got {self.beta!r}")
-        if self.sign not in (1, -1) or isinstance(self.sign, bool):
-            p.add("sign", f"must be +1 (hardening) or -1 (softening), got {self.sign!r}")
-        if not _is_real(self.eps) or not (0.0 < self.eps < 1.0):
-            p.add("eps", f"must satisfy 0 < eps < 1, got {self.eps!r}")
-        C_l = _orders(p, "C_l", self.C_l)
-        C_nl = _orders(p, "C_nl", self.C_nl)
-        f = _per_site(p, "f", self.f, N)
-        F = _per_site(p, "F", self.F, N)
-        if not _is_real(self.Omega) or self.Omega <= 0:
-            p.add("Omega", f"must be a finite number > 0 (rad/s), got {self.Omega!r}")
-        if self.boundary not in BOUNDARIES:
-            p.add("boundary", f"must be one of {BOUNDARIES}, got {self.boundary!r}"
-                  + close_match(str(self.boundary), BOUNDARIES))
-        if C_l is not None and C_nl is not None:
-            alpha = max(len(C_l), len(C_nl))
-            C_l = C_l + (0.0,) * (alpha - len(C_l))
-            C_nl = C_nl + (0.0,) * (alpha - len(C_nl))
-            if alpha >= N and any(c != 0 for c in C_l + C_nl):
-                p.add("C_l", f"coupling order alpha = {alpha} must be < N = {N}")
+        sign, eps = p.sign(self.sign), p.eps(self.eps)
+        C_l, C_nl = p.couplings("C_l", "C_nl", self.C_l, self.C_nl, N)
+        values = dict(N=N, omega0=omega0, zeta=zeta, sign=sign, eps=eps, C_l=C_l, C_nl=C_nl,
+                      f=_per_site(p, "f", self.f, N), F=_per_site(p, "F", self.F, N),
+                      Omega=p.positive("Omega", self.Omega, " (rad/s)"), boundary=p.boundary(self.boundary))
         p.raise_if_any()
-        s = object.__setattr__
-        s(self, "N", int(N)); s(self, "zeta", zeta); s(self, "f", f); s(self, "F", F)
-        s(self, "C_l", C_l); s(self, "C_nl", C_nl)
-        s(self, "omega0", float(self.omega0)); s(self, "beta", float(self.beta))
-        s(self, "eps", float(self.eps)); s(self, "Omega", float(self.Omega)); s(self, "sign", int(self.sign))
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "beta", float(self.beta))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, PhysicalParameters):
+            return NotImplemented
+        return _same_values(self, other)
+
+    def __hash__(self) -> int:
+        return hash(_value_key(self))
 
     # -- convenience constructors -------------------------------------------------------------
     @classmethod
