@@ -95,7 +95,7 @@ def _independent_count(chain, a_lo=1e-4, a_hi=A_PHYS, n=400_000):
                                           (SOFT, 0.33, None), (SOFT, 0.322, 700.0)])
 def test_no_root_missed(name, Theta, F):
     chain = preset(name, Theta=Theta) if F is None else preset(name, Theta=Theta, F=F)
-    a, _ = od.steady_states(chain, a_max=A_PHYS)
+    a, _ = od.response_roots(chain, a_max=A_PHYS)
     assert a.size == _independent_count(chain)
 
 
@@ -130,7 +130,7 @@ def test_roots_make_order2_equation_stationary(name, F, lo, hi):
 # --- (c) folds -------------------------------------------------------------------------------
 def test_hardening_preset_has_three_states_between_folds():
     base = preset(HARD)
-    n = {Th: od.steady_states(base.replace(Theta=Th), a_max=A_PHYS)[0].size
+    n = {Th: od.response_roots(base.replace(Theta=Th), a_max=A_PHYS)[0].size
          for Th in (0.3400, 0.3413, 0.34140, 0.34145, 0.34150, 0.3416, 0.3450)}
     assert n == {0.3400: 1, 0.3413: 1, 0.34140: 3, 0.34145: 3, 0.34150: 3, 0.3416: 1, 0.3450: 1}
     folds = od.find_folds(base, 0.340, 0.343, n=301, a_max=A_PHYS)
@@ -138,8 +138,8 @@ def test_hardening_preset_has_three_states_between_folds():
     assert folds[0] == pytest.approx(0.3413792, abs=2e-7)
     assert folds[1] == pytest.approx(0.3415187, abs=2e-7)
     # with every root kept, the two a ~ 23 roots of the truncated equation are added
-    assert od.steady_states(base.replace(Theta=0.34145))[0].size == 5
-    assert od.steady_states(base.replace(Theta=0.336))[0].size == 3
+    assert od.response_roots(base.replace(Theta=0.34145))[0].size == 5
+    assert od.response_roots(base.replace(Theta=0.336))[0].size == 3
 
 
 def test_softening_folds_with_stronger_forcing():
@@ -217,7 +217,7 @@ def test_stability_flags_agree_with_time_integration():
     for j in (0, 2):
         end = _reduced_trajectory(chain, states[j] * (1 + 1e-3), 20_000.0)
         assert abs(end - states[j]) < 1e-5
-    J = od.jacobian(chain, fr.a[0, 1], fr.gamma[0, 1])
+    J = od.finite_difference_jacobian(chain, fr.a[0, 1], fr.gamma[0, 1])
     w, vecs = np.linalg.eig(J)
     vu = vecs[:, np.argmax(w.real)].real
     for sgn in (+1, -1):
@@ -239,7 +239,7 @@ def test_singular_Theta_raises(Th):
 # --- displacement amplitude ------------------------------------------------------------------
 def test_displacement_amplitude_is_max_over_period():
     c = preset(HARD, Theta=0.336)
-    a, g = od.steady_states(c, a_max=A_PHYS)
+    a, g = od.response_roots(c, a_max=A_PHYS)
     Lam, zeta = float(c.Lambda[0]), float(c.zeta_eps[0])
     got = od.displacement_amplitude(a, g, Lam, zeta, c.Theta, c.eps, c.sign, n_grid=64)
     t = np.linspace(0, 2 * np.pi / c.Theta, 2_000_001)
@@ -258,7 +258,8 @@ def test_displacement_amplitude_is_max_over_period():
 # --- numerical validation, Fig. "1DOF" ---------------------------------------------------------
 def test_validation_against_full_equation_hardening():
     """Three stable points of the hardening preset: the analytic max|u| of Eq. "solu_1DOF"
-    against LSODA integration of the full 1-DOF equation (500 cycles, 200 discarded).
+    against LSODA integration of the full 1-DOF equation (500 cycles, 200 discarded) through the
+    package's reference path (``solvers.run.simulate``, scipy backend).
 
     Measured: rel. errors 5.3e-4 (Theta = 0.33), 2.7e-3 (0.336), 5.5e-3 (0.345). The
     approximation neglects O(eps^2) terms and the non-resonant harmonics (5 Theta, 7 Theta, ...)
@@ -271,6 +272,10 @@ def test_validation_against_full_equation_hardening():
         assert abs(p.rel_error) < 0.02, (p.Theta, p.u_analytic, p.u_numeric)
     errs = [abs(p.rel_error) for p in pts]
     assert max(errs) > 1e-5    # a real comparison, not the analytic value echoed back
+    # The round-1 measurement (scipy solve_ivp, LSODA, rtol 1e-6, atol 1e-8; docstring of
+    # validate_points): the reference path of the package must give the same errors.
+    assert errs == pytest.approx([5.3e-4, 2.7e-3, 5.5e-3], rel=0.05)
+    assert all(p.status == "converged" for p in pts)
 
 
 def test_validate_points_rejects_bad_selector():

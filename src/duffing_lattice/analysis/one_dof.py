@@ -38,28 +38,46 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
-from typing import Any, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 from numpy.polynomial import Polynomial
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from ..defaults import ATOL, DISCARD, PERIODS, RTOL, SAMPLES_PER_PERIOD
 from ..equations.amplitude import AmplitudeEquation
-from ..equations.lattice import Lattice
-from ..params import Chain, ParameterError, PhysicalParameters
+from ..equations.reconstruct import Pi_1, Pi_2, Real, amplitude
+from ..params import Chain, ParameterError, PhysicalParameters, check_amplitude_Theta
+from ..solvers.run import simulate
+from ..status import Status
 
 __all__ = [
     "V", "W", "X", "Y", "Z", "sin_gamma", "cos_gamma", "Pi_1", "Pi_2",
-    "displacement", "displacement_amplitude", "amplitude_polynomial", "steady_states",
-    "jacobian", "FrequencyResponse", "frequency_response", "find_folds",
+    "displacement", "displacement_amplitude", "amplitude_polynomial", "response_roots",
+    "finite_difference_jacobian", "FrequencyResponse", "frequency_response", "find_folds",
     "ValidationPoint", "validate_points", "analytic_initial_state",
 ]
 
+FloatArray = npt.NDArray[np.float64]
+
+#: Relative size of the imaginary part below which a root of P(b) counts as real.
+REAL_ROOT_RTOL = 1e-9
+#: A conjugate pair closer to the real axis than this (relative) may be two real roots that
+#: rounding pushed off it near a fold; the sign of P about its midpoint decides.
+NEAR_REAL_RTOL = 1e-3
+#: Newton polishing steps of a real root (it converges in a few; the rest is a margin).
+POLISH_STEPS = 30
+#: Doublings of the bracket half-width around a near-real pair's midpoint.
+BRACKET_DOUBLINGS = 60
+#: Roots closer than this (relative) are one root found twice.
+DUPLICATE_RTOL = 1e-11
+
 
 # --- Appendix table "auxiliares_sen_coseno" --------------------------------------------------
-def V(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def V(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+      sign: int) -> Real:
     """V = a eps zeta_eps (+-3 a^2 eps - 8) / 8  (table "auxiliares_sen_coseno", row V).
 
     ``Lambda``, ``Theta`` and ``sigma`` are accepted for a uniform signature and unused.
@@ -67,7 +85,8 @@ def V(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
     return a * eps * zeta_eps * (sign * 3.0 * a**2 * eps - 8.0) / 8.0
 
 
-def W(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def W(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+      sign: int) -> Real:
     """W = 3 Lambda^5 eps^2 (Theta^2 - 7) / (2 (Theta^2 - 1))
     + 3 Lambda^3 eps^2 a^2 (Theta^2 - 19) / (8 (Theta^2 - 1))
     +- Lambda^3 (eps^2 sigma - 2 eps) / 2   (table "auxiliares_sen_coseno", row W).
@@ -78,7 +97,8 @@ def W(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
             + sign * Lambda**3 * (eps**2 * sigma - 2.0 * eps) / 2.0)
 
 
-def X(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def X(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+      sign: int) -> Real:
     """X = +- Lambda^3 eps^2 zeta_eps (-Theta^2 - 12 Theta + 1) / (2 (Theta^2 - 1))
     (table "auxiliares_sen_coseno", row X; independent of a).
     """
@@ -86,7 +106,8 @@ def X(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
             / (2.0 * (Theta**2 - 1.0))) + 0.0 * a
 
 
-def Y(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def Y(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+      sign: int) -> Real:
     """Y = -3 a^2 Lambda^3 eps^2 (Theta^2 - 3 Theta + 18) / (16 Theta (Theta - 3))
     (table "auxiliares_sen_coseno", row Y).
     """
@@ -94,7 +115,8 @@ def Y(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
             / (16.0 * Theta * (Theta - 3.0)))
 
 
-def Z(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def Z(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+      sign: int) -> Real:
     """Z = 15 a^5 eps^2 / 256 +- 3 eps a (-a^2 - 8 Lambda^2) / 8
     + 9 eps^2 a^3 Lambda^2 (Theta^4 - 22 Theta^2 + 69) / (8 (Theta^2 - 9)(Theta^2 - 1))
     + 9 eps^2 a Lambda^4 (2 Theta^2 - 11) / (4 (Theta^2 - 1)) + eps^2 zeta_eps^2 a / 2
@@ -109,43 +131,33 @@ def Z(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
             + eps**2 * zeta_eps**2 * a / 2.0)
 
 
-def sin_gamma(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def sin_gamma(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+              sign: int) -> Real:
     """sin(gamma) of Eq. "seno_fase": (Z X - V W - V Y + X a eps sigma) / (W^2 + X^2 - Y^2)."""
     args = (a, Lambda, zeta_eps, Theta, sigma, eps, sign)
     v, w, x, y, z = V(*args), W(*args), X(*args), Y(*args), Z(*args)
     return (z * x - v * w - v * y + x * a * eps * sigma) / (w**2 + x**2 - y**2)
 
 
-def cos_gamma(a, Lambda, zeta_eps, Theta, sigma, eps, sign):
+def cos_gamma(a: Real, Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+              sign: int) -> Real:
     """cos(gamma) of Eq. "coseno_fase": (-V X - (Z + a eps sigma)(W - Y)) / (W^2 + X^2 - Y^2)."""
     args = (a, Lambda, zeta_eps, Theta, sigma, eps, sign)
     v, w, x, y, z = V(*args), W(*args), X(*args), Y(*args), Z(*args)
     return (-v * x - (z + a * eps * sigma) * (w - y)) / (w**2 + x**2 - y**2)
 
 
-# --- Appendix table "tabela Ec" and Eq. "solu_1DOF" -------------------------------------------
-def Pi_1(a, gamma, Lambda, zeta_eps, Theta, sign):
-    """Pi_1 = +- 3 a Lambda^2 sin(gamma) / (4 Theta (Theta - 1)) - 4 Theta Lambda zeta_eps / (Theta^2 - 1)
-    (table "tabela Ec")."""
-    return (sign * 3.0 * a * Lambda**2 * np.sin(gamma) / (4.0 * Theta * (Theta - 1.0))
-            - 4.0 * Theta * Lambda * zeta_eps / (Theta**2 - 1.0))
-
-
-def Pi_2(a, gamma, Lambda, Theta, sign, mu=0.0):
-    """Pi_2 = +- 3 a Lambda^2 cos(gamma) / (4 Theta (Theta - 1))
-    + (+- 3 Lambda (a^2 + 2 Lambda^2) + 2 Lambda mu) / (Theta^2 - 1)   (table "tabela Ec")."""
-    return (sign * 3.0 * a * Lambda**2 * np.cos(gamma) / (4.0 * Theta * (Theta - 1.0))
-            + (sign * 3.0 * Lambda * (a**2 + 2.0 * Lambda**2) + 2.0 * Lambda * mu) / (Theta**2 - 1.0))
-
-
-def _u_coefficients(a, gamma, Lambda, zeta_eps, Theta, eps, sign):
-    """(c1, s1): u = a cos(3 Theta t - gamma) + c1 cos(Theta t) + s1 sin(Theta t)."""
-    c1 = 2.0 * Lambda + eps * Pi_2(a, gamma, Lambda, Theta, sign)
+# --- Eq. "solu_1DOF" (Pi_1, Pi_2 of table "tabela Ec" live in equations/reconstruct.py) --------
+def _u_coefficients(a: Real, gamma: Real, Lambda: float, zeta_eps: float, Theta: float, eps: float,
+                    sign: int) -> tuple[Real, Real]:
+    """(c1, s1): u = a cos(3 Theta t - gamma) + c1 cos(Theta t) + s1 sin(Theta t), mu = 0."""
+    c1 = 2.0 * Lambda + eps * Pi_2(a, gamma, Lambda, 0.0, Theta, sign)
     s1 = eps * Pi_1(a, gamma, Lambda, zeta_eps, Theta, sign)
     return c1, s1
 
 
-def displacement(t, a, gamma, Lambda, zeta_eps, Theta, eps, sign):
+def displacement(t: Real, a: Real, gamma: Real, Lambda: float, zeta_eps: float, Theta: float, eps: float,
+                 sign: int) -> Real:
     """u(t) of Eq. "solu_1DOF" with mu = 0, non-resonant terms (NRT) dropped:
 
     u = a cos(3 Theta t - gamma) + (2 Lambda + eps Pi_2) cos(Theta t) + eps Pi_1 sin(Theta t).
@@ -154,49 +166,22 @@ def displacement(t, a, gamma, Lambda, zeta_eps, Theta, eps, sign):
     return a * np.cos(3.0 * Theta * t - gamma) + c1 * np.cos(Theta * t) + s1 * np.sin(Theta * t)
 
 
-def displacement_amplitude(a, gamma, Lambda, zeta_eps, Theta, eps, sign, n_grid: int = 2048):
+def displacement_amplitude(a: npt.ArrayLike, gamma: npt.ArrayLike, Lambda: float, zeta_eps: float, Theta: float,
+                           eps: float, sign: int, n_grid: int = 2048) -> FloatArray:
     """max_t |u(t)| of Eq. "solu_1DOF" over one forcing period 2 pi / Theta.
 
-    Evaluated on ``n_grid`` points of the period, then refined by Newton steps on u'(t) = 0
-    from the best grid point (kept within one grid spacing). ``a`` and ``gamma`` may be arrays
-    (NaN entries give NaN).
+    The package's one max|u| (:func:`duffing_lattice.equations.reconstruct.amplitude`: ``n_grid``
+    samples, then Newton on u'(t) = 0) applied to each steady state. ``a`` and ``gamma`` may be
+    arrays (NaN entries give NaN).
     """
-    a = np.asarray(a, dtype=float)
-    gamma = np.asarray(gamma, dtype=float)
-    shape = np.broadcast(a, gamma).shape
-    a, gamma = np.broadcast_to(a, shape).ravel(), np.broadcast_to(gamma, shape).ravel()
-    out = np.full(a.shape, np.nan)
-    ok = np.isfinite(a) & np.isfinite(gamma)
-    if not np.any(ok):
-        return out.reshape(shape)
-    aa, gg = a[ok], gamma[ok]
+    aa = np.asarray(a, dtype=float)
+    gg = np.asarray(gamma, dtype=float)
+    shape = np.broadcast(aa, gg).shape
+    aa, gg = np.broadcast_to(aa, shape).ravel(), np.broadcast_to(gg, shape).ravel()
     c1, s1 = _u_coefficients(aa, gg, Lambda, zeta_eps, Theta, eps, sign)
-    T = 2.0 * math.pi / Theta
-    dt = T / n_grid
-    tg = np.arange(n_grid) * dt
-    w1, w3 = Theta, 3.0 * Theta
-
-    def u(t):
-        return aa * np.cos(w3 * t - gg) + c1 * np.cos(w1 * t) + s1 * np.sin(w1 * t)
-
-    def du(t):
-        return -w3 * aa * np.sin(w3 * t - gg) - w1 * c1 * np.sin(w1 * t) + w1 * s1 * np.cos(w1 * t)
-
-    def d2u(t):
-        return -w3**2 * aa * np.cos(w3 * t - gg) - w1**2 * c1 * np.cos(w1 * t) - w1**2 * s1 * np.sin(w1 * t)
-
-    grid = np.abs(aa[None, :] * np.cos(w3 * tg[:, None] - gg[None, :]) + c1 * np.cos(w1 * tg[:, None])
-                  + s1 * np.sin(w1 * tg[:, None]))
-    k = np.argmax(grid, axis=0)
-    t0 = tg[k]
-    best = grid[k, np.arange(aa.size)]
-    t = t0.copy()
-    for _ in range(8):
-        h = d2u(t)
-        step = np.where(h != 0.0, -du(t) / np.where(h != 0.0, h, 1.0), 0.0)
-        t = np.clip(t + step, t0 - dt, t0 + dt)
-    out[ok] = np.maximum(best, np.abs(u(t)))
-    return out.reshape(shape)
+    # a cos(3 Theta t - gamma) = Re(a e^{-i gamma} e^{3 i Theta t}); c1 cos + s1 sin = Re((c1 - i s1) e^{i Theta t})
+    coeffs = {1: np.asarray(c1 - 1j * s1), 3: aa * np.exp(-1j * gg)}
+    return amplitude(coeffs, Theta, samples=n_grid).reshape(shape)
 
 
 # --- the amplitude polynomial ----------------------------------------------------------------
@@ -223,7 +208,7 @@ class _Pieces:
         return self.W**2 + self.X**2 - self.Y**2
 
 
-def _pieces(Lambda, zeta_eps, Theta, sigma, eps, sign) -> _Pieces:
+def _pieces(Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float, sign: int) -> _Pieces:
     """The rows of table "auxiliares_sen_coseno" as exact polynomials in b = a^2.
 
     The coefficients are read off the functions V..Z themselves (each is a polynomial in a of
@@ -232,22 +217,25 @@ def _pieces(Lambda, zeta_eps, Theta, sigma, eps, sign) -> _Pieces:
     args = (Lambda, zeta_eps, Theta, sigma, eps, sign)
     nodes = np.array([0.5, 1.0, 1.5])      # a values; the fit is exact (interpolation)
 
-    def even(f, deg):                      # f(a) = p(a^2), deg in b
+    Row = Callable[..., Any]
+
+    def even(f: Row, deg: int) -> Polynomial:   # f(a) = p(a^2), deg in b
         aa = nodes[: deg + 1]
         return Polynomial.fit(aa**2, f(aa, *args), deg, domain=[-1, 1], window=[-1, 1])
 
-    def odd(f, deg):                       # f(a) = a p(a^2)
+    def odd(f: Row, deg: int) -> Polynomial:    # f(a) = a p(a^2)
         aa = nodes[: deg + 1]
         return Polynomial.fit(aa**2, f(aa, *args) / aa, deg, domain=[-1, 1], window=[-1, 1])
 
-    def zprime(a, *p):
+    def zprime(a: Real, *p: Any) -> Real:
         return Z(a, *p) + a * eps * sigma
 
     return _Pieces(v=odd(V, 1), z=odd(zprime, 2), W=even(W, 1), Y=even(Y, 1),
                    X=float(X(0.0, *args)))
 
 
-def amplitude_polynomial(Lambda, zeta_eps, Theta, sigma, eps, sign) -> Polynomial:
+def amplitude_polynomial(Lambda: float, zeta_eps: float, Theta: float, sigma: float, eps: float,
+                         sign: int) -> Polynomial:
     """P(b), b = a^2, whose positive roots are the steady amplitudes: sin^2 + cos^2 = 1 of
     Eqs. "seno_fase" and "coseno_fase" with the denominator W^2 + X^2 - Y^2 cleared.
 
@@ -258,17 +246,17 @@ def amplitude_polynomial(Lambda, zeta_eps, Theta, sigma, eps, sign) -> Polynomia
     return Polynomial([0.0, 1.0]) * (p.S**2 + p.C**2) - p.D**2
 
 
-def _real_positive_roots(pc: _Pieces) -> np.ndarray:
+def _real_positive_roots(pc: _Pieces) -> FloatArray:
     """All real positive roots b of P(b), robust near folds (near-double roots)."""
     S, C, D = pc.S, pc.C, pc.D
     P = Polynomial([0.0, 1.0]) * (S**2 + C**2) - D**2
     dP, d2P = P.deriv(), P.deriv(2)
 
-    def f(b):
+    def f(b: float) -> float:
         return b * (S(b) ** 2 + C(b) ** 2) - D(b) ** 2
 
-    def polish(b):
-        for _ in range(30):
+    def polish(b: float) -> float:
+        for _ in range(POLISH_STEPS):
             g = dP(b)
             if g == 0.0:
                 break
@@ -278,21 +266,21 @@ def _real_positive_roots(pc: _Pieces) -> np.ndarray:
                 break
         return b
 
-    def bracket_root(lo, hi):
-        return brentq(f, lo, hi, xtol=1e-300, rtol=4e-16, maxiter=200)
+    def bracket_root(lo: float, hi: float) -> float:
+        return float(brentq(f, lo, hi, xtol=1e-300, rtol=4e-16, maxiter=200))
 
-    z = P.roots()
+    z = [complex(r) for r in P.roots()]
     found: list[float] = []
     for r in z:
         mag = abs(r)
         if mag == 0.0 or r.real <= 0.0:
             continue
         im = abs(r.imag)
-        if im <= 1e-9 * mag:
+        if im <= REAL_ROOT_RTOL * mag:
             b = polish(r.real)
             if b > 0.0:
                 found.append(b)
-        elif im <= 1e-3 * mag and r.imag > 0.0:
+        elif im <= NEAR_REAL_RTOL * mag and r.imag > 0.0:
             # A near-real conjugate pair: two close real roots if P changes sign about its
             # midpoint (P(m) and P''(m) of opposite signs), else a genuinely complex pair.
             m = r.real
@@ -300,14 +288,14 @@ def _real_positive_roots(pc: _Pieces) -> np.ndarray:
             if fm * cm < 0.0:
                 h = im
                 lo = m
-                for _ in range(60):
+                for _ in range(BRACKET_DOUBLINGS):
                     lo = m - h
                     if f(lo) * fm < 0.0:
                         break
                     h *= 2.0
                 hi = m
                 h = im
-                for _ in range(60):
+                for _ in range(BRACKET_DOUBLINGS):
                     hi = m + h
                     if f(hi) * fm < 0.0:
                         break
@@ -319,7 +307,7 @@ def _real_positive_roots(pc: _Pieces) -> np.ndarray:
     found.sort()
     out: list[float] = []
     for b in found:
-        if not out or abs(b - out[-1]) > 1e-11 * max(abs(b), 1e-300):
+        if not out or abs(b - out[-1]) > DUPLICATE_RTOL * max(abs(b), 1e-300):
             out.append(b)
     return np.array(out)
 
@@ -346,23 +334,15 @@ def _one_dof_chain(chain_or_params: Any) -> Chain:
     return chain
 
 
-def _check_Theta(Theta: float) -> None:
-    if not (isinstance(Theta, (int, float, np.integer, np.floating)) and math.isfinite(Theta)
-            and Theta > 0.0):
-        raise ParameterError([("Theta", f"must be a finite number > 0, got {Theta!r}")])
-    for s in (1.0, 3.0):
-        if abs(Theta - s) < 1e-9:
-            raise ParameterError([("Theta", f"Theta = {Theta} is a singularity of the 1-DOF "
-                                   f"amplitude formulas (Theta = 1 and 3 divide by zero)")])
-
-
-def _scalars(chain: Chain):
+def _scalars(chain: Chain) -> tuple[float, float, float, float, float, int]:
     return (float(chain.Lambda[0]), float(chain.zeta_eps[0]), chain.Theta, chain.sigma,
             chain.eps, chain.sign)
 
 
-def steady_states(chain: Chain, a_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Every steady state (a, gamma) of the 1-DOF order-2 equation at ``chain.Theta``.
+def response_roots(chain: Chain, a_max: float | None = None) -> tuple[FloatArray, FloatArray]:
+    """Every steady state (a, gamma) of the 1-DOF order-2 equation at ``chain.Theta``: the real
+    positive roots of the amplitude polynomial (not a time integration; for those see
+    ``duffing_lattice.solvers.run.steady_states``).
 
     Returns
     -------
@@ -370,7 +350,7 @@ def steady_states(chain: Chain, a_max: float | None = None) -> tuple[np.ndarray,
         Amplitudes sorted ascending (a > 0, a <= a_max when given) and phases
         gamma = atan2(sin, cos) of Eqs. "seno_fase" / "coseno_fase", in (-pi, pi].
     """
-    _check_Theta(chain.Theta)
+    check_amplitude_Theta(chain.Theta)
     Lam, zeta, Th, sg, eps, s = _scalars(chain)
     pc = _pieces(Lam, zeta, Th, sg, eps, s)
     b = _real_positive_roots(pc)
@@ -384,10 +364,14 @@ def steady_states(chain: Chain, a_max: float | None = None) -> tuple[np.ndarray,
     return a, np.arctan2(sn, cs)
 
 
-def jacobian(chain: Chain, a: float, gamma: float, order: int = 2, h: float = 1e-6) -> np.ndarray:
-    """2x2 Jacobian of ``AmplitudeEquation(chain, order).rhs`` at A = a e^{-i gamma}/2.
+def finite_difference_jacobian(chain: Chain, a: float, gamma: float, order: int = 2,
+                               h: float = 1e-6) -> FloatArray:
+    """2x2 Jacobian of ``AmplitudeEquation(chain, order).rhs`` at A = a e^{-i gamma}/2, by central
+    finite differences in the real layout [Re A, Im A] (step ``h`` times max(|A|, 1)).
 
-    Central finite differences in the real layout [Re A, Im A] (step ``h`` times max(|A|, 1)).
+    An independent check of the analytic ``duffing_lattice.solvers.newton.jacobian`` (the
+    package's Jacobian); the 1-DOF stability flags use it so that they do not rest on the code
+    they validate.
     """
     eq = AmplitudeEquation(chain, order=order)
     A = 0.5 * a * np.exp(-1j * gamma)
@@ -402,7 +386,7 @@ def jacobian(chain: Chain, a: float, gamma: float, order: int = 2, h: float = 1e
 
 
 # --- the frequency response ------------------------------------------------------------------
-@dataclass
+@dataclass(frozen=True, eq=False)
 class FrequencyResponse:
     """Steady states of the 1-DOF oscillator on a grid of Theta (Fig. "1DOF").
 
@@ -432,10 +416,14 @@ class FrequencyResponse:
     eigenvalues: np.ndarray
     branch: np.ndarray
     residual: np.ndarray
-    chain: Chain = field(repr=False)
+    chain: Chain
+
+    def __post_init__(self) -> None:
+        for name in ("Theta", "n_roots", "a", "gamma", "u_amplitude", "stable", "eigenvalues", "branch", "residual"):
+            getattr(self, name).setflags(write=False)
 
     @property
-    def valid(self) -> np.ndarray:
+    def valid(self) -> npt.NDArray[np.bool_]:
         return np.isfinite(self.a)
 
     def records(self) -> list[dict[str, Any]]:
@@ -449,10 +437,10 @@ class FrequencyResponse:
                          "residual": float(self.residual[i, j])})
         return rows
 
-    def branches(self) -> dict[int, dict[str, np.ndarray]]:
+    def branches(self) -> dict[int, dict[str, npt.NDArray[Any]]]:
         """The curve split by continuation label: {label: {"Theta", "a", "gamma", "u_amplitude",
         "stable"}}."""
-        out: dict[int, dict[str, np.ndarray]] = {}
+        out: dict[int, dict[str, npt.NDArray[Any]]] = {}
         for lab in np.unique(self.branch[self.branch >= 0]):
             i, j = np.nonzero(self.branch == lab)
             out[int(lab)] = {"Theta": self.Theta[i], "a": self.a[i, j], "gamma": self.gamma[i, j],
@@ -466,15 +454,15 @@ class FrequencyResponse:
                 for i in range(len(n) - 1) if n[i] != n[i + 1]]
 
 
-def _track(a_rows: list[np.ndarray]) -> list[np.ndarray]:
+def _track(a_rows: list[FloatArray]) -> list[npt.NDArray[np.int_]]:
     """Continuation labels for sorted roots on consecutive Theta points."""
-    labels: list[np.ndarray] = []
+    labels: list[npt.NDArray[np.int_]] = []
     next_label = 0
-    prev_a: np.ndarray | None = None
-    prev_lab: np.ndarray | None = None
+    prev_a: FloatArray | None = None
+    prev_lab: npt.NDArray[np.int_] | None = None
     for a in a_rows:
         lab = np.full(a.size, -1, dtype=int)
-        if prev_a is not None and prev_a.size and a.size:
+        if prev_a is not None and prev_lab is not None and prev_a.size and a.size:
             la, lp = np.log(a), np.log(prev_a)
             if a.size == prev_a.size:
                 lab[:] = prev_lab
@@ -482,11 +470,8 @@ def _track(a_rows: list[np.ndarray]) -> list[np.ndarray]:
                 # order-preserving matching of the smaller set into the larger one, min cost
                 small_is_prev = prev_a.size < a.size
                 s_, L_ = (lp, la) if small_is_prev else (la, lp)
-                best, best_c = None, np.inf
-                for comb in itertools.combinations(range(L_.size), s_.size):
-                    cst = float(np.sum(np.abs(L_[list(comb)] - s_)))
-                    if cst < best_c:
-                        best, best_c = comb, cst
+                best = min(itertools.combinations(range(L_.size), s_.size),
+                           key=lambda comb: float(np.sum(np.abs(L_[list(comb)] - s_))))
                 for k, idx in enumerate(best):
                     if small_is_prev:
                         lab[idx] = prev_lab[k]
@@ -529,11 +514,11 @@ def frequency_response(chain_or_params: Any, Theta_grid: Sequence[float], *,
     if Th.ndim != 1 or Th.size == 0:
         raise ParameterError([("Theta_grid", "must be a non-empty 1-D sequence of numbers")])
     for t in Th:
-        _check_Theta(float(t))
+        check_amplitude_Theta(float(t))
     rows = []
     for t in Th:
         c = base.replace(Theta=float(t))
-        a, g = steady_states(c, a_max=a_max)
+        a, g = response_roots(c, a_max=a_max)
         rows.append((c, a, g))
     n_max = max([r[1].size for r in rows] + [1])
     n = Th.size
@@ -556,7 +541,7 @@ def frequency_response(chain_or_params: Any, Theta_grid: Sequence[float], *,
         for j in range(k):
             Aj = 0.5 * a[j] * np.exp(-1j * g[j])
             R[i, j] = abs(eq.G(np.array([Aj]))[0])
-            ev = np.linalg.eigvals(jacobian(c, a[j], g[j]))
+            ev = np.linalg.eigvals(finite_difference_jacobian(c, a[j], g[j]))
             E[i, j] = ev
             S[i, j] = bool(np.all(ev.real < 0.0))
     return FrequencyResponse(Theta=Th, n_roots=np.array([r[1].size for r in rows]), a=A, gamma=G,
@@ -565,7 +550,7 @@ def frequency_response(chain_or_params: Any, Theta_grid: Sequence[float], *,
 
 
 def _count(base: Chain, Theta: float, a_max: float | None) -> int:
-    return steady_states(base.replace(Theta=float(Theta)), a_max=a_max)[0].size
+    return response_roots(base.replace(Theta=float(Theta)), a_max=a_max)[0].size
 
 
 def find_folds(chain_or_params: Any, Theta_lo: float, Theta_hi: float, *, n: int = 2001,
@@ -590,19 +575,23 @@ def find_folds(chain_or_params: Any, Theta_lo: float, Theta_hi: float, *, n: int
 
 
 # --- numerical validation (Fig. "1DOF", black squares) ----------------------------------------
-def analytic_initial_state(chain: Chain, a: float, gamma: float) -> np.ndarray:
+def analytic_initial_state(chain: Chain, a: float, gamma: float) -> FloatArray:
     """[u(0), u'(0)] of Eq. "solu_1DOF" (mu = 0):
 
     u(0) = a cos(gamma) + 2 Lambda + eps Pi_2,   u'(0) = 3 Theta a sin(gamma) + eps Theta Pi_1.
     """
     Lam, zeta, Th, _, eps, s = _scalars(chain)
     c1, s1 = _u_coefficients(a, gamma, Lam, zeta, Th, eps, s)
-    return np.array([a * math.cos(gamma) + c1, 3.0 * Th * a * math.sin(gamma) + Th * s1])
+    return np.array([a * math.cos(gamma) + float(c1), 3.0 * Th * a * math.sin(gamma) + Th * float(s1)])
 
 
 @dataclass(frozen=True)
 class ValidationPoint:
-    """One black square of Fig. "1DOF": the analytic steady state and the integrated response."""
+    """One black square of Fig. "1DOF": the analytic steady state and the integrated response.
+
+    ``status`` is the time integration's (converged: the state repeated over the last period);
+    ``success`` is True when the integration reached its end (neither diverged nor failed).
+    """
 
     Theta: float
     a: float
@@ -612,6 +601,7 @@ class ValidationPoint:
     u_numeric: float
     success: bool
     message: str
+    status: Status = Status.COMPLETED
 
     @property
     def rel_error(self) -> float:
@@ -619,20 +609,34 @@ class ValidationPoint:
         return (self.u_numeric - self.u_analytic) / self.u_analytic
 
 
+def _select(fr: FrequencyResponse, which: Any, Theta: float) -> list[int]:
+    k = int(fr.n_roots[0])
+    if which == "stable":
+        return [j for j in range(k) if fr.stable[0, j]]
+    if which == "all":
+        return list(range(k))
+    if isinstance(which, (int, np.integer)) and not isinstance(which, bool):
+        if not (-k <= which < k):
+            raise ParameterError([("which", f"root index {which} out of range: {k} roots at Theta = {Theta}")])
+        return [int(which) % k]
+    raise ParameterError([("which", f"must be 'stable', 'all' or a root index, got {which!r}")])
+
+
 def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "stable",
-                    a_max: float | None = None, n_cycles: int = 500, n_discard: int = 200,
-                    points_per_cycle: int = 1000, method: str = "LSODA", rtol: float = 1e-6,
-                    atol: float = 1e-8) -> list[ValidationPoint]:
+                    a_max: float | None = None, n_cycles: int = PERIODS, n_discard: int = DISCARD,
+                    points_per_cycle: int = SAMPLES_PER_PERIOD, method: str = "LSODA", rtol: float = RTOL,
+                    atol: float = ATOL) -> list[ValidationPoint]:
     """Integrate the full 1-DOF equation from points of the analytic curve (Fig. "1DOF").
 
     For each Theta and each selected steady state, the analytic solution of Eq. "solu_1DOF" at
-    t = 0 is the initial state of u'' + u + eps (2 zeta_eps u' +- u^3) = -K cos(Theta t)
-    (``Lattice(chain).rhs``), integrated with ``solve_ivp`` over ``n_cycles`` forcing periods;
-    max |u| over the last ``n_cycles - n_discard`` periods, sampled at ``points_per_cycle`` points
-    per period, is compared with the analytic max_t |u(t)|.
+    t = 0 is the initial state of u'' + u + eps (2 zeta_eps u' +- u^3) = -K cos(Theta t), integrated
+    by the package's reference path (``solvers.run.simulate`` of the lattice model on the 1-site
+    chain, scipy backend, ``method``) over ``n_cycles`` forcing periods; max |u| over the last
+    ``n_cycles - n_discard`` periods, sampled at ``points_per_cycle`` points per period, is
+    compared with the analytic max_t |u(t)|. LSODA by default, as in the paper's protocol.
 
-    Measured (hardening preset, F = 700 m/s^2, eps = 0.01): relative errors 5.3e-4 at
-    Theta = 0.33, 2.7e-3 at 0.336, 1.7e-3 at 0.34, 5.5e-3 at 0.345. Near the folds
+    Measured (hardening preset, F = 700 m/s^2, eps = 0.01, LSODA, rtol 1e-6, atol 1e-8): relative
+    errors 5.3e-4 at Theta = 0.33, 2.7e-3 at 0.336, 1.7e-3 at 0.34, 5.5e-3 at 0.345. Near the folds
     (0.34138 < Theta < 0.34152) the multiple-scales fold region does not match the full
     equation's: at Theta = 0.3414 the lower-branch initial state ends on the upper branch
     (rel. difference 13 %), and at 0.3416 the error is 3 %.
@@ -653,27 +657,15 @@ def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "
     for Th in np.atleast_1d(np.asarray(Theta_values, dtype=float)):
         fr = frequency_response(base, [Th], a_max=a_max)
         c = base.replace(Theta=float(Th))
-        k = int(fr.n_roots[0])
-        if which == "stable":
-            sel = [j for j in range(k) if fr.stable[0, j]]
-        elif which == "all":
-            sel = list(range(k))
-        elif isinstance(which, (int, np.integer)) and not isinstance(which, bool):
-            if not (-k <= which < k):
-                raise ParameterError([("which", f"root index {which} out of range: {k} roots at Theta = {Th}")])
-            sel = [int(which) % k]
-        else:
-            raise ParameterError([("which", f"must be 'stable', 'all' or a root index, got {which!r}")])
-        T = 2.0 * math.pi / Th
-        t_eval = np.linspace(n_discard * T, n_cycles * T, (n_cycles - n_discard) * points_per_cycle + 1)
-        rhs = Lattice(c).rhs
-        for j in sel:
+        for j in _select(fr, which, float(Th)):
             a, g = float(fr.a[0, j]), float(fr.gamma[0, j])
-            y0 = analytic_initial_state(c, a, g)
-            sol = solve_ivp(rhs, (0.0, n_cycles * T), y0, method=method, rtol=rtol, atol=atol,
-                            t_eval=t_eval)
-            u_num = float(np.max(np.abs(sol.y[0]))) if sol.success and sol.y.size else float("nan")
+            run = simulate(c, "lattice", method=method, rtol=rtol, atol=atol, periods=n_cycles, discard=n_discard,
+                           samples_per_period=points_per_cycle, y0=analytic_initial_state(c, a, g), backend="scipy")
+            status = Status.parse(run.status)
+            ended = status not in (Status.DIVERGED, Status.FAILED)
+            u_num = float(run.max_abs_u[0]) if ended and run.max_abs_u is not None else float("nan")
             out.append(ValidationPoint(Theta=float(Th), a=a, gamma=g, stable=bool(fr.stable[0, j]),
                                        u_analytic=float(fr.u_amplitude[0, j]), u_numeric=u_num,
-                                       success=bool(sol.success), message=str(sol.message)))
+                                       success=ended and math.isfinite(u_num), message=str(run.message),
+                                       status=status))
     return out

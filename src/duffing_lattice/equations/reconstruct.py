@@ -15,21 +15,38 @@ A reconstruction is returned as harmonic coefficients ``c_h`` (complex, per site
 
 from __future__ import annotations
 
+from typing import Any, Mapping, TypeAlias
+
 import numpy as np
+import numpy.typing as npt
 
 from ..params import Chain
 from .coupling import delta
 
 
-def Pi_1(a, gamma, Lam, zeta, Theta, sign):
-    """Pi_1 = +-3 a Lambda^2 sin(gamma) / (4 Theta (Theta - 1)) - 4 Theta Lambda zeta / (Theta^2 - 1)."""
+#: A number or an array of them (per site, per root): the Pi's broadcast like numpy.
+Real: TypeAlias = "float | npt.NDArray[np.float64]"
+
+
+def Pi_1(a: Real, gamma: Real, Lam: Real, zeta: Real, Theta: float, sign: int) -> Real:
+    """Pi_1 = +-3 a Lambda^2 sin(gamma) / (4 Theta (Theta - 1)) - 4 Theta Lambda zeta / (Theta^2 - 1)
+    (Appendix table "tabela Ec"; ``zeta`` is zeta_eps).
+
+    Examples
+    --------
+    >>> round(float(Pi_1(1.0, 0.0, 1.0, 0.5, 0.5, 1)), 12)   # -4 (0.5)(0.5) / (0.25 - 1)
+    1.333333333333
+    """
     return (sign * 3.0 * a * Lam**2 * np.sin(gamma) / (4.0 * Theta * (Theta - 1.0))
             - 4.0 * Theta * Lam * zeta / (Theta**2 - 1.0))
 
 
-def Pi_2(a, gamma, Lam, mu, Theta, sign):
+def Pi_2(a: Real, gamma: Real, Lam: Real, mu: Real, Theta: float, sign: int) -> Real:
     """Pi_2 = +-3 a Lambda^2 cos(gamma) / (4 Theta (Theta - 1))
-    + (+-3 Lambda (a^2 + 2 Lambda^2) + 2 Lambda mu) / (Theta^2 - 1)."""
+    + (+-3 Lambda (a^2 + 2 Lambda^2) + 2 Lambda mu) / (Theta^2 - 1)   (Appendix table "tabela Ec").
+
+    The isolated oscillator (Section 3) is ``mu = 0``.
+    """
     return (sign * 3.0 * a * Lam**2 * np.cos(gamma) / (4.0 * Theta * (Theta - 1.0))
             + (sign * 3.0 * Lam * (a**2 + 2.0 * Lam**2) + 2.0 * Lam * mu) / (Theta**2 - 1.0))
 
@@ -98,23 +115,53 @@ def evaluate(coeffs: dict[int, np.ndarray], Theta: float, t: np.ndarray) -> np.n
     return sum(np.real(np.multiply.outer(ch, np.exp(1j * h * Theta * t))) for h, ch in coeffs.items())
 
 
-def amplitude(coeffs: dict[int, np.ndarray], Theta: float, samples: int = 2048) -> np.ndarray:
-    """max_t |u_n(t)| over one forcing period 2 pi / Theta, shape (N,).
+#: Newton steps that refine the best grid sample of max_t |u(t)|; quadratic convergence from
+#: within one grid spacing reaches rounding in 3-4 steps, the rest are a margin.
+NEWTON_STEPS = 8
 
-    A uniform grid brackets the maximum; a parabola through the best sample and its neighbours
-    refines it (the signal is a trigonometric polynomial, smooth at that scale).
+
+def amplitude(coeffs: Mapping[Any, npt.ArrayLike], Theta: float, samples: int = 2048) -> npt.NDArray[np.float64]:
+    """max_t |u_n(t)| over one period 2 pi / Theta of u_n(t) = sum_h Re(c_h[n] e^{i h Theta t}), shape (N,).
+
+    This is THE max|u| of the package (Eq. "solu_1DOF" reconstructions of the chain, the 1-DOF
+    analysis, continuation). Method: ``samples`` uniform samples bracket the global maximum,
+    then Newton steps on u'(t) = 0 from the best sample, each kept within one grid spacing of
+    it, refine it; the result is the larger of the best sample and the refined value.
+
+    Why: u is a trigonometric polynomial whose derivatives are exact and cheap, so Newton
+    converges quadratically and the result is accurate to rounding for any grid that resolves
+    the highest harmonic (so that the best sample lies beside the global maximum). A parabola
+    through three samples is only accurate to O((h_max Theta dt)^4) and a plain grid maximum to
+    O((h_max Theta dt)^2). The keys ``h`` need not be integers (the frequency-response models
+    give ``c`` per angular frequency w: pass h = w / w_min and Theta = w_min). NaN coefficients
+    give NaN for that site.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(amplitude({1: np.array([1.0]), 3: np.array([1.0])}, 0.3)[0])   # cos x + cos 3x
+    2.0
     """
-    T = 2.0 * np.pi / Theta
-    dt = T / samples
+    hs = np.array([float(h) for h in coeffs], dtype=float)
+    C = np.array(np.broadcast_arrays(*[np.asarray(c, dtype=complex) for c in coeffs.values()]))
+    C = C.reshape(len(hs), -1)                                      # (H, N)
+    w = (hs * Theta)[:, None]                                       # (H, 1)
+    dt = 2.0 * np.pi / Theta / samples
     t = np.arange(samples) * dt
-    u = np.abs(evaluate(coeffs, Theta, t))
+    u = np.abs(np.real(C.T @ np.exp(1j * w * t[None, :])))         # (N, M)
     j = np.argmax(u, axis=1)
-    n = np.arange(u.shape[0])
-    y0, y1, y2 = u[n, (j - 1) % samples], u[n, j], u[n, (j + 1) % samples]
-    den = y0 - 2.0 * y1 + y2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        peak = np.where(den < 0, y1 - 0.125 * (y2 - y0) ** 2 / den, y1)
-    return np.maximum(peak, y1)
+    best = u[np.arange(u.shape[0]), j]
+    t0 = t[j]
+    tn = t0.copy()
+    for _ in range(NEWTON_STEPS):
+        ph = C * np.exp(1j * w * tn[None, :])
+        d1 = np.sum(np.real(1j * w * ph), axis=0)
+        d2 = np.sum(np.real(-(w**2) * ph), axis=0)
+        step = np.where(d2 != 0.0, -d1 / np.where(d2 != 0.0, d2, 1.0), 0.0)
+        tn = np.clip(tn + step, t0 - dt, t0 + dt)
+    refined = np.abs(np.sum(np.real(C * np.exp(1j * w * tn[None, :])), axis=0))
+    out: npt.NDArray[np.float64] = np.maximum(best, refined)
+    return out
 
 
 def kinetic_energy(A: np.ndarray, chain: Chain, terms: str = "derived") -> np.ndarray:
