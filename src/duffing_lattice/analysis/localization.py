@@ -11,6 +11,7 @@ any prominence threshold; those are the options of :class:`SolitonRule`.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy.signal import find_peaks
@@ -41,7 +42,7 @@ class SolitonRule:
     subtract_reference: bool = False
     prominence: float = 0.0
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 

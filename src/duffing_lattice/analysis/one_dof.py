@@ -430,7 +430,7 @@ class FrequencyResponse:
         """One dict per steady state (tidy table): Theta, root, branch, a, gamma, u_amplitude,
         stable, residual."""
         rows = []
-        for i, j in zip(*np.nonzero(self.valid)):
+        for i, j in zip(*np.nonzero(self.valid), strict=True):
             rows.append({"Theta": float(self.Theta[i]), "root": int(j), "branch": int(self.branch[i, j]),
                          "a": float(self.a[i, j]), "gamma": float(self.gamma[i, j]),
                          "u_amplitude": float(self.u_amplitude[i, j]), "stable": bool(self.stable[i, j]),
