@@ -91,3 +91,69 @@ def test_module_entry_point_and_exit_code():
     assert p.returncode == 2
     assert p.stderr.strip().startswith("error: N: must be an integer >= 1")
     assert "Traceback" not in p.stderr
+
+
+# --- D8: the summary's centre is Chain.disordered_site ------------------------------------------
+def test_summary_centre_is_the_disordered_site():
+    from duffing_lattice.cli import _summary
+    from duffing_lattice.params import Chain
+    values = np.arange(9, dtype=float) + 1.0
+    uniform = Chain(zeta_eps=0.3, mu=-2.0, K=1.0, N=9)          # uniform non-zero mu: no impurity
+    assert "centre (site 4) 5" in _summary(values, uniform, "x")
+    positive = Chain(zeta_eps=0.3, mu=[0, 0, 0, 0, 0, 0, 3.0, 0, 0], K=1.0)   # a positive impurity
+    assert "centre (site 6) 7" in _summary(values, positive, "x")
+    # localization ratio max/median: 9 / 5
+    assert "max/median 1.8" in _summary(values, uniform, "x")
+
+
+# --- D7: the amplitude models' sample cap is visible --------------------------------------------
+def test_amplitude_samples_cap_is_stated_and_noted():
+    from duffing_lattice.cli import AMPLITUDE_SAMPLES_PER_PERIOD, amplitude_samples
+    assert AMPLITUDE_SAMPLES_PER_PERIOD == (4, 20)
+    assert amplitude_samples(None) == (20, None)
+    assert amplitude_samples(10) == (10, None)
+    used, note = amplitude_samples(1000)
+    assert used == 20 and "1000 -> 20" in note
+    used, note = amplitude_samples(2)
+    assert used == 4 and "2 -> 4" in note
+    import typer.main
+    params = {p.name: p for p in typer.main.get_command(app).commands["simulate"].params}
+    assert "at most 20" in params["samples_per_period"].help
+
+
+def test_amplitude_simulate_prints_the_cap_note(monkeypatch):
+    from duffing_lattice.solvers import run as run_mod
+    seen = {}
+    real = run_mod.simulate
+
+    def spy(chain, model, **kw):
+        seen.update(kw)
+        return real(chain, model, **kw)
+
+    monkeypatch.setattr(run_mod, "simulate", spy)
+    r = run("simulate", "--preset", "paper-softening", "--model", "order2", "--set", "N=5", "--periods", "20",
+            "--samples-per-period", "1000", "--json")
+    assert r.exit_code == 0, r.output
+    assert seen["samples_per_period"] == 20
+    assert "note: --samples-per-period 1000 -> 20" in r.stderr
+    json.loads(r.stdout)                         # the note stays off stdout
+    seen.clear()
+    r = run("simulate", "--preset", "paper-softening", "--model", "order2", "--set", "N=5", "--periods", "20", "--json")
+    assert r.exit_code == 0 and "note" not in r.stderr and seen["samples_per_period"] == 20
+
+
+# --- store and executor errors are one line and exit code 2 --------------------------------------
+@pytest.mark.parametrize("error", ["StoreError", "ExecutorError", "ParameterError"])
+def test_store_and_executor_errors_are_one_line(monkeypatch, error):
+    from duffing_lattice import cli, errors
+    exc = getattr(errors, error)
+    message = "resume mismatch: the store was written by another configuration"
+
+    def boom(*args, **kwargs):
+        raise exc([("x", message)]) if error == "ParameterError" else exc(message)
+
+    monkeypatch.setattr(cli, "load_case", boom)
+    r = run("steady")
+    assert r.exit_code == 2
+    assert message in r.stderr and "Traceback" not in r.output
+    assert len(r.stderr.strip().splitlines()) == 1

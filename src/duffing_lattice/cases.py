@@ -140,6 +140,7 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
     else:
         Th = num("Theta")
         Omega = None if Th is None or omega0 is None else Th * omega0
+    f: Any
     try:
         C_l = tuple(float(c) * w2 for c in C_l_rel)
         C_nl = tuple(float(c) * (beta or 0.0) for c in C_nl_rel)
@@ -175,7 +176,12 @@ def preset(name: str, **overrides: Any) -> Chain:
     Examples
     --------
     >>> chain = preset("paper-hardening")
-    >>> round(chain.K[0], 3), chain.mu[20], chain.chi_l[0]
+    >>> chain.N, chain.sign, chain.disordered_site
+    (41, 1, 20)
+    >>> round(float(chain.K[0]), 3), round(float(chain.mu[20]), 12), round(chain.chi_l[0], 12)
     (1.411, -5.0, 2.5)
+
+    The scaling divides by eps omega0^2 in floating point, so mu(20) is -5 to rounding
+    (-5.000000000000001), not exactly; hence the rounding above.
     """
     return case_to_chain(merge_case(preset_case(name), overrides))

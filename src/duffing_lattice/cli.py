@@ -1,24 +1,41 @@
 """Command line: ``duffing-lattice simulate | steady | ...``.
 
-Invalid input ends with a one-line ``error: ...`` on stderr and exit code 2, never a traceback.
+Invalid input (``ParameterError``), an unusable store (``StoreError``) and an unreachable
+execution back end (``ExecutorError``) end with a one-line ``error: ...`` on stderr and exit
+code 2, never a traceback.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import Annotated, Any, Callable, Optional, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 import typer
 
+from .analysis.localization import localization_ratio
 from .cases import CASE_DEFAULTS, PRESETS, case_to_chain, merge_case, preset_case
 from .config import load_toml, parse_sets
-from .params import ParameterError, close_match
+from .defaults import SAMPLES_PER_PERIOD
+from .errors import ExecutorError, StoreError
+from .params import Chain, ParameterError, close_match
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Standing solitons in damped, disordered Duffing chains under superharmonic resonance.")
+
+#: The amplitude models' history is kept over the whole run (periods x samples x 2N numbers,
+#: 330 MB for the paper's 41 sites at 1000 samples); their envelope varies on the slow time
+#: eps t, which this many samples per forcing period resolve.
+AMPLITUDE_SAMPLES_PER_PERIOD = (4, 20)
+
+#: The errors the CLI reports as one line and exit code 2 (input or environment, not a bug).
+USER_ERRORS = (ParameterError, StoreError, ExecutorError)
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _fail(msg: str) -> None:
@@ -46,38 +63,50 @@ def load_case(preset: str | None, config: Path | None, sets: list[str] | None) -
     return case
 
 
-def _chain(case: dict[str, Any]):
+def _chain(case: dict[str, Any]) -> Chain:
     c = dict(case)
     c.pop("preset", None)
     return case_to_chain(c)
 
 
-def _summary(values: np.ndarray, chain, label: str) -> str:
-    centre = int(np.argmin(chain.mu)) if np.any(chain.mu != 0) else chain.N // 2
-    bulk = float(np.median(values))
-    ratio = float(np.max(values) / bulk) if bulk > 0 else float("nan")
-    return (f"{label}: centre (site {centre}) {values[centre]:.5g}, bulk median {bulk:.5g}, "
-            f"ends {values[0]:.5g} / {values[-1]:.5g}, localization ratio max/median {ratio:.3g}")
+def _summary(values: npt.ArrayLike, chain: Chain, label: str) -> str:
+    """One line per profile: the impurity site (``Chain.disordered_site``), bulk and ends."""
+    v = np.asarray(values, dtype=float)
+    centre = chain.disordered_site
+    bulk = float(np.median(v))
+    return (f"{label}: centre (site {centre}) {v[centre]:.5g}, bulk median {bulk:.5g}, "
+            f"ends {v[0]:.5g} / {v[-1]:.5g}, localization ratio max/median {localization_ratio(v):.3g}")
 
 
-def _amplitude_keys(A: np.ndarray, chain, terms: str = "derived") -> dict[str, Any]:
+def _amplitude_keys(A: npt.NDArray[np.complex128], chain: Chain, terms: str = "derived") -> dict[str, Any]:
     from .equations import reconstruct
     coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
     return {"A_abs": np.abs(A).tolist(), "u_amplitude": reconstruct.amplitude(coeffs, chain.Theta).tolist(),
             "E_c": reconstruct.kinetic_energy(A, chain, terms).tolist()}
 
 
-def _guard(fn):
-    """Turn input errors into exit code 2 with one line."""
-    import functools
+def amplitude_samples(requested: int | None) -> tuple[int, str | None]:
+    """Samples per period for an amplitude model's history, and a note when the request was clamped."""
+    lo, hi = AMPLITUDE_SAMPLES_PER_PERIOD
+    if requested is None:
+        return hi, None
+    used = max(lo, min(int(requested), hi))
+    if used == requested:
+        return used, None
+    return used, (f"note: --samples-per-period {requested} -> {used} for an amplitude model "
+                  f"(its history is stored over the whole run; allowed {lo}..{hi})")
+
+
+def _guard(fn: F) -> F:
+    """Turn input and environment errors into exit code 2 with one line."""
 
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
-        except ParameterError as exc:
+        except USER_ERRORS as exc:
             _fail(str(exc))
-    return wrapper
+    return wrapper  # type: ignore[return-value]
 
 
 PresetOpt = typer.Option(None, "--preset", help=f"named case: {', '.join(PRESETS)}")
@@ -97,9 +126,13 @@ def simulate(
     atol: float = typer.Option(1e-8, "--atol"),
     periods: float = typer.Option(500, "--periods"),
     discard: Optional[float] = typer.Option(None, "--discard", help="lattice: periods discarded (default 200, at most periods/2)"),
-    samples_per_period: int = typer.Option(1000, "--samples-per-period"),
+    samples_per_period: Optional[int] = typer.Option(
+        None, "--samples-per-period",
+        help=f"stored samples per forcing period: lattice, in the retained window (default {SAMPLES_PER_PERIOD}); "
+             f"amplitude models, over the whole run, default and at most {AMPLITUDE_SAMPLES_PER_PERIOD[1]} "
+             f"(at least {AMPLITUDE_SAMPLES_PER_PERIOD[0]}; a note says when a request is clamped)"),
     terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/simulate.zarr"),
+    out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/simulate.zarr")] = None,
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Integrate one model of one case from rest (the paper's protocol by default)."""
@@ -110,19 +143,26 @@ def simulate(
     chain = _chain(case)
     if discard is None:
         discard = min(200.0, periods / 2) if isinstance(periods, (int, float)) and periods > 0 else 0.0
+    if model == "lattice":
+        spp = SAMPLES_PER_PERIOD if samples_per_period is None else samples_per_period
+    else:
+        spp, note = amplitude_samples(samples_per_period)
+        if note:
+            typer.echo(note, err=True)
     res = run_simulate(chain, model, method=method, rtol=rtol, atol=atol, periods=periods,
-                       discard=discard if model == "lattice" else 0.0,
-                       samples_per_period=samples_per_period if model == "lattice" else max(4, min(samples_per_period, 20)),
-                       terms=terms)
+                       discard=discard if model == "lattice" else 0.0, samples_per_period=spp, terms=terms)
     payload: dict[str, Any] = {"model": model, "status": res.status, "nfev": res.nfev, "wall_s": res.wall_s,
                                "t_end": res.t_end}
     if model == "lattice":
-        payload.update(max_abs_u=res.max_abs_u.tolist(),
+        payload.update(max_abs_u=np.asarray(res.max_abs_u).tolist(),
                        harmonic_Theta_abs=np.abs(res.harmonics[1]).tolist(),
                        harmonic_3Theta_abs=np.abs(res.harmonics[3]).tolist(),
                        periodicity_residual=res.periodicity_residual)
     else:
-        A = res.A[-1]
+        A_hist = res.A
+        if A_hist is None:
+            raise ParameterError([("--model", f"{model} returned no amplitude history")])
+        A = A_hist[-1]
         payload.update(_amplitude_keys(A, chain, terms))
     if out is not None:
         from .store import result_dataset, write_zarr
@@ -130,8 +170,8 @@ def simulate(
             ds = result_dataset(res, {"case": case, "model": model})
         else:
             from .solvers.run import SteadyState
-            k = _amplitude_keys(res.A[-1], chain, terms)
-            ss = SteadyState(model=model, chain=chain, status=res.status, message=res.message, A=res.A[-1],
+            k = _amplitude_keys(A, chain, terms)
+            ss = SteadyState(model=model, chain=chain, status=res.status, message=res.message, A=A,
                              t_end=res.t_end, nfev=res.nfev, n_steps=res.n_steps, wall_s=res.wall_s,
                              settings=res.settings, u_amplitude=np.array(k["u_amplitude"]), E_c=np.array(k["E_c"]))
             ds = result_dataset(ss, {"case": case, "model": model})
@@ -153,7 +193,7 @@ def steady(
     rtol: float = typer.Option(1e-6, "--rtol"),
     atol: float = typer.Option(1e-8, "--atol"),
     terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/steady.zarr"),
+    out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/steady.zarr")] = None,
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Integrate an amplitude equation to the paper's steady-state criterion."""
@@ -169,7 +209,7 @@ def steady(
     _report(payload, chain, as_json)
 
 
-def _report(payload: dict[str, Any], chain, as_json: bool) -> None:
+def _report(payload: dict[str, Any], chain: Chain, as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(payload))
         return
@@ -188,7 +228,7 @@ def _report(payload: dict[str, Any], chain, as_json: bool) -> None:
 
 @app.command()
 @_guard
-def demo(out: Path = typer.Option(Path("results"), "--out", help="folder for the result stores")) -> None:
+def demo(out: Annotated[Path, typer.Option("--out", help="folder for the result stores")] = Path("results")) -> None:
     """Both paper presets: lattice from rest (paper protocol) and the order-1 / order-2 steady states."""
     from .solvers.run import simulate as run_simulate, steady_state
     from .store import result_dataset, write_zarr
@@ -201,7 +241,7 @@ def demo(out: Path = typer.Option(Path("results"), "--out", help="folder for the
         written.append(write_zarr(result_dataset(lat, {"case": case, "model": "lattice"}),
                                   out / f"{name}-lattice.zarr"))
         typer.echo(f"lattice ({lat.status}, {lat.wall_s:.1f} s)")
-        typer.echo("  " + _summary(lat.max_abs_u, chain, "max|u_n|"))
+        typer.echo("  " + _summary(np.asarray(lat.max_abs_u), chain, "max|u_n|"))
         typer.echo("  " + _summary(np.abs(lat.harmonics[3]) / 2, chain, "|u_n at 3 Theta|/2"))
         for model in ("order1", "order2"):
             ss = steady_state(chain, model)
@@ -219,7 +259,7 @@ def derive(
     order: int = typer.Option(2, "--order", help="1 or 2"),
     check: bool = typer.Option(True, "--check/--no-check", help="compare with the hand-coded equations"),
     alpha: int = typer.Option(2, "--alpha", help="coupling order of the symbolic chain"),
-    latex: Optional[Path] = typer.Option(None, "--latex", help="write the derived terms as LaTeX"),
+    latex: Annotated[Optional[Path], typer.Option("--latex", help="write the derived terms as LaTeX")] = None,
     write: bool = typer.Option(False, "--write", help="regenerate equations/derived.py"),
 ) -> None:
     """Multiple-scales derivation (SymPy): verdict table against the paper's printed terms."""
@@ -240,11 +280,11 @@ def derive(
         typer.echo(f"\n{len(rows)} terms checked, {n_diff} differ from the paper")
     if latex is not None:
         import sympy as sp
-        from .store import write_text_atomic
+        from .atomic import write_text
         d = en.derivation(alpha)
         parts = [f"% duffing-lattice derive, alpha = {alpha}", "\\begin{align*}",
                  f"G_1 &= {sp.latex(d.G1_bond)} \\\\", f"G_2 &= {sp.latex(d.G2_bond)}", "\\end{align*}"]
-        typer.echo(f"LaTeX: {write_text_atomic(latex, chr(10).join(parts) + chr(10))}")
+        typer.echo(f"LaTeX: {write_text(latex, chr(10).join(parts) + chr(10))}")
 
 
 def _study_overrides(config: Path | None, sets: list[str] | None) -> dict[str, Any]:
@@ -253,7 +293,7 @@ def _study_overrides(config: Path | None, sets: list[str] | None) -> dict[str, A
     return cfg
 
 
-def _executor(executor: str, workers: int | None, scheduler: str | None, dask_local: int | None):
+def _executor(executor: str, workers: int | None, scheduler: str | None, dask_local: int | None) -> Any:
     from .execution import make_executor
     if executor == "dask" or scheduler or dask_local:
         return make_executor("dask", workers=workers, scheduler=scheduler, local_workers=dask_local)
@@ -261,7 +301,7 @@ def _executor(executor: str, workers: int | None, scheduler: str | None, dask_lo
 
 
 def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Path, resume: bool,
-                  executor, quiet: bool) -> dict[str, Any]:
+                  executor: Any, quiet: bool) -> dict[str, Any]:
     """Run a study with a progress bar, then its figures and tables from the stored data."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -277,14 +317,14 @@ def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Pat
                       TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
                       TimeRemainingColumn(), transient=False) as bar:
             tid = bar.add_task(name, total=None, rate="")
-            t0 = [None, 0]
+            first: dict[str, float] = {}   # time and count of the first report (a resumed run starts > 0)
 
-            def progress(done, total):
+            def progress(done: int, total: int | None) -> None:
                 import time as _t
-                if t0[0] is None:
-                    t0[0], t0[1] = _t.perf_counter(), done
-                el = _t.perf_counter() - t0[0]
-                rate = f"{(done - t0[1]) / el:.2f} tasks/s" if el > 0 and done > t0[1] else ""
+                if not first:
+                    first.update(t=_t.perf_counter(), done=done)
+                el = _t.perf_counter() - first["t"]
+                rate = f"{(done - first['done']) / el:.2f} tasks/s" if el > 0 and done > first["done"] else ""
                 bar.update(tid, completed=done, total=total, rate=rate)
 
             run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume, progress=progress)
@@ -311,10 +351,10 @@ DaskLocalOpt = typer.Option(None, "--dask-local", help="dask: start a LocalClust
 def study(
     name: str = typer.Argument(..., help="one-dof, validation, disorder-sweep, time-evolution, disorder-toggle, "
                                          "saturation, nonlinear-coupling, robustness"),
-    config: Optional[Path] = typer.Option(None, "--config", help="TOML file of study settings"),
-    set_: Optional[list[str]] = typer.Option(None, "--set", help="override a setting, key=value (TOML literal)"),
+    config: Annotated[Optional[Path], typer.Option("--config", help="TOML file of study settings")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="override a setting, key=value (TOML literal)")] = None,
     quick: bool = typer.Option(False, "--quick", help="the coarse version used by reproduce --quick"),
-    out: Path = typer.Option(Path("results"), "--out"),
+    out: Annotated[Path, typer.Option("--out")] = Path("results"),
     resume: bool = typer.Option(False, "--resume", help="continue an interrupted run"),
     executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
     scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
@@ -331,7 +371,7 @@ def study(
 @_guard
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="coarse grids, few samples (minutes)"),
-    out: Path = typer.Option(Path("results"), "--out"),
+    out: Annotated[Path, typer.Option("--out")] = Path("results"),
     resume: bool = typer.Option(False, "--resume"),
     executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
     scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
@@ -370,7 +410,7 @@ def continue_(
     method: str = typer.Option("arclength", "--method", help="arclength or natural"),
     max_points: int = typer.Option(2000, "--max-points"),
     terms: str = typer.Option("derived", "--terms"),
-    out: Optional[Path] = typer.Option(None, "--out", help="write DIR/continue.zarr"),
+    out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/continue.zarr")] = None,
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Trace a branch of steady states (stable and unstable) with folds and Hopf points."""
@@ -414,7 +454,7 @@ def presets() -> None:
 def main() -> None:
     try:
         app()
-    except ParameterError as exc:  # raised outside a command body
+    except USER_ERRORS as exc:  # raised outside a command body
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
 
