@@ -1,64 +1,99 @@
 """Figures of the paper, drawn from stored Datasets only (never from in-memory results).
 
-Colour convention of the paper: viridis for hardening, plasma for softening. Every figure is
-written as PNG and PDF through a temporary name and a rename.
+Colour convention of the paper: viridis for hardening, plasma for softening (:data:`CMAPS`, the
+one table of it). Every figure is written as PNG and PDF through ``duffing_lattice.atomic``.
+
+Figures are ``matplotlib.figure.Figure`` objects made without pyplot: they belong to no GUI
+backend and need no display, so importing this module selects no backend and changes no global
+matplotlib state. ``savefig`` renders with the file format's own canvas (Agg for PNG).
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
+import json
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, TypeVar
 
-import matplotlib
+import numpy as np
+import numpy.typing as npt
+import xarray as xr
+from matplotlib import colormaps
+from matplotlib.axes import Axes
+from matplotlib.colors import Colormap
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
+from .atomic import atomic_output
+from .errors import StoreError
+from .params import close_match
+from .status import Status
 
+#: The paper's colour maps: viridis for hardening, plasma for softening.
 CMAPS = {"hardening": "viridis", "softening": "plasma"}
 
+FigureFn = Callable[[xr.Dataset, Path], list[Path]]
+F = TypeVar("F", bound=FigureFn)
 
-def cmap(regime: str):
-    return plt.get_cmap(CMAPS.get(str(regime), "viridis"))
+
+_SIGN_REGIME = {1: "hardening", -1: "softening"}
 
 
-def colour(regime: str, x: float = 0.35):
+def cmap(regime: Any) -> Colormap:
+    """The colour map of a regime ("hardening", "softening", or the sign +1 / -1); viridis otherwise."""
+    if isinstance(regime, (int, np.integer)) and not isinstance(regime, bool):
+        regime = _SIGN_REGIME.get(int(regime), "")
+    return colormaps[CMAPS.get(str(regime), "viridis")]
+
+
+def colour(regime: Any, x: float = 0.35) -> tuple[float, float, float, float]:
     return cmap(regime)(x)
 
 
-def save(fig, out: Path, stem: str) -> list[Path]:
-    """PNG (150 dpi) and PDF, each written to a temporary file and renamed."""
-    out.mkdir(parents=True, exist_ok=True)
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    """A pyplot-free ``Figure`` and its axes (``Figure.subplots`` keywords: squeeze, sharex, gridspec_kw)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def save(fig: Figure, out: Path, stem: str) -> list[Path]:
+    """PNG (150 dpi) and PDF, each written atomically (``duffing_lattice.atomic``)."""
     paths = []
     for ext in ("png", "pdf"):
-        final = out / f"{stem}.{ext}"
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{stem}.", suffix=f".{ext}")
-        os.close(fd)
-        fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext)
-        os.replace(tmp, final)
+        final = Path(out) / f"{stem}.{ext}"
+        with atomic_output(final, suffix=f".{ext}") as tmp:
+            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext)
         paths.append(final)
-    plt.close(fig)
     return paths
 
 
-FIGURES: dict[str, Callable[[xr.Dataset, Path], list[Path]]] = {}
+FIGURES: dict[str, FigureFn] = {}
 
 
-def figure(name: str):
-    def deco(fn):
+def figure(name: str) -> Callable[[F], F]:
+    """Register the figures of the study ``name`` (the decorator fills :data:`FIGURES`)."""
+    def deco(fn: F) -> F:
         FIGURES[name] = fn
         return fn
     return deco
 
 
 def figures(ds: xr.Dataset, out: Path) -> list[Path]:
-    """All figures of a stored study Dataset (dispatch on its ``study`` attribute)."""
-    name = ds.attrs.get("study")
+    """All figures of a stored study Dataset (dispatch on its ``study`` attribute).
+
+    Raises ``StoreError`` when the Dataset names no study or one without figures.
+    """
+    name = str(ds.attrs.get("study", ""))
     fn = FIGURES.get(name)
-    return fn(ds, Path(out)) if fn else []
+    if fn is None:
+        raise StoreError(f"no figures for study {name!r}: the Dataset's 'study' attribute must be one of "
+                         f"{sorted(FIGURES)}" + close_match(name, FIGURES))
+    return fn(ds, Path(out))
+
+
+def _status_label(code: Any) -> str:
+    try:
+        return Status.parse(int(code)).label
+    except ValueError:
+        return f"status {code}"
 
 
 # --- robustness --------------------------------------------------------------------------------
@@ -70,7 +105,7 @@ def robustness(ds: xr.Dataset, out: Path) -> list[Path]:
         for regime in ds.regime.values:
             sub = ds.sel(terms=terms, regime=regime)
             nd = sub.sizes["delta"]
-            fig, axes = plt.subplots(2, nd, figsize=(3.2 * nd, 5.6), sharex=True, squeeze=False)
+            fig, axes = subplots(2, nd, figsize=(3.2 * nd, 5.6), sharex=True, squeeze=False)
             cm = cmap(regime)
             for j, d in enumerate(sub.delta.values):
                 s = sub.sel(delta=d)
@@ -98,12 +133,13 @@ def robustness(ds: xr.Dataset, out: Path) -> list[Path]:
     return paths
 
 
-def _gray_nonconverged(ax, x, status, label=True):
+def _gray_nonconverged(ax: Axes, x: npt.ArrayLike, status: npt.ArrayLike, label: bool = True) -> None:
     """Shade the points that did not meet the steady-state criterion (the paper's gray region)."""
-    bad = np.asarray(status) != 0
+    bad = np.asarray(status) != int(Status.CONVERGED)
     if not np.any(bad):
         return
-    dx = np.diff(x).mean() / 2 if len(x) > 1 else 0.5
+    x = np.asarray(x, dtype=float)
+    dx = float(np.diff(x).mean()) / 2 if x.size > 1 else 0.5
     first = True
     for xi in np.asarray(x)[bad]:
         ax.axvspan(xi - dx, xi + dx, color="0.8", alpha=0.6, lw=0,
@@ -116,10 +152,10 @@ def _gray_nonconverged(ax, x, status, label=True):
 def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
     paths = []
     for pol in ds.polarity.values:
-        fig, axes = plt.subplots(2, ds.sizes["regime"] * 2, figsize=(4.2 * ds.sizes["regime"] * 2, 6.4), squeeze=False)
+        fig, axes = subplots(2, ds.sizes["regime"] * 2, figsize=(4.2 * ds.sizes["regime"] * 2, 6.4), squeeze=False)
         for ir, reg in enumerate(ds.regime.values):
             cm = cmap(reg)
-            for jp, (panel, xname, xlabel) in enumerate((("disorder", "disorder", "f(20) / ω0²"),
+            for jp, (panel, _xname, xlabel) in enumerate((("disorder", "disorder", "f(20) / ω0²"),
                                                           ("Theta", "Theta", "Θ = Ω / ω0"))):
                 col = 2 * ir + jp
                 sub = ds.sel(regime=reg, polarity=pol)
@@ -151,16 +187,15 @@ def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
 # --- time evolution ------------------------------------------------------------------------------
 @figure("time-evolution")
 def time_evolution(ds: xr.Dataset, out: Path) -> list[Path]:
-    from .studies.base import STATUS_NAMES
     nT = ds.sizes["Theta"]
-    fig, axes = plt.subplots(nT, 2, figsize=(10, 3.0 * nT), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    fig, axes = subplots(nT, 2, figsize=(10, 3.0 * nT), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
     cm = cmap(json_regime(ds))
     for i, Th in enumerate(ds.Theta.values):
         s = ds.sel(Theta=Th)
         ax = axes[i, 0]
         im = ax.pcolormesh(ds.time.values, ds.site.values, s.A_abs.values.T, cmap=cm, shading="nearest")
         fig.colorbar(im, ax=ax, label="|A_n(t)|")
-        label = STATUS_NAMES.get(int(s.status), "?")
+        label = _status_label(s.status)
         ax.set_title(f"Θ = {Th:g}: {label}", fontsize=9)
         ax.set_ylabel("site n")
         ax.set_xlabel("t (dimensionless)")
@@ -176,9 +211,8 @@ def time_evolution(ds: xr.Dataset, out: Path) -> list[Path]:
 
 
 def json_regime(ds: xr.Dataset) -> str:
-    import json
     try:
-        return json.loads(ds.attrs.get("config", "{}")).get("regime", "softening")
+        return str(json.loads(ds.attrs.get("config", "{}")).get("regime", "softening"))
     except ValueError:
         return "softening"
 
@@ -189,13 +223,13 @@ def saturation(ds: xr.Dataset, out: Path) -> list[Path]:
     paths = []
     for reg in ds.regime.values:
         nC = ds.sizes["C_l1"]
-        fig, axes = plt.subplots(1, nC, figsize=(4.4 * nC, 3.8), squeeze=False)
+        fig, axes = subplots(1, nC, figsize=(4.4 * nC, 3.8), squeeze=False)
         s = ds.sel(regime=reg)
         Th = s.Theta.values
         for j, C in enumerate(ds.C_l1.values):
             ax = axes[0, j]
             z = s.log10_E_c.sel(C_l1=C).values
-            z = np.where(s.status.sel(C_l1=C).values == 0, z, np.nan)  # non-converged left blank
+            z = np.where(s.status.sel(C_l1=C).values == int(Status.CONVERGED), z, np.nan)  # non-converged left blank
             im = ax.pcolormesh(Th, ds.N.values, z, cmap=cmap(reg), shading="nearest")
             fig.colorbar(im, ax=ax, label="log10 E_c (disordered site)")
             ax.set_xlabel("Θ = Ω / ω0")
@@ -211,7 +245,7 @@ def saturation(ds: xr.Dataset, out: Path) -> list[Path]:
 @figure("one-dof")
 def one_dof(ds: xr.Dataset, out: Path) -> list[Path]:
     nr = ds.sizes["regime"]
-    fig, axes = plt.subplots(nr, 3, figsize=(13, 3.6 * nr), squeeze=False)
+    fig, axes = subplots(nr, 3, figsize=(13, 3.6 * nr), squeeze=False)
     for i, reg in enumerate(ds.regime.values):
         s = ds.sel(regime=reg)
         cm = cmap(reg)
@@ -244,7 +278,7 @@ def validation(ds: xr.Dataset, out: Path) -> list[Path]:
     site = ds.site.values
     for reg in ds.regime.values:
         nF = ds.sizes["F"]
-        fig, axes = plt.subplots(1, nF, figsize=(4.2 * nF, 3.6), squeeze=False)
+        fig, axes = subplots(1, nF, figsize=(4.2 * nF, 3.6), squeeze=False)
         cm = cmap(reg)
         for j, F in enumerate(ds.F.values):
             s = ds.sel(regime=reg, F=F)
@@ -259,7 +293,7 @@ def validation(ds: xr.Dataset, out: Path) -> list[Path]:
         fig.tight_layout()
         paths += save(fig, out, f"validation-{reg}")
     # Appendix: the order-2 solution continued in Theta, lattice points from rest.
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = subplots(figsize=(6.5, 4))
     z = ds.surface_order2_u.values
     im = ax.pcolormesh(ds.surface_Theta.values, site, z.T, cmap="viridis", shading="nearest")
     fig.colorbar(im, ax=ax, label="u amplitude (order 2, continuation)")
@@ -279,10 +313,9 @@ def validation(ds: xr.Dataset, out: Path) -> list[Path]:
 # --- disorder toggle -----------------------------------------------------------------------------
 @figure("disorder-toggle")
 def disorder_toggle(ds: xr.Dataset, out: Path) -> list[Path]:
-    import json
     cfg = json.loads(ds.attrs.get("config", "{}"))
     nr = ds.sizes["regime"]
-    fig, axes = plt.subplots(2, nr, figsize=(6 * nr, 6.5), squeeze=False, gridspec_kw={"height_ratios": [2, 1]})
+    fig, axes = subplots(2, nr, figsize=(6 * nr, 6.5), squeeze=False, gridspec_kw={"height_ratios": [2, 1]})
     for j, reg in enumerate(ds.regime.values):
         s = ds.sel(regime=reg)
         ax = axes[0, j]
@@ -309,11 +342,11 @@ def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
     for reg in ds.regime.values:
         s = ds.sel(regime=reg)
         nC = ds.sizes["C_nl1"]
-        fig, axes = plt.subplots(1, nC + 1, figsize=(4 * (nC + 1), 3.6), squeeze=False)
+        fig, axes = subplots(1, nC + 1, figsize=(4 * (nC + 1), 3.6), squeeze=False)
         Th = s.Theta.values
         for j, C in enumerate(ds.C_nl1.values):
             ax = axes[0, j]
-            z = np.where(s.status.sel(C_nl1=C).values[:, None] == 0, s.u_amplitude.sel(C_nl1=C).values, np.nan)
+            z = np.where(s.status.sel(C_nl1=C).values[:, None] == int(Status.CONVERGED), s.u_amplitude.sel(C_nl1=C).values, np.nan)
             im = ax.pcolormesh(Th, ds.site.values, z.T, cmap=cmap(reg), shading="nearest")
             fig.colorbar(im, ax=ax, label="u amplitude")
             ax.set_title(f"C_nl(1) = {C:g} β", fontsize=9)
@@ -344,13 +377,13 @@ def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
         from .store import open_zarr
         sweep = open_zarr(p)
     cases = [str(c) for c in ds.case.values]
-    groups = {}
+    groups: dict[str, list[str]] = {}
     for c in cases:
         key = "one-dof" if c.startswith("one-dof") else c.split("-")[1]
         groups.setdefault(key, []).append(c)
-    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4), squeeze=False)
+    fig, axes = subplots(1, len(groups), figsize=(5.5 * len(groups), 4), squeeze=False)
     marks = {0: ("o", "fold"), 1: ("*", "Hopf"), 2: ("d", "branch point")}
-    for ax, (key, cs) in zip(axes[0], groups.items()):
+    for ax, (key, cs) in zip(axes[0], groups.items(), strict=True):
         cm = cmap("softening" if key == "softening" else "hardening")
         for k, c in enumerate(cs):
             s = ds.sel(case=c)
@@ -362,7 +395,9 @@ def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
                 if kind < 0:
                     continue
                 x = s.special_Theta.values[j]
-                y = np.interp(x, *zip(*sorted(zip(th[np.isfinite(th)], a[np.isfinite(th)])))) if np.any(np.isfinite(th)) else np.nan
+                ok = np.isfinite(th)
+                order = np.lexsort((a[ok], th[ok]))   # by Theta, ties by amplitude
+                y = np.interp(x, th[ok][order], a[ok][order]) if np.any(ok) else np.nan
                 ax.plot([x], [y], marks[kind][0], color="k", ms=6, mfc="none")
         if sweep is not None and key in [str(r) for r in sweep.regime.values] and "negative" in [str(x) for x in sweep.polarity.values]:
             sw = sweep.sel(regime=key, polarity="negative")
@@ -370,7 +405,7 @@ def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
             for d, mk in (("up", "^"), ("down", "v")):
                 ax.plot(sw.Theta.values, sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site], mk, color="0.3",
                         ms=4, mfc="none", label=f"time domain, sweep {d}")
-        for kind, (m, lab) in marks.items():
+        for m, lab in marks.values():
             ax.plot([], [], m, color="k", mfc="none", label=lab)
         ax.set_xlabel("Θ = Ω / ω0")
         ax.set_ylabel("u amplitude at the disordered site")

@@ -1,18 +1,23 @@
-"""Tables and the report (Markdown and HTML) built from stored study Datasets."""
+"""Tables and the report (Markdown and HTML) built from stored study Datasets.
+
+Every file is written through ``duffing_lattice.atomic`` (temporary name, rename, umask mode).
+"""
 
 from __future__ import annotations
 
 import html
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from .store import write_text_atomic
+from .atomic import write_text as write_text_atomic
+from .status import Status
 
 
-def acceptance_table(ds: xr.Dataset, rule: str = "literal") -> list[dict]:
+def acceptance_table(ds: xr.Dataset, rule: str = "literal") -> list[dict[str, Any]]:
     """Rows of Table "tab:acceptance_rates": delta, regime, terms, rate and its 95 % interval."""
     rows = []
     for terms in ds.terms.values:
@@ -82,19 +87,26 @@ def write_tables(ds: xr.Dataset, out: Path) -> list[Path]:
     return paths
 
 
+def _status_label(code: int) -> str:
+    try:
+        return Status.parse(code).label
+    except ValueError:
+        return str(code)
+
+
 def status_counts(ds: xr.Dataset) -> dict[str, int]:
-    from .studies.base import STATUS_NAMES
+    """How many samples ended with each status, over every ``*status`` flag variable."""
     counts: dict[str, int] = {}
     for name, var in ds.data_vars.items():
-        if name.endswith("status") and var.attrs.get("flag_meanings"):
+        if str(name).endswith("status") and var.attrs.get("flag_meanings"):
             vals, n = np.unique(var.values, return_counts=True)
-            for v, c in zip(vals, n):
-                key = STATUS_NAMES.get(int(v), str(v))
+            for v, c in zip(vals, n, strict=True):
+                key = _status_label(int(v))
                 counts[key] = counts.get(key, 0) + int(c)
     return counts
 
 
-def write_report(entries: list[dict], out: Path, title: str = "duffing-lattice: reproduction of the paper") -> list[Path]:
+def write_report(entries: list[dict[str, Any]], out: Path, title: str = "duffing-lattice: reproduction of the paper") -> list[Path]:
     """``report.md`` and ``report.html``: per study its figures with captions, tables, run time,
     sample statuses and provenance. ``entries``: dicts with name, title, caption, figures (paths),
     tables (paths), wall_s, statuses, attrs."""
