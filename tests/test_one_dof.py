@@ -107,7 +107,7 @@ def test_roots_make_order2_equation_stationary(name, F, lo, hi):
     grid = np.concatenate([np.linspace(lo, hi, 41), [0.34140, 0.34145, 0.3415, 0.322]])
     fr = od.frequency_response(base, grid)
     checked = 0
-    for i, j in zip(*np.nonzero(fr.valid)):
+    for i, j in zip(*np.nonzero(fr.valid), strict=True):
         chain = base.replace(Theta=float(fr.Theta[i]))
         a, g = fr.a[i, j], fr.gamma[i, j]
         A = np.array([0.5 * a * np.exp(-1j * g)])

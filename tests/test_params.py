@@ -1,6 +1,8 @@
 """Parameters: the paper's scaling, presets, validation, round trips."""
 
+import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -29,7 +31,7 @@ def test_softening_preset(softening):
 
 
 def test_chain_is_immutable(hardening):
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         hardening.eps = 0.1
     with pytest.raises(ValueError):
         hardening.mu[0] = 1.0
@@ -129,3 +131,68 @@ def test_set_values_are_toml_literals_not_code():
         parse_value("__import__('os').getcwd()")
     with pytest.raises(ParameterError, match="expected key=value"):
         parse_sets(["N"])
+
+
+# --- value semantics, one set of field checks ----------------------------------------------------
+def test_chains_compare_and_hash_by_value(hardening):
+    same = dl.preset("paper-hardening")
+    assert same is not hardening and same == hardening and hash(same) == hash(hardening)
+    assert len({hardening, same, pickle.loads(pickle.dumps(hardening))}) == 1
+    # every field takes part, arrays compared exactly
+    for change in (dict(Theta=0.3360000001), dict(sign=-1), dict(boundary="free"), dict(eps=0.02),
+                   dict(chi_l=(2.5, 2.5 / 4, 2.5 / 9 + 1e-15)), dict(chi_nl=(0.0, 0.0, 1e-12))):
+        assert hardening.replace(**change) != hardening, change
+    mu = np.array(hardening.mu)
+    mu[3] += 1e-13
+    assert hardening.replace(mu=mu) != hardening
+    assert hardening != "paper-hardening"
+    # padding and broadcasting give equal chains: equality is of the validated values
+    a = dl.Chain(zeta_eps=0.3, mu=[0.0, -1.0, 0.0], K=1.0, chi_l=(1.0,))
+    b = dl.Chain(zeta_eps=[0.3] * 3, mu=(0, -1, 0), K=np.ones(3), chi_l=[1.0], chi_nl=[0.0], N=3)
+    assert a == b and hash(a) == hash(b)
+
+
+def test_physical_parameters_compare_by_value():
+    p = case_to_physical(merge_case(preset_case("paper-hardening"), {}))
+    q = case_to_physical(merge_case(preset_case("paper-hardening"), {}))
+    assert p == q and hash(p) == hash(q) and p != dataclasses.replace(q, Omega=q.Omega * 1.001)
+
+
+def test_N_is_inferred_or_given_no_sentinel():
+    assert dl.Chain(zeta_eps=0.3, mu=0.0, K=1.0).N == 1
+    assert dl.Chain(zeta_eps=0.3, mu=[0.0] * 5, K=1.0).N == 5
+    assert dl.Chain(zeta_eps=0.3, mu=0.0, K=1.0, N=7).mu.shape == (7,)
+    with pytest.raises(ParameterError, match="N: must be an integer >= 1, got -1"):
+        dl.Chain(zeta_eps=0.3, mu=0.0, K=1.0, N=-1)
+
+
+@pytest.mark.parametrize("field, chain_kw, phys_kw", [
+    ("eps", dict(eps=2.0), dict(eps=2.0)), ("sign", dict(sign=0), dict(sign=0)),
+    ("boundary", dict(boundary="fixd"), dict(boundary="fixd")), ("N", dict(N=0), dict(N=0)),
+])
+def test_chain_and_physical_share_the_field_checks(field, chain_kw, phys_kw):
+    base = dict(N=5, omega0=100.0, zeta=0.01, beta=1e9, sign=1, eps=0.01, C_l=(1.0,), C_nl=(), f=0.0,
+                F=1.0, Omega=33.0)
+    with pytest.raises(ParameterError) as e1:
+        dl.Chain(**{**dict(zeta_eps=0.3, mu=0.0, K=1.0, N=5), **chain_kw})
+    with pytest.raises(ParameterError) as e2:
+        dl.PhysicalParameters(**{**base, **phys_kw})
+    m1 = dict(e1.value.problems)[field]
+    m2 = dict(e2.value.problems)[field]
+    assert m1 == m2
+
+
+def test_theta_singularity_check_and_its_tolerance():
+    from duffing_lattice.params import SINGULAR_THETAS, THETA_SINGULARITY_TOL, check_amplitude_Theta
+    assert SINGULAR_THETAS == (1.0, 3.0) and THETA_SINGULARITY_TOL == 1e-9
+    for Th in (1.0, 3.0, 1.0 + 0.9e-9, 3.0 - 0.9e-9):
+        with pytest.raises(ParameterError, match="is a singularity"):
+            check_amplitude_Theta(Th)
+    for Th in (1.0 + 1.1e-9, 0.336, 2.9):
+        check_amplitude_Theta(Th)
+    for bad in (0.0, -0.3, float("nan"), True):
+        with pytest.raises(ParameterError, match="Theta: must be a finite number > 0"):
+            check_amplitude_Theta(bad)
+    # the Chain method is the same check
+    with pytest.raises(ParameterError, match="is a singularity"):
+        dl.preset("paper-hardening", Theta=3.0).check_amplitude_frequency()

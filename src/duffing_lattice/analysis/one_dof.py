@@ -46,6 +46,7 @@ import numpy.typing as npt
 from numpy.polynomial import Polynomial
 from scipy.optimize import brentq
 
+from ..cases import preset
 from ..defaults import ATOL, DISCARD, PERIODS, RTOL, SAMPLES_PER_PERIOD
 from ..equations.amplitude import AmplitudeEquation
 from ..equations.reconstruct import Pi_1, Pi_2, Real, amplitude
@@ -315,7 +316,6 @@ def _real_positive_roots(pc: _Pieces) -> FloatArray:
 def _one_dof_chain(chain_or_params: Any) -> Chain:
     """A validated 1-DOF chain (N = 1, mu = 0) from a Chain, PhysicalParameters or preset name."""
     if isinstance(chain_or_params, str):
-        from ..cases import preset
         chain = preset(chain_or_params)
     elif isinstance(chain_or_params, PhysicalParameters):
         chain = chain_or_params.to_chain()
