@@ -51,4 +51,4 @@ def test_ensemble_dataset_and_batch_independence():
     assert ds.A_abs.dims == ("sample", "site") and ds.sizes["sample"] == 6
     one = dl.ensemble(chains[2:3], "order2")
     np.testing.assert_array_equal(ds.A_abs.values[2], one.A_abs.values[0])  # bitwise, whatever the batch
-    assert set(ds.status.values) == {"converged"}
+    assert set(ds.status.values) == {dl.Status.CONVERGED}

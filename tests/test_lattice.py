@@ -8,6 +8,7 @@ from duffing_lattice.cases import case_to_physical, merge_case, preset_case
 from duffing_lattice.equations.coupling import delta
 from duffing_lattice.equations.lattice import DimensionalLattice, Lattice
 from duffing_lattice.solvers.reference import WindowStats, integrate
+from duffing_lattice.status import Status
 
 from conftest import random_chain
 
@@ -80,7 +81,7 @@ def test_undamped_unforced_energy_is_conserved(boundary, rng):
             Energy.drift = max(Energy.drift, abs(eq.energy(sol(t_new)) - E0) / E0)
 
     out = integrate(eq.rhs, 0.0, y0, 200.0, method="DOP853", rtol=1e-11, atol=1e-12, observers=[Energy()])
-    assert out.reason == "t_end"
+    assert out.status == Status.COMPLETED
     assert Energy.drift < 1e-8
     # The test can fail: damping breaks it by far more.
     damped = Lattice(c.replace(zeta_eps=0.3))
@@ -107,7 +108,7 @@ def test_linear_chain_matches_complex_linear_system():
     stats = WindowStats(N, (periods - keep) * T, T / spp, keep * spp, Omega, harmonics=(1,))
     eq = DimensionalLattice(p)
     out = integrate(eq.rhs, 0.0, np.zeros(2 * N), periods * T, rtol=1e-10, atol=1e-16, observers=[stats])
-    assert out.reason == "t_end"
+    assert out.status == Status.COMPLETED
     np.testing.assert_allclose(stats.harmonic(1), U, rtol=1e-6)
     # A sampled maximum lies below the true one by at most ~(pi/spp)^2/2 = 4.9e-6.
     np.testing.assert_allclose(stats.max_abs, np.abs(U), rtol=6e-6)

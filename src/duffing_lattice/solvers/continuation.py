@@ -20,8 +20,10 @@ or ``eps``) without time stepping. Two interchangeable methods share one interfa
 
 J is the analytic banded Jacobian of :mod:`duffing_lattice.solvers.newton`; F_p is a central
 finite difference (two evaluations of G on chains rebuilt with ``Chain.replace``). The step ds
-adapts: it grows by 1.5 after a corrector that converged in <= 3 iterations, shrinks by 0.7 after
-a slow one (>= 6) and halves after a failure, between ``ds_min`` and ``ds_max``.
+adapts (fields of :class:`ContinuationOptions`): it grows by ``grow`` = 1.5 after a corrector that
+converged in <= ``fast_corrector`` = 3 iterations, shrinks by ``shrink`` = 0.7 after a slow one
+(>= ``slow_corrector`` = 6) and by ``fail_shrink`` = 0.5 after a failure, between ``ds_min`` and
+``ds_max``.
 
 Linear stability of each point is read from the eigenvalues of the real 2N x 2N Jacobian of the
 autonomous rotating-frame system dA/dt = i G / 2 (``AmplitudeEquation.rhs``). Between two
@@ -32,6 +34,8 @@ consecutive points
 * a **Hopf** point is a change of the number of complex eigenvalues with positive real part
   (a complex pair crosses the imaginary axis);
 * a **branch point** ("bp") is a real eigenvalue crossing zero without the parameter turning.
+
+The kinds are :class:`SpecialKind` (integer codes as stored, labels "fold", "hopf", "bp").
 
 Each is located by bisection in arclength (in p for the natural method) and kept, BifurcationKit
 style, with the parameter interval it lies in.
@@ -45,33 +49,80 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Any, Callable
 
 import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
+from ..defaults import AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, PERIODS, RTOL
 from ..equations import reconstruct
 from ..equations.amplitude import AmplitudeEquation
 from ..equations.state import join_complex, split_complex
-from ..params import Chain, ParameterError, close_match
+from ..errors import ParameterError
+from ..params import Chain, close_match
+from ..status import Status
+from .batched import integrate_batch
 from .newton import as_equation, jacobian, newton_steady
+from .results import Result
 
-__all__ = ["PARAMETERS", "METHODS", "ContinuationOptions", "SpecialPoint", "Branch", "continuation",
-           "parameter_setter", "disordered_site"]
+__all__ = ["PARAMETERS", "METHODS", "BRANCH_STATUSES", "ContinuationOptions", "SpecialKind", "SpecialPoint",
+           "Branch", "continuation", "parameter_setter", "disordered_site"]
 
 PARAMETERS = ("Theta", "mu", "K", "chi_l", "chi_nl", "zeta_eps", "eps")
 METHODS = ("arclength", "natural")
-BRANCH_STATUSES = ("completed", "max_points", "failed")
+#: How a branch ends: COMPLETED (an end of the interval reached), NOT_CONVERGED (``max_points``
+#: reached first; the message says so) or FAILED (no start, or the step fell below ``ds_min``).
+BRANCH_STATUSES = (Status.COMPLETED, Status.NOT_CONVERGED, Status.FAILED)
+#: Equations (one per parameter value) kept by a continuation problem.
+_EQ_CACHE = 8
+
+
+class SpecialKind(IntEnum):
+    """Kinds of special points, with the integer codes a store writes (``int(kind)``)."""
+
+    FOLD = 0
+    HOPF = 1
+    BP = 2
+
+    def __str__(self) -> str:
+        return self.name.lower()
+
+    # A kind also equals its label, so ``point.kind == "fold"`` reads as it should.
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, str):
+            return self.name.lower() == other
+        return int(self) == other
+
+    def __ne__(self, other: object) -> bool:
+        return not self.__eq__(other)
+
+    __hash__ = IntEnum.__hash__
+
+    @property
+    def label(self) -> str:
+        """``"fold"``, ``"hopf"`` or ``"bp"``."""
+        return self.name.lower()
+
+    @property
+    def description(self) -> str:
+        return {SpecialKind.FOLD: "fold (saddle-node: the parameter turns)",
+                SpecialKind.HOPF: "Hopf point (a complex pair crosses the imaginary axis)",
+                SpecialKind.BP: "branch point (a real eigenvalue crosses zero, the parameter does not turn)"}[self]
+
+    @classmethod
+    def cf_attrs(cls) -> dict[str, Any]:
+        """CF flag attributes for a stored special-kind variable (-1: no point)."""
+        return {"flag_values": [-1] + [int(k) for k in cls],
+                "flag_meanings": " ".join(["none"] + [k.label for k in cls]), "long_name": "special point kind"}
 
 
 # --- parameters ------------------------------------------------------------------------------
 def disordered_site(chain: Chain) -> int:
-    """The site of minimal mu (the disordered site of the paper), or the centre N // 2 if mu is uniform."""
-    mu = chain.mu
-    if np.all(mu == mu[0]):
-        return chain.N // 2
-    return int(np.argmin(mu))
+    """The disordered site: :attr:`Chain.disordered_site <duffing_lattice.params.Chain.disordered_site>`
+    (the one rule: mu furthest from its median; the centre N // 2 for uniform mu)."""
+    return chain.disordered_site
 
 
 def parameter_setter(chain: Chain, param: str) -> tuple[Callable[[float], Chain], float]:
@@ -94,7 +145,7 @@ def parameter_setter(chain: Chain, param: str) -> tuple[Callable[[float], Chain]
         site = disordered_site(chain)
         base = np.array(chain.mu)
 
-        def set_mu(p):
+        def set_mu(p: float) -> Chain:
             mu = base.copy()
             mu[site] = p
             return chain.replace(mu=mu)
@@ -142,6 +193,21 @@ class ContinuationOptions:
         Keep the complex state A (N,) / the 2N eigenvalues of every point.
     fd_step : float
         Relative step of the central difference for F_p.
+    grow, shrink : float
+        Step factors after a fast corrector (<= ``fast_corrector`` iterations: ds *= grow > 1) and
+        a slow one (>= ``slow_corrector`` iterations: ds *= shrink < 1).
+    fast_corrector, slow_corrector : int
+    fail_shrink : float
+        Step factor after a failed corrector or a tangent that turned too much (< 1).
+    min_tangent_cos : float
+        Arclength: a step whose new tangent makes a cosine below this with the previous one is
+        refined (the branch turned too much for the step).
+    max_bisections : int
+        Bisection steps per special point.
+    max_events : int
+        Special points of one kind located between two consecutive branch points.
+    start_max_iter : int
+        Newton iterations of the polish of the start.
     """
 
     ds: float = 1e-3
@@ -157,20 +223,40 @@ class ContinuationOptions:
     save_states: bool = False
     save_eigenvalues: bool = False
     fd_step: float = 1e-6
+    grow: float = 1.5
+    shrink: float = 0.7
+    fast_corrector: int = 3
+    slow_corrector: int = 6
+    fail_shrink: float = 0.5
+    min_tangent_cos: float = 0.5
+    max_bisections: int = 80
+    max_events: int = 8
+    start_max_iter: int = 50
 
     def __post_init__(self) -> None:
         p = []
-        for name in ("ds", "ds_min", "ds_max", "tol", "step_tol", "p_weight", "bisect_tol", "fd_step"):
+        for name in ("ds", "ds_min", "ds_max", "tol", "step_tol", "p_weight", "bisect_tol", "fd_step", "grow",
+                     "shrink", "fail_shrink", "min_tangent_cos"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
                 p.append((name, f"must be a finite number > 0, got {v!r}"))
-        for name, lo in (("max_points", 2), ("max_corrector", 1)):
+        for name, lo in (("max_points", 2), ("max_corrector", 1), ("fast_corrector", 1), ("slow_corrector", 1),
+                         ("max_bisections", 1), ("max_events", 1), ("start_max_iter", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
                 p.append((name, f"must be an integer >= {lo}, got {v!r}"))
         if not p and not (self.ds_min <= self.ds <= self.ds_max):
             p.append(("ds", f"must satisfy ds_min <= ds <= ds_max, got ds_min={self.ds_min}, ds={self.ds}, "
                             f"ds_max={self.ds_max}"))
+        if not p:
+            if not self.grow > 1.0:
+                p.append(("grow", f"must be > 1, got {self.grow!r}"))
+            for name in ("shrink", "fail_shrink", "min_tangent_cos"):
+                if not getattr(self, name) < 1.0:
+                    p.append((name, f"must be < 1, got {getattr(self, name)!r}"))
+            if not self.fast_corrector < self.slow_corrector:
+                p.append(("slow_corrector", f"must exceed fast_corrector = {self.fast_corrector}, "
+                                            f"got {self.slow_corrector!r}"))
         if p:
             raise ParameterError(p)
 
@@ -181,7 +267,8 @@ class SpecialPoint:
 
     Attributes
     ----------
-    kind : {"fold", "hopf", "bp"}
+    kind : SpecialKind
+        FOLD, HOPF or BP (equals its label "fold", "hopf", "bp"; ``int(kind)`` is its stored code).
     index : int
         It lies between branch points ``index`` and ``index + 1``.
     param : float
@@ -201,7 +288,7 @@ class SpecialPoint:
         Unstable eigenvalues at the two ends of the final bracket (before, after along the branch).
     """
 
-    kind: str
+    kind: SpecialKind
     index: int
     param: float
     interval: tuple[float, float]
@@ -211,6 +298,11 @@ class SpecialPoint:
     bracket: float
     n_unstable: tuple[int, int] = (0, 0)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", SpecialKind[str(self.kind).upper()] if isinstance(self.kind, str)
+                           else SpecialKind(self.kind))
+        self.A.setflags(write=False)
+
     def __repr__(self) -> str:
         return (f"SpecialPoint({self.kind}, param={self.param:.12g}, interval=({self.interval[0]:.12g}, "
                 f"{self.interval[1]:.12g}), eigenvalue={self.eigenvalue:.3g}, "
@@ -218,8 +310,8 @@ class SpecialPoint:
 
 
 @dataclass(frozen=True, eq=False)
-class Branch:
-    """A continued branch of steady states, stored column by column (arrays of length M).
+class Branch(Result):
+    """A continued branch of steady states, stored column by column (read-only arrays of length M).
 
     Attributes
     ----------
@@ -246,7 +338,14 @@ class Branch:
         p-component of the unit tangent (arclength) or dp/ds sign (natural).
     states : (M, N) complex or None; eigenvalues : (M, 2N) complex or None
     special_points : tuple of SpecialPoint
-    status : {"completed", "max_points", "failed"}
+    end_state : (N,) complex or None
+        A of the last point (kept even when ``save_states`` is off; None when there is no point).
+    options : ContinuationOptions
+    wall_s : float
+    status : Status
+        COMPLETED (an end of the interval was reached), NOT_CONVERGED (``max_points`` reached
+        first) or FAILED (see :data:`BRANCH_STATUSES`); ``message`` says why. ``settings`` holds
+        ``terms``; ``provenance`` the package version and git revision.
     """
 
     param: str
@@ -267,12 +366,18 @@ class Branch:
     t_p: np.ndarray
     states: np.ndarray | None
     eigenvalues: np.ndarray | None
-    special_points: tuple
-    status: str
-    message: str
-    options: ContinuationOptions = field(repr=False)
-    settings: dict = field(default_factory=dict, repr=False)
+    special_points: tuple[SpecialPoint, ...]
+    end_state: np.ndarray | None = field(default=None, repr=False)
+    options: ContinuationOptions = field(default_factory=ContinuationOptions, repr=False)
     wall_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("p", "max_abs_A", "u_amplitude", "E_c", "A_site", "n_unstable", "n_unstable_complex",
+                     "iterations", "residual", "ds", "t_p", "states", "eigenvalues", "end_state"):
+            v = getattr(self, name)
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
 
     def __len__(self) -> int:
         return int(self.p.size)
@@ -283,16 +388,11 @@ class Branch:
 
     @property
     def folds(self) -> list[SpecialPoint]:
-        return [s for s in self.special_points if s.kind == "fold"]
+        return [s for s in self.special_points if s.kind is SpecialKind.FOLD]
 
     @property
     def hopfs(self) -> list[SpecialPoint]:
-        return [s for s in self.special_points if s.kind == "hopf"]
-
-    @property
-    def end_state(self) -> np.ndarray | None:
-        """A (N,) of the last point (kept even when ``save_states`` is off)."""
-        return self.settings.get("end_state")
+        return [s for s in self.special_points if s.kind is SpecialKind.HOPF]
 
     def chain_at(self, p: float) -> Chain:
         """The chain with the continuation parameter set to p."""
@@ -304,13 +404,13 @@ class Branch:
 class _Point:
     y: np.ndarray          # (2N,) split layout
     p: float
-    t: np.ndarray | None   # unit tangent (2N + 1,) in the weighted norm (arclength)
+    t: np.ndarray          # unit tangent (2N + 1,) in the weighted norm (arclength); empty until known
     eig: np.ndarray
     iterations: int
     residual: float
+    J: Any                 # sparse Jacobian of F at the point
+    Fp: np.ndarray         # dF/dp at the point
     ds: float = 0.0
-    J: Any = None          # sparse Jacobian of F at the point
-    Fp: np.ndarray | None = None
 
 
 class _Failed(Exception):
@@ -332,7 +432,7 @@ class _Problem:
         e = self._eq_cache.get(p)
         if e is None:
             e = as_equation(self.set(p), self.model, self.terms)
-            if len(self._eq_cache) > 8:
+            if len(self._eq_cache) > _EQ_CACHE:
                 self._eq_cache.clear()
             self._eq_cache[p] = e
         return e
@@ -345,13 +445,13 @@ class _Problem:
         A = join_complex(y)
         return split_complex(self.set_G(A, p + h) - self.set_G(A, p - h)) / (2.0 * h)
 
-    def set_G(self, A, p):
+    def set_G(self, A: np.ndarray, p: float) -> np.ndarray:
         return as_equation(self.set(p), self.model, self.terms).G(A)
 
-    def J(self, y: np.ndarray, p: float):
+    def J(self, y: np.ndarray, p: float) -> Any:
         return jacobian(self.eq(p), join_complex(y), sparse=True)
 
-    def eigs(self, J) -> np.ndarray:
+    def eigs(self, J: Any) -> np.ndarray:
         JG = J.toarray()
         N = self.N
         Jr = 0.5 * np.vstack([-JG[N:], JG[:N]])
@@ -364,7 +464,7 @@ class _Problem:
 
     # bordered linear solve ----------------------------------------------------------------
     @staticmethod
-    def bordered_solve(J, Fp: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray) -> np.ndarray:
+    def bordered_solve(J: Any, Fp: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray) -> np.ndarray:
         M = scipy.sparse.bmat([[J, scipy.sparse.csc_matrix(Fp[:, None])],
                                [scipy.sparse.csc_matrix(row[None, :]), scipy.sparse.csc_matrix([[corner]])]],
                               format="csc")
@@ -377,7 +477,7 @@ class _Problem:
             raise _Failed("non-finite bordered solve")
         return z
 
-    def tangent(self, J, Fp: np.ndarray, t_ref: np.ndarray) -> np.ndarray:
+    def tangent(self, J: Any, Fp: np.ndarray, t_ref: np.ndarray) -> np.ndarray:
         """Unit tangent (weighted norm) of the branch, oriented along t_ref."""
         w = self.weights()
         n = 2 * self.N
@@ -442,10 +542,10 @@ class _Problem:
                 return pt
         raise _Failed(f"Newton did not converge in {self.opts.max_corrector} iterations")
 
-    def finish(self, y, p, it, res, t_ref, s) -> _Point:
+    def finish(self, y: np.ndarray, p: float, it: int, res: float, t_ref: np.ndarray | None, s: float) -> _Point:
         J = self.J(y, p)
         Fp = self.Fp(y, p)
-        t = self.tangent(J, Fp, t_ref) if t_ref is not None else None
+        t = self.tangent(J, Fp, t_ref) if t_ref is not None else np.empty(0)
         return _Point(y=y, p=p, t=t, eig=self.eigs(J), iterations=it, residual=res, ds=s, J=J, Fp=Fp)
 
 
@@ -492,9 +592,11 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
     max_points : int, optional
         Default 2000 (or that of ``options``).
     A0 : None, "rest", "zero" or array
-        The initial guess at ``start``. None: the time-domain steady state from rest
-        (:func:`~duffing_lattice.solvers.run.steady_state`, the paper's protocol), falling back to
-        the lattice at rest (A = -Lambda) when it does not converge; then polished by
+        The initial guess at ``start``. None: the time-domain steady state from rest (the
+        paper's protocol: the compiled DOP853 of :func:`~duffing_lattice.solvers.batched.integrate_batch`
+        from A = -Lambda to Eq. "critério de regime permanente", at most ``defaults.PERIODS``
+        forcing periods, rtol/atol of ``defaults``), falling back to the lattice at rest
+        (A = -Lambda) when it does not converge; then polished by
         :func:`~duffing_lattice.solvers.newton.newton_steady`. Otherwise Newton from A0.
     terms : {"derived", "paper"}, optional
         Coefficients of the order-2 equation (default: the equation's default).
@@ -505,15 +607,15 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
     Returns
     -------
     Branch
-        ``status`` "completed" (an end of the interval was reached), "max_points", or "failed"
-        (no start, or the step fell below ds_min; ``message`` says why). A failed branch keeps
-        the points it had.
+        ``status`` COMPLETED (an end of the interval was reached), NOT_CONVERGED (``max_points``
+        reached first) or FAILED (no start, or the step fell below ds_min; ``message`` says
+        why). A failed branch keeps the points it had.
 
     Examples
     --------
     >>> import duffing_lattice as dl
     >>> br = continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3420, ds=1e-2)
-    >>> [f.kind for f in br.special_points]
+    >>> [str(f.kind) for f in br.special_points]
     ['fold', 'fold']
     """
     if not isinstance(chain, Chain):
@@ -554,17 +656,20 @@ def _start_state(prob: _Problem, p: float, A0: Any) -> tuple[np.ndarray | None, 
     msg = ""
     guess = A0
     if A0 is None:
-        from .run import steady_state
-
-        kw = {} if prob.terms is None else {"terms": prob.terms}
-        ss = steady_state(eq.chain, prob.model, **kw)
-        if ss.status == "converged":
-            guess = ss.A
+        # The lower-level integrator, not the time-domain API: the same run as steady_state(chain)
+        # (the same steps, so the same start), without climbing to the API layer.
+        t_max = PERIODS * 2.0 * np.pi / eq.chain.Theta
+        r0 = integrate_batch(prob.model, [eq.chain], "rest", t_max, rtol=RTOL, atol=ATOL, steady=True,
+                             bound=AMPLITUDE_BOUND, terms=eq.terms, workers=1)
+        status = Status.parse(str(r0.status_names[0]))
+        if status is Status.CONVERGED:
+            guess = join_complex(np.array(r0.y[0]))
             msg = "start from the time-domain steady state"
         else:
             guess = "rest"
-            msg = f"time-domain start was {ss.status}; Newton from rest"
-    r = newton_steady(eq, A0=guess, tol=prob.opts.tol, step_tol=prob.opts.step_tol, max_iter=50)
+            msg = f"time-domain start was {status}; Newton from rest"
+    r = newton_steady(eq, A0=guess, tol=prob.opts.tol, step_tol=prob.opts.step_tol,
+                      max_iter=prob.opts.start_max_iter)
     if not r.converged:
         return None, f"{msg}; start Newton {r.status}: {r.message}"
     return split_complex(r.A), msg
@@ -580,16 +685,16 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
     rec = _Recorder(prob, site)
     specials: list[SpecialPoint] = []
 
-    def result(status, message):
+    def result(status: Status, message: str) -> Branch:
         return rec.branch(method, specials, status, message, time.perf_counter() - t_wall)
 
     y0, msg0 = _start_state(prob, start, A0)
     if y0 is None:
-        return result("failed", msg0)
+        return result(Status.FAILED, msg0)
     try:
         J = prob.J(y0, start)
         Fp = prob.Fp(y0, start)
-        first = _Point(y=y0, p=start, t=None, eig=prob.eigs(J), iterations=0,
+        first = _Point(y=y0, p=start, t=np.empty(0), eig=prob.eigs(J), iterations=0,
                        residual=float(np.max(np.abs(join_complex(prob.F(y0, start))))), J=J, Fp=Fp)
         dydp = pt_dydp(prob, first)
         t0 = np.concatenate([dydp, [1.0]]) * direction
@@ -599,11 +704,11 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
         else:
             first.t = t0
     except _Failed as exc:
-        return result("failed", f"singular Jacobian at the start: {exc}")
+        return result(Status.FAILED, f"singular Jacobian at the start: {exc}")
     rec.add(first)
     cur = first
     ds = opts.ds
-    status, message = "max_points", f"max_points = {opts.max_points} reached"
+    status, message = Status.NOT_CONVERGED, f"max_points = {opts.max_points} reached before the end of the interval"
     while len(rec) < opts.max_points:
         try:
             if method == "arclength":
@@ -614,14 +719,14 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
                     dp = stop - cur.p                   # land on the end of the interval exactly
                 new = prob.correct_natural(cur.y, cur.t[:n] * direction, cur.p, dp, direction)
         except _Failed as exc:
-            ds *= 0.5
+            ds *= opts.fail_shrink
             if ds < opts.ds_min:
-                status, message = "failed", (f"step fell below ds_min = {opts.ds_min} at p = {cur.p:.12g} "
+                status, message = Status.FAILED, (f"step fell below ds_min = {opts.ds_min} at p = {cur.p:.12g} "
                                              f"({exc}){'; a fold stops natural continuation' if method == 'natural' else ''}")
                 break
             continue
-        if method == "arclength" and np.dot(prob.weights() * new.t, cur.t) < 0.5 and ds > opts.ds_min:
-            ds = max(0.5 * ds, opts.ds_min)  # the tangent turned too much: refine
+        if method == "arclength" and np.dot(prob.weights() * new.t, cur.t) < opts.min_tangent_cos and ds > opts.ds_min:
+            ds = max(opts.fail_shrink * ds, opts.ds_min)  # the tangent turned too much: refine
             continue
         ended = not (lo < new.p < hi)
         if not (lo <= new.p <= hi):
@@ -634,13 +739,13 @@ def _run(prob: _Problem, start: float, stop: float, A0: Any, method: str) -> Bra
         rec.add(new)
         cur = new
         if ended:
-            status = "completed"
+            status = Status.COMPLETED
             message = f"reached p = {cur.p:.12g} ({'stop' if np.isclose(cur.p, stop, rtol=0, atol=1e-12 * max(1, abs(stop))) else 'start'} end)"
             break
-        if new.iterations <= 3:
-            ds = min(ds * 1.5, opts.ds_max)
-        elif new.iterations >= 6:
-            ds = max(ds * 0.7, opts.ds_min)
+        if new.iterations <= opts.fast_corrector:
+            ds = min(ds * opts.grow, opts.ds_max)
+        elif new.iterations >= opts.slow_corrector:
+            ds = max(ds * opts.shrink, opts.ds_min)
     return result(status, message)
 
 
@@ -676,26 +781,31 @@ def _detect(prob: _Problem, a: _Point, b: _Point, index: int, method: str, direc
     d_real, d_cplx = (rb - cb) - (ra - ca), cb - ca
     s_fold, d_fold = np.inf, 0
     if fold:
-        sp, s_fold, (plo, phi) = _locate(prob, a, b, index, "fold", method, direction)
+        sp, s_fold, (plo, phi) = _locate(prob, a, b, index, SpecialKind.FOLD, method, direction)
         if sp is not None:
             out.append(sp)
             d_fold = (_counts(phi.eig)[0] - _counts(phi.eig)[1]) - (_counts(plo.eig)[0] - _counts(plo.eig)[1])
     if d_cplx != 0 and d_cplx != -d_real:
-        out.extend(_locate_all(prob, a, b, index, "hopf", method, direction))
+        out.extend(_locate_all(prob, a, b, index, SpecialKind.HOPF, method, direction))
     elif d_real - d_fold != 0 and d_real != -d_cplx:
         # a real eigenvalue crossing other than the fold's own: a branch point
-        def ind(pt, s):
+        def ind(pt: _Point, s: float) -> int:
             r, c = _counts(pt.eig)
             return r - c - (d_fold if s >= s_fold else 0)
-        out.extend(_locate_all(prob, a, b, index, "bp", method, direction, indicator=ind))
+        out.extend(_locate_all(prob, a, b, index, SpecialKind.BP, method, direction, indicator=ind))
     return out
 
 
-def _locate_all(prob, a, b, index, kind, method, direction, indicator=None, max_events: int = 8):
-    """Every crossing of ``kind`` between a and b: bisect to the first, then go on from there."""
+Indicator = Callable[[_Point, float], int]
+
+
+def _locate_all(prob: _Problem, a: _Point, b: _Point, index: int, kind: SpecialKind, method: str,
+                direction: float, indicator: Indicator | None = None) -> list[SpecialPoint]:
+    """Every crossing of ``kind`` between a and b (at most ``max_events``): bisect to the first,
+    then go on from there."""
     out = []
     lo_pt, s0 = a, 0.0
-    for _ in range(max_events):
+    for _ in range(prob.opts.max_events):
         sp, s_hi, (plo, phi) = _locate(prob, a, b, index, kind, method, direction, indicator=indicator,
                                        s_start=s0, p_start=lo_pt)
         if sp is None:
@@ -707,14 +817,14 @@ def _locate_all(prob, a, b, index, kind, method, direction, indicator=None, max_
     return out
 
 
-def _indicator(kind: str, pt: _Point) -> int:
+def _indicator(kind: SpecialKind, pt: _Point) -> int:
     if kind == "fold":
         return int(np.sign(pt.t[-1]))
     r, c = _counts(pt.eig)
     return c if kind == "hopf" else r - c
 
 
-def _critical(kind: str, eig: np.ndarray) -> complex:
+def _critical(kind: SpecialKind, eig: np.ndarray) -> complex:
     if kind == "hopf":
         cand = eig[eig.imag > 0]
         if cand.size == 0:
@@ -726,9 +836,9 @@ def _critical(kind: str, eig: np.ndarray) -> complex:
     return complex(cand[np.argmin(np.abs(cand.real))])
 
 
-def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method: str,
-            direction: float, indicator: Callable | None = None, s_start: float = 0.0,
-            p_start: _Point | None = None):
+def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: SpecialKind, method: str,
+            direction: float, indicator: Indicator | None = None, s_start: float = 0.0,
+            p_start: _Point | None = None) -> tuple[SpecialPoint | None, float, tuple[_Point, _Point]]:
     """Bisection between a and b (arclength along a's tangent, or p) on the indicator of ``kind``,
     from the bracket end ``s_start`` (the point ``p_start``, default a).
 
@@ -742,10 +852,10 @@ def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method:
         s_b = float(np.dot(w * a.t, np.concatenate([b.y, [b.p]]) - x_a))
     else:
         s_b = abs(b.p - a.p)
-    dydp_a = a.t[:n] * direction if method == "natural" else None
+    dydp_a = a.t[:n] * direction
     ind = indicator or (lambda pt, s: _indicator(kind, pt))
 
-    def at(s):
+    def at(s: float) -> _Point:
         if method == "arclength":
             return prob.correct_arclength(x_a, a.t, s)
         return prob.correct_natural(a.y, dydp_a, a.p, direction * s, direction)
@@ -757,7 +867,7 @@ def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method:
     lo, hi = s_start, s_b
     plo, phi = start_pt, b
     it = 0
-    while hi - lo > opts.bisect_tol and it < 80:
+    while hi - lo > opts.bisect_tol and it < opts.max_bisections:
         mid = 0.5 * (lo + hi)
         try:
             pm = at(mid)
@@ -792,7 +902,7 @@ def _locate(prob: _Problem, a: _Point, b: _Point, index: int, kind: str, method:
 
 
 def near_fp(a: _Point, b: _Point) -> np.ndarray:
-    return a.Fp if a.Fp is not None else b.Fp
+    return a.Fp if a.Fp.size else b.Fp
 
 
 def _fold_estimate(plo: _Point, phi: _Point, lo: float, hi: float) -> float:
@@ -824,7 +934,7 @@ class _Recorder:
     def __init__(self, prob: _Problem, site: int):
         self.prob = prob
         self.site = site
-        self.cols: dict[str, list] = {k: [] for k in ("p", "max_abs_A", "u_amplitude", "E_c", "A_site", "n_unstable",
+        self.cols: dict[str, list[Any]] = {k: [] for k in ("p", "max_abs_A", "u_amplitude", "E_c", "A_site", "n_unstable",
                                                       "n_unstable_complex", "iterations", "residual", "ds", "t_p")}
         self.states: list[np.ndarray] = []
         self.eigs: list[np.ndarray] = []
@@ -845,7 +955,7 @@ class _Recorder:
         for key, val in (("p", pt.p), ("max_abs_A", float(np.max(np.abs(A)))), ("u_amplitude", float(u)),
                          ("E_c", float(Ec)), ("A_site", complex(A[k])), ("n_unstable", r),
                          ("n_unstable_complex", c), ("iterations", pt.iterations), ("residual", pt.residual),
-                         ("ds", pt.ds), ("t_p", float(pt.t[-1]) if pt.t is not None else np.nan)):
+                         ("ds", pt.ds), ("t_p", float(pt.t[-1]) if pt.t.size else np.nan)):
             self.cols[key].append(val)
         if prob.opts.save_states:
             self.states.append(A)
@@ -853,20 +963,18 @@ class _Recorder:
             self.eigs.append(pt.eig)
         self.last = A
 
-    def branch(self, method, specials, status, message, wall) -> Branch:
+    def branch(self, method: str, specials: list[SpecialPoint], status: Status, message: str, wall: float) -> Branch:
         c = self.cols
         prob = self.prob
         dtypes = {"n_unstable": int, "n_unstable_complex": int, "iterations": int, "A_site": complex}
-        arrs = {k: np.array(v, dtype=dtypes.get(k, float)) for k, v in c.items()}
+        arrs: dict[str, Any] = {k: np.array(v, dtype=dtypes.get(k, float)) for k, v in c.items()}
         for v in arrs.values():
             v.setflags(write=False)
         N = prob.N
         states = np.array(self.states).reshape(-1, N) if prob.opts.save_states else None
         eigs = np.array(self.eigs).reshape(-1, 2 * N) if prob.opts.save_eigenvalues else None
-        from .. import __version__
-
-        terms = prob.terms or AmplitudeEquation.__dataclass_fields__["terms"].default
-        settings = dict(terms=terms, end_state=self.last, version=__version__)
+        terms = prob.terms or DEFAULT_TERMS
         return Branch(param=prob.param, model=prob.model, method=method, chain=prob.chain, site=self.site,
-                      states=states, eigenvalues=eigs, special_points=tuple(specials), status=status,
-                      message=message, options=prob.opts, settings=settings, wall_s=wall, **arrs)
+                      states=states, eigenvalues=eigs, special_points=tuple(specials),
+                      end_state=None if self.last is None else np.array(self.last), options=prob.opts,
+                      wall_s=wall, status=status, message=message, settings=dict(terms=terms), **arrs)

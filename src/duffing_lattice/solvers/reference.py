@@ -9,30 +9,38 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable, Protocol, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
-from ..params import ParameterError, close_match
+from ..errors import ParameterError
+from ..params import close_match
+from ..status import Status, labels
 
-METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
+METHODS: dict[str, type[Any]] = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 
-#: Run outcomes shared by every solver (architecture contract).
-STATUSES = ("converged", "not_converged", "periodic", "irregular", "diverged", "failed")
+#: The labels of :class:`~duffing_lattice.status.Status` (the one vocabulary; kept for callers).
+STATUSES = labels()
+
+Dense = Callable[[np.ndarray], np.ndarray]
 
 
 class Observer(Protocol):
     def wants(self, t_old: float, t_new: float) -> bool: ...
 
-    def update(self, t_old: float, t_new: float, sol: Callable[[np.ndarray], np.ndarray]) -> None: ...
+    def update(self, t_old: float, t_new: float, sol: Dense) -> None: ...
 
 
 @dataclass(frozen=True)
 class Outcome:
-    """What a stepping loop ended with (internal; the public results wrap it)."""
+    """What a stepping loop ended with (internal; the public results wrap it).
 
-    reason: str        # "t_end", "stop", "diverged", "failed"
+    ``status``: CONVERGED (``stop`` returned True), COMPLETED (``t_end`` reached), DIVERGED
+    (non-finite state or max|y| > bound) or FAILED (the method's step failed, or ``max_steps``).
+    """
+
+    status: Status
     message: str
     t: float
     y: np.ndarray
@@ -42,7 +50,7 @@ class Outcome:
     wall_s: float
 
 
-def check_method(method: str) -> type:
+def check_method(method: str) -> type[Any]:
     if method not in METHODS:
         raise ParameterError([("method", f"unknown method {method!r}; use one of {tuple(METHODS)}"
                                + close_match(str(method), METHODS))])
@@ -50,7 +58,7 @@ def check_method(method: str) -> type:
 
 
 def check_tolerances(rtol: float, atol: float) -> None:
-    problems = []
+    problems: list[tuple[str, str]] = []
     for name, v in (("rtol", rtol), ("atol", atol)):
         if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
             problems.append((name, f"must be a finite number > 0, got {v!r}"))
@@ -77,20 +85,20 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
     start = time.perf_counter()
     solver = cls(fun, t0, np.asarray(y0, dtype=float), t_end, rtol=rtol, atol=atol)
     steps = 0
-    reason, message = "t_end", "reached the end time"
+    status, message = Status.COMPLETED, "reached the end time"
     while solver.status == "running":
         t_old = solver.t
         msg = solver.step()
         if solver.status == "failed":
-            reason, message = "failed", f"{method}: {msg}"
+            status, message = Status.FAILED, f"{method}: {msg}"
             break
         steps += 1
         y = solver.y
         if not np.all(np.isfinite(y)):
-            reason, message = "diverged", f"non-finite state at t = {solver.t:.6g}"
+            status, message = Status.DIVERGED, f"non-finite state at t = {solver.t:.6g}"
             break
         if np.max(np.abs(y)) > bound:
-            reason, message = "diverged", f"max|y| = {np.max(np.abs(y)):.3g} exceeded the bound {bound:g} at t = {solver.t:.6g}"
+            status, message = Status.DIVERGED, f"max|y| = {np.max(np.abs(y)):.3g} exceeded the bound {bound:g} at t = {solver.t:.6g}"
             break
         # Dense output costs extra stages (3 evaluations for DOP853): only for steps an observer needs.
         needy = [ob for ob in observers if ob.wants(t_old, solver.t)]
@@ -99,12 +107,12 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
             for ob in needy:
                 ob.update(t_old, solver.t, sol)
         if stop is not None and stop(solver.t, y, getattr(solver, "f", None)):
-            reason, message = "stop", f"steady-state criterion met at t = {solver.t:.6g}"
+            status, message = Status.CONVERGED, f"steady-state criterion met at t = {solver.t:.6g}"
             break
         if max_steps is not None and steps >= max_steps:
-            reason, message = "failed", f"max_steps = {max_steps} reached at t = {solver.t:.6g}; increase max_steps"
+            status, message = Status.FAILED, f"max_steps = {max_steps} reached at t = {solver.t:.6g}; increase max_steps"
             break
-    return Outcome(reason=reason, message=message, t=float(solver.t), y=np.array(solver.y),
+    return Outcome(status=status, message=message, t=float(solver.t), y=np.array(solver.y),
                    f=getattr(solver, "f", None), nfev=int(solver.nfev), n_steps=steps,
                    wall_s=time.perf_counter() - start)
 
@@ -138,7 +146,7 @@ class UniformSampler:
         """Whether a sample falls in (t_old, t_new]."""
         return self.j < self.M and self.t_start + self.j * self.dt <= t_new + 1e-9 * self.dt
 
-    def update(self, t_old: float, t_new: float, sol) -> None:
+    def update(self, t_old: float, t_new: float, sol: Dense) -> None:
         ts = self._times(t_old, t_new)
         if ts.size:
             self.consume(ts, np.atleast_2d(sol(ts)).reshape(-1, ts.size))
@@ -173,10 +181,10 @@ class WindowStats(UniformSampler):
         ref = self.t_ref is not None and self.y_ref is None and t_old < self.t_ref <= t_new
         return ref or super().wants(t_old, t_new)
 
-    def update(self, t_old: float, t_new: float, sol) -> None:
+    def update(self, t_old: float, t_new: float, sol: Dense) -> None:
         super().update(t_old, t_new, sol)
         if self.t_ref is not None and self.y_ref is None and t_old < self.t_ref <= t_new:
-            self.y_ref = np.asarray(sol(self.t_ref), dtype=float)
+            self.y_ref = np.asarray(sol(np.asarray(self.t_ref)), dtype=float)
 
     def harmonic(self, h: int) -> np.ndarray:
         return 2.0 * self.sums[h] / max(self.j, 1)

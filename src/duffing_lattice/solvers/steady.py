@@ -1,6 +1,7 @@
 """Steady state of the amplitude equations as an event of the integration.
 
-Eq. "critério de regime permanente": max_n |dA_n/dt| < 1e-7 and max_n |d^2A_n/dt^2| < 1e-8.
+Eq. "critério de regime permanente": max_n |dA_n/dt| < TOL_D1 = 1e-7 and max_n |d^2A_n/dt^2| < TOL_D2 = 1e-8
+(:mod:`duffing_lattice.defaults`).
 The first derivative is the right-hand side the integrator already holds after each step (free);
 the second, d^2A/dt^2 = J(A) dA/dt for the autonomous rotating-frame system, is computed only when
 the first test passes, by a central difference along dA/dt (two extra evaluations).
@@ -14,30 +15,36 @@ oscillation shrinks), or ``irregular`` (bounded, non-recurring).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
+
+from ..defaults import FD_REL, TOL_D1, TOL_D2
+from ..status import Status
+
+Rhs = Callable[[float, np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
 class SteadyCriterion:
-    """Thresholds of Eq. "critério de regime permanente"."""
+    """Thresholds of Eq. "critério de regime permanente" (defaults: ``defaults.TOL_D1``, ``TOL_D2``)."""
 
-    tol_d1: float = 1e-7
-    tol_d2: float = 1e-8
+    tol_d1: float = TOL_D1
+    tol_d2: float = TOL_D2
 
     def site_modulus(self, dy: np.ndarray) -> np.ndarray:
         N = dy.shape[0] // 2
         return np.hypot(dy[:N], dy[N:])
 
-    def second_derivative(self, fun, t: float, y: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """J(y) f by a central difference along f, shape of y."""
+    def second_derivative(self, fun: Rhs, t: float, y: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """J(y) f by a central difference along f (relative step ``defaults.FD_REL``), shape of y."""
         nf = np.max(np.abs(f))
         if nf == 0.0:
             return np.zeros_like(f)
-        h = 1e-6 * max(1.0, np.max(np.abs(y))) / nf
+        h = FD_REL * max(1.0, np.max(np.abs(y))) / nf
         return (fun(t, y + h * f) - fun(t, y - h * f)) / (2.0 * h)
 
-    def met(self, fun, t: float, y: np.ndarray, f: np.ndarray | None) -> tuple[bool, int]:
+    def met(self, fun: Rhs, t: float, y: np.ndarray, f: np.ndarray | None) -> tuple[bool, int]:
         """(criterion met, extra rhs evaluations used)."""
         extra = 0
         if f is None:
@@ -58,7 +65,7 @@ def _local_maxima(s: np.ndarray) -> np.ndarray:
         return np.where(den < 0, y1 - 0.125 * (y2 - y0) ** 2 / den, y1)
 
 
-def classify_late(s: np.ndarray, *, rtol: float = 1e-2, max_period: int = 8) -> str:
+def classify_late(s: np.ndarray, *, rtol: float = 1e-2, max_period: int = 8) -> Status:
     """Label a bounded run that did not meet the criterion from a late scalar observable.
 
     Parameters
@@ -71,26 +78,26 @@ def classify_late(s: np.ndarray, *, rtol: float = 1e-2, max_period: int = 8) -> 
 
     Returns
     -------
-    "periodic", "not_converged" or "irregular".
+    Status.PERIODIC, NOT_CONVERGED or IRREGULAR (a Status equals its label, e.g. ``"periodic"``).
     """
     s = np.asarray(s, dtype=float)
     if s.size < 8:
-        return "not_converged"
+        return Status.NOT_CONVERGED
     span = float(np.max(s) - np.min(s))
     scale = max(float(np.max(np.abs(s))), 1e-300)
     if span <= 1e-9 * scale:
-        return "not_converged"
+        return Status.NOT_CONVERGED
     peaks = _local_maxima(s)
     if peaks.size < 3:
-        return "not_converged"  # a monotone drift or too short a window: still settling
+        return Status.NOT_CONVERGED  # a monotone drift or too short a window: still settling
     tol = rtol * span
     for m in range(1, min(max_period, (peaks.size - 1) // 2) + 1):
         if np.max(np.abs(peaks[m:] - peaks[:-m])) < tol:
-            return "periodic"
+            return Status.PERIODIC
     q = max(s.size // 4, 2)
     if np.ptp(s[-q:]) < 0.5 * np.ptp(s[:q]):
-        return "not_converged"  # the oscillation is dying out
+        return Status.NOT_CONVERGED  # the oscillation is dying out
     d = np.diff(peaks)
     if d.size >= 4 and (np.all(d <= 0) or np.all(d >= 0)):
-        return "not_converged"  # maxima creeping monotonically towards a cycle
-    return "irregular"
+        return Status.NOT_CONVERGED  # maxima creeping monotonically towards a cycle
+    return Status.IRREGULAR

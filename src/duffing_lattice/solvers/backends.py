@@ -1,0 +1,286 @@
+"""One request, two backends: what the public API asks of an integrator, and who answers.
+
+A :class:`Request` says everything about one trajectory: the chain and model, the initial state,
+the end time, the tolerances, the divergence bound, whether to stop at the steady-state
+criterion (Eq. "critério de regime permanente") and which samples to take (a retained window of
+per-site statistics, a late window of sum_n |A_n|^2 for labelling, a stored history). Both
+backends take the same request and return the same :class:`Raw` record:
+
+* :func:`run_fast` -- the compiled batched DOP853 (:func:`~duffing_lattice.solvers.batched.integrate_batch`)
+  for a group of requests that can share a batch;
+* :func:`run_scipy` -- scipy's ``OdeSolver`` stepped by :func:`~duffing_lattice.solvers.reference.integrate`.
+
+Which requests can share a batch is decided once, by :func:`batch_groups`, from the fields that a
+batch holds in common (:data:`~duffing_lattice.equations.kernels.SHARED_FIELDS`: N, alpha, the
+couplings, sign, eps, Theta, boundary) and the request's own settings; :func:`fast_path_reason`
+says why a request cannot run on the compiled path at all (another method, a model that is not
+compiled, ``backend="scipy"``). No decision reads an error message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..equations.amplitude import make_equation
+from ..equations.kernels import SHARED_FIELDS
+from ..params import Chain
+from ..status import Status
+from .batched import integrate_batch
+from .reference import Recorder, UniformSampler, WindowStats, integrate
+from .steady import SteadyCriterion
+
+__all__ = ["BACKENDS", "FAST_MODELS", "Grid", "Request", "Raw", "BatchGroup", "batch_key", "batch_groups",
+           "fast_path_reason", "run_fast", "run_scipy"]
+
+BACKENDS = ("fast", "scipy")
+#: Models the compiled fast path integrates; the others always run on the scipy path.
+FAST_MODELS = ("lattice", "order1", "order2")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Uniform sample times t_j = t_start + j dt, j = 0..M-1."""
+
+    t_start: float
+    dt: float
+    M: int
+
+    def times(self) -> np.ndarray:
+        return self.t_start + self.dt * np.arange(self.M)
+
+
+@dataclass(frozen=True, eq=False)
+class Request:
+    """One trajectory, as either backend integrates it.
+
+    Attributes
+    ----------
+    chain, model, terms
+        The equation (``make_equation(chain, model, terms)``).
+    y0 : ndarray (2N,)
+        Initial state in the model's layout (validated).
+    t_end, rtol, atol, method, bound
+        End time, tolerances, integration method, divergence bound on max|y|.
+    criterion : SteadyCriterion or None
+        Stop when it is met (amplitude models).
+    window : Grid or None
+        Lattice: running max|u_n| and harmonic sums over it; amplitude models: sum_n |A_n|^2 at
+        each sample (the late observable that labels a run that did not converge).
+    harmonics : tuple of int
+        Harmonics h of Theta summed over the lattice window.
+    t_record : float or None
+        Also keep the state at this time (lattice periodicity residual).
+    store : Grid or None
+        Keep the whole state at these times.
+    """
+
+    chain: Chain
+    model: str
+    terms: str
+    y0: np.ndarray
+    t_end: float
+    rtol: float
+    atol: float
+    method: str
+    bound: float
+    criterion: SteadyCriterion | None = None
+    window: Grid | None = None
+    harmonics: tuple[int, ...] = (1, 3)
+    t_record: float | None = None
+    store: Grid | None = None
+
+    def settings_key(self) -> tuple[Any, ...]:
+        """Everything but the per-chain parameters and y0: requests of one batch share it."""
+        return (self.model, self.terms, self.t_end, self.rtol, self.atol, self.method, self.bound, self.criterion,
+                self.window, self.harmonics, self.t_record, self.store)
+
+
+@dataclass
+class Raw:
+    """What a backend returns for one request (the public results are built from it).
+
+    ``status`` is CONVERGED (the criterion stopped the run), COMPLETED (``t_end`` reached),
+    DIVERGED or FAILED.
+    """
+
+    status: Status
+    message: str
+    t: float
+    y: np.ndarray
+    nfev: int
+    n_steps: int
+    wall_s: float
+    backend: str
+    max_abs: np.ndarray | None = None
+    harmonics: dict[int, np.ndarray] = field(default_factory=dict)
+    n_window: int = 0
+    power: np.ndarray | None = None
+    y_record: np.ndarray | None = None
+    t_store: np.ndarray | None = None
+    y_store: np.ndarray | None = None
+
+
+# --- which requests share a batch ------------------------------------------------------------------
+def batch_key(chain: Chain) -> tuple[Any, ...]:
+    """The batch-wide parameters of a chain: chains with equal keys can share one compiled batch."""
+    return tuple(getattr(chain, name) for name in SHARED_FIELDS)
+
+
+@dataclass(frozen=True)
+class BatchGroup:
+    """Indices of requests that share one batch, and why they are apart from the other groups."""
+
+    indices: tuple[int, ...]
+    reason: str
+
+
+def batch_groups(requests: Sequence[Request]) -> list[BatchGroup]:
+    """Split requests into groups that can each share one compiled batch, in order of first index.
+
+    Two requests share a batch when their chains agree in every batch-wide field
+    (:data:`SHARED_FIELDS`: per-site zeta_eps, mu and K may differ) and their settings agree (model,
+    terms, t_end, tolerances, windows, bound). Each group's ``reason`` names the fields in which
+    it differs from the first group ("" for the first group and when there is one group).
+    """
+    keys: dict[tuple[Any, ...], list[int]] = {}
+    for i, r in enumerate(requests):
+        keys.setdefault((batch_key(r.chain), r.settings_key()), []).append(i)
+    groups = list(keys.values())
+    out = []
+    first = requests[groups[0][0]] if groups else None
+    for idx in groups:
+        reason = ""
+        if first is not None and idx is not groups[0]:
+            r = requests[idx[0]]
+            differ = [name for name in SHARED_FIELDS if getattr(r.chain, name) != getattr(first.chain, name)]
+            if r.settings_key() != first.settings_key():
+                differ.append("settings (t_end, windows: they follow Theta)")
+            reason = "differs from group 0 in " + ", ".join(differ)
+        out.append(BatchGroup(tuple(idx), reason))
+    return out
+
+
+def fast_path_reason(backend: str, model: str, method: str) -> str:
+    """Why a run goes to the scipy path ("" when the compiled path takes it)."""
+    if backend == "scipy":
+        return "backend='scipy' was asked for"
+    if model not in FAST_MODELS:
+        return f"model {model!r} is not compiled (compiled: {', '.join(FAST_MODELS)})"
+    if method != "DOP853":
+        return f"method {method!r} is not compiled (compiled: DOP853)"
+    return ""
+
+
+# --- the compiled backend --------------------------------------------------------------------------
+def _fast_message(status: Status, t: float, bound: float) -> str:
+    text = {Status.CONVERGED: f"steady-state criterion met at t = {t:.6g}",
+            Status.COMPLETED: "reached the end time",
+            Status.DIVERGED: f"non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g}",
+            Status.FAILED: f"step size underflow or max_steps at t = {t:.6g}"}.get(status, str(status))
+    return text + " (fast path)"
+
+
+def _batch_status(name: Any) -> Status:
+    s = Status.parse(str(name))
+    return Status.COMPLETED if s is Status.NOT_CONVERGED else s
+
+
+def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
+    """Integrate requests that share one batch (one :func:`batch_groups` group) on the compiled path."""
+    r0 = requests[0]
+    chains = [r.chain for r in requests]
+    Y0 = np.stack([r.y0 for r in requests])
+    crit = r0.criterion
+    window = None if r0.window is None else (r0.window.t_start, r0.window.dt, r0.window.M)
+    t_eval = None if r0.store is None else r0.store.times()
+    res = integrate_batch(r0.model, chains, Y0, r0.t_end, rtol=r0.rtol, atol=r0.atol, steady=crit is not None,
+                          steady_tol=(crit.tol_d1, crit.tol_d2) if crit is not None else (1e-7, 1e-8),
+                          window=window, harmonics=r0.harmonics, t_record=r0.t_record, t_eval=t_eval,
+                          bound=r0.bound, terms=r0.terms, workers=workers)
+    lattice = r0.model == "lattice"
+    share = res.wall_s / len(requests)
+    out = []
+    for b in range(len(requests)):
+        status = _batch_status(res.status_names[b])
+        t = float(res.t[b])
+        n_window = int(res.n_window[b]) if res.n_window is not None else 0
+        raw = Raw(status=status, message=_fast_message(status, t, r0.bound), t=t, y=np.array(res.y[b]),
+                  nfev=int(res.nfev[b]), n_steps=int(res.n_accepted[b]), wall_s=share, backend="fast",
+                  n_window=n_window)
+        if window is not None and lattice:
+            raw.max_abs = np.array(res.max_abs[b]) if res.max_abs is not None else None
+            raw.harmonics = {h: np.array(res.harmonic(h)[b]) for h in r0.harmonics}
+        elif window is not None and res.window_power is not None:
+            raw.power = np.array(res.window_power[b, :n_window])
+        if res.y_record is not None:
+            raw.y_record = np.array(res.y_record[b])
+        if t_eval is not None and res.samples is not None:
+            Y = np.array(res.samples[b])
+            filled = int(np.sum(np.all(np.isfinite(Y), axis=1)))
+            raw.t_store, raw.y_store = t_eval[:filled], Y[:filled]
+        out.append(raw)
+    return out
+
+
+# --- the scipy backend -----------------------------------------------------------------------------
+class _WindowPower(UniformSampler):
+    """sum_n |A_n|^2 on a uniform grid (the late observable of :func:`~.steady.classify_late`)."""
+
+    def __init__(self, N: int, grid: Grid):
+        super().__init__(grid.t_start, grid.dt, grid.M)
+        self.N = N
+        self.s = np.empty(grid.M)
+
+    def consume(self, t: np.ndarray, Y: np.ndarray) -> None:
+        j0 = self.j - t.size if self.j >= t.size else 0
+        self.s[j0:j0 + t.size] = np.sum(Y[: self.N] ** 2 + Y[self.N:] ** 2, axis=0)
+
+
+def run_scipy(req: Request) -> Raw:
+    """Integrate one request on the scipy path (:func:`~duffing_lattice.solvers.reference.integrate`)."""
+    eq = make_equation(req.chain, req.model, req.terms)
+    N = req.chain.N
+    lattice = req.model == "lattice"
+    stats: WindowStats | None = None
+    power: _WindowPower | None = None
+    rec: Recorder | None = None
+    observers: list[Any] = []
+    if req.window is not None and lattice:
+        stats = WindowStats(N, req.window.t_start, req.window.dt, req.window.M, req.chain.Theta, req.harmonics,
+                            t_ref=req.t_record)
+        observers.append(stats)
+    elif req.window is not None:
+        power = _WindowPower(N, req.window)
+        observers.append(power)
+    if req.store is not None:
+        rec = Recorder(req.y0.size, req.store.t_start, req.store.dt, req.store.M)
+        observers.append(rec)
+    for ob in observers:
+        ob.initial(0.0, req.y0)
+    extra = [0]
+    stop: Callable[[float, np.ndarray, np.ndarray | None], bool] | None = None
+    crit = req.criterion
+    if crit is not None:
+        def stop(t: float, y: np.ndarray, f: np.ndarray | None) -> bool:
+            ok, n = crit.met(eq.rhs, t, y, f)
+            extra[0] += n
+            return ok
+
+    out = integrate(eq.rhs, 0.0, req.y0, req.t_end, method=req.method, rtol=req.rtol, atol=req.atol,
+                    observers=observers, stop=stop, bound=req.bound)
+    raw = Raw(status=out.status, message=out.message, t=out.t, y=out.y, nfev=out.nfev + extra[0],
+              n_steps=out.n_steps, wall_s=out.wall_s, backend="scipy")
+    if stats is not None:
+        raw.max_abs = stats.max_abs
+        raw.harmonics = {h: stats.harmonic(h) for h in req.harmonics}
+        raw.n_window = stats.j
+        raw.y_record = stats.y_ref
+    if power is not None:
+        raw.power = power.s[: power.j]
+        raw.n_window = power.j
+    if rec is not None:
+        raw.t_store, raw.y_store = rec.t[: rec.filled], rec.Y[: rec.filled]
+    return raw

@@ -1,0 +1,187 @@
+"""Results of the time integrations: :class:`SimulationResult` and :class:`SteadyState`.
+
+Both are frozen :class:`~duffing_lattice.solvers.results.Result` objects (status, message, nfev,
+t_end, read-only settings, provenance) whose arrays are read-only, so a result handed to a store
+or a plot cannot change under it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..defaults import DEFAULT_TERMS
+from ..equations import reconstruct
+from ..equations.amplitude import RESONANCE_MODELS, make_equation
+from ..params import Chain
+from .results import Result
+
+__all__ = ["SimulationResult", "SteadyState", "amplitude_observables"]
+
+
+def _read_only(a: np.ndarray | None) -> np.ndarray | None:
+    if a is None:
+        return None
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult(Result):
+    """A time integration of one model over a fixed time (``simulate``).
+
+    Attributes
+    ----------
+    model : str
+    chain : Chain
+    n_steps : int
+        Accepted steps.
+    wall_s : float
+        Wall-clock seconds of the integration.
+    y_end : ndarray, shape (2N,)
+        The state at ``t_end`` (lattice [u; u'], amplitude models [Re A; Im A]).
+    max_abs_u : ndarray (N,) or None
+        Lattice: max_t |u_n| over the retained window.
+    harmonics : mapping h -> complex ndarray (N,)
+        Lattice: u_n ~ Re(c_h e^{i h Theta t}) over the retained window (read-only mapping).
+    periodicity_residual : float
+        Lattice: max|y(t_end) - y(t_end - T)| / max|y(t_end)|.
+    t, y : ndarray (M,), (M, 2N) or None
+        The stored samples (``store=True``): the retained window of the lattice, the whole run of
+        an amplitude model, on a uniform grid.
+    """
+
+    model: str
+    chain: Chain
+    n_steps: int
+    wall_s: float
+    y_end: np.ndarray
+    max_abs_u: np.ndarray | None = None
+    harmonics: Mapping[int, np.ndarray] = field(default_factory=dict)
+    periodicity_residual: float = float("nan")
+    t: np.ndarray | None = None
+    y: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("y_end", "max_abs_u", "t", "y"):
+            object.__setattr__(self, name, _read_only(getattr(self, name)))
+        object.__setattr__(self, "harmonics",
+                           MappingProxyType({int(h): _read_only(np.asarray(c)) for h, c in self.harmonics.items()}))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state["harmonics"] = dict(self.harmonics)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        object.__setattr__(self, "harmonics", MappingProxyType(dict(self.harmonics)))
+
+    @property
+    def A(self) -> np.ndarray | None:
+        """Complex amplitude history (M, N) for the amplitude models (stored samples)."""
+        if self.model == "lattice" or self.y is None:
+            return None
+        N = self.chain.N
+        return self.y[:, :N] + 1j * self.y[:, N:]
+
+    @property
+    def A_end(self) -> np.ndarray | None:
+        """Complex amplitude (N,) at ``t_end`` for the amplitude models."""
+        if self.model == "lattice":
+            return None
+        N = self.chain.N
+        return self.y_end[:N] + 1j * self.y_end[N:]
+
+    @property
+    def u(self) -> np.ndarray | None:
+        """Displacement history (M, N) when samples were stored for the lattice."""
+        if self.model != "lattice" or self.y is None:
+            return None
+        return self.y[:, : self.chain.N]
+
+
+def amplitude_observables(A: np.ndarray, chain: Chain, model: str, terms: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(u_amplitude, E_c)`` of a steady amplitude A (N,): max_t |u_n(t)| of the reconstruction
+    (Eq. "solu_1DOF") and the kinetic energy of Eq. "E_c" per site (NaN where A is not finite)."""
+    N = chain.N
+    if not np.all(np.isfinite(A)):
+        return np.full(N, np.nan), np.full(N, np.nan)
+    if model in RESONANCE_MODELS:
+        return _frequency_dict_amplitude(make_equation(chain, model, terms).harmonics(A), N)
+    coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
+    return (np.asarray(reconstruct.amplitude(coeffs, chain.Theta), dtype=float),
+            np.asarray(reconstruct.kinetic_energy(A, chain, terms), dtype=float))
+
+
+def _frequency_dict_amplitude(coeffs: Mapping[float, Any], N: int, samples: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """max_t |u_n| and int (du/dt)^2 over the common period of u ~ sum_w Re(c_w e^{i w t})."""
+    w_min = min(coeffs)
+    T = 2.0 * np.pi / w_min
+    t = np.arange(samples) * (T / samples)
+    u = sum(np.real(np.multiply.outer(np.asarray(c), np.exp(1j * w * t))) for w, c in coeffs.items())
+    E = sum(0.5 * T * w**2 * np.abs(np.asarray(c)) ** 2 for w, c in coeffs.items())
+    return (np.max(np.abs(np.reshape(np.asarray(u), (N, samples))), axis=1),
+            np.broadcast_to(np.asarray(E), (N,)).astype(float))
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyState(Result):
+    """The end of an amplitude-equation run from a stated initial state (``steady_state``).
+
+    Attributes
+    ----------
+    model : str
+    chain : Chain
+    A : complex ndarray (N,)
+        The amplitude at ``t_end`` (the steady state when ``status`` is converged).
+    n_steps : int
+        Accepted steps.
+    wall_s : float
+        Wall-clock seconds of the integration. A run that was one of a batch of B trajectories on
+        the compiled path gets the batch's wall time divided by B (its share, not its own time:
+        trajectories of one batch run side by side).
+    u_amplitude : ndarray (N,)
+        max_t |u_n(t)| of the reconstruction (Eq. "solu_1DOF").
+    E_c : ndarray (N,)
+        Kinetic energy of Eq. "E_c" per site.
+    """
+
+    model: str
+    chain: Chain
+    A: np.ndarray
+    n_steps: int
+    wall_s: float
+    u_amplitude: np.ndarray
+    E_c: np.ndarray
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("A", "u_amplitude", "E_c"):
+            object.__setattr__(self, name, _read_only(getattr(self, name)))
+
+    @property
+    def A_abs(self) -> np.ndarray:
+        return np.abs(self.A)
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.status == "converged")
+
+    @classmethod
+    def from_simulation(cls, sim: SimulationResult) -> SteadyState:
+        """The state at the end of an amplitude-model ``simulate`` run, as a :class:`SteadyState`
+        (status, counters and settings kept; u_amplitude and E_c reconstructed from A(t_end))."""
+        A = sim.A_end
+        if A is None:
+            raise TypeError("SteadyState.from_simulation needs an amplitude-model run, got the lattice")
+        terms = str(sim.settings.get("terms", DEFAULT_TERMS))
+        u_amp, E_c = amplitude_observables(A, sim.chain, sim.model, terms)
+        return cls(model=sim.model, chain=sim.chain, A=A, n_steps=sim.n_steps, wall_s=sim.wall_s,
+                   u_amplitude=u_amp, E_c=E_c, status=sim.status, message=sim.message, nfev=sim.nfev,
+                   t_end=sim.t_end, settings=sim.settings, provenance=sim.provenance)

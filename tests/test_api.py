@@ -1,0 +1,257 @@
+"""The public API: one surface, one answer whatever the backend, every option on every path."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+import duffing_lattice as dl
+from duffing_lattice.solvers.backends import Request, batch_groups, fast_path_reason
+from duffing_lattice.solvers.run import simulate, steady_state, steady_states
+from duffing_lattice.status import Status
+
+from conftest import random_chain
+
+API = ["simulate", "steady_state", "steady_states", "ensemble", "continuation", "newton_steady",
+       "SimulationResult", "SteadyState", "BatchResult", "Branch", "SpecialPoint", "NewtonResult", "Status",
+       "ParameterError", "SolverError"]
+
+
+def test_public_names_come_from_the_root():
+    for name in API:
+        assert name in dl.__all__, name
+        assert getattr(dl, name) is not None
+    assert not [n for n in dl.__all__ if n.startswith("_") and n != "__version__"]
+    assert not hasattr(dl, "_steady")
+    assert issubclass(dl.SolverError, RuntimeError) and issubclass(dl.ParameterError, ValueError)
+    assert isinstance(dl.__version__, str) and dl.__version__
+
+
+# --- D1: A0s reach every path ------------------------------------------------------------------
+def test_ensemble_honours_A0s_when_chains_cannot_share_a_batch(softening):
+    # Theta differs: two batches. Before: the fallback dropped A0s and gave the from-rest answer 1.3121.
+    chains = [softening.replace(Theta=0.318), softening.replace(Theta=0.3181)]
+    ds = dl.ensemble(chains, "order2", A0s=["zero", "zero"])
+    one = dl.steady_state(chains[0], A0="zero")
+    assert one.A_abs[20] == pytest.approx(0.2310, abs=1e-4)
+    np.testing.assert_array_equal(ds.A_abs.values[0], one.A_abs)
+    np.testing.assert_array_equal(ds.A_abs.values[1], dl.steady_state(chains[1], A0="zero").A_abs)
+    rest = dl.steady_state(chains[0])
+    assert rest.A_abs[20] == pytest.approx(1.3121, abs=1e-4)   # the other branch: the test can fail
+
+
+def test_steady_states_groups_batches_and_keeps_every_option(hardening):
+    c = hardening.replace(N=11, mu=np.where(np.arange(11) == 5, -5.0, 0.0))
+    chains = [c, c.replace(K=0.9 * c.K), c.replace(Theta=c.Theta + 1e-3)]
+    A0s = ["rest", "zero", 0.1 * np.ones(11, complex)]
+    got = steady_states(chains, A0s=A0s, t_max=4000.0, terms="paper")
+    for ch, a0, g in zip(chains, A0s, got, strict=True):
+        one = steady_state(ch, A0=a0, t_max=4000.0, terms="paper")
+        np.testing.assert_array_equal(g.A, one.A)
+        assert g.status == one.status and g.settings["terms"] == "paper" and g.settings["t_max"] == 4000.0
+
+
+def test_batch_groups_say_why():
+    c = random_chain(np.random.default_rng(1), N=7)
+    y = np.zeros(14)
+
+    def req(ch):
+        return Request(ch, "order2", "derived", y, 10.0, 1e-6, 1e-8, "DOP853", 1e2)
+
+    groups = batch_groups([req(c), req(c.replace(K=2.0)), req(c.replace(Theta=0.35)), req(c.replace(eps=0.02)),
+                           req(c.replace(Theta=0.35, K=0.5))])
+    assert [g.indices for g in groups] == [(0, 1), (2, 4), (3,)]
+    assert groups[0].reason == "" and "Theta" in groups[1].reason and "eps" in groups[2].reason
+    assert "K" not in groups[1].reason
+    assert fast_path_reason("fast", "order2", "DOP853") == ""
+    assert "RK45" in fast_path_reason("fast", "order2", "RK45")
+    assert "scipy" in fast_path_reason("scipy", "lattice", "DOP853")
+    assert "not compiled" in fast_path_reason("fast", "resonance_3_1", "DOP853")
+
+
+# --- D2: one status on both backends -------------------------------------------------------------
+def test_simulate_amplitude_without_store_has_the_same_status_on_both_backends(hardening):
+    a = simulate(hardening, "order2", store=False, backend="fast")
+    b = simulate(hardening, "order2", store=False, backend="scipy")
+    assert a.status == b.status == Status.CONVERGED      # before: scipy said not_converged
+    assert a.y is None and b.y is None                     # store=False is honoured on both
+    np.testing.assert_allclose(a.y_end, b.y_end, rtol=1e-6, atol=1e-12)
+    assert a.settings["backend"] == "fast" and b.settings["backend"] == "scipy"
+
+
+# --- a table of calls on both backends ----------------------------------------------------------
+def _small(hardening):
+    return hardening.replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+
+
+def _table():
+    rng = np.random.default_rng(7)
+    periodic = random_chain(rng, N=7, alpha=2, boundary="periodic", sign=-1).replace(K=0.8)
+    h = dl.preset("paper-hardening")
+    small = _small(h)
+    sited = small.replace(K=np.linspace(0.8, 1.2, 9))
+    A_guess = 0.05 * np.exp(1j * np.arange(9))
+    lat = dict(periods=24, discard=16, samples_per_period=100)
+    amp = dict(periods=60, samples_per_period=8)
+    return {
+        "steady order2 rest derived": lambda b: steady_state(small, "order2", t_max=4000.0, backend=b),
+        "steady order2 zero paper": lambda b: steady_state(small, "order2", A0="zero", terms="paper",
+                                                           t_max=4000.0, backend=b),
+        "steady order1 array": lambda b: steady_state(sited, "order1", A0=A_guess, t_max=4000.0, backend=b),
+        "steady periodic": lambda b: steady_state(periodic, "order2", t_max=3000.0, backend=b),
+        "steady_states mixed": lambda b: steady_states([small, sited, small.replace(Theta=0.337)],
+                                                       A0s=["rest", "zero", A_guess], t_max=3000.0, backend=b),
+        "ensemble order2": lambda b: dl.ensemble([small, sited], "order2", A0s=["zero", "rest"], t_max=3000.0,
+                                                 backend=b),
+        "simulate lattice": lambda b: simulate(small, **lat, backend=b),
+        "simulate lattice store": lambda b: simulate(sited, **lat, store=True, backend=b),
+        "simulate lattice periodic": lambda b: simulate(periodic, **lat, backend=b),
+        "simulate order2 store": lambda b: simulate(small, "order2", **amp, backend=b),
+        "simulate order2 no store paper": lambda b: simulate(small, "order2", **amp, store=False, terms="paper",
+                                                             backend=b),
+        "simulate order1 zero": lambda b: simulate(sited, "order1", **amp, y0="zero", backend=b),
+        "ensemble lattice": lambda b: dl.ensemble([small, sited], "lattice", **lat, backend=b),
+    }
+
+
+def _same(a, b, name):
+    if isinstance(a, list):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            _same(x, y, name)
+        return
+    if hasattr(a, "data_vars"):   # an ensemble Dataset
+        np.testing.assert_array_equal(a.status.values, b.status.values, err_msg=name)
+        for v in a.data_vars:
+            if v in ("status", "nfev", "A_phase"):
+                continue
+            np.testing.assert_allclose(a[v].values, b[v].values, rtol=1e-6, atol=1e-12, err_msg=f"{name}: {v}")
+        return
+    assert a.status == b.status, (name, a.status, b.status, a.message, b.message)
+    assert a.t_end == pytest.approx(b.t_end, rel=1e-9), name
+    assert abs(a.nfev - b.nfev) <= 0.01 * b.nfev + 4, name
+    if isinstance(a, dl.SteadyState):
+        np.testing.assert_allclose(a.A_abs, b.A_abs, rtol=1e-6, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(a.u_amplitude, b.u_amplitude, rtol=1e-6, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(a.E_c, b.E_c, rtol=1e-6, atol=1e-12, err_msg=name)
+        return
+    np.testing.assert_allclose(a.y_end, b.y_end, rtol=1e-6, atol=1e-10, err_msg=name)
+    if a.model == "lattice":
+        np.testing.assert_allclose(a.max_abs_u, b.max_abs_u, rtol=1e-6, err_msg=name)
+        for h in (1, 3):
+            np.testing.assert_allclose(np.abs(a.harmonics[h]), np.abs(b.harmonics[h]), rtol=1e-6, atol=1e-12,
+                                       err_msg=name)
+    assert (a.y is None) == (b.y is None), name
+    if a.y is not None:
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_allclose(a.y, b.y, rtol=1e-6, atol=1e-10, err_msg=name)
+
+
+def test_both_backends_give_the_same_answer_for_a_table_of_calls():
+    statuses = set()
+    for name, call in _table().items():
+        fast, ref = call("fast"), call("scipy")
+        _same(fast, ref, name)
+        for r in fast if isinstance(fast, list) else [fast]:
+            if not hasattr(r, "data_vars"):
+                assert r.settings["backend"] == "fast", name
+                statuses.add(r.status)
+        for r in ref if isinstance(ref, list) else [ref]:
+            if not hasattr(r, "data_vars"):
+                assert r.settings["backend"] == "scipy", name
+    # The table covers more than one outcome (the comparison is of statuses, not only of numbers).
+    assert Status.CONVERGED in statuses and len(statuses) >= 2
+
+
+def test_other_methods_run_on_scipy_and_say_why(hardening):
+    c = _small(hardening)
+    r = steady_state(c, "order2", method="RK45", t_max=2000.0)
+    assert r.settings["backend"] == "scipy" and "RK45" in r.settings["fallback"]
+
+
+# --- results: immutable, one base, errors only where asked -------------------------------------
+def test_results_are_frozen_and_read_only(hardening):
+    c = _small(hardening)
+    s = steady_state(c, t_max=4000.0)
+    r = simulate(c, periods=6, discard=2, samples_per_period=50)
+    for res in (s, r):
+        assert isinstance(res, dl.solvers.results.Result) and isinstance(res.status, Status)
+        with pytest.raises(AttributeError):
+            res.status = Status.FAILED
+        with pytest.raises(TypeError):
+            res.settings["rtol"] = 1.0
+        assert res.provenance["package"] == "duffing-lattice"
+    with pytest.raises(ValueError):
+        s.A[0] = 0.0
+    with pytest.raises(TypeError):
+        r.harmonics[1] = 0
+    with pytest.raises(ValueError):
+        r.max_abs_u[0] = 0.0
+    back = pickle.loads(pickle.dumps(r))
+    np.testing.assert_array_equal(back.harmonics[3], r.harmonics[3])
+    assert back.settings == dict(r.settings) and back.status == r.status
+
+
+def test_throw_raises_solver_error_and_the_default_returns_the_status(softening):
+    diverging = dict(bound=1.0, t_max=2e4)
+    s = steady_state(softening, **diverging)
+    assert s.status == Status.DIVERGED and not s.ok
+    with pytest.raises(dl.SolverError, match="diverged") as info:
+        steady_state(softening, throw=True, **diverging)
+    assert info.value.status == Status.DIVERGED
+    with pytest.raises(dl.SolverError):
+        s.raise_for_status()
+    ok = steady_state(softening.replace(Theta=0.318), A0="zero", throw=True)
+    assert ok.ok
+
+
+def test_bad_input_is_a_parameter_error(hardening):
+    with pytest.raises(dl.ParameterError, match="backend"):
+        steady_state(hardening, backend="gpu")
+    with pytest.raises(dl.ParameterError, match="terms"):
+        simulate(hardening, terms="printed")
+    with pytest.raises(dl.ParameterError, match="A0s"):
+        steady_states([hardening, hardening], A0s=["rest"])
+    with pytest.raises(dl.ParameterError, match="model"):
+        simulate(hardening, model="order3")
+    with pytest.raises(dl.ParameterError, match="N"):
+        dl.ensemble([hardening, hardening.replace(N=11)])
+
+
+def test_steady_state_from_simulation_is_the_reconstruction_at_t_end(hardening):
+    c = _small(hardening)
+    sim = simulate(c, "order2", periods=60, samples_per_period=8)
+    ss = dl.SteadyState.from_simulation(sim)
+    np.testing.assert_array_equal(ss.A, sim.A[-1])
+    assert ss.status == sim.status and ss.t_end == sim.t_end and ss.settings == sim.settings
+    one = steady_state(c, t_max=sim.t_end, criterion=dl.solvers.steady.SteadyCriterion(tol_d1=1e-30, tol_d2=1e-30))
+    np.testing.assert_allclose(ss.A, one.A, rtol=1e-9)
+    np.testing.assert_allclose(ss.u_amplitude, one.u_amplitude, rtol=1e-9)
+    np.testing.assert_allclose(ss.E_c, one.E_c, rtol=1e-9)
+    with pytest.raises(TypeError):
+        dl.SteadyState.from_simulation(simulate(c, periods=4, discard=2, samples_per_period=20))
+
+
+def test_no_exception_is_swallowed_in_the_api():
+    import ast
+    import inspect
+
+    from duffing_lattice.solvers import backends, continuation, reference, run, steady, time_results
+
+    for mod in (backends, continuation, reference, run, steady, time_results):
+        for node in ast.walk(ast.parse(inspect.getsource(mod))):
+            if isinstance(node, ast.ExceptHandler):
+                assert node.type is not None, f"bare except in {mod.__name__}"
+                names = {n.id for n in ast.walk(node.type) if isinstance(n, ast.Name)}
+                assert not names & {"Exception", "BaseException"}, f"{mod.__name__}:{node.lineno}"
+
+
+def test_a_programming_error_in_the_integrator_propagates(monkeypatch, hardening):
+    from duffing_lattice.solvers import backends
+
+    def broken(*args, **kwargs):
+        raise TypeError("bug")
+
+    monkeypatch.setattr(backends, "integrate_batch", broken)
+    with pytest.raises(TypeError, match="bug"):
+        dl.ensemble([hardening, hardening.replace(Theta=0.34)], "order2")
