@@ -91,6 +91,8 @@ def _table():
     small = _small(h)
     sited = small.replace(K=np.linspace(0.8, 1.2, 9))
     A_guess = 0.05 * np.exp(1j * np.arange(9))
+    soft = dl.preset("paper-softening")
+    soft21 = soft.replace(N=21, mu=np.where(np.arange(21) == 10, soft.mu.min(), 0.0), Theta=0.326)
     lat = dict(periods=24, discard=16, samples_per_period=100)
     amp = dict(periods=60, samples_per_period=8)
     return {
@@ -98,12 +100,16 @@ def _table():
         "steady order2 zero paper": lambda b: steady_state(small, "order2", A0="zero", terms="paper",
                                                            t_max=4000.0, backend=b),
         "steady order1 array": lambda b: steady_state(sited, "order1", A0=A_guess, t_max=4000.0, backend=b),
-        "steady periodic": lambda b: steady_state(periodic, "order2", t_max=3000.0, backend=b),
+        "steady periodic boundary": lambda b: steady_state(periodic, "order2", t_max=3000.0, backend=b),
+        "steady periodic label": lambda b: steady_state(soft21, "order2", t_max=6000.0, backend=b),
+        "steady diverged": lambda b: steady_state(small.replace(Theta=0.3), bound=0.05, t_max=3000.0, backend=b),
         "steady_states mixed": lambda b: steady_states([small, sited, small.replace(Theta=0.337)],
                                                        A0s=["rest", "zero", A_guess], t_max=3000.0, backend=b),
         "ensemble order2": lambda b: dl.ensemble([small, sited], "order2", A0s=["zero", "rest"], t_max=3000.0,
                                                  backend=b),
         "simulate lattice": lambda b: simulate(small, **lat, backend=b),
+        "simulate lattice converged": lambda b: simulate(small, periods=150, discard=140, samples_per_period=20,
+                                                         backend=b),
         "simulate lattice store": lambda b: simulate(sited, **lat, store=True, backend=b),
         "simulate lattice periodic": lambda b: simulate(periodic, **lat, backend=b),
         "simulate order2 store": lambda b: simulate(small, "order2", **amp, backend=b),
@@ -159,8 +165,8 @@ def test_both_backends_give_the_same_answer_for_a_table_of_calls():
         for r in ref if isinstance(ref, list) else [ref]:
             if not hasattr(r, "data_vars"):
                 assert r.settings["backend"] == "scipy", name
-    # The table covers more than one outcome (the comparison is of statuses, not only of numbers).
-    assert Status.CONVERGED in statuses and len(statuses) >= 2
+    # The table covers several outcomes (the comparison is of statuses, not only of numbers).
+    assert {Status.CONVERGED, Status.NOT_CONVERGED, Status.PERIODIC, Status.DIVERGED} <= statuses
 
 
 def test_other_methods_run_on_scipy_and_say_why(hardening):
@@ -215,7 +221,7 @@ def test_bad_input_is_a_parameter_error(hardening):
     with pytest.raises(dl.ParameterError, match="model"):
         simulate(hardening, model="order3")
     with pytest.raises(dl.ParameterError, match="N"):
-        dl.ensemble([hardening, hardening.replace(N=11)])
+        dl.ensemble([hardening, dl.preset("paper-hardening", N=11)])
 
 
 def test_steady_state_from_simulation_is_the_reconstruction_at_t_end(hardening):
@@ -255,3 +261,57 @@ def test_a_programming_error_in_the_integrator_propagates(monkeypatch, hardening
     monkeypatch.setattr(backends, "integrate_batch", broken)
     with pytest.raises(TypeError, match="bug"):
         dl.ensemble([hardening, hardening.replace(Theta=0.34)], "order2")
+
+
+# --- continuation: one vocabulary, immutable branch, named constants ----------------------------
+@pytest.fixture(scope="module")
+def one_dof_branch():
+    return dl.continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3425, ds=1e-2)
+
+
+def test_branch_is_a_result_with_status_and_end_state(one_dof_branch):
+    br = one_dof_branch
+    assert isinstance(br, dl.solvers.results.Result) and br.status is Status.COMPLETED and br.ok
+    assert br.end_state is not None and br.end_state.shape == (1,) and "end_state" not in br.settings
+    assert br.settings["terms"] == "derived" and br.provenance["package"] == "duffing-lattice"
+    with pytest.raises(TypeError):
+        br.settings["terms"] = "paper"
+    with pytest.raises(ValueError):
+        br.p[0] = 0.0
+    assert np.max(np.abs(br.end_state)) == pytest.approx(br.max_abs_A[-1], rel=1e-12)
+    assert [sp.kind for sp in br.special_points] == [dl.SpecialKind.FOLD] * 2
+    assert all(sp.kind == "fold" and sp.kind.code == 0 for sp in br.special_points)
+
+
+def test_special_kinds_have_one_mapping_for_the_study():
+    K = dl.SpecialKind
+    assert [(k.label, k.code) for k in K] == [("fold", 0), ("hopf", 1), ("bp", 2)]
+    assert K("bp") is K.BP and K.from_code(2) is K.BP
+    assert K.cf_attrs()["flag_meanings"] == "none fold hopf bp" and K.cf_attrs()["flag_values"] == [-1, 0, 1, 2]
+
+
+def test_max_points_is_not_converged_with_a_message():
+    br = dl.continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3425, ds=1e-3, max_points=3)
+    assert br.status is Status.NOT_CONVERGED and "max_points" in br.message and len(br) == 3
+    with pytest.raises(dl.SolverError, match="max_points"):
+        br.raise_for_status()
+
+
+def test_step_adaptation_constants_are_options():
+    c = dl.preset("one-dof-hardening")
+    base = dl.continuation(c, "Theta", 0.3405, 0.3425, ds=1e-3)
+    slow = dl.continuation(c, "Theta", 0.3405, 0.3425, ds=1e-3, grow=1.1)
+    assert slow.status is Status.COMPLETED and len(slow) > len(base)   # the option is used
+    for bad in (dict(grow=1.0), dict(shrink=1.2), dict(fail_shrink=0.0), dict(fast_corrector=6, slow_corrector=6),
+                dict(max_bisections=0)):
+        with pytest.raises(dl.ParameterError):
+            dl.ContinuationOptions(**bad)
+
+
+def test_default_start_is_the_time_domain_steady_state_polished_by_newton(hardening):
+    c = hardening.replace(N=11, mu=np.where(np.arange(11) == 5, -5.0, 0.0))
+    br = dl.continuation(c, "Theta", c.Theta, c.Theta + 2e-4, ds=1e-4, max_points=2, save_states=True)
+    td = dl.steady_state(c)
+    assert td.converged
+    polished = dl.newton_steady(c, A0=td.A, tol=1e-11, step_tol=1e-9, max_iter=50)
+    np.testing.assert_allclose(br.states[0], polished.A, rtol=0, atol=1e-12)

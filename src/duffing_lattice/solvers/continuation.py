@@ -35,7 +35,7 @@ consecutive points
   (a complex pair crosses the imaginary axis);
 * a **branch point** ("bp") is a real eigenvalue crossing zero without the parameter turning.
 
-The kinds are :class:`SpecialKind` (integer codes as stored, labels "fold", "hopf", "bp").
+The kinds are :class:`SpecialKind` (labels "fold", "hopf", "bp"; integer codes as stored).
 
 Each is located by bisection in arclength (in p for the natural method) and kept, BifurcationKit
 style, with the parameter interval it lies in.
@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import StrEnum
 from typing import Any, Callable
 
 import numpy as np
@@ -79,31 +79,25 @@ BRANCH_STATUSES = (Status.COMPLETED, Status.NOT_CONVERGED, Status.FAILED)
 _EQ_CACHE = 8
 
 
-class SpecialKind(IntEnum):
-    """Kinds of special points, with the integer codes a store writes (``int(kind)``)."""
+class SpecialKind(StrEnum):
+    """Kinds of special points: the value is the label ("fold", "hopf", "bp"), ``code`` the
+    integer a store writes (0, 1, 2; -1 for no point, see :meth:`cf_attrs`)."""
 
-    FOLD = 0
-    HOPF = 1
-    BP = 2
-
-    def __str__(self) -> str:
-        return self.name.lower()
-
-    # A kind also equals its label, so ``point.kind == "fold"`` reads as it should.
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, str):
-            return self.name.lower() == other
-        return int(self) == other
-
-    def __ne__(self, other: object) -> bool:
-        return not self.__eq__(other)
-
-    __hash__ = IntEnum.__hash__
+    FOLD = "fold"
+    HOPF = "hopf"
+    BP = "bp"
 
     @property
     def label(self) -> str:
-        """``"fold"``, ``"hopf"`` or ``"bp"``."""
-        return self.name.lower()
+        return self.value
+
+    @property
+    def code(self) -> int:
+        return _KIND_CODES[self]
+
+    @classmethod
+    def from_code(cls, code: int) -> SpecialKind:
+        return next(k for k, c in _KIND_CODES.items() if c == int(code))
 
     @property
     def description(self) -> str:
@@ -114,8 +108,11 @@ class SpecialKind(IntEnum):
     @classmethod
     def cf_attrs(cls) -> dict[str, Any]:
         """CF flag attributes for a stored special-kind variable (-1: no point)."""
-        return {"flag_values": [-1] + [int(k) for k in cls],
+        return {"flag_values": [-1] + [k.code for k in cls],
                 "flag_meanings": " ".join(["none"] + [k.label for k in cls]), "long_name": "special point kind"}
+
+
+_KIND_CODES = {SpecialKind.FOLD: 0, SpecialKind.HOPF: 1, SpecialKind.BP: 2}
 
 
 # --- parameters ------------------------------------------------------------------------------
@@ -268,7 +265,8 @@ class SpecialPoint:
     Attributes
     ----------
     kind : SpecialKind
-        FOLD, HOPF or BP (equals its label "fold", "hopf", "bp"; ``int(kind)`` is its stored code).
+        FOLD, HOPF or BP (a str enum: equals its label "fold", "hopf", "bp"; ``kind.code`` is its
+        stored integer).
     index : int
         It lies between branch points ``index`` and ``index + 1``.
     param : float
@@ -299,8 +297,7 @@ class SpecialPoint:
     n_unstable: tuple[int, int] = (0, 0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "kind", SpecialKind[str(self.kind).upper()] if isinstance(self.kind, str)
-                           else SpecialKind(self.kind))
+        object.__setattr__(self, "kind", SpecialKind(self.kind))
         self.A.setflags(write=False)
 
     def __repr__(self) -> str:

@@ -169,11 +169,11 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
     if model not in MODELS:
         raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(str(model), MODELS))])
     _check_common(backend, method, rtol, atol, terms)
-    _check_protocol(periods, discard, samples_per_period)
+    lattice = model == "lattice"
+    _check_protocol(periods, discard if lattice else 0.0, samples_per_period)   # amplitude runs discard nothing
     _check_bound(bound)
     eq = make_equation(chain, model, terms)
     y_init = np.asarray(eq.initial_state(y0), dtype=float)
-    lattice = model == "lattice"
     if store is None:
         store = not lattice
     T = 2.0 * np.pi / chain.Theta
