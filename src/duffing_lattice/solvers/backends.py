@@ -24,6 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..defaults import TOL_D1, TOL_D2
 from ..equations.amplitude import make_equation
 from ..equations.kernels import SHARED_FIELDS
 from ..params import Chain
@@ -197,7 +198,7 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
     window = None if r0.window is None else (r0.window.t_start, r0.window.dt, r0.window.M)
     t_eval = None if r0.store is None else r0.store.times()
     res = integrate_batch(r0.model, chains, Y0, r0.t_end, rtol=r0.rtol, atol=r0.atol, steady=crit is not None,
-                          steady_tol=(crit.tol_d1, crit.tol_d2) if crit is not None else (1e-7, 1e-8),
+                          steady_tol=(crit.tol_d1, crit.tol_d2) if crit is not None else (TOL_D1, TOL_D2),
                           window=window, harmonics=r0.harmonics, t_record=r0.t_record, t_eval=t_eval,
                           bound=r0.bound, terms=r0.terms, workers=workers)
     lattice = r0.model == "lattice"

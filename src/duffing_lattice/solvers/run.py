@@ -166,44 +166,54 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
     """
     if not isinstance(chain, Chain):
         raise ParameterError([("chain", f"must be a Chain, got {type(chain).__name__}")])
+    return _simulations([chain], model, method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
+                        samples_per_period=samples_per_period, y0=y0, store=store, terms=terms, backend=backend,
+                        bound=bound, periodic_tol=periodic_tol, throw=throw, workers=1)[0]
+
+
+def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: float, atol: float, periods: float,
+                 discard: float, samples_per_period: int, y0: Any, store: bool | None, terms: str, backend: str,
+                 bound: float | None, periodic_tol: float, throw: bool, workers: int | None) -> list[SimulationResult]:
+    """:func:`simulate` for many chains (batched where they can share a batch)."""
+    chains = _check_chains(chains)
     if model not in MODELS:
         raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(str(model), MODELS))])
     _check_common(backend, method, rtol, atol, terms)
     lattice = model == "lattice"
     _check_protocol(periods, discard if lattice else 0.0, samples_per_period)   # amplitude runs discard nothing
     _check_bound(bound)
-    eq = make_equation(chain, model, terms)
-    y_init = np.asarray(eq.initial_state(y0), dtype=float)
     if store is None:
         store = not lattice
-    T = 2.0 * np.pi / chain.Theta
-    t_end = periods * T
-    dt = T / samples_per_period
-    if lattice:
-        M = int(round((periods - discard) * samples_per_period))
-        window = Grid(discard * T, dt, M)
-        req = Request(chain, model, terms, y_init, t_end, rtol, atol, method,
-                      float(bound if bound is not None else LATTICE_BOUND), window=window, harmonics=(1, 3),
-                      t_record=t_end - T, store=window if store else None)
-    else:
-        M = int(np.floor(periods * samples_per_period)) + 1
-        j0 = int((1.0 - LATE_FRACTION) * M)
-        late = Grid(j0 * dt, dt, M - j0)
-        while late.M > 1 and late.t_start + (late.M - 1) * late.dt > t_end:   # last sample on or before t_end
-            late = Grid(late.t_start, dt, late.M - 1)
-        req = Request(chain, model, terms, y_init, t_end, rtol, atol, method,
-                      float(bound if bound is not None else AMPLITUDE_BOUND), window=late,
-                      store=Grid(0.0, dt, M) if store else None)
+    b = float(bound if bound is not None else (LATTICE_BOUND if lattice else AMPLITUDE_BOUND))
+    M = int(round((periods - discard) * samples_per_period)) if lattice else int(np.floor(periods * samples_per_period)) + 1
+    requests = []
+    for chain in chains:
+        y_init = np.asarray(make_equation(chain, model, terms).initial_state(y0), dtype=float)
+        T = 2.0 * np.pi / chain.Theta
+        t_end = periods * T
+        dt = T / samples_per_period
+        if lattice:
+            window = Grid(discard * T, dt, M)
+            requests.append(Request(chain, model, terms, y_init, t_end, rtol, atol, method, b, window=window,
+                                    harmonics=(1, 3), t_record=t_end - T, store=window if store else None))
+        else:
+            j0 = int((1.0 - LATE_FRACTION) * M)
+            late = Grid(j0 * dt, dt, M - j0)
+            while late.M > 1 and late.t_start + (late.M - 1) * late.dt > t_end:   # last sample on or before t_end
+                late = Grid(late.t_start, dt, late.M - 1)
+            requests.append(Request(chain, model, terms, y_init, t_end, rtol, atol, method, b, window=late,
+                                    store=Grid(0.0, dt, M) if store else None))
     used, why = _backend(backend, model, method)
-    raw = _execute([req], used == "fast", workers=1)[0]
+    raws = _execute(requests, used == "fast", workers=workers)
     settings = dict(method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
                     samples_per_period=samples_per_period, terms=terms, backend=used, store=bool(store),
-                    bound=req.bound, y0=_label(y0))
+                    bound=b, y0=_label(y0))
     if why:
         settings["fallback"] = why
     if lattice:
-        return _finish(_lattice_result(req, raw, settings, periodic_tol), throw)
-    return _finish(_amplitude_simulation(req, raw, settings, M), throw)
+        return [_finish(_lattice_result(r, raw, settings, periodic_tol), throw)
+                for r, raw in zip(requests, raws, strict=True)]
+    return [_finish(_amplitude_simulation(r, raw, settings, M), throw) for r, raw in zip(requests, raws, strict=True)]
 
 
 def _lattice_result(req: Request, raw: Raw, settings: dict[str, Any], periodic_tol: float) -> SimulationResult:
@@ -370,7 +380,14 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
     data: dict[str, Any]
     res: Sequence[SimulationResult | SteadyState]
     if model == "lattice":
-        lat = [simulate(c, "lattice", backend=backend, **options) for c in chains]
+        kw: dict[str, Any] = dict(method="DOP853", rtol=RTOL, atol=ATOL, periods=PERIODS, discard=DISCARD,
+                                  samples_per_period=SAMPLES_PER_PERIOD, y0="rest", store=None, terms=DEFAULT_TERMS,
+                                  bound=None, periodic_tol=PERIODIC_TOL, throw=False)
+        unknown = sorted(set(options) - set(kw))
+        if unknown:
+            raise TypeError(f"ensemble(model='lattice') got unexpected options {unknown}; known: {sorted(kw)}")
+        kw.update(options)
+        lat = _simulations(chains, "lattice", backend=backend, workers=workers, **kw)
         res = lat
         data = {"max_abs_u": (("sample", "site"), np.stack([np.asarray(r.max_abs_u) for r in lat])),
                 "harmonic_Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[1]) for r in lat])),
