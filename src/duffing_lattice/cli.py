@@ -151,7 +151,7 @@ def simulate(
             typer.echo(note, err=True)
     res = run_simulate(chain, model, method=method, rtol=rtol, atol=atol, periods=periods,
                        discard=discard if model == "lattice" else 0.0, samples_per_period=spp, terms=terms)
-    payload: dict[str, Any] = {"model": model, "status": res.status, "nfev": res.nfev, "wall_s": res.wall_s,
+    payload: dict[str, Any] = {"model": model, "status": str(res.status), "nfev": res.nfev, "wall_s": res.wall_s,
                                "t_end": res.t_end}
     if model == "lattice":
         payload.update(max_abs_u=np.asarray(res.max_abs_u).tolist(),
@@ -159,10 +159,7 @@ def simulate(
                        harmonic_3Theta_abs=np.abs(res.harmonics[3]).tolist(),
                        periodicity_residual=res.periodicity_residual)
     else:
-        A_hist = res.A
-        if A_hist is None:
-            raise ParameterError([("--model", f"{model} returned no amplitude history")])
-        A = A_hist[-1]
+        A = res.A_end
         payload.update(_amplitude_keys(A, chain, terms))
     if out is not None:
         from .store import result_dataset, write_zarr
@@ -170,11 +167,7 @@ def simulate(
             ds = result_dataset(res, {"case": case, "model": model})
         else:
             from .solvers.run import SteadyState
-            k = _amplitude_keys(A, chain, terms)
-            ss = SteadyState(model=model, chain=chain, status=res.status, message=res.message, A=A,
-                             t_end=res.t_end, nfev=res.nfev, n_steps=res.n_steps, wall_s=res.wall_s,
-                             settings=res.settings, u_amplitude=np.array(k["u_amplitude"]), E_c=np.array(k["E_c"]))
-            ds = result_dataset(ss, {"case": case, "model": model})
+            ds = result_dataset(SteadyState.from_simulation(res), {"case": case, "model": model})
         path = write_zarr(ds, out / "simulate.zarr")
         payload["store"] = str(path)
     _report(payload, chain, as_json)
@@ -201,7 +194,7 @@ def steady(
     case = load_case(preset, config, set_)
     chain = _chain(case)
     res = steady_state(chain, model, A0=A0, t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms)
-    payload = {"model": model, "status": res.status, "nfev": res.nfev, "wall_s": res.wall_s, "t_end": res.t_end,
+    payload = {"model": model, "status": str(res.status), "nfev": res.nfev, "wall_s": res.wall_s, "t_end": res.t_end,
                "A_abs": res.A_abs.tolist(), "u_amplitude": res.u_amplitude.tolist(), "E_c": res.E_c.tolist()}
     if out is not None:
         from .store import result_dataset, write_zarr
@@ -422,9 +415,9 @@ def continue_(
     if param == "Theta":
         chain = chain.replace(Theta=start)
     br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points, terms=terms)
-    specials = [{"kind": sp.kind, "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
+    specials = [{"kind": str(sp.kind), "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
                 for sp in br.special_points]
-    payload = {"status": br.status, "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,
+    payload = {"status": str(br.status), "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,
                "param": param, "p": np.asarray(br.p).tolist(), "max_abs_A": np.asarray(br.max_abs_A).tolist(),
                "n_unstable": np.asarray(br.n_unstable).tolist(), "special_points": specials}
     if out is not None:
@@ -432,7 +425,7 @@ def continue_(
         ds = xr.Dataset({k: (("point",), np.asarray(getattr(br, k)), {"long_name": k})
                          for k in ("p", "max_abs_A", "u_amplitude", "E_c", "n_unstable", "iterations")})
         ds.attrs.update(provenance({"case": case, "param": param, "from": start, "to": stop, "model": model,
-                                    "method": method}, special_points=specials, status=br.status))
+                                    "method": method}, special_points=specials, status=str(br.status)))
         payload["store"] = str(write_zarr(ds, out / "continue.zarr"))
     if as_json:
         typer.echo(json.dumps(payload))

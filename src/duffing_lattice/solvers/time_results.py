@@ -119,14 +119,14 @@ def amplitude_observables(A: np.ndarray, chain: Chain, model: str, terms: str) -
             np.asarray(reconstruct.kinetic_energy(A, chain, terms), dtype=float))
 
 
-def _frequency_dict_amplitude(coeffs: Mapping[float, Any], N: int, samples: int = 2048) -> tuple[np.ndarray, np.ndarray]:
-    """max_t |u_n| and int (du/dt)^2 over the common period of u ~ sum_w Re(c_w e^{i w t})."""
+def _frequency_dict_amplitude(coeffs: Mapping[float, Any], N: int) -> tuple[np.ndarray, np.ndarray]:
+    """max_t |u_n| (:func:`reconstruct.amplitude`, the one max|u|) and int (du/dt)^2 over the
+    common period of u ~ sum_w Re(c_w e^{i w t})."""
     w_min = min(coeffs)
     T = 2.0 * np.pi / w_min
-    t = np.arange(samples) * (T / samples)
-    u = sum(np.real(np.multiply.outer(np.asarray(c), np.exp(1j * w * t))) for w, c in coeffs.items())
+    u_amp = reconstruct.amplitude({w / w_min: c for w, c in coeffs.items()}, w_min)
     E = sum(0.5 * T * w**2 * np.abs(np.asarray(c)) ** 2 for w, c in coeffs.items())
-    return (np.max(np.abs(np.reshape(np.asarray(u), (N, samples))), axis=1),
+    return (np.broadcast_to(np.asarray(u_amp, dtype=float), (N,)).copy(),
             np.broadcast_to(np.asarray(E), (N,)).astype(float))
 
 
