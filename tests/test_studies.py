@@ -1,10 +1,13 @@
 """Studies: tiny runs of each, resume after a kill, classification rules, intervals, bad configs."""
 
+import inspect
 import json
+import re
 import signal
 import subprocess
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -14,10 +17,13 @@ from scipy.stats import binomtest
 from duffing_lattice import plots, report
 from duffing_lattice.analysis.localization import SolitonRule, classify_soliton, profile_peaks
 from duffing_lattice.analysis.statistics import clopper_pearson, rsd
+from duffing_lattice.errors import ParameterError, StoreError
 from duffing_lattice.execution import ProcessExecutor, SerialExecutor, run_study
-from duffing_lattice.params import ParameterError
+from duffing_lattice.status import Status
 from duffing_lattice.store import open_zarr
-from duffing_lattice.studies.base import STATUS_CODES, get_study, sample_rng
+from duffing_lattice.studies import STUDIES
+from duffing_lattice.studies.base import Study, Task, TaskResult, Var, get_study, register, sample_rng, status_var
+from duffing_lattice.studies.fields import PosInt, StudyConfig
 
 TINY = {
     "continuation": {"cases": ["one-dof-hardening"], "max_points": 80},
@@ -47,6 +53,11 @@ def test_each_study_at_tiny_size(name, tmp_path):
     assert all(cfg[k] == v for k, v in TINY[name].items())
     statuses = [v for k, v in ds.data_vars.items() if k.endswith("status")]
     assert statuses and all(int(v.min()) >= 0 for v in statuses)  # every task ran and recorded a status
+    # ...and none failed: a solver that raises (or a bug turned into "failed") shows here.
+    assert all(int((v == Status.FAILED).sum()) == 0 for v in statuses), json.loads(ds.attrs["failures"])
+    assert json.loads(ds.attrs["failures"]) == {}
+    for v in statuses:
+        assert v.attrs["flag_values"] == [int(s) for s in Status] and "converged" in v.attrs["flag_meanings"]
     for v in ds.data_vars.values():
         assert v.attrs.get("long_name") or v.attrs.get("flag_meanings") or v.dims == (), v.name
     figs = plots.figures(ds, tmp_path)
@@ -125,11 +136,23 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
         np.testing.assert_array_equal(resumed[v].values, ref[v].values)
 
 
+class Interrupt(Exception):
+    pass
+
+
+def _stop_after(n):
+    def progress(done, total):
+        if done >= n:
+            raise Interrupt
+    return progress
+
+
 def test_resume_refuses_another_config(tmp_path):
     cfg = dict(TINY["robustness"], samples=4, chunk=1, model="order1", regimes=["hardening"], deltas=[0.05])
-    run_study("robustness", cfg, out=tmp_path, stop_after=1)
-    assert (tmp_path / "robustness.zarr.partial").exists()
-    with pytest.raises(ParameterError, match="another configuration"):
+    with pytest.raises(Interrupt):
+        run_study("robustness", cfg, out=tmp_path, progress=_stop_after(1))
+    assert (tmp_path / "robustness.zarr.partial").exists() and not (tmp_path / "robustness.zarr").exists()
+    with pytest.raises(StoreError, match="another configuration"):
         run_study("robustness", dict(cfg, seed=1), out=tmp_path, resume=True)
     run = run_study("robustness", cfg, out=tmp_path, resume=True)
     assert run.tasks_run == run.tasks_total - 1
@@ -191,19 +214,95 @@ def test_rsd():
 
 
 # --- bad configurations ---------------------------------------------------------------------------
-@pytest.mark.parametrize("name, cfg, message", [
+NAN, INF = float("nan"), float("inf")
+BAD_CONFIGS = [
     ("robustness", {"samples": 0}, "samples: must be >= 1"),
-    ("robustness", {"deltas": [-0.01]}, "deltas: must be a non-empty list of numbers >= 0"),
-    ("robustness", {"deltas": []}, "deltas"),
+    ("robustness", {"deltas": [-0.01]}, "deltas: item 0: must be >= 0"),
+    ("robustness", {"deltas": []}, "deltas: must not be empty"),
     ("robustness", {"sampels": 10}, "sampels: unknown robustness setting (did you mean 'samples'?)"),
     ("robustness", {"samples": "ten"}, "samples: must be an integer"),
-    ("saturation", {"Theta_range_hardening": [0.34, 0.33]}, "low < high"),
+    ("robustness", {"samples": 3.0}, "samples: must be an integer"),
+    ("robustness", {"t_max_periods": True}, "t_max_periods: must be a number"),
+    ("saturation", {"Theta_range_hardening": [0.34, 0.33]}, "Theta_range_hardening: must be [low, high] with low < high"),
     ("saturation", {"n_Theta": 1}, "n_Theta: must be >= 2"),
-    ("disorder-sweep", {"n_Theta": 0}, "n_Theta"),
-])
+    ("disorder-sweep", {"n_Theta": 0}, "n_Theta: must be >= 2"),
+    # ISSUE16 M4: each of these ran to exit 0 with every task failed.
+    ("robustness", {"deltas": [NAN]}, "deltas: item 0: must be a finite number"),
+    ("robustness", {"deltas": [INF]}, "deltas: item 0: must be a finite number"),
+    ("robustness", {"seed": -1}, "seed: must be >= 0"),
+    ("robustness", {"t_max_periods": 0}, "t_max_periods: must be > 0"),
+    ("robustness", {"backend": "bogus"}, "backend: must be one of ('fast', 'scipy'), got 'bogus'"),
+    ("robustness", {"Theta_hardening": 1.0}, "Theta_hardening: Theta = 1.0 is a singularity of the amplitude"),
+    ("saturation", {"C_l1": [NAN]}, "C_l1: item 0: must be a finite number"),
+    ("disorder-toggle", {"method": "Euler"}, "method: must be one of ('DOP853', 'RK45', 'LSODA', 'Radau', 'BDF')"),
+    ("validation", {"lattice_method": "Euler"}, "lattice_method: must be one of ('DOP853', 'RK45', 'LSODA'"),
+    ("continuation", {"ds": 0}, "ds: must be > 0"),
+    ("one-dof", {"points_per_cycle": 0}, "points_per_cycle: must be >= 8"),
+    ("time-evolution", {"late_fraction": 2}, "late_fraction: must be <= 1"),
+    # Repeated coordinates (a TypeError in plots after the store was written).
+    ("robustness", {"regimes": ["hardening", "hardening"]}, "regimes: has duplicate entries ['hardening']"),
+    ("robustness", {"deltas": [0.05, 0.05]}, "deltas: has duplicate entries [0.05]"),
+    ("robustness", {"deltas": [1.5]}, "deltas: item 0: must be < 1"),
+    ("robustness", {"terms": ["derivd"]}, "terms: item 0: must be one of ('derived', 'paper'), got 'derivd' "
+                                          "(did you mean 'derived'?)"),
+    ("robustness", {"case": {"Nn": 13}}, "case.Nn: unknown case parameter (did you mean 'N'?)"),
+    ("robustness", {"case": {"N": 0}}, "case.N: must be an integer >= 1"),
+    ("time-evolution", {"Thetas": [0.322, 3.0]}, "Thetas: Theta = 3.0 is a singularity"),
+    ("disorder-sweep", {"Theta_range_softening": [0.9, 1.1], "n_Theta": 3}, "Theta_range_softening: Theta = 1.0"),
+    ("disorder-toggle", {"on_period": 900}, "on_period/off_period: must satisfy 0 <= on_period < off_period"),
+    ("one-dof", {"n_discard": 600}, "n_discard: must satisfy 0 < n_discard < n_cycles"),
+    ("validation", {"discard": 500}, "discard: must satisfy 0 <= discard < periods"),
+    ("continuation", {"cases": ["chain-hardening-sideways"]}, "cases: item 0: must be one of"),
+    ("nonlinear-coupling", {"C_nl1": [-0.01]}, "C_nl1: item 0: must be >= 0"),
+]
+
+
+@pytest.mark.parametrize("name, cfg, message", BAD_CONFIGS)
 def test_bad_study_configs(name, cfg, message):
-    with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace(")", r"\)").replace("?", r"\?")):
+    with pytest.raises(ParameterError, match=re.escape(message)):
         get_study(name).config(cfg)
+
+
+@pytest.mark.parametrize("name, cfg, message", BAD_CONFIGS)
+def test_bad_configs_are_refused_before_any_task_runs(name, cfg, message, tmp_path, monkeypatch):
+    from duffing_lattice import execution
+
+    def no_task(job):
+        raise AssertionError("a task ran")
+    monkeypatch.setattr(execution, "run_task", no_task)
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        run_study(name, cfg, out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_every_problem_is_reported_at_once():
+    with pytest.raises(ParameterError) as exc:
+        get_study("robustness").config({"samples": 0, "seed": -1, "sampels": 3, "deltas": [NAN]})
+    assert sorted(name for name, _ in exc.value.problems) == ["deltas", "sampels", "samples", "seed"]
+
+
+def test_configs_are_frozen_and_quick_settings_valid():
+    from pydantic import ValidationError
+    for study in map(get_study, STUDIES):
+        full, quick = study.config(), study.config(quick=True)
+        assert full != quick or not study.Config.QUICK
+        assert study.Config.build(json.loads(full.to_json())) == full  # the stored form reads back
+        with pytest.raises(ValidationError):
+            full.case = {}  # frozen
+    cfg = get_study("robustness").config({"samples": 7}, quick=True)
+    assert cfg.samples == 7 and cfg.chunk == 6 and cfg.terms == ("derived",)  # overrides win over quick
+
+
+def test_config_enumerations_match_their_owners():
+    from typing import get_args
+
+    from duffing_lattice.defaults import TERMS
+    from duffing_lattice.solvers.reference import METHODS
+    from duffing_lattice.solvers.run import BACKENDS
+    from duffing_lattice.studies import fields
+    from duffing_lattice.studies.common import REGIMES
+    assert get_args(fields.Backend) == BACKENDS and get_args(fields.Method) == tuple(METHODS)
+    assert get_args(fields.Terms) == TERMS and get_args(fields.Regime) == REGIMES
 
 
 def test_unknown_study():
@@ -239,35 +338,160 @@ def test_cli_continue_json(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
-def _register_flaky():
-    """A study whose second task raises: the run must record it as failed and go on."""
-    from duffing_lattice.studies.base import STATUS_ATTRS, REGISTRY, Study, Task, Var
+class FlakyConfig(StudyConfig):
+    n: PosInt = 4
+    #: task index -> exception raised there (a class name of the builtins or of duffing_lattice.errors)
+    raise_in: dict[str, str] = {}
 
-    class Flaky(Study):
-        name = "flaky-test"
-        title = "test"
-        defaults = {"n": 4}
 
-        def layout(self, cfg):
-            return {"i": np.arange(cfg["n"])}, {"status": Var(("i",), np.int8, STATUS_ATTRS),
-                                                "x": Var(("i",), np.float64, {"long_name": "x"})}
+class Flaky(Study[FlakyConfig]):
+    """A study whose tasks raise what the config says: the runner must record a numerical failure
+    as failed and go on, and stop on anything else."""
 
-        def tasks(self, cfg):
-            return [Task(k, {"i": (k, k + 1)}, {}) for k in range(cfg["n"])]
+    name = "flaky-test"
+    title = "test"
+    Config = FlakyConfig
 
-        def compute(self, cfg, task):
-            k = task.region["i"][0]
-            if k == 1:
-                raise RuntimeError("boom in task 1")
-            return {"status": np.array([0], np.int8), "x": np.array([float(k)])}
+    def layout(self, cfg):
+        return {"i": np.arange(cfg.n)}, {"status": status_var(("i",)), "x": Var(("i",), np.float64, {"long_name": "x"})}
 
-    REGISTRY["flaky-test"] = Flaky()
+    def tasks(self, cfg):
+        return [Task(k, {"i": (k, k + 1)}, {}) for k in range(cfg.n)]
+
+    def compute(self, cfg, task):
+        k = task.region["i"][0]
+        kind = cfg.raise_in.get(str(k))
+        if kind:
+            import builtins
+
+            from duffing_lattice import errors
+            raise (getattr(errors, kind, None) or getattr(builtins, kind))(f"boom in task {k}")
+        return TaskResult({"status": np.array([0], np.int8), "x": np.array([float(k)])})
+
+
+register(Flaky)
 
 
 @pytest.mark.parametrize("executor", [SerialExecutor, lambda: ProcessExecutor(2)])
-def test_a_task_that_raises_is_recorded_as_failed(executor, tmp_path):
-    _register_flaky()
-    ds = run_study("flaky-test", out=tmp_path, executor=executor()).dataset
-    np.testing.assert_array_equal(ds.status.values, [0, STATUS_CODES["failed"], 0, 0])
+def test_a_task_that_fails_numerically_is_recorded_as_failed(executor, tmp_path):
+    ex = executor()
+    try:
+        ds = run_study("flaky-test", {"raise_in": {"1": "SolverError", "2": "FloatingPointError"}}, out=tmp_path,
+                       executor=ex).dataset
+    finally:
+        ex.close()
+    np.testing.assert_array_equal(ds.status.values, [0, Status.FAILED, Status.FAILED, 0])
     assert np.isnan(ds.x.values[1]) and ds.x.values[3] == 3.0
-    assert "boom in task 1" in json.loads(ds.attrs["failures"])["1"]
+    failures, tracebacks = json.loads(ds.attrs["failures"]), json.loads(ds.attrs["tracebacks"])
+    assert failures == {"1": "SolverError: boom in task 1", "2": "FloatingPointError: boom in task 2"}
+    # The same traceback text whichever executor ran the task (formatted on the worker).
+    assert tracebacks["1"].startswith("Traceback") and "in compute" in tracebacks["1"]
+    assert tracebacks["1"].rstrip().endswith("SolverError: boom in task 1")
+
+
+@pytest.mark.parametrize("executor", [SerialExecutor, lambda: ProcessExecutor(2)])
+def test_a_task_with_a_bug_stops_the_run_with_its_traceback(executor, tmp_path):
+    ex = executor()
+    try:
+        with pytest.raises(TypeError, match="boom in task 2") as info:
+            run_study("flaky-test", {"raise_in": {"2": "TypeError"}, "n": 3}, out=tmp_path, executor=ex)
+    finally:
+        ex.close()
+    text = "".join(traceback.format_exception(info.value))
+    assert "in compute" in text  # the worker's frames are in the traceback
+    assert (tmp_path / "flaky-test.zarr.partial").exists() and not (tmp_path / "flaky-test.zarr").exists()
+
+
+class SpyExecutor(SerialExecutor):
+    def __init__(self):
+        self.closed = 0
+
+    def close(self):
+        self.closed += 1
+
+
+def test_run_study_does_not_close_the_callers_executor(tmp_path, monkeypatch):
+    ex = SpyExecutor()
+    run_study("flaky-test", out=tmp_path / "a", executor=ex)
+    run_study("flaky-test", out=tmp_path / "b", executor=ex)
+    assert ex.closed == 0
+    from duffing_lattice import execution
+    made = []
+    monkeypatch.setattr(execution, "SerialExecutor", lambda: made.append(SpyExecutor()) or made[-1])
+    run_study("flaky-test", out=tmp_path / "c")
+    assert len(made) == 1 and made[0].closed == 1  # the one it made, it closes
+
+
+# --- errors are never swallowed (D5) ---------------------------------------------------------------
+SOLVING = ["saturation", "disorder-sweep", "nonlinear-coupling", "robustness"]
+
+
+def _raising(kind):
+    def solver(*args, **kwargs):
+        raise kind("patched solver")
+    return solver
+
+
+@pytest.mark.parametrize("name", SOLVING)
+def test_a_solver_bug_stops_the_study(name, tmp_path, monkeypatch):
+    from duffing_lattice.studies import common
+    monkeypatch.setattr(common, "steady_state", _raising(TypeError))
+    monkeypatch.setattr(common, "steady_states", _raising(TypeError))
+    with pytest.raises(TypeError, match="patched solver"):
+        run_study(name, TINY[name], out=tmp_path)
+
+
+@pytest.mark.parametrize("name", SOLVING)
+def test_a_numerical_failure_is_recorded_per_sample(name, tmp_path, monkeypatch):
+    from duffing_lattice.studies import common
+    monkeypatch.setattr(common, "steady_state", _raising(FloatingPointError))
+    monkeypatch.setattr(common, "steady_states", _raising(FloatingPointError))
+    ds = run_study(name, TINY[name], out=tmp_path).dataset
+    statuses = [v for k, v in ds.data_vars.items() if k.endswith("status")]
+    assert all(bool((v == Status.FAILED).all()) for v in statuses)
+    failures = json.loads(ds.attrs["failures"])
+    n = sum(int(v.size) for v in statuses)
+    assert len(failures) == n and set(failures.values()) == {"FloatingPointError: patched solver"}
+
+
+def test_robustness_finalize_solves_nothing(tmp_path, monkeypatch):
+    from duffing_lattice.studies import robustness
+    calls = []
+    real = robustness.solve_many
+
+    def counting(chains, **kw):
+        calls.append(len(chains))
+        return real(chains, **kw)
+    monkeypatch.setattr(robustness, "solve_many", counting)
+    run = run_study("robustness", TINY["robustness"], out=tmp_path)
+    assert len(calls) == run.tasks_total  # one call per task, none in finalize
+    kinds = [t.payload["kind"] for t in get_study("robustness").tasks(get_study("robustness").config(TINY["robustness"]))]
+    assert kinds.count("reference") == 2  # (terms, regime)
+    ds = run.dataset
+    assert (ds.reference_status == Status.CONVERGED).all() and (ds.clean_status == Status.CONVERGED).all()
+    np.testing.assert_array_equal(ds.REF.values, ds.reference_A_abs.max("site").values)
+
+
+# --- the continuation study's statuses and special points (D10) ------------------------------------
+def test_continuation_special_kinds_match_the_solver(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from duffing_lattice.solvers import continuation as solver
+    from duffing_lattice.studies import continuation as study
+    assert set(study.SPECIAL_KINDS) == {"fold", "hopf", "bp"}
+    assert all(f'"{k}"' in inspect.getsource(solver) for k in study.SPECIAL_KINDS)
+
+    def fake(chain, param, start, stop, **kw):
+        sp = [SimpleNamespace(kind=k, param=0.34 + 0.001 * i, interval=(0.34, 0.35))
+              for i, k in enumerate(("fold", "hopf", "bp"))]
+        p = np.linspace(start, stop, 5)
+        return SimpleNamespace(p=p, max_abs_A=p, u_amplitude=p, E_c=p, n_unstable=np.zeros(5, int),
+                               iterations=np.ones(5, int), special_points=sp, status="max_points",
+                               message="max_points = 5 reached")
+    monkeypatch.setattr(study, "continuation", fake)
+    ds = run_study("continuation", {"cases": ["chain-hardening-up"], "max_points": 5}, out=tmp_path).dataset
+    np.testing.assert_array_equal(ds.special_kind.values[0][:3], [0, 1, 2])
+    assert int(ds.status.values[0]) == Status.NOT_CONVERGED
+    assert json.loads(ds.attrs["failures"]) == {"0:chain-hardening-up": "not_converged: max_points = 5 reached"}
+    assert study.branch_status("completed") is Status.COMPLETED
+    assert study.branch_status(Status.NOT_CONVERGED) is Status.NOT_CONVERGED

@@ -10,7 +10,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Iterable
 
-from .params import ParameterError
+from .errors import ParameterError
 
 
 def parse_value(text: str) -> Any:
@@ -61,13 +61,3 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError([("--config", f"{p} is not valid TOML: {exc}")]) from None
 
-
-def deep_update(base: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
-    """Recursive dict update (tables merge, other values replace)."""
-    out = dict(base)
-    for k, v in new.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_update(out[k], v)
-        else:
-            out[k] = v
-    return out

@@ -10,24 +10,32 @@ every random draw is seeded per sample, not per worker.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, TypeVar
 
-from .params import ParameterError
+from .errors import ExecutorError, ParameterError
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 class DaskExecutor:
     """Run tasks on an existing scheduler (``scheduler="tcp://HOST:PORT"``) or on a
-    ``LocalCluster`` of ``local_workers`` single-threaded worker processes started for the run."""
+    ``LocalCluster`` of ``local_workers`` single-threaded worker processes started for the run.
+
+    Raises :class:`ExecutorError` when ``distributed`` is missing or no scheduler answers.
+    """
 
     name = "dask"
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, local_workers: int | None = None,
                  connect_timeout: float = 5.0, client: Any = None):
         try:
-            from distributed import Client, LocalCluster
+            from distributed import Client, LocalCluster  # optional dependency: imported when asked for
         except ImportError:  # pragma: no cover - optional dependency
-            raise ParameterError([("--executor", "dask needs the 'distributed' package: pip install 'duffing-lattice[dask]'")]) from None
-        self._cluster = None
+            raise ExecutorError("--executor dask needs the 'distributed' package: "
+                                "pip install 'duffing-lattice[dask]'") from None
+        self._cluster: Any = None
         self._own_client = client is None
         if client is not None:
             self.client = client
@@ -35,32 +43,29 @@ class DaskExecutor:
             try:
                 self.client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as exc:
-                raise ParameterError([("--scheduler", f"no Dask scheduler answered at {scheduler} within "
-                                       f"{connect_timeout:g} s ({type(exc).__name__}); start one with "
-                                       "'dask scheduler' or use --dask-local N")]) from None
+                raise ExecutorError(f"--scheduler: no Dask scheduler answered at {scheduler} within "
+                                    f"{connect_timeout:g} s ({type(exc).__name__}); start one with "
+                                    "'dask scheduler' or use --dask-local N") from None
         else:
             n = local_workers or workers or 2
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ParameterError([("--dask-local", f"must be an integer >= 1, got {n!r}")])
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             self.client = Client(self._cluster)
-        self.workers = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
+        self.workers: int = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
 
-    def run(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any, str | None]]:
+    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
         from distributed import as_completed
-        items = list(items)
-        if not items:
+        todo = list(items)
+        if not todo:
             return
-        futures = self.client.map(fn, items, pure=False)
+        futures = self.client.map(fn, todo, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for fut in as_completed(futures):
-                item = items[index[fut.key]]
-                if fut.status == "error":
-                    exc = fut.exception()
-                    yield item, None, f"{type(exc).__name__}: {exc}"
-                else:
-                    yield item, fut.result(), None
+                item = todo[index[fut.key]]
+                # A task's exception is raised here with the worker's traceback.
+                yield item, fut.result()
                 fut.release()
         finally:
             for f in futures:

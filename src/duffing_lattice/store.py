@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import tempfile
 import uuid
 from datetime import datetime, timezone
 from pathlib import Path
@@ -15,22 +13,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from . import __version__
-
-
-def git_revision() -> str:
-    """The git revision of the source tree this package runs from, or 'unknown'."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        rev = out.stdout.strip()
-        if out.returncode == 0 and rev:
-            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                                   capture_output=True, text=True, timeout=5).stdout.strip()
-            return rev + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return "unknown"
+from . import atomic
+from .provenance import git_revision, version
 
 
 def _jsonable(x: Any) -> Any:
@@ -40,11 +24,13 @@ def _jsonable(x: Any) -> Any:
         return [_jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
         return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
+    if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, complex):
         return [x.real, x.imag]
-    return x
+    if isinstance(x, (str, int, float, bool)) or x is None:
+        return x
+    return str(x)  # a Status, a path: its text
 
 
 def provenance(config: dict[str, Any], **extra: Any) -> dict[str, Any]:
@@ -52,7 +38,7 @@ def provenance(config: dict[str, Any], **extra: Any) -> dict[str, Any]:
     attrs = {
         "config": json.dumps(_jsonable(config), sort_keys=True),
         "package": "duffing-lattice",
-        "package_version": __version__,
+        "package_version": version(),
         "git_revision": git_revision(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -61,13 +47,41 @@ def provenance(config: dict[str, Any], **extra: Any) -> dict[str, Any]:
     return attrs
 
 
-def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write a Dataset to a Zarr store atomically: a temporary store beside it, then renames.
+def _old_copies(path: Path) -> list[Path]:
+    return sorted(path.parent.glob(f".{path.name}.old-*"), key=lambda p: p.stat().st_mtime)
 
-    A crash leaves either the old store or the new one, never a half-written store.
+
+def recover(path: str | Path) -> Path | None:
+    """Finish a :func:`write_zarr` that was interrupted between its two renames.
+
+    With nothing at ``path`` and the previous store beside it (``.NAME.old-*``), that store is
+    renamed back; with a store at ``path``, old copies are left-overs of a finished swap and are
+    removed. Returns the path restored, or None.
+    """
+    path = Path(path)
+    old = _old_copies(path) if path.parent.is_dir() else []
+    restored = None
+    if old and not path.exists():
+        restored = old.pop()  # the newest one is the store that was at path
+        os.replace(restored, path)
+    for p in old:
+        shutil.rmtree(p, ignore_errors=True)
+    return restored
+
+
+def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write a Dataset to a Zarr store through a temporary store beside it and two renames.
+
+    The new store is complete before anything at ``path`` moves: it is written to
+    ``.NAME.tmp-*``; then the old store (if any) is renamed to ``.NAME.old-*`` and the new one
+    onto ``path``; the old one is then removed. A crash leaves the old store or the new one at
+    ``path``, except between the two renames, when the old store is at ``.NAME.old-*`` and
+    nothing at ``path``: :func:`recover` (called by :func:`open_zarr`, by this function and by the
+    study runner) puts it back. A crash while writing leaves a ``.NAME.tmp-*`` to delete.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    recover(path)
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
     ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
     old = None
@@ -81,17 +95,13 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write a text file through a temporary name and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
+    """Deprecated alias of :func:`duffing_lattice.atomic.write_text` (cli.py and report.py call it)."""
+    return atomic.write_text(path, text)
 
 
 def open_zarr(path: str | Path) -> xr.Dataset:
+    """A stored Dataset, loaded into memory (restoring an interrupted :func:`write_zarr` first)."""
+    recover(path)
     return xr.open_zarr(path, consolidated=False).load()
 
 
@@ -120,7 +130,7 @@ def result_dataset(result: Any, config: dict[str, Any]) -> xr.Dataset:
     ds = xr.Dataset(data, coords={"site": np.arange(chain.N)})
     ds["mu"] = _site_var(chain.mu, "disorder mu(n)")
     ds["K"] = _site_var(chain.K, "forcing amplitude K_n")
-    ds.attrs.update(provenance(config, model=result.model, status=result.status, message=result.message,
-                               nfev=result.nfev, t_end=result.t_end, wall_s=result.wall_s,
-                               settings=result.settings, chain=chain.to_dict()))
+    ds.attrs.update(provenance(config, model=result.model, status=str(result.status), message=result.message,
+                               nfev=result.nfev, t_end=result.t_end, wall_s=getattr(result, "wall_s", None),
+                               settings=dict(result.settings), chain=chain.to_dict()))
     return ds

@@ -1,15 +1,24 @@
-"""One module per numerical study of the paper; each registers a :class:`~.base.Study`."""
+"""One module per numerical study of the paper; each registers its :class:`~.base.Study`.
 
-import importlib
+Importing this package imports every study module (plain imports: each module only defines its
+config, its study class and registers it), so :data:`~.base.REGISTRY` is complete.
+"""
 
-STUDY_MODULES = ("one_dof", "validation", "disorder_sweep", "time_evolution", "disorder_toggle",
-                 "saturation", "nonlinear_coupling", "robustness", "continuation")
+from . import (continuation, disorder_sweep, disorder_toggle, nonlinear_coupling, one_dof, robustness,
+               saturation, time_evolution, validation)
+from .base import REGISTRY, get_study
+
+#: The studies in the order ``reproduce`` runs them.
+STUDIES = ("one-dof", "validation", "disorder-sweep", "time-evolution", "disorder-toggle", "saturation",
+           "nonlinear-coupling", "robustness", "continuation")
+
+#: Deprecated (cli.py's reproduce): module names in the order of :data:`STUDIES`.
+STUDY_MODULES = tuple(name.replace("-", "_") for name in STUDIES)
+
+__all__ = ["REGISTRY", "STUDIES", "STUDY_MODULES", "get_study", "load_all", "continuation", "disorder_sweep",
+           "disorder_toggle", "nonlinear_coupling", "one_dof", "robustness", "saturation", "time_evolution",
+           "validation"]
 
 
 def load_all() -> None:
-    for m in STUDY_MODULES:
-        try:
-            importlib.import_module(f"{__name__}.{m}")
-        except ModuleNotFoundError as exc:  # a study module not written yet
-            if exc.name != f"{__name__}.{m}":
-                raise
+    """Deprecated no-op: the registry is complete once this package is imported."""

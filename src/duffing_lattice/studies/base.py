@@ -1,4 +1,4 @@
-"""What every study shares: a validated config, the layout of its Dataset, a task list, and the
+"""What every study shares: a typed config, the layout of its Dataset, a task list, and the
 compute of one task. Running, storing and resuming are in ``execution.py``; figures in ``plots.py``.
 
 A study is a pure function of its configuration: its tasks are fixed by the config, every random
@@ -6,34 +6,48 @@ draw comes from ``SeedSequence(seed, spawn_key=(...sample index...))`` (identica
 ``SeedSequence(seed).spawn(n)[i]``), so the Dataset does not depend on how tasks are spread over
 cores or machines, nor on the order in which they finish.
 
+Errors: a task or a sample that fails for a numerical reason (:data:`NUMERICAL_ERRORS`) is
+recorded with status ``failed`` and its exception type and message (the Dataset's ``failures``
+attribute); any other exception is a bug and stops the run with its traceback.
+
 Store life cycle: ``DIR/NAME.zarr.partial`` holds the skeleton (every variable allocated, a
 ``task_done`` flag per task); each finished task writes its region and then its flag. ``--resume``
 reopens the partial store (refusing one made with another config) and submits only the tasks
-whose flag is unset. When all are done the finalized Dataset is written to ``DIR/NAME.zarr`` by an
-atomic rename and the partial store is removed.
+whose flag is unset. When all are done the finalized Dataset is written to ``DIR/NAME.zarr`` by a
+rename and the partial store is removed.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 import xarray as xr
 
-from ..params import ParameterError, close_match
+from ..errors import ParameterError, SolverError
+from ..params import close_match
+from ..status import Status
+from .fields import StudyConfig
 
-#: Per-sample outcome codes stored in the data (CF flag convention).
-STATUS_CODES = {"pending": -1, "converged": 0, "not_converged": 1, "periodic": 2, "irregular": 3,
-                "diverged": 4, "failed": 5, "completed": 6}
-STATUS_NAMES = {v: k for k, v in STATUS_CODES.items()}
-STATUS_ATTRS = {"flag_values": list(STATUS_CODES.values()), "flag_meanings": " ".join(STATUS_CODES),
-                "long_name": "run status"}
+#: Exceptions that mean "this sample (or task) has no answer", recorded as ``failed``. A
+#: ParameterError here is one sample's input (a perturbed chain out of range); the study's own
+#: settings are validated before any task runs.
+NUMERICAL_ERRORS: tuple[type[BaseException], ...] = (FloatingPointError, ZeroDivisionError, OverflowError,
+                                                      np.linalg.LinAlgError, SolverError, ParameterError)
+
+#: Stored status variables: ``Status`` codes with the CF flag attributes.
+STATUS_VAR_ATTRS: Mapping[str, Any] = Status.cf_attrs()
+
+#: Deprecated alias, code -> label (plots.py and report.py read it until they use ``Status``).
+STATUS_NAMES: Mapping[int, str] = {int(s): s.label for s in Status}
 
 
-def status_code(name: str) -> int:
-    return STATUS_CODES[name]
+def describe(exc: BaseException) -> str:
+    """``"Type: message"`` of an exception, as the ``failures`` attribute records it."""
+    return f"{type(exc).__name__}: {exc}"
 
 
 @dataclass(frozen=True)
@@ -45,91 +59,76 @@ class Var:
     attrs: Mapping[str, Any] = field(default_factory=dict)
 
 
+def status_var(dims: tuple[str, ...]) -> Var:
+    """A per-sample status variable (int8 ``Status`` codes, CF flags)."""
+    return Var(dims, np.int8, STATUS_VAR_ATTRS)
+
+
 @dataclass(frozen=True)
 class Task:
-    """One unit of work: its id, the region of the store it fills and what it needs."""
+    """One unit of work: its id, the region of the store it fills and what it needs.
+
+    ``writes`` names the variables it fills where a study has tasks of several kinds (so that a
+    failed task marks only its own variables); empty means every variable that spans the region.
+    """
 
     id: int
     region: Mapping[str, tuple[int, int]]
     payload: Mapping[str, Any]
+    writes: tuple[str, ...] = ()
 
 
-def _check_type(name: str, value: Any, default: Any) -> str | None:
-    if default is None:
-        return None
-    if isinstance(default, bool):
-        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
-    if isinstance(default, int):
-        return None if isinstance(value, int) and not isinstance(value, bool) else f"must be an integer, got {value!r}"
-    if isinstance(default, float):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-        return None if ok else f"must be a finite number, got {value!r}"
-    if isinstance(default, str):
-        return None if isinstance(value, str) else f"must be a string, got {value!r}"
-    if isinstance(default, (list, tuple)):
-        return None if isinstance(value, (list, tuple)) else f"must be a list, got {value!r}"
-    if isinstance(default, dict):
-        return None if isinstance(value, dict) else f"must be a table, got {value!r}"
-    return None
+@dataclass(frozen=True)
+class TaskResult:
+    """What one task gives back: region values, and the samples that failed (where -> reason)."""
+
+    values: Mapping[str, np.ndarray]
+    failures: Mapping[str, str] = field(default_factory=dict)
 
 
-class Study:
-    """Base class. Subclasses set ``name``, ``title``, ``defaults``, ``quick`` and implement
-    ``layout``, ``tasks`` and ``compute``; ``finalize`` (derived variables from the stored raw
-    results) is optional."""
+C = TypeVar("C", bound=StudyConfig)
 
-    name: str = ""
-    title: str = ""
-    defaults: dict[str, Any] = {}
-    quick: dict[str, Any] = {}
+
+class Study(Generic[C]):
+    """Base class. Subclasses set ``name``, ``title``, ``Config`` (a :class:`StudyConfig`) and
+    implement ``layout``, ``tasks`` and ``compute``; ``finalize`` (derived variables from the
+    stored raw results, no solving) is optional."""
+
+    name: ClassVar[str] = ""
+    title: ClassVar[str] = ""
+    Config: type[C]
 
     # -- configuration ------------------------------------------------------------------------
-    def config(self, overrides: Mapping[str, Any] | None = None, *, quick: bool = False) -> dict[str, Any]:
-        """Defaults (the paper's caption values), then ``quick`` settings, then overrides;
-        every unknown key or wrongly typed value reported at once."""
-        cfg = json.loads(json.dumps(self.defaults))
-        if quick:
-            cfg.update(json.loads(json.dumps(self.quick)))
-        problems = []
-        for k, v in (overrides or {}).items():
-            if k not in self.defaults:
-                problems.append((k, f"unknown {self.name} setting" + close_match(k, self.defaults)))
-                continue
-            msg = _check_type(k, v, self.defaults[k])
-            if msg:
-                problems.append((k, msg))
-            elif isinstance(self.defaults[k], float) and isinstance(v, int):
-                cfg[k] = float(v)
-            else:
-                cfg[k] = v
-        problems += self.check(cfg)
-        if problems:
-            raise ParameterError(problems)
-        return cfg
+    def config(self, overrides: Mapping[str, Any] | None = None, *, quick: bool = False) -> C:
+        """The paper's caption values, then the ``quick`` settings if asked, then overrides;
+        every unknown key and invalid value reported at once (:class:`ParameterError`)."""
+        return self.Config.build(overrides, quick=quick, study=self.name)
 
-    def check(self, cfg: dict[str, Any]) -> list[tuple[str, str]]:
-        """Study-specific value checks (ranges, non-empty grids); return (field, message) pairs."""
-        return []
+    def stored_config(self, ds: xr.Dataset) -> C:
+        """The config a stored Dataset was made with."""
+        return self.Config.build(json.loads(ds.attrs["config"]), study=self.name)
 
     # -- the work -----------------------------------------------------------------------------
-    def layout(self, cfg: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
+    def layout(self, cfg: C) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
         raise NotImplementedError
 
-    def tasks(self, cfg: dict[str, Any]) -> list[Task]:
+    def tasks(self, cfg: C) -> list[Task]:
         raise NotImplementedError
 
-    def compute(self, cfg: dict[str, Any], task: Task) -> dict[str, np.ndarray]:
+    def compute(self, cfg: C, task: Task) -> TaskResult:
         raise NotImplementedError
 
-    def failed(self, cfg: dict[str, Any], task: Task, message: str) -> dict[str, np.ndarray]:
-        """Region values for a task that raised: status ``failed``, everything else missing."""
+    def failed(self, cfg: C, task: Task) -> dict[str, np.ndarray]:
+        """Region values for a task that failed: status ``failed``, everything else missing."""
         coords, variables = self.layout(cfg)
+        names = task.writes or tuple(n for n, v in variables.items() if set(task.region) <= set(v.dims))
         out = {}
-        for name, var in variables.items():
+        for name in names:
+            var = variables[name]
             shape = tuple((task.region[d][1] - task.region[d][0]) if d in task.region else len(coords[d])
                           for d in var.dims)
             if name.endswith("status"):
-                out[name] = np.full(shape, STATUS_CODES["failed"], dtype=np.int8)
+                out[name] = np.full(shape, int(Status.FAILED), dtype=np.int8)
             elif np.issubdtype(np.dtype(var.dtype), np.floating):
                 out[name] = np.full(shape, np.nan)
             elif np.dtype(var.dtype) == np.bool_:
@@ -138,7 +137,7 @@ class Study:
                 out[name] = np.full(shape, -1, dtype=var.dtype)
         return out
 
-    def finalize(self, ds: xr.Dataset, cfg: dict[str, Any]) -> xr.Dataset:
+    def finalize(self, ds: xr.Dataset, cfg: C) -> xr.Dataset:
         return ds
 
     def caption(self, ds: xr.Dataset) -> str:
@@ -157,17 +156,18 @@ class Study:
                 "rtol 1e-6, atol 1e-8 unless a setting says otherwise.")
 
 
-REGISTRY: dict[str, Study] = {}
+REGISTRY: dict[str, Study[Any]] = {}
+
+S = TypeVar("S", bound=type)
 
 
-def register(study_cls: type[Study]) -> type[Study]:
+def register(study_cls: S) -> S:
+    """Class decorator: add one instance of a study to :data:`REGISTRY`."""
     REGISTRY[study_cls.name] = study_cls()
     return study_cls
 
 
-def get_study(name: str) -> Study:
-    from . import load_all
-    load_all()
+def get_study(name: str) -> Study[Any]:
     if name not in REGISTRY:
         raise ParameterError([("study", f"unknown study {name!r}; known: {sorted(REGISTRY)}"
                                + close_match(str(name), REGISTRY))])

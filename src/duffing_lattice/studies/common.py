@@ -1,19 +1,23 @@
-"""Pieces several studies share: the regime presets, many steady states at once, colour maps."""
+"""Pieces several studies share: the regime presets, config checks that need a chain, many steady
+states at once and the time-domain sweep of the paper."""
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..cases import case_to_chain, merge_case, preset_case
+from ..defaults import ATOL, DEFAULT_TERMS, RTOL
+from ..errors import ParameterError
 from ..params import Chain
 from ..solvers.run import steady_state, steady_states
-from .base import STATUS_CODES
+from ..status import Status
+from .base import NUMERICAL_ERRORS, describe
 
 REGIMES = ("hardening", "softening")
-#: The paper's colour convention: viridis for hardening, plasma for softening.
-CMAPS = {"hardening": "viridis", "softening": "plasma", 1: "viridis", -1: "plasma"}
 
 
 def regime_chain(regime: str, case: Mapping[str, Any] | None = None, **overrides: Any) -> Chain:
@@ -24,95 +28,146 @@ def regime_chain(regime: str, case: Mapping[str, Any] | None = None, **overrides
     return case_to_chain(merged)
 
 
-def _batch_key(c: Chain) -> tuple:
+def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, tuple[str, Any]] | None = None,
+                   *, amplitude: bool = True, Thetas: Iterable[float] = (), Theta_field: str = "") -> list[tuple[str, str]]:
+    """Problems of the chain a study builds, named after the config fields that set them.
+
+    ``settings`` maps a case key to ``(config field, value)``: ``{"Theta": ("Theta_hardening",
+    0.336)}``. The lattice parameters come from ``case`` (problems named ``case.KEY``). With
+    ``amplitude``, Theta (and every value of ``Thetas``, reported as ``Theta_field``) must avoid
+    the singularities of the amplitude equations (``Chain.check_amplitude_frequency``).
+    """
+    settings = dict(settings or {})
+    names = {key: name for key, (name, _) in settings.items()}
+    if "Theta" in names:
+        names.setdefault("Omega", names["Theta"])
+
+    def rename(problems: Iterable[tuple[str, str]], theta: str = "") -> list[tuple[str, str]]:
+        return [(theta if theta and n in ("Theta", "Omega") else names.get(n, f"case.{n}"), m) for n, m in problems]
+
+    try:
+        chain = regime_chain(regime, case, **{k: v for k, (_, v) in settings.items()})
+        if amplitude:
+            chain.check_amplitude_frequency()
+    except ParameterError as exc:
+        return rename(exc.problems)
+    out: list[tuple[str, str]] = []
+    for th in Thetas:
+        try:
+            c = chain.replace(Theta=float(th))
+            if amplitude:
+                c.check_amplitude_frequency()
+        except ParameterError as exc:
+            out += rename(exc.problems, Theta_field)
+    return out
+
+
+def raise_problems(problems: Sequence[tuple[str, str]]) -> None:
+    """Model validators call this: one ParameterError naming every field (each problem once), or nothing."""
+    if problems:
+        raise ParameterError(list(dict.fromkeys(problems)))
+
+
+def theta_grid(Theta_range: Sequence[float], n: int) -> np.ndarray:
+    """``n`` points over ``[low, high]``."""
+    lo, hi = Theta_range
+    return np.linspace(lo, hi, n)
+
+
+@dataclass
+class Solved:
+    """Steady states of several chains stacked over the first axis: ``values`` holds ``status``
+    (int8 Status codes), ``A`` (complex, (B, N)), ``u_amplitude``, ``E_c`` (B, N), ``t_end``,
+    ``nfev`` (B,); ``failures`` maps a sample index to why it failed."""
+
+    values: dict[str, np.ndarray]
+    failures: dict[int, str] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.values[key]
+
+
+def _empty(B: int, N: int) -> dict[str, np.ndarray]:
+    return {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
+            "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+
+
+def _batch_key(c: Chain) -> tuple[Any, ...]:
     return (c.N, c.chi_l, c.chi_nl, c.sign, c.eps, c.Theta, c.boundary)
 
 
-def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived", A0: Any = "rest",
-               t_max: float | None = None, backend: str = "fast", rtol: float = 1e-6, atol: float = 1e-8,
-               A0s: Sequence[Any] | None = None) -> dict[str, np.ndarray]:
-    """Steady states of many chains of one N; arrays stacked over the first axis.
+def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = DEFAULT_TERMS, A0: Any = "rest",
+               t_max: float | None = None, backend: str = "fast", rtol: float = RTOL, atol: float = ATOL,
+               A0s: Sequence[Any] | None = None) -> Solved:
+    """Steady states of many chains of one N.
 
     On the fast path, chains that share couplings, sign, eps, Theta and boundary are integrated
-    as one batch (the compiled DOP853 of ``solvers/batched.py``). Returns ``status`` (int8 codes),
-    ``A`` (complex, (B, N)), ``u_amplitude``, ``E_c`` (B, N), ``t_end``, ``nfev`` (B,).
+    as one batch (the compiled DOP853 of ``solvers/batched.py``). A batch that raises one of
+    :data:`~.base.NUMERICAL_ERRORS` is run again one chain at a time, so that the failing sample
+    is found; a sample that raises one is stored as ``failed`` with the exception's type and
+    message. Any other exception is a bug and propagates.
     """
     B = len(chains)
     N = chains[0].N if B else 0
-    out = {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
-           "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+    out = Solved(_empty(B, N))
     a0s = list(A0s) if A0s is not None else [A0] * B
     results: dict[int, Any] = {}
     if backend == "fast" and model in ("order1", "order2") and B:
-        groups: dict[tuple, list[int]] = {}
+        groups: dict[tuple[Any, ...], list[int]] = {}
         for i, c in enumerate(chains):
             groups.setdefault(_batch_key(c), []).append(i)
         for idx in groups.values():
             try:
                 res = steady_states([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx], t_max=t_max,
                                     rtol=rtol, atol=atol, terms=terms)
-            except Exception:  # fall back to one at a time, so that one bad sample stays one
-                continue
-            results.update(zip(idx, res))
+            except NUMERICAL_ERRORS:
+                continue  # one at a time below, so that one bad sample stays one
+            results.update(zip(idx, res, strict=True))
+    v = out.values
     for i, c in enumerate(chains):
         s = results.get(i)
         if s is None:
             try:
                 s = steady_state(c, model, A0=a0s[i], t_max=t_max, terms=terms, backend=backend, rtol=rtol, atol=atol)
-            except Exception:  # a single bad sample is recorded, never fatal
-                out["status"][i] = STATUS_CODES["failed"]
-                out["A"][i] = np.nan
-                out["u_amplitude"][i] = out["E_c"][i] = out["t_end"][i] = np.nan
-                out["nfev"][i] = -1
+            except NUMERICAL_ERRORS as exc:
+                v["status"][i] = int(Status.FAILED)
+                v["A"][i] = np.nan
+                v["u_amplitude"][i] = v["E_c"][i] = v["t_end"][i] = np.nan
+                v["nfev"][i] = -1
+                out.failures[i] = describe(exc)
                 continue
-        out["status"][i] = STATUS_CODES[s.status]
-        out["A"][i] = s.A
-        out["u_amplitude"][i] = s.u_amplitude
-        out["E_c"][i] = s.E_c
-        out["t_end"][i] = s.t_end
-        out["nfev"][i] = s.nfev
+        status = Status.parse(s.status)
+        v["status"][i] = int(status)
+        if status is Status.FAILED:
+            out.failures[i] = f"{status}: {s.message}"
+        v["A"][i] = s.A
+        v["u_amplitude"][i] = s.u_amplitude
+        v["E_c"][i] = s.E_c
+        v["t_end"][i] = s.t_end
+        v["nfev"][i] = s.nfev
     return out
 
 
-def theta_range_problems(cfg: Mapping[str, Any]) -> list[tuple[str, str]]:
-    """Check ``Theta_range_<regime>`` = [low, high] (low < high) and ``n_Theta`` >= 2."""
-    p = []
-    if cfg.get("n_Theta", 2) < 2:
-        p.append(("n_Theta", f"must be >= 2 (an empty or single-point range), got {cfg['n_Theta']}"))
-    for r in REGIMES:
-        key = f"Theta_range_{r}"
-        if key in cfg:
-            lo, hi = cfg[key]
-            if not lo < hi:
-                p.append((key, f"must be [low, high] with low < high, got {[lo, hi]}"))
-    return p
-
-
-def theta_grid(cfg: Mapping[str, Any], regime: str) -> np.ndarray:
-    """The Theta grid of a regime: ``n_Theta`` points over ``Theta_range_<regime>``."""
-    lo, hi = cfg[f"Theta_range_{regime}"]
-    return np.linspace(lo, hi, cfg["n_Theta"])
-
-
-def disordered_site(chain: Chain) -> int:
-    """The site of the impurity (the most negative mu), or the centre for a periodic chain."""
-    return int(np.argmin(chain.mu)) if np.any(chain.mu != chain.mu[0]) else chain.N // 2
-
-
-def continuation_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: str = "derived",
-                       t_max: float | None = None, backend: str = "fast") -> dict[str, np.ndarray]:
-    """Numerical continuation as the paper does it: the first point from rest, each next one
-    from the previous point's final state (its basin's neighbour); a point that did not
-    converge hands on its state all the same, unless it diverged (then the next starts from rest)."""
+def time_domain_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: str = DEFAULT_TERMS,
+                      t_max: float | None = None, backend: str = "fast") -> Solved:
+    """Numerical continuation as the paper does it, in the time domain: the first point from rest,
+    each next one integrated from the previous point's final state (its basin's neighbour); a point
+    that did not converge hands on its state all the same, unless it diverged or failed (then the
+    next starts from rest). The algebraic continuation of branches is ``solvers.continuation``."""
     B = len(chains)
-    N = chains[0].N
-    out = {"status": np.empty(B, np.int8), "A": np.empty((B, N), complex), "u_amplitude": np.empty((B, N)),
-           "E_c": np.empty((B, N)), "t_end": np.empty(B), "nfev": np.empty(B, np.int64)}
+    out = Solved(_empty(B, chains[0].N))
     A0: Any = "rest"
     for i, c in enumerate(chains):
         r = solve_many([c], model=model, terms=terms, A0=A0, t_max=t_max, backend=backend)
-        for k in out:
-            out[k][i] = r[k][0]
-        ok = r["status"][0] not in (STATUS_CODES["diverged"], STATUS_CODES["failed"])
+        for k in out.values:
+            out.values[k][i] = r[k][0]
+        if 0 in r.failures:
+            out.failures[i] = r.failures[0]
+        ok = int(r["status"][0]) not in (Status.DIVERGED, Status.FAILED)
         A0 = r["A"][0] if ok and np.all(np.isfinite(r["A"][0])) else "rest"
     return out
+
+
+def sample_failures(failures: Mapping[int, str], where: Any) -> dict[str, str]:
+    """``failures`` of :class:`Solved` keyed by a readable location: ``where(i) -> str``."""
+    return {str(where(i)): msg for i, msg in failures.items()}

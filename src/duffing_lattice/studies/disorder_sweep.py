@@ -9,81 +9,102 @@ region.
 
 from __future__ import annotations
 
-import numpy as np
+from types import MappingProxyType
+from typing import Annotated, Any, Literal
 
-from .base import STATUS_ATTRS, Study, Task, Var, register
-from .common import REGIMES, continuation_sweep, regime_chain, theta_grid, theta_range_problems
+import numpy as np
+import xarray as xr
+from pydantic import Field, model_validator
+
+from .base import Study, Task, TaskResult, Var, register, status_var
+from .common import (chain_problems, raise_problems, regime_chain, sample_failures, theta_grid,
+                     time_domain_sweep)
+from .fields import (AmplitudeModel, Backend, Distinct, Float, NonEmpty, Positive, Regimes, StudyConfig, Terms,
+                     ThetaRange)
 
 POLARITIES = ("negative", "positive")
 PANELS = ("disorder", "Theta")
 DIRECTIONS = ("up", "down")
 
+Polarity = Literal["negative", "positive"]
+GridSize = Annotated[int, Field(strict=True, ge=2)]
+
+
+class DisorderSweepConfig(StudyConfig):
+    """Settings of the disorder-sweep study (defaults: the paper's Fig. "Prova_de_soliton")."""
+
+    regimes: Regimes = ("hardening", "softening")
+    polarities: Annotated[tuple[Polarity, ...], NonEmpty, Distinct] = ("negative", "positive")
+    Theta_hardening: Positive = 0.336
+    Theta_softening: Positive = 0.312
+    #: f(20)/omega0^2 of the Theta panels; its sign is set by the polarity.
+    disorder: Float = -0.05
+    #: |f(20)|/omega0^2 range of the disorder panels.
+    disorder_max: Positive = 0.10
+    n_disorder: GridSize = 41
+    Theta_range_hardening: ThetaRange = (0.320, 0.352)
+    Theta_range_softening: ThetaRange = (0.300, 0.332)
+    n_Theta: GridSize = 41
+    t_max_periods: Positive = 500.0
+    model: AmplitudeModel = "order2"
+    terms: Terms = "derived"
+    case: dict[str, Any] = Field(default_factory=dict)
+    backend: Backend = "fast"
+
+    QUICK = MappingProxyType({"n_disorder": 6, "n_Theta": 6, "polarities": ["negative"]})
+
+    @model_validator(mode="after")
+    def _chains(self) -> DisorderSweepConfig:
+        p: list[tuple[str, str]] = []
+        for r in self.regimes:
+            key = f"Theta_range_{r}"
+            p += chain_problems(r, self.case, {"Theta": (f"Theta_{r}", getattr(self, f"Theta_{r}"))},
+                                Thetas=theta_grid(getattr(self, key), self.n_Theta), Theta_field=key)
+        raise_problems(p)
+        return self
+
 
 @register
-class DisorderSweep(Study):
+class DisorderSweep(Study[DisorderSweepConfig]):
     name = "disorder-sweep"
     title = "Soliton nucleation against disorder and frequency, numerical continuation"
-    defaults = {
-        "regimes": ["hardening", "softening"],
-        "polarities": ["negative", "positive"],
-        "Theta_hardening": 0.336, "Theta_softening": 0.312,
-        "disorder": -0.05,                       # f(20)/omega0^2 for the Theta panels (sign set by polarity)
-        "disorder_max": 0.10,                    # |f(20)|/omega0^2 range of the disorder panels
-        "n_disorder": 41,
-        "Theta_range_hardening": [0.320, 0.352],
-        "Theta_range_softening": [0.300, 0.332],
-        "n_Theta": 41,
-        "t_max_periods": 500.0,
-        "model": "order2", "terms": "derived",
-        "case": {}, "backend": "fast",
-    }
-    quick = {"n_disorder": 6, "n_Theta": 6, "polarities": ["negative"]}
+    Config = DisorderSweepConfig
 
-    def check(self, cfg):
-        p = []
-        if cfg["n_disorder"] < 2:
-            p.append(("n_disorder", f"must be >= 2 (an empty or single-point range), got {cfg['n_disorder']}"))
-        p += theta_range_problems(cfg)
-        if any(x not in POLARITIES for x in cfg["polarities"]) or not cfg["polarities"]:
-            p.append(("polarities", f"must be a non-empty subset of {POLARITIES}"))
-        if any(x not in REGIMES for x in cfg["regimes"]) or not cfg["regimes"]:
-            p.append(("regimes", f"must be a non-empty subset of {REGIMES}"))
-        return p
-
-    def values(self, cfg, regime: str, polarity: str, panel: str) -> np.ndarray:
+    def values(self, cfg: DisorderSweepConfig, regime: str, polarity: str, panel: str) -> np.ndarray:
         sgn = -1.0 if polarity == "negative" else 1.0
         if panel == "disorder":
-            return sgn * np.linspace(0.0, cfg["disorder_max"], cfg["n_disorder"])
-        return theta_grid(cfg, regime)
+            return sgn * np.linspace(0.0, cfg.disorder_max, cfg.n_disorder)
+        return theta_grid(getattr(cfg, f"Theta_range_{regime}"), cfg.n_Theta)
 
-    def layout(self, cfg):
-        N = regime_chain(cfg["regimes"][0], cfg["case"]).N
-        coords = {"regime": np.array(cfg["regimes"]), "polarity": np.array(cfg["polarities"]),
-                  "direction": np.array(DIRECTIONS), "i_disorder": np.arange(cfg["n_disorder"]),
-                  "i_Theta": np.arange(cfg["n_Theta"]), "site": np.arange(N)}
+    def layout(self, cfg: DisorderSweepConfig) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
+        N = regime_chain(cfg.regimes[0], cfg.case).N
+        coords = {"regime": np.array(cfg.regimes), "polarity": np.array(cfg.polarities),
+                  "direction": np.array(DIRECTIONS), "i_disorder": np.arange(cfg.n_disorder),
+                  "i_Theta": np.arange(cfg.n_Theta), "site": np.arange(N)}
         v = {}
         for panel, idim in (("disorder", "i_disorder"), ("Theta", "i_Theta")):
             d = ("regime", "polarity", "direction", idim)
-            v[f"{panel}_sweep_status"] = Var(d, np.int8, STATUS_ATTRS)
+            v[f"{panel}_sweep_status"] = status_var(d)
             v[f"{panel}_sweep_A_abs"] = Var(d + ("site",), np.float64, {"long_name": "|A_n|"})
             v[f"{panel}_sweep_u_amplitude"] = Var(d + ("site",), np.float64, {"long_name": "reconstructed max_t |u_n|"})
             v[f"{panel}_sweep_E_c"] = Var(d + ("site",), np.float64, {"long_name": "E_c (Eq. E_c)"})
         return coords, v
 
-    def tasks(self, cfg):
+    def tasks(self, cfg: DisorderSweepConfig) -> list[Task]:
         out, i = [], 0
-        for ir, _ in enumerate(cfg["regimes"]):
-            for ip, _ in enumerate(cfg["polarities"]):
-                for panel, idim, n in (("disorder", "i_disorder", cfg["n_disorder"]), ("Theta", "i_Theta", cfg["n_Theta"])):
+        for ir, _ in enumerate(cfg.regimes):
+            for ip, _ in enumerate(cfg.polarities):
+                for panel, idim, n in (("disorder", "i_disorder", cfg.n_disorder), ("Theta", "i_Theta", cfg.n_Theta)):
                     for idr, _ in enumerate(DIRECTIONS):
                         out.append(Task(i, {"regime": (ir, ir + 1), "polarity": (ip, ip + 1), "direction": (idr, idr + 1),
-                                            idim: (0, n)}, {"panel": panel}))
+                                            idim: (0, n)}, {"panel": panel},
+                                        tuple(f"{panel}_sweep_{q}" for q in ("status", "A_abs", "u_amplitude", "E_c"))))
                         i += 1
         return out
 
-    def compute(self, cfg, task: Task):
-        regime = cfg["regimes"][task.region["regime"][0]]
-        polarity = cfg["polarities"][task.region["polarity"][0]]
+    def compute(self, cfg: DisorderSweepConfig, task: Task) -> TaskResult:
+        regime = cfg.regimes[task.region["regime"][0]]
+        polarity = cfg.polarities[task.region["polarity"][0]]
         direction = DIRECTIONS[task.region["direction"][0]]
         panel = task.payload["panel"]
         vals = self.values(cfg, regime, polarity, panel)
@@ -92,21 +113,24 @@ class DisorderSweep(Study):
         chains = []
         for j in order:
             if panel == "disorder":
-                chains.append(regime_chain(regime, cfg["case"], Theta=cfg[f"Theta_{regime}"], disorder=float(vals[j])))
+                chains.append(regime_chain(regime, cfg.case, Theta=getattr(cfg, f"Theta_{regime}"),
+                                           disorder=float(vals[j])))
             else:
-                chains.append(regime_chain(regime, cfg["case"], Theta=float(vals[j]), disorder=sgn * abs(cfg["disorder"])))
-        t_max = cfg["t_max_periods"] * 2 * np.pi / chains[0].Theta
-        r = continuation_sweep(chains, model=cfg["model"], terms=cfg["terms"], t_max=t_max, backend=cfg["backend"])
+                chains.append(regime_chain(regime, cfg.case, Theta=float(vals[j]), disorder=sgn * abs(cfg.disorder)))
+        t_max = cfg.t_max_periods * 2 * np.pi / chains[0].Theta
+        r = time_domain_sweep(chains, model=cfg.model, terms=cfg.terms, t_max=t_max, backend=cfg.backend)
         inv = np.argsort(order)  # store in grid order
         sh = (1, 1, 1, len(vals))
-        return {f"{panel}_sweep_status": r["status"][inv].reshape(sh),
-                f"{panel}_sweep_A_abs": np.abs(r["A"])[inv].reshape(sh + (-1,)),
-                f"{panel}_sweep_u_amplitude": r["u_amplitude"][inv].reshape(sh + (-1,)),
-                f"{panel}_sweep_E_c": r["E_c"][inv].reshape(sh + (-1,))}
+        return TaskResult({f"{panel}_sweep_status": r["status"][inv].reshape(sh),
+                           f"{panel}_sweep_A_abs": np.abs(r["A"])[inv].reshape(sh + (-1,)),
+                           f"{panel}_sweep_u_amplitude": r["u_amplitude"][inv].reshape(sh + (-1,)),
+                           f"{panel}_sweep_E_c": r["E_c"][inv].reshape(sh + (-1,))},
+                          sample_failures(r.failures, lambda k: f"{regime}/{polarity}/{panel}/{direction}/"
+                                          f"point={int(order[k])}"))
 
-    def finalize(self, ds, cfg):
-        dis = np.array([self.values(cfg, "hardening", p, "disorder") for p in cfg["polarities"]])
-        th = np.array([self.values(cfg, r, "negative", "Theta") for r in cfg["regimes"]])
+    def finalize(self, ds: xr.Dataset, cfg: DisorderSweepConfig) -> xr.Dataset:
+        dis = np.array([self.values(cfg, "hardening", p, "disorder") for p in cfg.polarities])
+        th = np.array([self.values(cfg, r, "negative", "Theta") for r in cfg.regimes])
         ds = ds.assign_coords(disorder=(("polarity", "i_disorder"), dis, {"long_name": "f(20) / omega0^2"}),
                               Theta=(("regime", "i_Theta"), th, {"long_name": "Omega / omega0"}))
         return ds

@@ -8,76 +8,95 @@ the time response of the perturbed oscillator.
 
 from __future__ import annotations
 
-import numpy as np
+from types import MappingProxyType
+from typing import Annotated, Any
 
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..defaults import ATOL, LATTICE_BOUND, RTOL
 from ..equations.lattice import Lattice
 from ..solvers.reference import PeriodEnvelope, integrate
-from .base import STATUS_ATTRS, STATUS_CODES, Study, Task, Var, register
-from .common import REGIMES, disordered_site, regime_chain
+from ..status import Status
+from .base import Study, Task, TaskResult, Var, register, status_var
+from .common import chain_problems, raise_problems, regime_chain
+from .fields import Float, Method, NonNegInt, PosInt, Positive, Regimes, StudyConfig
+
+
+class DisorderToggleConfig(StudyConfig):
+    """Settings of the disorder-toggle study (defaults: the paper's Fig. "TimeResponse")."""
+
+    regimes: Regimes = ("hardening", "softening")
+    Theta_hardening: Positive = 0.336
+    Theta_softening: Positive = 0.312
+    disorder: Float = -0.06
+    on_period: NonNegInt = 200
+    off_period: PosInt = 800
+    periods: PosInt = 1400
+    samples_per_period: Annotated[int, Field(strict=True, ge=8)] = 24
+    method: Method = "LSODA"
+    rtol: Positive = RTOL
+    atol: Positive = ATOL
+    case: dict[str, Any] = Field(default_factory=dict)
+
+    QUICK = MappingProxyType({"on_period": 30, "off_period": 130, "periods": 230, "method": "DOP853"})
+
+    @model_validator(mode="after")
+    def _rules(self) -> DisorderToggleConfig:
+        p: list[tuple[str, str]] = []
+        if not (self.on_period < self.off_period <= self.periods):
+            p.append(("on_period/off_period", "must satisfy 0 <= on_period < off_period <= periods, got "
+                      f"{self.on_period}, {self.off_period}, {self.periods}"))
+        for r in self.regimes:
+            p += chain_problems(r, self.case, {"Theta": (f"Theta_{r}", getattr(self, f"Theta_{r}")),
+                                               "disorder": ("disorder", self.disorder)}, amplitude=False)
+        raise_problems(p)
+        return self
 
 
 @register
-class DisorderToggle(Study):
+class DisorderToggle(Study[DisorderToggleConfig]):
     name = "disorder-toggle"
     title = "Disorder switched on and off: induced localization and delocalization (full lattice)"
-    defaults = {
-        "regimes": ["hardening", "softening"],
-        "Theta_hardening": 0.336, "Theta_softening": 0.312,
-        "disorder": -0.06,
-        "on_period": 200, "off_period": 800, "periods": 1400,
-        "samples_per_period": 24,
-        "method": "LSODA", "rtol": 1e-6, "atol": 1e-8,
-        "case": {},
-    }
-    quick = {"on_period": 30, "off_period": 130, "periods": 230, "method": "DOP853"}
+    Config = DisorderToggleConfig
 
-    def check(self, cfg):
-        p = []
-        if not (0 <= cfg["on_period"] < cfg["off_period"] <= cfg["periods"]):
-            p.append(("on_period/off_period", "must satisfy 0 <= on_period < off_period <= periods"))
-        if cfg["samples_per_period"] < 8:
-            p.append(("samples_per_period", "must be >= 8"))
-        if any(r not in REGIMES for r in cfg["regimes"]) or not cfg["regimes"]:
-            p.append(("regimes", f"must be a non-empty subset of {REGIMES}"))
-        return p
-
-    def layout(self, cfg):
-        N = regime_chain(cfg["regimes"][0], cfg["case"]).N
-        M = cfg["periods"] * cfg["samples_per_period"]
-        coords = {"regime": np.array(cfg["regimes"]), "period": np.arange(cfg["periods"]), "site": np.arange(N),
+    def layout(self, cfg: DisorderToggleConfig) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
+        N = regime_chain(cfg.regimes[0], cfg.case).N
+        M = cfg.periods * cfg.samples_per_period
+        coords = {"regime": np.array(cfg.regimes), "period": np.arange(cfg.periods), "site": np.arange(N),
                   "i_time": np.arange(M)}
         return coords, {
-            "status": Var(("regime",), np.int8, STATUS_ATTRS),
+            "status": status_var(("regime",)),
             "envelope": Var(("regime", "period", "site"), np.float64, {"long_name": "max |u_n| over the forcing period"}),
             "u_probe": Var(("regime", "i_time"), np.float64, {"long_name": "u of the perturbed oscillator"}),
             "t_probe": Var(("regime", "i_time"), np.float64, {"long_name": "t (dimensionless)"}),
         }
 
-    def tasks(self, cfg):
-        return [Task(i, {"regime": (i, i + 1)}, {}) for i in range(len(cfg["regimes"]))]
+    def tasks(self, cfg: DisorderToggleConfig) -> list[Task]:
+        return [Task(i, {"regime": (i, i + 1)}, {}) for i in range(len(cfg.regimes))]
 
-    def compute(self, cfg, task: Task):
-        regime = cfg["regimes"][task.region["regime"][0]]
-        on = regime_chain(regime, cfg["case"], Theta=cfg[f"Theta_{regime}"], disorder=cfg["disorder"])
+    def compute(self, cfg: DisorderToggleConfig, task: Task) -> TaskResult:
+        regime = cfg.regimes[task.region["regime"][0]]
+        on = regime_chain(regime, cfg.case, Theta=getattr(cfg, f"Theta_{regime}"), disorder=cfg.disorder)
         off = on.replace(mu=0.0)
         T = 2 * np.pi / on.Theta
-        probe = disordered_site(on)
-        env = PeriodEnvelope(on.N, T, cfg["periods"], cfg["samples_per_period"], probe)
+        probe = on.disordered_site
+        env = PeriodEnvelope(on.N, T, cfg.periods, cfg.samples_per_period, probe)
         y = np.zeros(2 * on.N)
         env.initial(0.0, y)
-        status = "converged"
+        status = Status.COMPLETED
+        failures = {}
         t0 = 0.0
-        for chain, p_end in ((off, cfg["on_period"]), (on, cfg["off_period"]), (off, cfg["periods"])):
+        for chain, p_end in ((off, cfg.on_period), (on, cfg.off_period), (off, cfg.periods)):
             t1 = p_end * T
             if t1 <= t0:
                 continue
-            o = integrate(Lattice(chain).rhs, t0, y, t1, method=cfg["method"], rtol=cfg["rtol"], atol=cfg["atol"],
-                          observers=[env], bound=1e3)
+            o = integrate(Lattice(chain).rhs, t0, y, t1, method=cfg.method, rtol=cfg.rtol, atol=cfg.atol,
+                          observers=[env], bound=LATTICE_BOUND)
             if o.reason in ("diverged", "failed"):
-                status = o.reason
+                status = Status.parse(o.reason)
+                failures[regime] = f"{status}: {o.message}"
                 break
             y, t0 = o.y, o.t
-        else:
-            status = "completed"
-        return {"status": np.array([STATUS_CODES[status]], np.int8), "envelope": env.envelope[None],
-                "u_probe": env.trace[None], "t_probe": env.t[None]}
+        return TaskResult({"status": np.array([int(status)], np.int8), "envelope": env.envelope[None],
+                           "u_probe": env.trace[None], "t_probe": env.t[None]}, failures)
