@@ -16,7 +16,7 @@ distributed = pytest.importorskip("distributed", reason="the dask extra is insta
 
 from duffing_lattice.dask_executor import DaskExecutor  # noqa: E402
 from duffing_lattice.execution import ProcessExecutor, SerialExecutor, run_study  # noqa: E402
-from duffing_lattice.params import ParameterError  # noqa: E402
+from duffing_lattice.errors import ExecutorError  # noqa: E402
 
 CFG = {"samples": 6, "chunk": 1, "deltas": [0.01, 0.05], "terms": ["derived"], "regimes": ["hardening"],
        "model": "order1", "case": {"N": 13}, "t_max_periods": 300.0}
@@ -71,12 +71,18 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def test_unreachable_scheduler_is_a_clear_error_and_writes_nothing(tmp_path):
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
     port = _free_port()
     t0 = time.perf_counter()
-    with pytest.raises(ParameterError, match=f"--scheduler: no Dask scheduler answered at tcp://127.0.0.1:{port}"):
+    with pytest.raises(ExecutorError, match=f"--scheduler: no Dask scheduler answered at tcp://127.0.0.1:{port}"):
         DaskExecutor(scheduler=f"tcp://127.0.0.1:{port}", connect_timeout=2)
     assert time.perf_counter() - t0 < 10
+
+
+@pytest.mark.xfail(strict=True, reason="cli.py maps ExecutorError to exit 2 after the merge (coordinator's edit); "
+                                       "remove this mark then")
+def test_unreachable_scheduler_on_the_cli_exits_2_and_writes_nothing(tmp_path):
+    port = _free_port()
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "duffing_lattice", "study", "robustness", "--quick", "--out", str(out),
                         "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}"],

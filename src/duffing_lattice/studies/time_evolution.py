@@ -67,7 +67,9 @@ class TimeEvolution(Study[TimeEvolutionConfig]):
         periods = cfg.t_max / T
         # Store the history on a fine grid, then pick the requested times from it.
         spp = max(4, int(np.ceil(8 * cfg.n_times / periods)))
-        r = simulate(chain, cfg.model, periods=periods, samples_per_period=spp, terms=cfg.terms)
+        # The whole history is stored from t = 0: no discarded window (which simulate would
+        # otherwise check against the lattice's default of 200 periods).
+        r = simulate(chain, cfg.model, periods=periods, discard=0, samples_per_period=spp, terms=cfg.terms)
         status = Status.parse(r.status)
         A = np.abs(r.A)
         times = np.linspace(0.0, cfg.t_max, cfg.n_times)
