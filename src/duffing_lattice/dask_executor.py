@@ -31,17 +31,18 @@ class DaskExecutor:
     def __init__(self, workers: int | None = None, scheduler: str | None = None, local_workers: int | None = None,
                  connect_timeout: float = 5.0, client: Any = None):
         try:
-            from distributed import Client, LocalCluster  # optional dependency: imported when asked for
+            import distributed  # optional dependency: imported when asked for
         except ImportError:  # pragma: no cover - optional dependency
             raise ExecutorError("--executor dask needs the 'distributed' package: "
                                 "pip install 'duffing-lattice[dask]'") from None
+        dist: Any = distributed  # untyped
         self._cluster: Any = None
         self._own_client = client is None
         if client is not None:
             self.client = client
         elif scheduler:
             try:
-                self.client = Client(scheduler, timeout=connect_timeout)
+                self.client = dist.Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as exc:
                 raise ExecutorError(f"--scheduler: no Dask scheduler answered at {scheduler} within "
                                     f"{connect_timeout:g} s ({type(exc).__name__}); start one with "
@@ -50,12 +51,13 @@ class DaskExecutor:
             n = local_workers or workers or 2
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ParameterError([("--dask-local", f"must be an integer >= 1, got {n!r}")])
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-            self.client = Client(self._cluster)
+            self._cluster = dist.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            self.client = dist.Client(self._cluster)
         self.workers: int = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
 
     def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
-        from distributed import as_completed
+        import distributed
+        as_completed: Any = distributed.as_completed
         todo = list(items)
         if not todo:
             return

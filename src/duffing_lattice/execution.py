@@ -139,7 +139,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
     recover(final)
     h = config_hash(cfg)
     if resume and partial.exists():
-        root = zarr.open_group(str(partial), mode="r+")
+        root: Any = zarr.open_group(str(partial), mode="r+")
         if root.attrs.get("config_hash") != h:
             raise StoreError(f"--resume: {partial} was made with another configuration; "
                              "rerun without --resume to start over")
@@ -182,7 +182,9 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             if progress:
                 progress(n_done, len(tasks))
     finally:
-        gen.close()
+        close = getattr(gen, "close", None)  # a generator: stop the executor's submissions
+        if close is not None:
+            close()
         if own:
             ex.close()
     wall = time.perf_counter() - start

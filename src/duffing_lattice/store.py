@@ -102,7 +102,8 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 def open_zarr(path: str | Path) -> xr.Dataset:
     """A stored Dataset, loaded into memory (restoring an interrupted :func:`write_zarr` first)."""
     recover(path)
-    return xr.open_zarr(path, consolidated=False).load()
+    ds: xr.Dataset = xr.open_zarr(path, consolidated=False).load()
+    return ds
 
 
 def _site_var(values: np.ndarray, long_name: str, units: str = "1") -> xr.DataArray:

@@ -158,7 +158,7 @@ class Study(Generic[C]):
 
 REGISTRY: dict[str, Study[Any]] = {}
 
-S = TypeVar("S", bound=type)
+S = TypeVar("S", bound="type[Study[Any]]")
 
 
 def register(study_cls: S) -> S:

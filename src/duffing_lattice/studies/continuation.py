@@ -114,7 +114,7 @@ class Continuation(Study[ContinuationConfig]):
 
         dist = np.full(M, np.nan)
         if name.startswith("one-dof"):
-            fr = frequency_response(chain, br.p[:n], a_max=5.0)
+            fr = frequency_response(chain, np.asarray(br.p[:n]).tolist(), a_max=5.0)
             a = 2.0 * np.asarray(br.max_abs_A[:n])
             dist[:n] = np.nanmin(np.abs(fr.a - a[:, None]), axis=1)
         sk = np.full(MAX_SPECIAL, -1, np.int64)
@@ -124,7 +124,7 @@ class Continuation(Study[ContinuationConfig]):
             sT[j] = sp.param
             sl[j], sh[j] = min(sp.interval), max(sp.interval)
         status = branch_status(br.status)
-        failures = {} if status is Status.COMPLETED else {name: f"{status}: {br.message}"}
+        failures: dict[str, str] = {} if status is Status.COMPLETED else {str(name): f"{status}: {br.message}"}
         return TaskResult({"status": np.array([int(status)], np.int8), "Theta": pad(br.p, np.nan, float)[None],
                            "max_abs_A": pad(br.max_abs_A, np.nan, float)[None],
                            "u_amplitude": pad(br.u_amplitude, np.nan, float)[None],

@@ -85,7 +85,7 @@ class DisorderToggle(Study[DisorderToggleConfig]):
         y = np.zeros(2 * on.N)
         env.initial(0.0, y)
         status = Status.COMPLETED
-        failures = {}
+        failures: dict[str, str] = {}
         t0 = 0.0
         for chain, p_end in ((off, cfg.on_period), (on, cfg.off_period), (off, cfg.periods)):
             t1 = p_end * T

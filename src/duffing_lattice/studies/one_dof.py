@@ -5,7 +5,7 @@ points of the analytic curve checked by integrating the full 1-DOF equation from
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -111,7 +111,7 @@ class OneDof(Study[OneDofConfig]):
         chain = self.chain(cfg, regime)
         if task.payload["kind"] == "response":
             grid = np.linspace(*cfg.Theta_range, cfg.n_Theta)
-            fr = frequency_response(chain, grid, a_max=cfg.a_max)
+            fr = frequency_response(chain, grid.tolist(), a_max=cfg.a_max)
             k = min(MAX_ROOTS, fr.a.shape[1])
 
             def pad(x: np.ndarray, fill: float, dt: type) -> np.ndarray:
@@ -124,9 +124,9 @@ class OneDof(Study[OneDofConfig]):
                                "stable": pad(stable, -1, np.int8)[None], "branch": pad(fr.branch, -1, np.int64)[None]})
         s, e = task.region["point"]
         Th = self.validation_Thetas(cfg)[s:e]
-        pts = validate_points(chain, Th, which="stable", a_max=cfg.a_max, n_cycles=cfg.n_cycles,
+        pts = validate_points(chain, Th.tolist(), which="stable", a_max=cfg.a_max, n_cycles=cfg.n_cycles,
                               n_discard=cfg.n_discard, points_per_cycle=cfg.points_per_cycle)
-        first = {}
+        first: dict[float, Any] = {}
         for p in pts:  # one point per Theta: the first stable root
             first.setdefault(round(p.Theta, 12), p)
         ua = np.array([first[round(t, 12)].u_analytic if round(t, 12) in first else np.nan for t in Th])

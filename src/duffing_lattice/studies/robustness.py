@@ -189,7 +189,7 @@ class Robustness(Study[RobustnessConfig]):
         conv = ds["status"].values == int(Status.CONVERGED)
         REFs = ds["REF"].values
         for idx in np.ndindex(shape):
-            REF = REFs[idx[0], idx[1]]
+            REF = float(REFs[idx[0], idx[1]])
             ref = clean_A[idx[0], idx[1]]
             for iv, v in enumerate(variants):
                 c = classify_soliton(A[idx], bool(conv[idx]), REF, RULE_VARIANTS[v], reference=ref)

@@ -97,5 +97,6 @@ class Saturation(Study[SaturationConfig]):
     def finalize(self, ds: xr.Dataset, cfg: SaturationConfig) -> xr.Dataset:
         th = np.array([self.Thetas(cfg, r) for r in cfg.regimes])
         ds = ds.assign_coords(Theta=(("regime", "i_Theta"), th, {"long_name": "Omega / omega0"}))
-        ds["log10_E_c"] = np.log10(ds["E_c"]).assign_attrs(long_name="log10 E_c of the disordered oscillator")
+        ds["log10_E_c"] = xr.apply_ufunc(np.log10, ds["E_c"]).assign_attrs(
+            long_name="log10 E_c of the disordered oscillator")
         return ds

@@ -71,9 +71,10 @@ class TimeEvolution(Study[TimeEvolutionConfig]):
         # otherwise check against the lattice's default of 200 periods).
         r = simulate(chain, cfg.model, periods=periods, discard=0, samples_per_period=spp, terms=cfg.terms)
         status = Status.parse(r.status)
-        A = np.abs(r.A)
+        A = np.abs(np.asarray(r.A))
+        t = np.asarray(r.t)
         times = np.linspace(0.0, cfg.t_max, cfg.n_times)
-        idx = np.clip(np.searchsorted(r.t, times), 0, len(r.t) - 1)
+        idx = np.clip(np.searchsorted(t, times), 0, len(t) - 1)
         late = A[int((1 - cfg.late_fraction) * len(A)):]
         failures = {f"Theta={Th:g}": f"{status}: {r.message}"} if status is Status.FAILED else {}
         return TaskResult({"status": np.array([int(status)], np.int8), "A_abs": A[idx][None],

@@ -116,16 +116,17 @@ class Validation(Study[ValidationConfig]):
             v = validate_chain(chain, lattice_method=cfg.lattice_method, periods=cfg.periods,
                                discard=cfg.discard, samples_per_period=cfg.samples_per_period, terms=cfg.terms)
             sh = (1, 1)
-            out = {"lattice_status": np.array([int(Status.parse(v.lattice.status))], np.int8).reshape(sh),
-                   "lattice_u": v.lattice.max_abs_u.reshape(sh + (-1,)),
+            lattice_status = Status.parse(v.lattice.status)
+            out = {"lattice_status": np.array([int(lattice_status)], np.int8).reshape(sh),
+                   "lattice_u": np.asarray(v.lattice.max_abs_u).reshape(sh + (-1,)),
                    "lattice_a": np.abs(v.lattice.harmonics[3]).reshape(sh + (-1,))}
-            failures = {}
-            for m, r in (("lattice", v.lattice), ("order1", v.order1), ("order2", v.order2)):
+            failures: dict[str, str] = {}
+            if lattice_status is Status.FAILED:
+                failures[f"{regime}/F={F:g}/lattice"] = f"{lattice_status}: {v.lattice.message}"
+            for m, r in (("order1", v.order1), ("order2", v.order2)):
                 status = Status.parse(r.status)
                 if status is Status.FAILED:
                     failures[f"{regime}/F={F:g}/{m}"] = f"{status}: {r.message}"
-                if m == "lattice":
-                    continue
                 out[f"{m}_status"] = np.array([int(status)], np.int8).reshape(sh)
                 out[f"{m}_u"] = r.u_amplitude.reshape(sh + (-1,))
                 out[f"{m}_a"] = (2 * r.A_abs).reshape(sh + (-1,))
@@ -140,7 +141,7 @@ class Validation(Study[ValidationConfig]):
         chain = regime_chain(cfg.surface_regime, cfg.case, Theta=float(Thetas[s]))
         lat = simulate(chain, "lattice", method=cfg.lattice_method, periods=cfg.periods, discard=cfg.discard,
                        samples_per_period=cfg.samples_per_period)
-        return TaskResult({"surface_lattice_u": lat.max_abs_u[None]})
+        return TaskResult({"surface_lattice_u": np.asarray(lat.max_abs_u)[None]})
 
     def finalize(self, ds: xr.Dataset, cfg: ValidationConfig) -> xr.Dataset:
         # analysis.validation.rmse over the sites, for every (regime, F)
