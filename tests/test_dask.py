@@ -79,8 +79,6 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
     assert time.perf_counter() - t0 < 10
 
 
-@pytest.mark.xfail(strict=True, reason="cli.py maps ExecutorError to exit 2 after the merge (coordinator's edit); "
-                                       "remove this mark then")
 def test_unreachable_scheduler_on_the_cli_exits_2_and_writes_nothing(tmp_path):
     port = _free_port()
     out = tmp_path / "out"

@@ -4,7 +4,7 @@ Every module of ``src/duffing_lattice`` is parsed (``ast``), and every import is
 the lazy ones inside functions. The layer order (README, COMMON.md):
 
     errors, status, defaults, provenance -> params -> cases, config -> equations -> derive ->
-    solvers -> analysis -> store -> studies -> execution, dask_executor -> plots, report -> cli
+    solvers -> analysis -> store -> studies -> execution, executors, dask_executor -> plots, report -> cli
 
 and the package root (the public API) and ``__main__`` above all: nothing inside the package
 imports the root. Within a layer, imports are free as long as the module graph has no cycle.
@@ -28,7 +28,7 @@ LAYERS = [
     {"analysis"},
     {"store"},
     {"studies"},
-    {"execution", "dask_executor"},
+    {"execution", "executors", "dask_executor"},
     {"plots", "report"},
     {"cli"},
     {"__init__", "__main__"},      # the root package (the public API) and the entry point
@@ -37,8 +37,6 @@ LAYERS = [
 #: Known violations on this branch, each with why it is there and who removes it. An entry that no
 #: longer occurs fails the test: delete it.
 ALLOWED: dict[tuple[str, str], str] = {
-    ("duffing_lattice.store", "duffing_lattice"):
-        "store.py reads __version__ from the package root; use duffing_lattice.provenance (store owner)",
     ("duffing_lattice.solvers.batched", "duffing_lattice.solvers.run"):
         "batched._default_bound lazily imports the bounds from run.py (a cycle); take them from "
         "duffing_lattice.defaults (stepper owner)",

@@ -28,8 +28,8 @@ def test_import_selects_no_backend_and_no_pyplot():
 
 
 def test_every_study_has_figures_and_unknown_ones_raise():
-    from duffing_lattice.studies import STUDY_MODULES
-    assert sorted(plots.FIGURES) == sorted(m.replace("_", "-") for m in STUDY_MODULES)
+    from duffing_lattice.studies import STUDIES
+    assert sorted(plots.FIGURES) == sorted(STUDIES)
     with pytest.raises(StoreError, match="no figures for study 'one-dofs'.*did you mean 'one-dof'"):
         plots.figures(xr.Dataset(attrs={"study": "one-dofs"}), "unused")
     with pytest.raises(StoreError, match="no figures for study ''"):

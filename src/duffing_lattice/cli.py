@@ -21,7 +21,7 @@ from .analysis.localization import localization_ratio
 from .cases import CASE_DEFAULTS, PRESETS, case_to_chain, merge_case, preset_case
 from .config import load_toml, parse_sets
 from .defaults import SAMPLES_PER_PERIOD
-from .errors import ExecutorError, StoreError
+from .errors import ExecutorError, SolverError, StoreError
 from .params import Chain, ParameterError, close_match
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -160,6 +160,8 @@ def simulate(
                        periodicity_residual=res.periodicity_residual)
     else:
         A = res.A_end
+        if A is None:        # an amplitude model always ends with a state; a guard for the type checker
+            raise SolverError(f"{model} returned no final amplitude", res.status)
         payload.update(_amplitude_keys(A, chain, terms))
     if out is not None:
         from .store import result_dataset, write_zarr
@@ -355,9 +357,13 @@ def study(
 ) -> None:
     """Run one study of the paper: DIR/NAME.zarr, its figures and tables."""
     from .studies.base import get_study
-    get_study(name)
+    overrides = _study_overrides(config, set_)
+    get_study(name).config(overrides, quick=quick)      # a bad setting never starts a pool or a cluster
     ex = _executor(executor, workers, scheduler, dask_local)
-    run_one_study(name, _study_overrides(config, set_), quick=quick, out=out, resume=resume, executor=ex, quiet=quiet)
+    try:
+        run_one_study(name, overrides, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet)
+    finally:
+        ex.close()
 
 
 @app.command()
@@ -374,17 +380,15 @@ def reproduce(
     import time as _t
 
     from . import report
-    from .studies import STUDY_MODULES, load_all
-    from .studies.base import REGISTRY
-    load_all()
+    from .studies import STUDIES
     t0 = _t.perf_counter()
     entries = []
-    for mod in STUDY_MODULES:
-        name = mod.replace("_", "-")
-        if name not in REGISTRY:
-            continue
-        ex = _executor(executor, workers, scheduler, dask_local)
-        entries.append(run_one_study(name, {}, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet))
+    ex = _executor(executor, workers, scheduler, dask_local)
+    try:
+        for name in STUDIES:
+            entries.append(run_one_study(name, {}, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet))
+    finally:
+        ex.close()
     paths = report.write_report(entries, out)
     typer.echo(f"reproduce{' --quick' if quick else ''}: {len(entries)} studies in {_t.perf_counter() - t0:.0f} s; "
                f"report: {paths[0].resolve()} and {paths[1].name}")
@@ -415,7 +419,7 @@ def continue_(
     if param == "Theta":
         chain = chain.replace(Theta=start)
     br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points, terms=terms)
-    specials = [{"kind": str(sp.kind), "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
+    specials: list[dict[str, Any]] = [{"kind": str(sp.kind), "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
                 for sp in br.special_points]
     payload = {"status": str(br.status), "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,
                "param": param, "p": np.asarray(br.p).tolist(), "max_abs_A": np.asarray(br.max_abs_A).tolist(),

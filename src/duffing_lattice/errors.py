@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
+import numpy as np
+
 
 class ParameterError(ValueError):
     """Invalid model input. ``problems`` lists every bad field as ``(field, message)``."""
@@ -45,3 +47,11 @@ class StoreError(RuntimeError):
 
 class ExecutorError(RuntimeError):
     """The execution back end cannot run the work (for example an unreachable Dask scheduler)."""
+
+
+#: Exceptions that mean "this sample (or task) has no answer" for a numerical reason, recorded as
+#: ``failed`` with their type and message; anything else is a programming error and stops the run.
+#: A ParameterError here is one sample's input (a perturbed chain out of range): a study's own
+#: settings are validated before any task runs.
+NUMERICAL_ERRORS: tuple[type[BaseException], ...] = (FloatingPointError, ZeroDivisionError, OverflowError,
+                                                      np.linalg.LinAlgError, SolverError, ParameterError)

@@ -26,10 +26,10 @@ import numpy as np
 import xarray as xr
 import zarr
 
-from .errors import StoreError
+from .errors import NUMERICAL_ERRORS, StoreError
 from .executors import EXECUTORS, Executor, ProcessExecutor, SerialExecutor, make_executor
 from .store import open_zarr, provenance, recover, write_zarr
-from .studies.base import NUMERICAL_ERRORS, Study, Task, TaskResult, Var, describe, get_study
+from .studies.base import Study, Task, TaskResult, Var, describe, get_study
 from .studies.fields import StudyConfig
 
 __all__ = ["EXECUTORS", "Executor", "ProcessExecutor", "SerialExecutor", "StudyRun", "config_hash",

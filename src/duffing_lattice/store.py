@@ -6,7 +6,9 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Mapping
 from datetime import datetime, timezone
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +20,9 @@ from .provenance import git_revision, version
 
 
 def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
+    if isinstance(x, Enum):          # a Status or SpecialKind: its label, not its integer
+        return str(x)
+    if isinstance(x, Mapping):       # dicts and the read-only settings of results
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
@@ -43,7 +47,7 @@ def provenance(config: dict[str, Any], **extra: Any) -> dict[str, Any]:
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     for k, v in extra.items():
-        attrs[k] = json.dumps(_jsonable(v)) if isinstance(v, (dict, list, tuple)) else _jsonable(v)
+        attrs[k] = json.dumps(_jsonable(v)) if isinstance(v, (Mapping, list, tuple)) else _jsonable(v)
     return attrs
 
 

@@ -12,13 +12,7 @@ from .base import REGISTRY, get_study
 STUDIES = ("one-dof", "validation", "disorder-sweep", "time-evolution", "disorder-toggle", "saturation",
            "nonlinear-coupling", "robustness", "continuation")
 
-#: Deprecated (cli.py's reproduce): module names in the order of :data:`STUDIES`.
-STUDY_MODULES = tuple(name.replace("-", "_") for name in STUDIES)
-
-__all__ = ["REGISTRY", "STUDIES", "STUDY_MODULES", "get_study", "load_all", "continuation", "disorder_sweep",
+__all__ = ["REGISTRY", "STUDIES", "get_study", "continuation", "disorder_sweep",
            "disorder_toggle", "nonlinear_coupling", "one_dof", "robustness", "saturation", "time_evolution",
            "validation"]
 
-
-def load_all() -> None:
-    """Deprecated no-op: the registry is complete once this package is imported."""

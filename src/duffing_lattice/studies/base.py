@@ -27,22 +27,14 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 import xarray as xr
 
-from ..errors import ParameterError, SolverError
+from ..errors import ParameterError
 from ..params import close_match
 from ..status import Status
 from .fields import StudyConfig
 
-#: Exceptions that mean "this sample (or task) has no answer", recorded as ``failed``. A
-#: ParameterError here is one sample's input (a perturbed chain out of range); the study's own
-#: settings are validated before any task runs.
-NUMERICAL_ERRORS: tuple[type[BaseException], ...] = (FloatingPointError, ZeroDivisionError, OverflowError,
-                                                      np.linalg.LinAlgError, SolverError, ParameterError)
 
 #: Stored status variables: ``Status`` codes with the CF flag attributes.
 STATUS_VAR_ATTRS: Mapping[str, Any] = Status.cf_attrs()
-
-#: Deprecated alias, code -> label (plots.py and report.py read it until they use ``Status``).
-STATUS_NAMES: Mapping[int, str] = {int(s): s.label for s in Status}
 
 
 def describe(exc: BaseException) -> str:

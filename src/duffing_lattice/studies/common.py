@@ -11,11 +11,11 @@ import numpy as np
 
 from ..cases import case_to_chain, merge_case, preset_case
 from ..defaults import ATOL, DEFAULT_TERMS, RTOL
-from ..errors import ParameterError
+from ..errors import NUMERICAL_ERRORS, ParameterError
 from ..params import Chain
 from ..solvers.run import steady_state, steady_states
 from ..status import Status
-from .base import NUMERICAL_ERRORS, describe
+from .base import describe
 
 REGIMES = ("hardening", "softening")
 

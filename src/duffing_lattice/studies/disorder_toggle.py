@@ -93,8 +93,8 @@ class DisorderToggle(Study[DisorderToggleConfig]):
                 continue
             o = integrate(Lattice(chain).rhs, t0, y, t1, method=cfg.method, rtol=cfg.rtol, atol=cfg.atol,
                           observers=[env], bound=LATTICE_BOUND)
-            if o.reason in ("diverged", "failed"):
-                status = Status.parse(o.reason)
+            if o.status in (Status.DIVERGED, Status.FAILED):
+                status = o.status
                 failures[regime] = f"{status}: {o.message}"
                 break
             y, t0 = o.y, o.t
