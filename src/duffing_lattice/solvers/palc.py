@@ -116,7 +116,7 @@ def correct(H: Residual, Hx: JacobianFn, x_a: Vector, t_a: Vector, s: float, *, 
 
 def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-3, ds_min: float = 1e-9,
          ds_max: float = 1e-1, max_points: int = 500, tol: float = 1e-10, step_tol: float = 1e-8,
-         max_iter: int = 8, chord: bool = False,
+         max_iter: int = 8, grow_iter: int | None = None, chord: bool = False,
          bounds: tuple[int, float, float] | None = None,
          stop: Callable[[Vector], bool] | None = None,
          on_point: Callable[[Vector, Vector, np.ndarray], None] | None = None) -> PalcPath:
@@ -132,8 +132,9 @@ def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-
         the first tangent is the true one oriented along t0).
     ds, ds_min, ds_max : float
         Step control in arclength (Euclidean norm of x): grow by 1.5 after a corrector of at most
-        a third of ``max_iter`` iterations, halve after a failure or a turn of the tangent by more
-        than 60 degrees.
+        ``grow_iter`` iterations (default a third of ``max_iter``), shrink by 0.7 after one of
+        ``max_iter - 1`` or more, halve after a failure or a turn of the tangent by more than 60
+        degrees.
     bounds : (index, lo, hi), optional
         Stop (status COMPLETED) once x[index] leaves [lo, hi].
     stop : callable x -> bool, optional
@@ -194,7 +195,7 @@ def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-
             return done(Status.COMPLETED, f"x[{bounds[0]}] = {x[bounds[0]]:.12g} left [{bounds[1]}, {bounds[2]}]")
         if stop is not None and stop(x):
             return done(Status.COMPLETED, "stop condition met")
-        if it <= max(1, max_iter // 3):
+        if it <= (max(1, max_iter // 3) if grow_iter is None else grow_iter):
             h = min(1.5 * h, ds_max)
         elif it >= max_iter - 1:
             h = max(0.7 * h, ds_min)
