@@ -35,12 +35,21 @@ def overlay(chain: Chain, start: float, stop: float, *, ds_lattice: float = 1e-2
     """
     site = chain.disordered_site
     out: dict[str, Any] = {"site": site}
-    for model in ("order1", "order2"):
-        br = continuation(chain, "Theta", start, stop, model=model, ds=1e-2, A0="rest", max_points=max_points)
+    # order 2 from the time-domain steady state at the start (the paper's protocol); order 1 and
+    # the lattice from that state (Newton from rest can miss the resonant branch)
+    br2 = continuation(chain, "Theta", start, stop, model="order2", ds=1e-2, A0=None, max_points=max_points,
+                       save_states=True)
+    if br2.states is None or len(br2) == 0:
+        raise ParameterError([("chain", f"no order-2 start at Theta = {start}: {br2.message}")])
+    A_start = br2.states[0]
+    br1 = continuation(chain, "Theta", start, stop, model="order1", ds=1e-2, A0=None, max_points=max_points)
+    if len(br1) == 0:
+        br1 = continuation(chain, "Theta", start, stop, model="order1", ds=1e-2, A0=A_start, max_points=max_points)
+    for model, br in (("order1", br1), ("order2", br2)):
         out[model] = dict(Theta=np.array(br.p), amplitude3=2.0 * np.abs(br.A_site), stable=np.array(br.stable),
                           folds=[s.param for s in br.folds],
                           special=[(s.kind, s.param) for s in br.special_points], status=str(br.status))
-    lb = lattice_branch(chain, start, stop, ds=ds_lattice, ds_max=ds_max_lattice, max_points=max_points)
+    lb = lattice_branch(chain, start, stop, A0=A_start, ds=ds_lattice, ds_max=ds_max_lattice, max_points=max_points)
     out["lattice"] = dict(Theta=lb.Theta, amplitude3=lb.amplitude3, stable=lb.n_unstable == 0,
                           folds=[s.param for s in lb.folds],
                           special=[(s.kind, s.param) for s in lb.special_points], status=str(lb.status),
