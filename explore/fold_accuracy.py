@@ -2,7 +2,6 @@
 import json
 import time
 
-import numpy as np
 
 import duffing_lattice as dl
 from duffing_lattice.analysis.branches import fold_accuracy
@@ -10,7 +9,7 @@ from duffing_lattice.analysis.branches import fold_accuracy
 for name in ("paper-hardening",):
     base = dl.preset(name, N=5)
     t = time.time()
-    out = fold_accuracy(base, [0.02, 0.01, 0.005, 0.0025], sigma_start=0.8, sigma_stop=3.0)
+    out = fold_accuracy(base, [0.02, 0.01, 0.005, 0.0025], sigma_start=0.8, sigma_stop=5.0)
     print(name, "wall", time.time() - t)
     print(f"{'eps':>8} {'sigma1':>14} {'sigma2':>14} {'sigmaL':>14} {'err1':>10} {'err2':>10}")
     for i in range(out["eps"].size):

@@ -6,11 +6,11 @@ import time
 
 import matplotlib
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import duffing_lattice as dl  # noqa: E402
-from duffing_lattice.analysis.branches import fold_table, overlay  # noqa: E402
+import duffing_lattice as dl
+from duffing_lattice.analysis.branches import fold_table, overlay
 
 RANGES = {"paper-hardening": (0.336, 0.345), "paper-softening": (0.312, 0.330)}
 name = sys.argv[1]

@@ -182,7 +182,7 @@ def test_imperfect_bifurcation_lies_close_to_the_switched_branch(switched):
     assert pb.status == "completed"
     order = np.argsort(sb.p[away[0]:i + 1])
     ps = sb.p[away[0]:i + 1][order]
-    for p, A in zip(pb.p[1:-1], pb.states[1:-1]):
+    for p, A in zip(pb.p[1:-1], pb.states[1:-1], strict=True):
         ref = np.array([np.interp(p, ps, sb.states[away[0]:i + 1, k].real[order]) for k in range(c.N)])
         assert np.max(np.abs(A.real - ref)) < 5e-3
 

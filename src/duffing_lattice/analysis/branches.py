@@ -15,7 +15,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..params import Chain, ParameterError
+from ..errors import ParameterError
+from ..params import Chain
 from ..solvers.continuation import continuation
 from ..solvers.lattice_continuation import initial_orbit, lattice_branch
 
@@ -67,7 +68,7 @@ def fold_table(data: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _upper_fold(chain: Chain, model: str, start: float, stop: float) -> tuple[float, Any]:
-    br = continuation(chain, "Theta", start, stop, model=model, ds=1e-2, A0="rest", max_points=600,
+    br = continuation(chain, "Theta", start, stop, model=model, ds=1e-2, A0=None, max_points=600,
                       save_states=True)
     if not br.folds:
         raise ParameterError([("chain", f"no fold of the {model} branch in [{start}, {stop}]")])

@@ -58,13 +58,14 @@ Both are regular at a generic fold / Hopf point and are continued by :func:`.pal
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..equations.amplitude import AmplitudeEquation
 from ..equations.state import join_complex, split_complex
-from ..params import Chain, ParameterError
+from ..errors import ParameterError
+from ..params import Chain
 from ..status import Status
 from .continuation import PARAMETERS, SpecialPoint, parameter_setter
 from .newton import as_equation, jacobian, newton_steady
@@ -74,6 +75,7 @@ __all__ = ["SteadySystem", "mirror_map", "symmetry_bases", "parity", "BranchPoin
            "analyse_branch_point", "SwitchedBranch", "switch_branch", "TwoParameterCurve",
            "fold_curve", "hopf_curve", "continue_steady"]
 
+Params = Sequence[float] | np.ndarray
 FD_Y = 1e-6      # relative step of the J v derivative (J(y +- h v))
 FD_P = 1e-6      # relative step of the parameter derivatives
 
@@ -107,16 +109,16 @@ class SteadySystem:
         self.p0 = np.array([parameter_setter(chain, name)[1] for name in params])
         self._cache: dict[tuple[float, ...], AmplitudeEquation] = {}
 
-    def chain_at(self, p: Sequence[float]) -> Chain:
+    def chain_at(self, p: Params) -> Chain:
         """The chain with the free parameters set to ``p`` (each field taken from its own setter)."""
         fields: dict[str, Any] = {}
-        for name, setter, value in zip(self.params, self._setters, p):
+        for name, setter, value in zip(self.params, self._setters, p, strict=True):
             if name not in PARAMETERS:  # pragma: no cover - parameter_setter validated it
                 raise ParameterError([("params", f"unknown parameter {name!r}")])
             fields[name] = getattr(setter(float(value)), name)
         return self.chain.replace(**fields)
 
-    def eq(self, p: Sequence[float]) -> AmplitudeEquation:
+    def eq(self, p: Params) -> AmplitudeEquation:
         key = tuple(float(v) for v in p)
         e = self._cache.get(key)
         if e is None:
@@ -126,14 +128,14 @@ class SteadySystem:
             self._cache[key] = e
         return e
 
-    def F(self, y: np.ndarray, p: Sequence[float]) -> np.ndarray:
+    def F(self, y: np.ndarray, p: Params) -> np.ndarray:
         return split_complex(self.eq(p).G(join_complex(y)))
 
-    def J(self, y: np.ndarray, p: Sequence[float], of: str = "G") -> np.ndarray:
+    def J(self, y: np.ndarray, p: Params, of: str = "G") -> np.ndarray:
         """Dense analytic Jacobian d[Re G; Im G]/dy (``of="G"``) or of the rhs i G / 2 (``"rhs"``)."""
         return np.asarray(jacobian(self.eq(p), join_complex(y), of=of))
 
-    def _hp(self, p: Sequence[float], k: int) -> tuple[np.ndarray, np.ndarray, float]:
+    def _hp(self, p: Params, k: int) -> tuple[np.ndarray, np.ndarray, float]:
         h = FD_P * max(1.0, abs(float(p[k])))
         up = np.array(p, dtype=float)
         dn = np.array(p, dtype=float)
@@ -141,12 +143,12 @@ class SteadySystem:
         dn[k] -= h
         return up, dn, h
 
-    def Fp(self, y: np.ndarray, p: Sequence[float], k: int = 0) -> np.ndarray:
+    def Fp(self, y: np.ndarray, p: Params, k: int = 0) -> np.ndarray:
         """dF/dp_k by a central difference."""
         up, dn, h = self._hp(p, k)
         return (self.F(y, up) - self.F(y, dn)) / (2.0 * h)
 
-    def Jy_v(self, y: np.ndarray, p: Sequence[float], v: np.ndarray, of: str = "G") -> np.ndarray:
+    def Jy_v(self, y: np.ndarray, p: Params, v: np.ndarray, of: str = "G") -> np.ndarray:
         """The matrix dy -> d(J v)/dy dy = F_yy[v, dy], as (J(y + h v) - J(y - h v)) / (2 h)."""
         nv = float(np.max(np.abs(v)))
         if nv == 0.0:
@@ -154,12 +156,12 @@ class SteadySystem:
         h = FD_Y * max(1.0, float(np.max(np.abs(y)))) / nv
         return (self.J(y + h * v, p, of) - self.J(y - h * v, p, of)) / (2.0 * h)
 
-    def Jp_v(self, y: np.ndarray, p: Sequence[float], v: np.ndarray, k: int = 0, of: str = "G") -> np.ndarray:
+    def Jp_v(self, y: np.ndarray, p: Params, v: np.ndarray, k: int = 0, of: str = "G") -> np.ndarray:
         """d(J v)/dp_k by a central difference."""
         up, dn, h = self._hp(p, k)
         return (self.J(y, up, of) @ v - self.J(y, dn, of) @ v) / (2.0 * h)
 
-    def Fx(self, y: np.ndarray, p: Sequence[float]) -> np.ndarray:
+    def Fx(self, y: np.ndarray, p: Params) -> np.ndarray:
         """[J | F_p1 | F_p2 ...], shape (2N, 2N + len(params))."""
         return np.column_stack([self.J(y, p)] + [self.Fp(y, p, k) for k in range(len(self.params))])
 
@@ -275,7 +277,7 @@ class BranchPointAnalysis:
     abe: np.ndarray
     residual: float
     tau: np.ndarray = field(repr=False)
-    settings: dict = field(default_factory=dict, repr=False)
+    settings: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 def _null_vectors(J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -293,7 +295,9 @@ def _werner_spence(sys: SteadySystem, y: np.ndarray, p: float, S: np.ndarray, Aa
     w = Vt[-1]
     c = w.copy()
     ns, na = S.shape[1], Aa.shape[1]
-    for it in range(1, max_iter + 1):
+    it = 0
+    while it < max_iter:
+        it += 1
         yy = S @ z
         v = Aa @ w
         Fv = sys.F(yy, [p])
@@ -613,7 +617,7 @@ class TwoParameterCurve:
     message: str
 
 
-def _fold_system(sys: SteadySystem, c: np.ndarray):
+def _fold_system(sys: SteadySystem, c: np.ndarray) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
     n = 2 * sys.N
 
     def H(X: np.ndarray) -> np.ndarray:
@@ -636,10 +640,10 @@ def _fold_system(sys: SteadySystem, c: np.ndarray):
     return H, Hx
 
 
-def _hopf_system(sys: SteadySystem, c: np.ndarray):
+def _hopf_system(sys: SteadySystem, c: np.ndarray) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
     n = 2 * sys.N
 
-    def split(X: np.ndarray):
+    def split(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
         return X[:n], X[n:2 * n], X[2 * n:3 * n], float(X[3 * n]), X[3 * n + 1:]
 
     def H(X: np.ndarray) -> np.ndarray:
@@ -673,7 +677,8 @@ def _hopf_system(sys: SteadySystem, c: np.ndarray):
     return H, Hx
 
 
-def _two_param_start(chain: Chain, point: SpecialPoint | tuple[float, np.ndarray], params: tuple[str, str]):
+def _two_param_start(chain: Chain, point: SpecialPoint | tuple[float, np.ndarray],
+                     params: tuple[str, str]) -> tuple[float, float, np.ndarray]:
     if isinstance(point, SpecialPoint):
         p1, A = float(point.param), np.asarray(point.A, dtype=complex)
     else:

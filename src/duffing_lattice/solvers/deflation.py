@@ -28,7 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..equations.state import join_complex, split_complex
-from ..params import Chain, ParameterError
+from ..errors import ParameterError
+from ..params import Chain
 from .newton import as_equation, eigenvalues, jacobian, newton_steady
 
 __all__ = ["CoexistingStates", "deflated_newton", "coexisting_states"]
@@ -58,7 +59,7 @@ class CoexistingStates:
     found_by: np.ndarray
     chain: Chain = field(repr=False)
     model: str = "order2"
-    settings: dict = field(default_factory=dict, repr=False)
+    settings: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
         return int(self.A.shape[0])
@@ -168,16 +169,19 @@ def coexisting_states(chain: Chain, model: str = "order2", *, starts: Sequence[A
             y, _ = deflated_newton(eq, y0, roots, power=power, shift=shift, tol=1e-8, max_iter=max_iter)
             if y is None:
                 break
-            r = newton_steady(eq, A0=join_complex(y), tol=tol, max_iter=30)
-            if not r.converged:
-                break
-            yr = split_complex(r.A)
+            if float(np.max(np.abs(eq.G(join_complex(y))))) > tol:
+                # polish undamped: at round-off level the damped line search finds no decrease
+                r = newton_steady(eq, A0=join_complex(y), tol=tol, max_iter=30, damped=False)
+                if not r.converged:
+                    break
+                y = split_complex(r.A)
+            yr = y
             if any(float(np.max(np.abs(yr - q))) < 1e-7 for q in roots):
                 break
             roots.append(yr)
             found_by.append(k)
             # explore the new state's neighbourhood: the states born with it at a fold lie close
-            queue += [r.A + local_scale * (rng.normal(size=N) + 1j * rng.normal(size=N)) for _ in range(n_local)]
+            queue += [join_complex(yr) + local_scale * (rng.normal(size=N) + 1j * rng.normal(size=N)) for _ in range(n_local)]
         k += 1
     A = np.array([join_complex(r) for r in roots]).reshape(-1, N)
     nu = np.array([int(np.sum(eigenvalues(eq, a).real > 0)) for a in A], dtype=int)

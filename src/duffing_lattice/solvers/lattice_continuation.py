@@ -48,7 +48,8 @@ from scipy.integrate import solve_ivp
 
 from ..equations import reconstruct
 from ..equations.lattice import Lattice, coupling_force
-from ..params import Chain, ParameterError
+from ..errors import ParameterError
+from ..params import Chain
 from ..status import Status
 from .batched import NOT_CONVERGED, integrate_batch
 from .newton import newton_steady
@@ -274,7 +275,7 @@ class LatticeBranch:
     c3: np.ndarray
     t_Theta: np.ndarray
     residual: np.ndarray
-    special_points: tuple
+    special_points: tuple[LatticeSpecialPoint, ...]
     status: Status
     message: str
     nfev: int
