@@ -4,12 +4,12 @@ import time
 
 import matplotlib
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import duffing_lattice as dl  # noqa: E402
-from duffing_lattice.analysis.coexistence import coexistence_scan  # noqa: E402
-from duffing_lattice.solvers.continuation import continuation  # noqa: E402
+import duffing_lattice as dl
+from duffing_lattice.analysis.coexistence import coexistence_scan
+from duffing_lattice.solvers.continuation import continuation
 
 c = dl.preset("paper-softening")
 Thetas = np.round(np.linspace(0.312, 0.328, 9), 4)

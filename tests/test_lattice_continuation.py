@@ -153,6 +153,24 @@ def test_pitchfork_of_a_symmetric_two_site_lattice():
     assert len(checked) == 1
 
 
+def test_neimark_sacker_points_beside_the_hopf_points_of_order_two():
+    # softening preset: order 2 loses stability at Hopf points 0.326955 and 0.326914 (round 1);
+    # the lattice's periodic orbit at a complex pair of Floquet multipliers crossing |mu| = 1
+    c = dl.preset("paper-softening")
+    br = continuation(c, "Theta", 0.328, 0.3265, ds=1e-2, save_states=True)
+    hopf = sorted((h.param for h in br.hopfs), reverse=True)[:2]
+    lb = lattice_branch(c, 0.328, 0.3265, A0=br.states[0], ds=1e-2, ds_max=0.1)
+    assert lb.status == "completed" and lb.n_unstable[0] == 0
+    ns = sorted((s for s in lb.special_points if s.kind == "ns"), key=lambda s: -s.param)
+    assert len(ns) >= 2 and not lb.folds
+    for s, h in zip(ns[:2], hopf, strict=True):
+        assert abs(s.param - h) < 3e-5
+        assert s.interval[0] <= s.param <= s.interval[1]
+        assert abs(abs(s.multiplier) - 1.0) < 2e-3 and abs(s.multiplier.imag) > 0.01
+    i = ns[0].index
+    assert lb.n_unstable[i] == 0 and lb.n_unstable[i + 1] == 2     # a complex pair leaves the unit circle
+
+
 def test_validation():
     c = dl.preset("paper-hardening", N=5)
     with pytest.raises(ParameterError, match="stop"):

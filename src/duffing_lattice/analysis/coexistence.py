@@ -28,7 +28,10 @@ __all__ = ["LOCALIZATION_MIN", "is_localized", "coexistence_scan"]
 LOCALIZATION_MIN = 5.0   # max / median of |A_n| of a localized state (the low, non-resonant one has ~2)
 
 
-def is_localized(A: np.ndarray, site: int, rule: SolitonRule = SolitonRule(),
+_RULE = SolitonRule()
+
+
+def is_localized(A: np.ndarray, site: int, rule: SolitonRule = _RULE,
                  min_ratio: float = LOCALIZATION_MIN) -> bool:
     """One dominant peak of |A_n| (second peak <= max_ratio of it, the paper's rule) at the
     disordered site, standing ``min_ratio`` times above the median of the profile."""
@@ -64,13 +67,13 @@ def coexistence_scan(chain: Chain, Thetas: Sequence[float], *, model: str = "ord
         A0 = rest[None, :] + scale * (rng.normal(size=(n_random, N)) + 1j * rng.normal(size=(n_random, N)))
         T = 2.0 * np.pi / float(Th)
         br = integrate_batch(model, [c] * n_random, A0, PERIODS * T, steady=True, workers=1)
-        ends = []
+        ends: list[np.ndarray] = []
         for b in np.flatnonzero(np.asarray(br.status) == CONVERGED):
             y = np.asarray(br.y[b])
             r = newton_steady(c, model, A0=y[:N] + 1j * y[N:], tol=1e-11)
             if r.converged and not any(np.max(np.abs(r.A - e)) < 1e-7 for e in ends):
                 ends.append(r.A)
-        extra = []
+        extra: list[np.ndarray] = []
         if branch is not None and branch.states is not None:
             p = np.asarray(branch.p)
             cross = np.flatnonzero((p[:-1] - Th) * (p[1:] - Th) <= 0.0)
