@@ -9,10 +9,10 @@ from scipy.integrate import DOP853, solve_ivp
 from duffing_lattice import Chain, ParameterError, preset
 from duffing_lattice.equations.amplitude import make_equation
 from duffing_lattice.equations.kernels import rhs_batch
-from duffing_lattice.solvers.batched import (CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES,
-                                             integrate_batch)
+from duffing_lattice.solvers.batched import integrate_batch
 from duffing_lattice.solvers.reference import STATUSES
 from duffing_lattice.solvers.steady import SteadyCriterion, classify_late
+from duffing_lattice.status import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, Status
 
 RTOL, ATOL = 1e-6, 1e-8
 
@@ -231,8 +231,10 @@ def test_diverged_failed_and_max_steps():
     assert r.nfev[0] == s.nfev and r.t[0] == pytest.approx(s.t[-1], rel=1e-10)
     r = integrate_batch("lattice", [soft], "rest", 500.0, bound=10.0, workers=1)
     assert r.status[0] == DIVERGED and r.t[0] < s.t[-1] and np.max(np.abs(r.y[0])) > 10.0
-    # the status names are the reference path's
-    assert set(STATUS_NAMES) <= set(STATUSES)
+    # the integrator's statuses are the one vocabulary's, named as on the reference path
+    codes = (CONVERGED, NOT_CONVERGED, DIVERGED, FAILED)
+    assert (CONVERGED, NOT_CONVERGED, DIVERGED, FAILED) == (0, 1, 4, 5)
+    assert {Status(c).label for c in codes} <= set(STATUSES)
 
 
 # --- validation ----------------------------------------------------------------------------------

@@ -1,0 +1,275 @@
+"""The physics the compiled stepper is told about: observers and the steady-state event.
+
+Plug-ins for :func:`duffing_lattice.solvers.stepper.make_integrator` (protocols in that module's
+docstring). Each observer reads the DOP853 dense output at requested times inside an accepted step;
+the window observables are O(B N) or O(B M) whatever the number of steps.
+
+Observers (state tuples built by :mod:`duffing_lattice.solvers.batched`)
+-----------------------------------------------------------------------
+``LATTICE``    window t_j = t_start + j dt, j < M, of the lattice (Eq. "Eq mec normalizada"):
+               the running max_j |u_n(t_j)| and the harmonic sums
+               S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j) for the harmonics h of the forcing
+               frequency Theta; plus the record at ``t_record`` and the samples at ``t_eval``.
+``AMPLITUDE``  the same window for an amplitude model (Eq. "soliton", state [Re A; Im A]):
+               max_j |A_n(t_j)| and the late-window power sum_n |A_n(t_j)|^2 at each sample;
+               plus the record and the samples.
+
+Window state ``(t_start, dt, M, next_j (W,), n_window (B,), max_abs (B, N), ...)``, then for the
+lattice ``(Theta, harm (H,), cos (H,), sin (H,), re (B, H, N), im (B, H, N))`` and for the
+amplitude models ``(power (B, M),)``; record ``(t_record (NaN: off), recorded (W,), y_record (B, n))``;
+samples ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
+
+Events
+------
+``STEADY``    Eq. "critério de regime permanente": max_n |dA_n/dt| < tol_d1 and
+              max_n |d2A_n/dt2| < tol_d2 ends the run ``CONVERGED``. The first is read from the
+              derivative at the end of the step (the FSAL stage, no extra cost); only when it holds
+              is d2A/dt2 = J(A) dA/dt estimated by a central difference along f (2 evaluations, step
+              ``FD_REL`` max(1, max|y|) / max|f|), as ``solvers.steady.SteadyCriterion`` does.
+              State ``(enabled, tol_d1, tol_d2, fd_rel, delta (W,))``.
+``NO_EVENT``  never fires (state ``(False,)``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from ..status import CONVERGED
+from .stepper import Event, FloatArray, Observer, dense_value
+
+__all__ = ["LATTICE", "AMPLITUDE", "STEADY", "NO_EVENT"]
+
+
+# --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _window_due(win: tuple[Any, ...], b: int, t_new: float) -> bool:
+    t_start, dt, M, next_j = win[0], win[1], win[2], win[3]
+    return M > 0 and next_j[b] < M and t_start + next_j[b] * dt <= t_new
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _record_due(rec: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
+    t_rec, recorded = rec[0], rec[1]
+    return (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _samples_due(smp: tuple[Any, ...], b: int, t_new: float) -> bool:
+    t_eval, next_e = smp[0], smp[1]
+    return next_e[b] < t_eval.size and t_eval[next_e[b]] <= t_new
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                   y: FloatArray) -> None:
+    t_rec, recorded, y_rec = rec
+    if (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new:
+        x = (t_rec - t_old) / (t_new - t_old)
+        for i in range(y.shape[0]):
+            y_rec[q, i] = dense_value(F, y, i, b, x)
+        recorded[b] = True
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                    y: FloatArray) -> None:
+    t_eval, next_e, samples = smp
+    hd = t_new - t_old
+    while next_e[b] < t_eval.size and t_eval[next_e[b]] <= t_new:
+        x = (t_eval[next_e[b]] - t_old) / hd
+        for i in range(y.shape[0]):
+            samples[q, next_e[b], i] = dense_value(F, y, i, b, x)
+        next_e[b] += 1
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _reset(obs: tuple[Any, ...], b: int) -> None:
+    win, rec, smp = obs
+    win[3][b] = 0
+    rec[1][b] = False
+    smp[1][b] = 0
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
+    win, rec, smp = obs
+    return _window_due(win, b, t_new) or _record_due(rec, b, t_old, t_new) or _samples_due(smp, b, t_new)
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
+    win = obs[0]
+    win[4][q] = win[3][b]
+
+
+# --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                    y: FloatArray) -> None:
+    t_start, dt, M, next_j, _n_window, max_abs, Theta, harm, cs, sn, re, im = win
+    N = y.shape[0] // 2
+    hd = t_new - t_old
+    while M > 0 and next_j[b] < M:
+        tj = t_start + next_j[b] * dt
+        if not (tj <= t_new):
+            break
+        x = (tj - t_old) / hd
+        for k in range(harm.size):
+            ang = (harm[k] * Theta) * tj
+            cs[k] = math.cos(ang)
+            sn[k] = math.sin(ang)
+        for i in range(N):
+            u = dense_value(F, y, i, b, x)
+            au = abs(u)
+            if au > max_abs[q, i]:
+                max_abs[q, i] = au
+            for k in range(harm.size):
+                re[q, k, i] += u * cs[k]
+                im[q, k, i] -= u * sn[k]
+        next_j[b] += 1
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _lattice_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                    y: FloatArray) -> None:
+    win, rec, smp = obs
+    _lattice_window(win, b, q, t_old, t_new, F, y)
+    _record_update(rec, b, q, t_old, t_new, F, y)
+    _samples_update(smp, b, q, t_old, t_new, F, y)
+
+
+# --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                      y: FloatArray) -> None:
+    t_start, dt, M, next_j, _n_window, max_abs, power = win
+    N = y.shape[0] // 2
+    hd = t_new - t_old
+    while M > 0 and next_j[b] < M:
+        tj = t_start + next_j[b] * dt
+        if not (tj <= t_new):
+            break
+        x = (tj - t_old) / hd
+        pw = 0.0
+        for i in range(N):
+            ar = dense_value(F, y, i, b, x)
+            ai = dense_value(F, y, N + i, b, x)
+            a2 = ar * ar + ai * ai
+            pw += a2
+            aa = math.sqrt(a2)
+            if aa > max_abs[q, i]:
+                max_abs[q, i] = aa
+        power[q, next_j[b]] = pw
+        next_j[b] += 1
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _amplitude_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                      y: FloatArray) -> None:
+    win, rec, smp = obs
+    _amplitude_window(win, b, q, t_old, t_new, F, y)
+    _record_update(rec, b, q, t_old, t_new, F, y)
+    _samples_update(smp, b, q, t_old, t_new, F, y)
+
+
+LATTICE = Observer(reset=_reset, due=_due, update=_lattice_update, retire=_retire)
+AMPLITUDE = Observer(reset=_reset, due=_due, update=_amplitude_update, retire=_retire)
+
+
+# --- the steady-state criterion (Eq. "critério de regime permanente") ----------------------------
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _steady_probes(ev: tuple[Any, ...]) -> int:
+    return 2
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> bool:
+    """max_n |dA_n/dt| < tol_d1 (from the FSAL derivative); sets the difference step if so."""
+    enabled, tol_d1, _tol_d2, fd_rel, delta = ev
+    if not enabled:
+        return False
+    n = y.shape[0]
+    N = n // 2
+    d1 = 0.0
+    for i in range(N):
+        m2 = math.hypot(f[i, b], f[N + i, b])
+        if not (m2 <= d1):
+            d1 = m2
+    if not (d1 < tol_d1):
+        return False
+    ymax = 1.0
+    fmax = 0.0
+    for i in range(n):
+        if abs(y[i, b]) > ymax:
+            ymax = abs(y[i, b])
+        if abs(f[i, b]) > fmax:
+            fmax = abs(f[i, b])
+    delta[b] = fd_rel * ymax / fmax if fmax > 0.0 else 0.0
+    return True
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _steady_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: FloatArray, f: FloatArray,
+                  out: FloatArray) -> None:
+    """y + delta f (k = 0) and y - delta f (k = 1); delta = 0 on other lanes."""
+    delta = ev[4]
+    d = delta[b] if candidate else 0.0
+    if k == 0:
+        for i in range(y.shape[0]):
+            out[i, b] = y[i, b] + d * f[i, b]
+    else:
+        for i in range(y.shape[0]):
+            out[i, b] = y[i, b] - d * f[i, b]
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _steady_decide(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
+    """max_n |d2A_n/dt2| < tol_d2, with d2A/dt2 = (f(y + d f) - f(y - d f)) / (2 d)."""
+    _enabled, _tol_d1, tol_d2, _fd_rel, delta = ev
+    N = values.shape[1] // 2
+    d2 = 0.0
+    if delta[b] > 0.0:
+        inv = 1.0 / (2.0 * delta[b])
+        for i in range(N):
+            gr = (values[0, i, b] - values[1, i, b]) * inv
+            gi = (values[0, N + i, b] - values[1, N + i, b]) * inv
+            m2 = math.hypot(gr, gi)
+            if not (m2 <= d2):
+                d2 = m2
+    return CONVERGED if d2 < tol_d2 else -1
+
+
+STEADY = Event(probes=_steady_probes, test=_steady_test, probe=_steady_probe, decide=_steady_decide)
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _no_probes(ev: tuple[Any, ...]) -> int:
+    return 0
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _never(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> bool:
+    return False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _no_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: FloatArray, f: FloatArray,
+              out: FloatArray) -> None:
+    return None
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _no_decision(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
+    return -1
+
+
+NO_EVENT = Event(probes=_no_probes, test=_never, probe=_no_probe, decide=_no_decision)
+
+
+def steady_state(enabled: bool, tol_d1: float, tol_d2: float, fd_rel: float, lanes: int) -> tuple[Any, ...]:
+    """The state of :data:`STEADY` for a lane group of ``lanes``."""
+    return (bool(enabled), float(tol_d1), float(tol_d2), float(fd_rel), np.zeros(lanes))

@@ -1,0 +1,633 @@
+"""A compiled DOP853 lane scheduler that knows no physics.
+
+:func:`make_integrator` builds the compiled integrator for one right-hand side, one observer and
+one event, given as numba-jitted plug-ins; the stepper itself only knows the method of
+:mod:`duffing_lattice.solvers.dop853` and scipy's step-size rules, so that it takes
+``solve_ivp(method="DOP853")``'s steps exactly (same initial step, error norm, step control, minimum
+step, clipping onto ``t_end`` and 7th-degree dense output).
+
+Lanes
+-----
+``W`` trajectories are integrated side by side, the lane index innermost (shape ``(n, W)``), so
+each stage is one call of the right-hand side for the whole lane group. Each lane has its own
+time, step, acceptance and end; a finished lane is retired and the next trajectory of the queue
+takes its place. Lanes never exchange numbers, so a trajectory's result is bitwise independent of
+which others share its group. The per-lane bookkeeping lives in three small arrays, row by row:
+``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1``), ``count`` (int:
+``TRAJ, FINISH, NFEV, NACC, NREJ``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
+ACCEPTED, DENSE, CANDIDATE``).
+
+Plug-ins (all ``numba.njit`` functions)
+---------------------------------------
+``rhs(t, y, P, shared, scratch, out)``
+    dy/dt for a lane group: ``t`` (W,), ``y`` (n, W), ``P`` (n_par, m, W) the lanes' own
+    parameters (row ``P_all[q]`` of the trajectory ``q`` in the lane), ``shared`` and ``scratch``
+    tuples passed through untouched, ``out`` (n, W) written.
+:class:`Observer` ``(reset, due, update, retire)``
+    ``reset(obs, b)`` when lane ``b`` takes a new trajectory; ``due(obs, b, t_old, t_new)``: does
+    the accepted step (t_old, t_new] hold a time the observer wants (then the 3 extra dense-output
+    stages are evaluated); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense output
+    (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``; ``retire(obs, b, q)``
+    when the lane's trajectory ends.
+:class:`Event` ``(probes, test, probe, decide)``
+    After an accepted step, ``test(ev, b, y, f)`` (cheap, from the state and the FSAL derivative);
+    where it holds, the stepper evaluates the right-hand side at ``probes(ev)`` states written by
+    ``probe(ev, k, b, candidate, y, f, out)`` (for the whole group: non-candidate lanes write any
+    finite state) and ``decide(ev, b, values)`` returns a status code that ends the trajectory, or
+    -1. Each probe costs one evaluation per candidate lane.
+
+Statuses are :mod:`duffing_lattice.status` codes: ``FAILED`` when the step falls below
+10 ulp(t) or after ``max_steps`` accepted steps, ``DIVERGED`` when a state after an accepted step
+is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at ``t_end``, and what the event decides.
+
+Caching
+-------
+Numba's on-disk cache (``cache=True``) is invalidated only when the file of the cached function
+changes, not when a callee compiled into it (the kernels of ``equations/kernels.py``, an observer)
+does. :func:`make_integrator` therefore compiles, at first use, a copy of the template
+:func:`_run_lanes` whose globals bind the plug-ins and whose ``__qualname__`` carries
+:func:`source_digest` of everything compiled into it: the source files of every jitted function
+reachable from the template and the plug-ins (followed through their globals and module
+attributes) and the values of the global constants they read. Numba names its cache files after
+the qualified name, so a changed kernel gives a new name and a fresh compilation; a stale cache
+entry can never be found. Only public numba (``njit(cache=True)``, ``is_jitted``, ``py_func``) is
+used, and nothing happens at import.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import math
+import types
+from typing import Any, Callable, Iterator, NamedTuple
+
+import numpy as np
+from numba import njit
+from numba.extending import is_jitted
+from numpy.typing import NDArray
+
+from ..status import DIVERGED, FAILED, NOT_CONVERGED
+from .dop853 import (A, B, C, D, E3, E3_WEIGHT, E5, ERROR_EXPONENT, INITIAL_DEFAULT_STEP, INITIAL_FRACTION,
+                     INITIAL_MAX_GROWTH, INITIAL_SHRINK, INITIAL_SMALL_NORM, INITIAL_TINY_NORM, INTERPOLATOR_POWER,
+                     MAX_FACTOR, MIN_FACTOR, MIN_STEP_ULPS, N_STAGES, N_STAGES_EXTENDED, SAFETY)
+
+__all__ = ["Observer", "Event", "make_integrator", "source_digest", "dense_value", "bind_plugins"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+# Rows of the per-lane arrays.
+T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1 = range(8)          # clock (float)
+N_CLOCK = 8
+TRAJ, FINISH, NFEV, NACC, NREJ = range(5)                         # count (int)
+N_COUNT = 5
+FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE = range(7)  # flag (bool)
+N_FLAG = 7
+#: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
+INITIAL_EXPONENT = -ERROR_EXPONENT
+
+
+class Observer(NamedTuple):
+    """The four jitted functions of an observer (see the module docstring)."""
+
+    reset: Callable[..., Any]
+    due: Callable[..., Any]
+    update: Callable[..., Any]
+    retire: Callable[..., Any]
+
+
+class Event(NamedTuple):
+    """The four jitted functions of an event (see the module docstring)."""
+
+    probes: Callable[..., Any]
+    test: Callable[..., Any]
+    probe: Callable[..., Any]
+    decide: Callable[..., Any]
+
+
+# --- physics-free pieces of the step -------------------------------------------------------------
+@njit(cache=True, fastmath=False, nogil=True)
+def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray) -> None:
+    """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane.
+
+    The stages of scipy's ``rk_step`` (``y + np.dot(K[:s].T, a[:s]) * h``) and the new state
+    (``y + h * np.dot(K[:-1].T, B)``); the sum runs over j in order, zero coefficients skipped.
+    """
+    n, W = y.shape
+    nW = n * W
+    yf = y.reshape(nW)
+    of = out.reshape(nW)
+    Kf = K.reshape((K.shape[0], nW))
+    for q in range(nW):
+        of[q] = 0.0
+    for j in range(s):
+        a = coef[j]
+        if a == 0.0:
+            continue
+        for q in range(nW):
+            of[q] += a * Kf[j, q]
+    if W == 1:
+        h0 = h[0]
+        for q in range(nW):
+            of[q] = yf[q] + of[q] * h0
+    else:
+        for i in range(n):
+            for b in range(W):
+                out[i, b] = y[i, b] + out[i, b] * h[b]
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> float:
+    """``Dop853DenseOutput`` at x = (t - t_old) / h for component i of lane b."""
+    v = 0.0
+    for r in range(INTERPOLATOR_POWER - 1, -1, -1):
+        v += F[r, i, b]
+        if (INTERPOLATOR_POWER - 1 - r) % 2 == 0:
+            v *= x
+        else:
+            v *= 1.0 - x
+    return v + y_old[i, b]
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t0: float, y: FloatArray,
+           P: FloatArray, clock: FloatArray, count: IntArray, flag: BoolArray) -> tuple[int, bool]:
+    """Give every free lane the next trajectory of the queue; flag[INIT] marks the new ones."""
+    n = y.shape[0]
+    n_par, m = P_all.shape[1], P_all.shape[2]
+    any_new = False
+    for b in range(y.shape[1]):
+        if count[TRAJ, b] < 0 and next_q < traj.size:
+            q = traj[next_q]
+            next_q += 1
+            count[TRAJ, b] = q
+            for i in range(n):
+                y[i, b] = y0_all[q, i]
+            for p in range(n_par):
+                for i in range(m):
+                    P[p, i, b] = P_all[q, p, i]
+            clock[T, b] = t0
+            count[NFEV, b] = 0
+            count[NACC, b] = 0
+            count[NREJ, b] = 0
+            count[FINISH, b] = -1
+            flag[FRESH, b] = True
+            flag[REJECTED, b] = False
+            flag[INIT, b] = True
+            any_new = True
+    return next_q, any_new
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def n_active(count: IntArray) -> int:
+    busy = 0
+    for b in range(count.shape[1]):
+        if count[TRAJ, b] >= 0:
+            busy += 1
+    return busy
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
+                       t0: float, interval: float, rtol: float, atol: float, clock: FloatArray, count: IntArray,
+                       flag: BoolArray) -> None:
+    """First half of scipy's ``select_initial_step`` for new lanes: h0 from |y0| and |f0|.
+
+    Keeps f = f0, writes the probe state y0 + h0 f0 at t0 + h0 (the other lanes probe their own
+    state), h0 in clock[H_ABS] and d1 = |f0| in clock[D1].
+    """
+    n = y.shape[0]
+    for b in range(y.shape[1]):
+        if flag[INIT, b]:
+            d0 = 0.0
+            d1 = 0.0
+            for i in range(n):
+                f[i, b] = f0[i, b]
+                sc = atol + abs(y[i, b]) * rtol
+                d0 += (y[i, b] / sc) ** 2
+                d1 += (f0[i, b] / sc) ** 2
+            d0 = math.sqrt(d0) / math.sqrt(n)
+            d1 = math.sqrt(d1) / math.sqrt(n)
+            if d0 < INITIAL_SMALL_NORM or d1 < INITIAL_SMALL_NORM:
+                h0 = INITIAL_DEFAULT_STEP
+            else:
+                h0 = INITIAL_FRACTION * d0 / d1
+            if interval < h0:
+                h0 = interval
+            clock[H_ABS, b] = h0
+            clock[D1, b] = d1
+            for i in range(n):
+                y_probe[i, b] = y[i, b] + h0 * f[i, b]
+            t_probe[b] = t0 + h0
+            count[NFEV, b] += 1
+        else:
+            for i in range(n):
+                y_probe[i, b] = y[i, b]
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: float, rtol: float, atol: float,
+                        clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
+    n = y.shape[0]
+    for b in range(y.shape[1]):
+        if flag[INIT, b]:
+            h0 = clock[H_ABS, b]
+            d1 = clock[D1, b]
+            d2 = 0.0
+            for i in range(n):
+                sc = atol + abs(y[i, b]) * rtol
+                d2 += ((f1[i, b] - f[i, b]) / sc) ** 2
+            d2 = math.sqrt(d2) / math.sqrt(n) / h0
+            if d1 <= INITIAL_TINY_NORM and d2 <= INITIAL_TINY_NORM:
+                h1 = INITIAL_DEFAULT_STEP if not (h0 * INITIAL_SHRINK > INITIAL_DEFAULT_STEP) else h0 * INITIAL_SHRINK
+            else:
+                dm = d2 if d2 > d1 else d1
+                h1 = (INITIAL_FRACTION / dm) ** INITIAL_EXPONENT
+            hh = INITIAL_MAX_GROWTH * h0
+            if h1 < hh:
+                hh = h1
+            if interval < hh:
+                hh = interval
+            clock[H_ABS, b] = hh
+            count[NFEV, b] += 1
+            flag[INIT, b] = False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto ``t_end``."""
+    for b in range(clock.shape[1]):
+        clock[H, b] = 0.0
+        flag[ACTIVE, b] = False
+        if count[TRAJ, b] < 0:
+            continue
+        if flag[FRESH, b]:
+            t = clock[T, b]
+            clock[MIN_STEP, b] = MIN_STEP_ULPS * abs(np.nextafter(t, np.inf) - t)
+            if clock[H_ABS, b] < clock[MIN_STEP, b]:
+                clock[H_ABS, b] = clock[MIN_STEP, b]
+            flag[FRESH, b] = False
+            flag[REJECTED, b] = False
+        if clock[H_ABS, b] < clock[MIN_STEP, b]:
+            count[FINISH, b] = FAILED
+            continue
+        t_new = clock[T, b] + clock[H_ABS, b]
+        if t_new - t_end > 0:
+            t_new = t_end
+        h = t_new - clock[T, b]
+        clock[H_ABS, b] = abs(h)
+        clock[H, b] = h
+        clock[T_NEW, b] = t_new
+        flag[ACTIVE, b] = True
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def stage_times(s: int, clock: FloatArray, t_stage: FloatArray) -> None:
+    for b in range(clock.shape[1]):
+        t_stage[b] = clock[T, b] + C[s] * clock[H, b]
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, atol: float,
+               clock: FloatArray) -> None:
+    """Squared scaled norms of the 5th- and 3rd-order error estimates (``_estimate_error_norm``)."""
+    n, W = y.shape
+    for b in range(W):
+        clock[ERR5, b] = 0.0
+        clock[ERR3, b] = 0.0
+    for i in range(n):
+        for b in range(W):
+            e5 = 0.0
+            e3 = 0.0
+            for j in range(N_STAGES + 1):
+                e5 += E5[j] * K[j, i, b]
+                e3 += E3[j] * K[j, i, b]
+            ay = abs(y[i, b])
+            an = abs(y_new[i, b])
+            sc = atol + (ay if ay > an else an) * rtol
+            e5 = e5 / sc
+            e3 = e3 / sc
+            clock[ERR5, b] += e5 * e5
+            clock[ERR3, b] += e3 * e3
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> bool:
+    """Accept or reject lane b's attempt and scale its step (scipy's ``DOP853._step_impl``)."""
+    count[NFEV, b] += N_STAGES
+    n5 = math.sqrt(clock[ERR5, b])
+    n3 = math.sqrt(clock[ERR3, b])
+    e5n2 = n5 * n5
+    e3n2 = n3 * n3
+    if e5n2 == 0.0 and e3n2 == 0.0:
+        err = 0.0
+    else:
+        err = abs(clock[H, b]) * e5n2 / math.sqrt((e5n2 + E3_WEIGHT * e3n2) * n)
+    if err < 1.0:
+        if err == 0.0:
+            factor = MAX_FACTOR
+        else:
+            factor = SAFETY * err ** ERROR_EXPONENT
+            if not (factor < MAX_FACTOR):
+                factor = MAX_FACTOR
+        if flag[REJECTED, b] and not (factor < 1.0):
+            factor = 1.0
+        clock[H_ABS, b] *= factor
+        count[NACC, b] += 1
+        return True
+    factor = SAFETY * err ** ERROR_EXPONENT
+    if not (factor > MIN_FACTOR):
+        factor = MIN_FACTOR
+    clock[H_ABS, b] *= factor
+    flag[REJECTED, b] = True
+    count[NREJ, b] += 1
+    return False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
+    """A non-finite component, or one beyond ``bound`` in absolute value."""
+    n = y.shape[0]
+    for i in range(n):
+        if not math.isfinite(y[i, b]):
+            return True
+    for i in range(n):
+        if abs(y[i, b]) > bound:
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def dense_coefficients(b: int, h: float, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray) -> None:
+    """Coefficients of ``Dop853DenseOutput`` for lane b (stages 13..15 already in K)."""
+    for i in range(y.shape[0]):
+        dy = y_new[i, b] - y[i, b]
+        F[0, i, b] = dy
+        F[1, i, b] = h * K[0, i, b] - dy
+        F[2, i, b] = 2.0 * dy - h * (K[N_STAGES, i, b] + K[0, i, b])
+        for r in range(INTERPOLATOR_POWER - 3):
+            acc = 0.0
+            for j in range(N_STAGES_EXTENDED):
+                acc += D[r, j] * K[j, i, b]
+            F[3 + r, i, b] = h * acc
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def accept(b: int, y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock: FloatArray,
+           flag: BoolArray) -> None:
+    """y <- y_new, f <- f(t_new, y_new) (first same as last), t <- t_new."""
+    for i in range(y.shape[0]):
+        y[i, b] = y_new[i, b]
+        f[i, b] = K[N_STAGES, i, b]
+    clock[T, b] = clock[T_NEW, b]
+    flag[FRESH, b] = True
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def check_end(t_end: float, max_steps: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """``NOT_CONVERGED`` at t_end, ``FAILED`` after ``max_steps`` accepted steps."""
+    for b in range(clock.shape[1]):
+        if flag[ACCEPTED, b] and count[FINISH, b] < 0:
+            if clock[T, b] - t_end >= 0:
+                count[FINISH, b] = NOT_CONVERGED
+            elif count[NACC, b] >= max_steps:
+                count[FINISH, b] = FAILED
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def retire(b: int, t0: float, y: FloatArray, f: FloatArray, y_new: FloatArray, clock: FloatArray,
+           count: IntArray, result: tuple[Any, ...]) -> None:
+    """Write lane b's trajectory into the batch arrays and free the lane."""
+    status, t_out, nfev_out, nacc_out, nrej_out, y_out = result
+    n = y.shape[0]
+    q = count[TRAJ, b]
+    status[q] = count[FINISH, b]
+    if count[FINISH, b] == DIVERGED:          # the offending state
+        t_out[q] = clock[T_NEW, b]
+        for i in range(n):
+            y_out[q, i] = y_new[i, b]
+    else:
+        t_out[q] = clock[T, b]
+        for i in range(n):
+            y_out[q, i] = y[i, b]
+    nfev_out[q] = count[NFEV, b]
+    nacc_out[q] = count[NACC, b]
+    nrej_out[q] = count[NREJ, b]
+    count[TRAJ, b] = -1
+    count[FINISH, b] = -1
+    for i in range(n):
+        y[i, b] = 0.0
+        f[i, b] = 0.0
+    clock[H_ABS, b] = 0.0
+    clock[T, b] = t0
+
+
+# --- the lane loop: a template, compiled by make_integrator with the plug-ins bound -------------------
+def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, shared: tuple[Any, ...],
+               scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...], settings: tuple[Any, ...],
+               result: tuple[Any, ...]) -> None:  # pragma: no cover - runs compiled
+    """Integrate the trajectories ``traj`` (indices into the batch) on ``W`` lanes.
+
+    ``settings`` = (t0, t_end, rtol, atol, bound, max_steps); ``result`` = the batch arrays
+    (status, t, nfev, n_accepted, n_rejected, y), written at the trajectories' indices only.
+    The names ``rhs``, ``observe_*`` and ``event_*`` are the plug-ins bound by :func:`make_integrator`.
+    """
+    t0, t_end, rtol, atol, bound, max_steps = settings
+    n = y0_all.shape[1]
+    interval = abs(t_end - t0)
+    y = np.zeros((n, W))
+    f = np.zeros((n, W))
+    y_new = np.zeros((n, W))
+    y_stage = np.zeros((n, W))
+    f_a = np.zeros((n, W))
+    f_b = np.zeros((n, W))
+    K = np.zeros((N_STAGES_EXTENDED, n, W))
+    F = np.zeros((INTERPOLATOR_POWER, n, W))
+    P = np.zeros((P_all.shape[1], P_all.shape[2], W))
+    probe_values = np.zeros((event_probes(ev), n, W))  # noqa: F821
+    t_stage = np.zeros(W)
+    clock = np.zeros((N_CLOCK, W))
+    count = np.zeros((N_COUNT, W), dtype=np.int64)
+    count[TRAJ] = -1
+    count[FINISH] = -1
+    flag = np.zeros((N_FLAG, W), dtype=np.bool_)
+    next_q = 0
+
+    while True:
+        next_q, any_new = refill(traj, next_q, y0_all, P_all, t0, y, P, clock, count, flag)
+        if n_active(count) == 0:
+            break
+        if any_new:
+            for b in range(W):
+                if flag[INIT, b]:
+                    observe_reset(obs, b)  # noqa: F821
+                t_stage[b] = clock[T, b]
+            rhs(t_stage, y, P, shared, scratch, f_a)  # noqa: F821
+            initial_step_probe(y, f_a, f, y_stage, t_stage, t0, interval, rtol, atol, clock, count, flag)
+            rhs(t_stage, y_stage, P, shared, scratch, f_b)  # noqa: F821
+            initial_step_finish(y, f, f_b, interval, rtol, atol, clock, count, flag)
+
+        # one attempt on every busy lane: 11 stages, y_new, f(t_new, y_new)
+        begin_attempts(t_end, clock, count, flag)
+        h = clock[H]
+        for i in range(n):
+            for b in range(W):
+                K[0, i, b] = f[i, b]
+        for s in range(1, N_STAGES):
+            combine(A[s], s, y, K, h, y_stage)
+            stage_times(s, clock, t_stage)
+            rhs(t_stage, y_stage, P, shared, scratch, K[s])  # noqa: F821
+        combine(B, N_STAGES, y, K, h, y_new)
+        for b in range(W):
+            t_stage[b] = clock[T, b] + clock[H, b]
+        rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])  # noqa: F821
+        error_sums(y, y_new, K, rtol, atol, clock)
+
+        any_dense = False
+        for b in range(W):
+            flag[ACCEPTED, b] = False
+            flag[DENSE, b] = False
+            if not flag[ACTIVE, b]:
+                continue
+            if not control_step(b, n, clock, count, flag):
+                continue
+            flag[ACCEPTED, b] = True
+            if out_of_bounds(y_new, b, bound):
+                count[FINISH, b] = DIVERGED
+                continue
+            if observe_due(obs, b, clock[T, b], clock[T_NEW, b]):  # noqa: F821
+                flag[DENSE, b] = True
+                any_dense = True
+
+        # dense output where an observer wants a time inside the step
+        if any_dense:
+            for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+                combine(A[s], s, y, K, h, y_stage)
+                stage_times(s, clock, t_stage)
+                rhs(t_stage, y_stage, P, shared, scratch, K[s])  # noqa: F821
+            for b in range(W):
+                if flag[DENSE, b]:
+                    count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - 1
+                    dense_coefficients(b, clock[H, b], y, y_new, K, F)
+                    observe_update(obs, b, count[TRAJ, b], clock[T, b], clock[T_NEW, b], F, y)  # noqa: F821
+
+        any_candidate = False
+        for b in range(W):
+            flag[CANDIDATE, b] = False
+            if flag[ACCEPTED, b]:
+                accept(b, y, f, y_new, K, clock, flag)
+                if count[FINISH, b] < 0 and event_test(ev, b, y, f):  # noqa: F821
+                    flag[CANDIDATE, b] = True
+                    any_candidate = True
+
+        # the event's extra evaluations, at the accepted time
+        if any_candidate:
+            t_now = clock[T]
+            for k in range(probe_values.shape[0]):
+                for b in range(W):
+                    event_probe(ev, k, b, flag[CANDIDATE, b], y, f, y_stage)  # noqa: F821
+                rhs(t_now, y_stage, P, shared, scratch, probe_values[k])  # noqa: F821
+            for b in range(W):
+                if flag[CANDIDATE, b]:
+                    count[NFEV, b] += probe_values.shape[0]
+                    code = event_decide(ev, b, probe_values)  # noqa: F821
+                    if code >= 0:
+                        count[FINISH, b] = code
+
+        check_end(t_end, max_steps, clock, count, flag)
+        for b in range(W):
+            if count[TRAJ, b] >= 0 and count[FINISH, b] >= 0:
+                observe_retire(obs, b, count[TRAJ, b])  # noqa: F821
+                retire(b, t0, y, f, y_new, clock, count, result)
+
+
+# --- compiling the template with its plug-ins --------------------------------------------------------
+_PLUGIN_NAMES = ("rhs", "observe_reset", "observe_due", "observe_update", "observe_retire",
+                 "event_probes", "event_test", "event_probe", "event_decide")
+
+
+def _code_names(code: types.CodeType) -> Iterator[str]:
+    yield from code.co_names
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            yield from _code_names(const)
+
+
+def source_digest(functions: list[Callable[..., Any]]) -> str:
+    """SHA-256 of what compiling ``functions`` reads: source files and global constants.
+
+    Follows every jitted function reachable through the globals (and the attributes of global
+    modules) named in the functions' code, and hashes the source file of each, plus the value of
+    every global array, number, string or tuple they name (numba freezes these at compile time).
+    """
+    files: set[str] = set()
+    constants: set[str] = set()
+    seen: set[int] = set()
+    stack = list(functions)
+    while stack:
+        fn = stack.pop()
+        py = fn.py_func if is_jitted(fn) else fn         # type: ignore[attr-defined]
+        if id(py) in seen:
+            continue
+        seen.add(id(py))
+        source = inspect.getsourcefile(py)
+        if source is not None:
+            files.add(source)
+        names = set(_code_names(py.__code__))
+        for name in names:
+            obj = py.__globals__.get(name)
+            if is_jitted(obj):
+                stack.append(obj)
+            elif isinstance(obj, types.ModuleType):
+                for attr in names:
+                    sub = getattr(obj, attr, None)
+                    if is_jitted(sub):
+                        stack.append(sub)
+            elif isinstance(obj, np.ndarray):
+                constants.add(f"{py.__module__}.{name}={obj.dtype}{obj.shape}:{obj.tobytes().hex()}")
+            elif isinstance(obj, (bool, int, float, str, tuple)):
+                constants.add(f"{py.__module__}.{name}={obj!r}")
+    digest = hashlib.sha256()
+    for source in sorted(files):
+        with open(source, "rb") as fh:
+            digest.update(source.encode() + b"\0" + hashlib.sha256(fh.read()).digest())
+    for const in sorted(constants):
+        digest.update(const.encode() + b"\0")
+    return digest.hexdigest()
+
+
+def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., Any]]) -> Any:
+    """``njit(cache=True, nogil=True)`` of a copy of ``template`` whose globals bind ``plugins``.
+
+    The copy's ``__qualname__`` is the template's with :func:`source_digest` of the template and
+    the plug-ins appended, so its numba cache files change name whenever anything compiled into it
+    changes (see the module docstring).
+    """
+    assert isinstance(template, types.FunctionType)
+    key = hashlib.sha256(source_digest([template, *plugins.values()]).encode())
+    for name in sorted(plugins):
+        fn = plugins[name]
+        py = fn.py_func if is_jitted(fn) else fn
+        key.update(f"{name}={py.__module__}.{py.__qualname__}\0".encode())
+    scope = dict(template.__globals__)
+    scope.update(plugins)
+    bound = types.FunctionType(template.__code__, scope, template.__name__, template.__defaults__,
+                               template.__closure__)
+    bound.__qualname__ = f"{template.__qualname__}_{key.hexdigest()[:20]}"
+    bound.__doc__ = template.__doc__
+    return njit(cache=True, fastmath=False, nogil=True)(bound)
+
+
+@functools.cache
+def make_integrator(rhs: Callable[..., Any], observer: Observer, event: Event) -> Any:
+    """The compiled lane loop for this right-hand side, observer and event (built once per process).
+
+    Call it as ``integrator(traj, W, y0_all, P_all, shared, scratch, obs, ev, settings, result)``
+    (see :func:`_run_lanes`); it releases the GIL.
+    """
+    plugins = dict(zip(_PLUGIN_NAMES, (rhs, *observer, *event), strict=True))
+    return bind_plugins(_run_lanes, plugins)
