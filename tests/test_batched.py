@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import DOP853, solve_ivp
@@ -265,3 +271,80 @@ def test_bad_input_is_reported():
     assert {p[0] for p in e.value.problems} == {"rtol", "atol"}
     with pytest.raises(ParameterError, match="t_record"):
         integrate_batch("lattice", [c], "rest", 10.0, t_record=20.0)
+
+
+# --- compiled code: nothing at import, no stale cache after a kernel edit ------------------------
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+def _python(code, cwd, extra_path=()):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([*map(str, extra_path), SRC]))
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=cwd, env=env, capture_output=True,
+                         text=True, check=True)
+    return out.stdout.split()
+
+
+def test_import_compiles_nothing(tmp_path):
+    out = _python("""
+        import duffing_lattice.solvers.batched as b
+        from duffing_lattice.solvers import stepper
+        print(len(b.kernel_rhs.signatures), stepper.make_integrator.cache_info().currsize)
+        """, tmp_path)
+    assert out == ["0", "0"]
+
+
+def test_edited_callee_never_runs_from_a_stale_cache(tmp_path):
+    """A plug-in bound into a template (as kernel_rhs into the lane loop) that calls a kernel in a
+    third file: editing the kernel recompiles; an unchanged tree loads the cache."""
+    (tmp_path / "toykern.py").write_text(textwrap.dedent("""
+        from numba import njit
+
+        @njit(cache=True)
+        def inner(x):
+            return x + 1.0
+        """))
+    (tmp_path / "toyplug.py").write_text(textwrap.dedent("""
+        from numba import njit
+        from toykern import inner
+        SCALE = 2.0
+
+        @njit(cache=True, inline="always")
+        def plug(x):
+            return inner(x) * SCALE
+        """))
+    (tmp_path / "toyloop.py").write_text(textwrap.dedent("""
+        plug = None
+
+        def loop(x):
+            return plug(x) + 0.5
+        """))
+    run = """
+        import toyloop, toyplug
+        from duffing_lattice.solvers.stepper import bind_plugins
+        f = bind_plugins(toyloop.loop, {"plug": toyplug.plug})
+        print(f(1.0), sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))
+        """
+    assert _python(run, tmp_path, [tmp_path]) == ["4.5", "0", "1"]        # compiled, cached
+    assert _python(run, tmp_path, [tmp_path]) == ["4.5", "1", "0"]        # loaded from the cache
+    kern = tmp_path / "toykern.py"
+    kern.write_text(kern.read_text().replace("x + 1.0", "x + 2.0"))      # same size, new content
+    assert _python(run, tmp_path, [tmp_path]) == ["6.5", "0", "1"]        # recompiled, not stale
+    assert _python(run, tmp_path, [tmp_path]) == ["6.5", "1", "0"]
+
+
+def test_integrator_cache_name_carries_the_kernel_digest():
+    from duffing_lattice.equations import kernels
+    from duffing_lattice.solvers import batched, dop853, observers, stepper
+
+    lattice = stepper.make_integrator(batched.kernel_rhs, observers.LATTICE, observers.NO_EVENT)
+    amplitude = stepper.make_integrator(batched.kernel_rhs, observers.AMPLITUDE, observers.STEADY)
+    assert stepper.make_integrator(batched.kernel_rhs, observers.LATTICE, observers.NO_EVENT) is lattice
+    names = lattice.py_func.__qualname__, amplitude.py_func.__qualname__
+    assert names[0] != names[1] and all(n.startswith("_run_lanes_") for n in names)
+    # what the digest covers: every file compiled into the integrator, the kernels included,
+    # and the tableau's values
+    roots = [stepper._run_lanes, batched.kernel_rhs, *observers.AMPLITUDE, *observers.STEADY]
+    files, constants = stepper.compiled_sources(roots)
+    assert {kernels.__file__, stepper.__file__, observers.__file__, batched.__file__} <= files
+    assert dop853.__file__ not in files and any(c.startswith("duffing_lattice.solvers.stepper.E5=") for c in constants)
+    assert stepper.source_digest(roots) != stepper.source_digest(roots[:1])

@@ -69,7 +69,8 @@ from numpy.typing import NDArray
 from .. import defaults
 from ..equations.amplitude import make_equation
 from ..equations.kernels import N_SCRATCH, check_batch, check_model, eval_rhs, pack_parameters, shared_arguments
-from ..params import Chain, ParameterError
+from ..errors import ParameterError
+from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
 from .stepper import Event, Observer, make_integrator
@@ -245,7 +246,7 @@ def _is_number(v: Any) -> bool:
 
 
 def _is_count(v: Any, least: int) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= least
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and bool(v >= least)
 
 
 def _positive(problems: list[tuple[str, str]], name: str, v: Any, allow_inf: bool = False) -> None:

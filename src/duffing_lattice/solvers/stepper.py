@@ -73,7 +73,8 @@ from .dop853 import (A, B, C, D, E3, E3_WEIGHT, E5, ERROR_EXPONENT, INITIAL_DEFA
                      INITIAL_MAX_GROWTH, INITIAL_SHRINK, INITIAL_SMALL_NORM, INITIAL_TINY_NORM, INTERPOLATOR_POWER,
                      MAX_FACTOR, MIN_FACTOR, MIN_STEP_ULPS, N_STAGES, N_STAGES_EXTENDED, SAFETY)
 
-__all__ = ["Observer", "Event", "make_integrator", "source_digest", "dense_value", "bind_plugins"]
+__all__ = ["Observer", "Event", "make_integrator", "bind_plugins", "source_digest", "compiled_sources",
+           "dense_value"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -427,6 +428,22 @@ def retire(b: int, t0: float, y: FloatArray, f: FloatArray, y_new: FloatArray, c
 
 
 # --- the lane loop: a template, compiled by make_integrator with the plug-ins bound -------------------
+def _unbound(*args: Any) -> Any:
+    raise RuntimeError("a stepper plug-in was called unbound: compile the loop with make_integrator")
+
+
+# The plug-in names of the template; make_integrator binds them in the compiled copy's globals.
+rhs: Callable[..., Any] = _unbound
+observe_reset: Callable[..., Any] = _unbound
+observe_due: Callable[..., Any] = _unbound
+observe_update: Callable[..., Any] = _unbound
+observe_retire: Callable[..., Any] = _unbound
+event_probes: Callable[..., Any] = _unbound
+event_test: Callable[..., Any] = _unbound
+event_probe: Callable[..., Any] = _unbound
+event_decide: Callable[..., Any] = _unbound
+
+
 def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, shared: tuple[Any, ...],
                scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...], settings: tuple[Any, ...],
                result: tuple[Any, ...]) -> None:  # pragma: no cover - runs compiled
@@ -448,7 +465,7 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
     K = np.zeros((N_STAGES_EXTENDED, n, W))
     F = np.zeros((INTERPOLATOR_POWER, n, W))
     P = np.zeros((P_all.shape[1], P_all.shape[2], W))
-    probe_values = np.zeros((event_probes(ev), n, W))  # noqa: F821
+    probe_values = np.zeros((event_probes(ev), n, W))
     t_stage = np.zeros(W)
     clock = np.zeros((N_CLOCK, W))
     count = np.zeros((N_COUNT, W), dtype=np.int64)
@@ -464,11 +481,11 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
         if any_new:
             for b in range(W):
                 if flag[INIT, b]:
-                    observe_reset(obs, b)  # noqa: F821
+                    observe_reset(obs, b)
                 t_stage[b] = clock[T, b]
-            rhs(t_stage, y, P, shared, scratch, f_a)  # noqa: F821
+            rhs(t_stage, y, P, shared, scratch, f_a)
             initial_step_probe(y, f_a, f, y_stage, t_stage, t0, interval, rtol, atol, clock, count, flag)
-            rhs(t_stage, y_stage, P, shared, scratch, f_b)  # noqa: F821
+            rhs(t_stage, y_stage, P, shared, scratch, f_b)
             initial_step_finish(y, f, f_b, interval, rtol, atol, clock, count, flag)
 
         # one attempt on every busy lane: 11 stages, y_new, f(t_new, y_new)
@@ -480,11 +497,11 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
         for s in range(1, N_STAGES):
             combine(A[s], s, y, K, h, y_stage)
             stage_times(s, clock, t_stage)
-            rhs(t_stage, y_stage, P, shared, scratch, K[s])  # noqa: F821
+            rhs(t_stage, y_stage, P, shared, scratch, K[s])
         combine(B, N_STAGES, y, K, h, y_new)
         for b in range(W):
             t_stage[b] = clock[T, b] + clock[H, b]
-        rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])  # noqa: F821
+        rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
         error_sums(y, y_new, K, rtol, atol, clock)
 
         any_dense = False
@@ -499,7 +516,7 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
             if out_of_bounds(y_new, b, bound):
                 count[FINISH, b] = DIVERGED
                 continue
-            if observe_due(obs, b, clock[T, b], clock[T_NEW, b]):  # noqa: F821
+            if observe_due(obs, b, clock[T, b], clock[T_NEW, b]):
                 flag[DENSE, b] = True
                 any_dense = True
 
@@ -508,19 +525,19 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
             for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
                 combine(A[s], s, y, K, h, y_stage)
                 stage_times(s, clock, t_stage)
-                rhs(t_stage, y_stage, P, shared, scratch, K[s])  # noqa: F821
+                rhs(t_stage, y_stage, P, shared, scratch, K[s])
             for b in range(W):
                 if flag[DENSE, b]:
                     count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - 1
                     dense_coefficients(b, clock[H, b], y, y_new, K, F)
-                    observe_update(obs, b, count[TRAJ, b], clock[T, b], clock[T_NEW, b], F, y)  # noqa: F821
+                    observe_update(obs, b, count[TRAJ, b], clock[T, b], clock[T_NEW, b], F, y)
 
         any_candidate = False
         for b in range(W):
             flag[CANDIDATE, b] = False
             if flag[ACCEPTED, b]:
                 accept(b, y, f, y_new, K, clock, flag)
-                if count[FINISH, b] < 0 and event_test(ev, b, y, f):  # noqa: F821
+                if count[FINISH, b] < 0 and event_test(ev, b, y, f):
                     flag[CANDIDATE, b] = True
                     any_candidate = True
 
@@ -529,19 +546,19 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
             t_now = clock[T]
             for k in range(probe_values.shape[0]):
                 for b in range(W):
-                    event_probe(ev, k, b, flag[CANDIDATE, b], y, f, y_stage)  # noqa: F821
-                rhs(t_now, y_stage, P, shared, scratch, probe_values[k])  # noqa: F821
+                    event_probe(ev, k, b, flag[CANDIDATE, b], y, f, y_stage)
+                rhs(t_now, y_stage, P, shared, scratch, probe_values[k])
             for b in range(W):
                 if flag[CANDIDATE, b]:
                     count[NFEV, b] += probe_values.shape[0]
-                    code = event_decide(ev, b, probe_values)  # noqa: F821
+                    code = event_decide(ev, b, probe_values)
                     if code >= 0:
                         count[FINISH, b] = code
 
         check_end(t_end, max_steps, clock, count, flag)
         for b in range(W):
             if count[TRAJ, b] >= 0 and count[FINISH, b] >= 0:
-                observe_retire(obs, b, count[TRAJ, b])  # noqa: F821
+                observe_retire(obs, b, count[TRAJ, b])
                 retire(b, t0, y, f, y_new, clock, count, result)
 
 
@@ -557,12 +574,12 @@ def _code_names(code: types.CodeType) -> Iterator[str]:
             yield from _code_names(const)
 
 
-def source_digest(functions: list[Callable[..., Any]]) -> str:
-    """SHA-256 of what compiling ``functions`` reads: source files and global constants.
+def compiled_sources(functions: list[Callable[..., Any]]) -> tuple[set[str], set[str]]:
+    """The source files and global constants that compiling ``functions`` reads.
 
     Follows every jitted function reachable through the globals (and the attributes of global
-    modules) named in the functions' code, and hashes the source file of each, plus the value of
-    every global array, number, string or tuple they name (numba freezes these at compile time).
+    modules) named in the functions' code; a constant is a global array, number, string or tuple
+    they name (numba freezes these at compile time), as ``"module.name=value"``.
     """
     files: set[str] = set()
     constants: set[str] = set()
@@ -570,7 +587,7 @@ def source_digest(functions: list[Callable[..., Any]]) -> str:
     stack = list(functions)
     while stack:
         fn = stack.pop()
-        py = fn.py_func if is_jitted(fn) else fn         # type: ignore[attr-defined]
+        py: Any = fn.py_func if is_jitted(fn) else fn
         if id(py) in seen:
             continue
         seen.add(id(py))
@@ -579,18 +596,24 @@ def source_digest(functions: list[Callable[..., Any]]) -> str:
             files.add(source)
         names = set(_code_names(py.__code__))
         for name in names:
-            obj = py.__globals__.get(name)
+            obj: Any = py.__globals__.get(name)
             if is_jitted(obj):
                 stack.append(obj)
             elif isinstance(obj, types.ModuleType):
                 for attr in names:
-                    sub = getattr(obj, attr, None)
+                    sub: Any = getattr(obj, attr, None)
                     if is_jitted(sub):
                         stack.append(sub)
             elif isinstance(obj, np.ndarray):
                 constants.add(f"{py.__module__}.{name}={obj.dtype}{obj.shape}:{obj.tobytes().hex()}")
             elif isinstance(obj, (bool, int, float, str, tuple)):
                 constants.add(f"{py.__module__}.{name}={obj!r}")
+    return files, constants
+
+
+def source_digest(functions: list[Callable[..., Any]]) -> str:
+    """SHA-256 of the contents of :func:`compiled_sources` (file contents, not their dates)."""
+    files, constants = compiled_sources(functions)
     digest = hashlib.sha256()
     for source in sorted(files):
         with open(source, "rb") as fh:
@@ -611,7 +634,7 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     key = hashlib.sha256(source_digest([template, *plugins.values()]).encode())
     for name in sorted(plugins):
         fn = plugins[name]
-        py = fn.py_func if is_jitted(fn) else fn
+        py: Any = fn.py_func if is_jitted(fn) else fn
         key.update(f"{name}={py.__module__}.{py.__qualname__}\0".encode())
     scope = dict(template.__globals__)
     scope.update(plugins)
