@@ -348,3 +348,20 @@ def test_integrator_cache_name_carries_the_kernel_digest():
     assert {kernels.__file__, stepper.__file__, observers.__file__, batched.__file__} <= files
     assert dop853.__file__ not in files and any(c.startswith("duffing_lattice.solvers.stepper.E5=") for c in constants)
     assert stepper.source_digest(roots) != stepper.source_digest(roots[:1])
+
+
+def test_result_is_read_only_and_pickles():
+    import pickle
+    c = preset("paper-hardening").replace(N=5, mu=0.0)
+    T = 2 * np.pi / c.Theta
+    r = integrate_batch("lattice", [c, c], "rest", 3 * T, window=(T, T / 8, 8), workers=1)
+    with pytest.raises(TypeError):
+        r.options["rtol"] = 1.0
+    with pytest.raises(TypeError):
+        r.harmonic_sums[1] = None
+    with pytest.raises(ValueError):
+        r.y[0, 0] = 1.0
+    assert r.status.dtype == np.int8 and list(r.status_names) == ["not_converged"] * 2
+    back = pickle.loads(pickle.dumps(r))
+    assert dict(back.options) == dict(r.options) and np.array_equal(back.harmonic(1), r.harmonic(1))
+    assert not back.y.flags.writeable and isinstance(back.options, type(r.options))
