@@ -50,8 +50,15 @@ does. :func:`make_integrator` therefore compiles, at first use, a copy of the te
 reachable from the template and the plug-ins (followed through their globals and module
 attributes) and the values of the global constants they read. Numba names its cache files after
 the qualified name, so a changed kernel gives a new name and a fresh compilation; a stale cache
-entry can never be found. Only public numba (``njit(cache=True)``, ``is_jitted``, ``py_func``) is
-used, and nothing happens at import.
+entry can never be found, while an unchanged tree loads from the cache (tests/test_batched.py
+edits a kernel two files away and checks both). Only public numba (``njit(cache=True)``,
+``is_jitted``, ``py_func``) is used, and nothing happens at import.
+
+Why globals and not arguments: a jitted function passed as an argument (alone or in a tuple) is a
+runtime object to numba -- a "dynamic global" that cannot be cached, called indirectly -- and a
+closure over dispatchers gets a new cache key in every process (their pickles carry a random id).
+Bound as globals, the plug-ins are compile-time constants: direct calls, inlined by numba
+(``inline="always"``) or LLVM exactly as the kernels were inside the old monolithic loop.
 """
 
 from __future__ import annotations
@@ -630,7 +637,8 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     the plug-ins appended, so its numba cache files change name whenever anything compiled into it
     changes (see the module docstring).
     """
-    assert isinstance(template, types.FunctionType)
+    if not isinstance(template, types.FunctionType):
+        raise TypeError(f"the template must be a plain Python function, got {template!r}")
     key = hashlib.sha256(source_digest([template, *plugins.values()]).encode())
     for name in sorted(plugins):
         fn = plugins[name]
