@@ -160,7 +160,7 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
     return v + y_old[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t0: float, y: FloatArray,
            P: FloatArray, clock: FloatArray, count: IntArray, flag: BoolArray) -> tuple[int, bool]:
     """Give every free lane the next trajectory of the queue; flag[INIT] marks the new ones."""
@@ -198,7 +198,7 @@ def n_active(count: IntArray) -> int:
     return busy
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
                        t0: float, interval: float, rtol: float, atol: float, clock: FloatArray, count: IntArray,
                        flag: BoolArray) -> None:
@@ -236,7 +236,7 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
                 y_probe[i, b] = y[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: float, rtol: float, atol: float,
                         clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
@@ -265,7 +265,7 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: 
             flag[INIT, b] = False
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto ``t_end``."""
     for b in range(clock.shape[1]):
@@ -299,7 +299,7 @@ def stage_times(s: int, clock: FloatArray, t_stage: FloatArray) -> None:
         t_stage[b] = clock[T, b] + C[s] * clock[H, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, atol: float,
                clock: FloatArray) -> None:
     """Squared scaled norms of the 5th- and 3rd-order error estimates (``_estimate_error_norm``)."""
@@ -395,7 +395,7 @@ def accept(b: int, y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArra
     flag[FRESH, b] = True
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
 def check_end(t_end: float, max_steps: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """``NOT_CONVERGED`` at t_end, ``FAILED`` after ``max_steps`` accepted steps."""
     for b in range(clock.shape[1]):
