@@ -239,7 +239,7 @@ def test_diverged_failed_and_max_steps():
     assert r.status[0] == DIVERGED and r.t[0] < s.t[-1] and np.max(np.abs(r.y[0])) > 10.0
     # the integrator's statuses are the one vocabulary's, named as on the reference path
     codes = (CONVERGED, NOT_CONVERGED, DIVERGED, FAILED)
-    assert (CONVERGED, NOT_CONVERGED, DIVERGED, FAILED) == (0, 1, 4, 5)
+    assert codes == (0, 1, 4, 5) and r.status.dtype == np.int8
     assert {Status(c).label for c in codes} <= set(STATUSES)
 
 
