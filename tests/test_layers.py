@@ -37,9 +37,6 @@ LAYERS = [
 #: Known violations on this branch, each with why it is there and who removes it. An entry that no
 #: longer occurs fails the test: delete it.
 ALLOWED: dict[tuple[str, str], str] = {
-    ("duffing_lattice.solvers.batched", "duffing_lattice.solvers.run"):
-        "batched._default_bound lazily imports the bounds from run.py (a cycle); take them from "
-        "duffing_lattice.defaults (stepper owner)",
 }
 
 

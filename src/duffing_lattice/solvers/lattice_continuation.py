@@ -51,7 +51,8 @@ from ..equations.lattice import Lattice, coupling_force
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import Status
-from .batched import NOT_CONVERGED, integrate_batch
+from ..status import NOT_CONVERGED
+from .batched import integrate_batch
 from .newton import newton_steady
 from .palc import CorrectorFailed, PalcPath, correct, palc, tangent
 

@@ -35,10 +35,8 @@ from .reference import check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
 from .time_results import SimulationResult, SteadyState, amplitude_observables
 
-# LATTICE_BOUND / AMPLITUDE_BOUND are re-exported (from ``defaults``) only for the old lazy import in
-# ``batched._default_bound``; remove them here once batched reads ``duffing_lattice.defaults``.
 __all__ = ["simulate", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
-           "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS", "LATTICE_BOUND", "AMPLITUDE_BOUND"]
+           "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS"]
 
 MODELS = ("lattice", "order1", "order2") + RESONANCE_MODELS
 AMPLITUDE_MODELS = ("order1", "order2") + RESONANCE_MODELS
