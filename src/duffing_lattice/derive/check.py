@@ -311,7 +311,7 @@ def _row(term, derived, printed, rng, derived_text=None, printed_text=None) -> R
     zero = en.is_zero(diff)
     err = rel_diff(derived, printed, rng)
     if zero and err > 1e-9:
-        raise AssertionError(f"{term}: symbolically equal but numerically {err}")
+        raise en.DerivationError(f"{term}: symbolically equal but numerically {err}")
     return Row(term, "matches" if zero else "differs", err,
                derived_text if derived_text is not None else _string(derived),
                printed_text if printed_text is not None else _string(printed))
@@ -381,7 +381,7 @@ def check_terms(order: int = 2, alpha: int = 2, seed: int = 0) -> list[Row]:
             row = _row(name + tag, dv, pv, rng)
             if name in miss:
                 if not en.is_zero(dv - pv - sub(miss[name])):
-                    raise AssertionError(f"{name}: the missing-term formula is wrong")
+                    raise en.DerivationError(f"{name}: the missing-term formula is wrong")
             rows.append(row)
         if order == 1:
             continue
@@ -395,7 +395,7 @@ def check_terms(order: int = 2, alpha: int = 2, seed: int = 0) -> list[Row]:
             pv = sub(pv)
             row = _row(name + tag, dG2[name], pv, rng, printed_text=PRINTED_TEXT[name])
             if name in miss and not en.is_zero(dG2[name] - pv - sub(miss[name])):
-                raise AssertionError(f"{name}: the missing-term formula is wrong")
+                raise en.DerivationError(f"{name}: the missing-term formula is wrong")
             rows.append(row)
         rows.append(_row("other terms" + tag, dG2["other"], sp.Integer(0), rng))
     # -- whole chain: generated code vs hand-coded, per boundary

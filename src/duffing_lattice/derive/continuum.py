@@ -69,7 +69,7 @@ def _to_continuum(expr: sp.Expr, max_order: int = 2) -> sp.Expr:
         elif fam == "mu":
             rep[x] = 0
         else:
-            raise AssertionError(f"unexpected site symbol {x}")
+            raise en.DerivationError(f"unexpected site symbol {x}")
     rep.update({en.chi_l(1): chi, en.chi_nl(1): 0})
     e = sp.expand(expr.xreplace(rep))
     by_power: dict = {}
@@ -78,7 +78,7 @@ def _to_continuum(expr: sp.Expr, max_order: int = 2) -> sp.Expr:
         by_power.setdefault(int(k), []).append(c)
     odd = sp.cancel(sp.together(sp.Add(*by_power.get(1, []))))
     if odd != 0:
-        raise AssertionError(f"odd h^1 terms survive: {odd}")
+        raise en.DerivationError(f"odd h^1 terms survive: {odd}")
     out = [sp.Add(*cs) * h**k for k, cs in by_power.items() if k <= max_order]
     return sp.expand(sp.Add(*out))
 

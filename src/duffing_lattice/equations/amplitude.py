@@ -11,136 +11,76 @@ u_n ~ 2 Lambda_n cos(Theta t) + a_n cos(3 Theta t - gamma_n) with A_n = a_n e^{-
 
 State layout: ``y = [Re A_0 .. Re A_{N-1}, Im A_0 .. Im A_{N-1}]``, shape (2N,) or (2N, B).
 
-Every coefficient below takes per-site arrays (Lambda_n, mu_n, zeta_n) and scalars Theta,
-sigma, sign, so that the same code serves the chain and the isolated oscillator.
+The terms are written once: the printed ones in ``derive/paper.py``, the derived ones by the
+engine (``derive/engine.py``); ``equations/printed.py`` and ``equations/derived.py`` are generated
+from them (``python -m duffing_lattice.derive.codegen``), as are the compiled kernels and the
+Wirtinger Jacobian. Every coefficient takes per-site arrays (Lambda_n, mu_n, zeta_n) and scalars
+Theta, sigma, sign, so that the same code serves the chain and the isolated oscillator.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from ..defaults import DEFAULT_TERMS, TERMS
 from ..params import Chain, ParameterError, close_match
-from . import derived
-from .coupling import delta, neighbour_difference
+from . import derived, printed
+from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
 
 MODELS = ("order1", "order2")
-TERMS = ("derived", "paper")
 
 
-# --- Appendix table "auxiliares_sec_2": the on-site coefficients L1..L5 ----------------------
-def L1(Lam, Theta):
-    """L1 = 3 Lambda^3 (Theta^2 - 3 Theta + 18) / (4 Theta (Theta - 3))."""
-    return 3.0 * Lam**3 * (Theta**2 - 3.0 * Theta + 18.0) / (4.0 * Theta * (Theta - 3.0))
+# --- the printed terms: generated from their one authored form (derive/paper.py) -------------
+# L1..L5 (Appendix table "auxiliares_sec_2") are re-exported from the generated module.
+L1, L2, L3, L4, L5 = printed.L1, printed.L2, printed.L3, printed.L4, printed.L5
 
 
-def L2(Lam, mu, zeta, Theta, sigma, sign):
-    """L2 = -3 Lambda^5 (Theta^2 - 7) / (2 (Theta^2 - 1))
-    +- ( i Lambda^3 zeta (Theta^2 + 12 Theta - 1) / (2 (Theta^2 - 1)) - Lambda^3 sigma / 2
-         - Lambda^3 mu (Theta^2 - 13) / (4 (Theta^2 - 1)) )."""
-    d = Theta**2 - 1.0
-    return (-3.0 * Lam**5 * (Theta**2 - 7.0) / (2.0 * d)
-            + sign * (1j * Lam**3 * zeta * (Theta**2 + 12.0 * Theta - 1.0) / (2.0 * d)
-                      - Lam**3 * sigma / 2.0 - Lam**3 * mu * (Theta**2 - 13.0) / (4.0 * d)))
+def _args(chain: Chain, Lam: Any, mu: Any, zeta: Any) -> tuple[Any, ...]:
+    c = chain
+    return (Lam, mu, zeta, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
 
 
-def L3(Lam, Theta):
-    """L3 = -3 Lambda^3 (Theta^2 - 19) / (2 (Theta^2 - 1))."""
-    return -3.0 * Lam**3 * (Theta**2 - 19.0) / (2.0 * (Theta**2 - 1.0))
-
-
-def L4(Lam, mu, zeta, Theta, sign):
-    """L4 = +- 3 Lambda^2 mu (5 - Theta^2) / (Theta^2 - 1) - 9 Lambda^4 (2 Theta^2 - 11) / (2 (Theta^2 - 1))
-    - zeta^2 - mu^2 / 4."""
-    d = Theta**2 - 1.0
-    return (sign * 3.0 * Lam**2 * mu * (5.0 - Theta**2) / d
-            - 9.0 * Lam**4 * (2.0 * Theta**2 - 11.0) / (2.0 * d) - zeta**2 - mu**2 / 4.0)
-
-
-def L5(Lam, mu, zeta, Theta, sign):
-    """L5 = -9 Lambda^2 (Theta^4 - 22 Theta^2 + 69) / ((Theta^2 - 9)(Theta^2 - 1)) +- (-3 i zeta - 3 mu / 2)."""
-    return (-9.0 * Lam**2 * (Theta**4 - 22.0 * Theta**2 + 69.0) / ((Theta**2 - 9.0) * (Theta**2 - 1.0))
-            + sign * (-3j * zeta - 1.5 * mu))
-
-
-# --- Appendix table "auxiliares_sec_2": the coupling functions --------------------------------
-def F_chi_l(A, Lam, mu, chi_l, sign, boundary):
+def F_chi_l(A: np.ndarray, Lam: Any, mu: Any, chi_l: Any, sign: float, boundary: str) -> np.ndarray:
     """F_{chi_l^(k)} = sum_k chi_l^(k) [ +-( 3 A_n^2 Delta_k{conj A}/4 - 3 Delta_k{A|A|^2}/4
     - 3 |A_n|^2 Delta_k{A}/2 - 3 Lambda_n^2 Delta_k{A} ) - mu(n) Delta_k{A}/4 - Delta_k{mu A}/4 ]."""
-    out = np.zeros_like(A)
-    absA2 = (A * A.conj()).real
-    for k, c in enumerate(chi_l, start=1):
-        if c == 0.0:
-            continue
-        dA = delta(A, k, boundary)
-        nl = (0.75 * A**2 * delta(A.conj(), k, boundary) - 0.75 * delta(A * absA2, k, boundary)
-              - 1.5 * absA2 * dA - 3.0 * Lam**2 * dA)
-        out += c * (sign * nl - 0.25 * mu * dA - 0.25 * delta(mu * A, k, boundary))
-    return out
+    return printed.G2_printed_chi_l(A, Lam, mu, 0.0, chi_l, (), 0.0, 0.0, sign, boundary)
 
 
-def F_chi_l_chi_l(A, chi_l, boundary):
+def F_chi_l_chi_l(A: np.ndarray, chi_l: Any, boundary: str) -> np.ndarray:
     """F_{chi_l^(k) chi_l^(j)} = sum_k sum_j chi_l^(k) chi_l^(j) [ Delta_{|k-j|}{A}/4
-    + Delta_{k+j}{A}/4 - Delta_j{A}/2 - Delta_k{A}/2 ]  (Delta_0 = 0)."""
+    + Delta_{k+j}{A}/4 - Delta_j{A}/2 - Delta_k{A}/2 ]  (Delta_0 = 0) = sum_m w_m Delta_m{A}."""
     out = np.zeros_like(A)
-    alpha = len(chi_l)
-    dk = [None] + [delta(A, k, boundary) for k in range(1, 2 * alpha + 1)]
-    for k in range(1, alpha + 1):
-        for j in range(1, alpha + 1):
-            c = chi_l[k - 1] * chi_l[j - 1]
-            if c == 0.0:
-                continue
-            d_diff = 0.0 if k == j else dk[abs(k - j)]
-            out += c * (0.25 * d_diff + 0.25 * dk[k + j] - 0.5 * dk[j] - 0.5 * dk[k])
+    for m, w in enumerate(mix_weights(chi_l)):
+        if w != 0.0:
+            out = out + w * delta(A, m, boundary)
     return out
 
 
-def F_chi_nl(A, chi_nl, boundary):
+def F_chi_nl(A: np.ndarray, chi_nl: Any, boundary: str) -> np.ndarray:
     """F_{chi_nl^(k)} = sum_k chi_nl^(k) [ 3 (A_n - A_{n+k})^2 conj(A_n - A_{n+k})
     + 3 (A_n - A_{n-k})^2 conj(A_n - A_{n-k}) ]."""
-    out = np.zeros_like(A)
-    for k, c in enumerate(chi_nl, start=1):
-        if c == 0.0:
-            continue
-        for side in (+1, -1):
-            D = neighbour_difference(A, k, boundary, side)
-            out += 3.0 * c * D * (D * D.conj()).real
-    return out
+    return printed.G2_printed_chi_nl(A, 0.0, 0.0, 0.0, (), chi_nl, 0.0, 0.0, 1.0, boundary)
 
 
-def G1(A, chain: Chain, Lam, mu, zeta):
+def G1(A: np.ndarray, chain: Chain, Lam: Any, mu: Any, zeta: Any) -> np.ndarray:
     """The eps-order secular terms of Eq. "soliton" (Eq. "Seculares_1" in the rotating frame):
 
     G1 = +-Lambda^3 +- 3 |A|^2 A + (+-6 Lambda^2 + 2 i zeta + mu - 2 sigma) A + sum_k chi_l^(k) Delta_k{A}.
     """
-    c = chain
-    s = c.sign
-    absA2 = (A * A.conj()).real
-    g = s * Lam**3 + s * 3.0 * absA2 * A + (s * 6.0 * Lam**2 + 2j * zeta + mu - 2.0 * c.sigma) * A
-    for k, chi in enumerate(c.chi_l, start=1):
-        if chi != 0.0:
-            g = g + chi * delta(A, k, c.boundary)
-    return g
+    return printed.G1_printed(A, *_args(chain, Lam, mu, zeta))
 
 
-def G2(A, chain: Chain, Lam, mu, zeta):
+def G2(A: np.ndarray, chain: Chain, Lam: Any, mu: Any, zeta: Any) -> np.ndarray:
     """The eps^2-order secular terms of Eq. "soliton" (Eq. "Seculares_2" in the rotating frame):
 
     G2 = L1 A^2 + L2 + L3 |A|^2 + L4 A + L5 |A|^2 A - 15 |A|^4 A / 8
          + F_chi_l + F_chi_l_chi_l + F_chi_nl.
     """
-    c = chain
-    s, Th, sg = c.sign, c.Theta, c.sigma
-    absA2 = (A * A.conj()).real
-    g = (L1(Lam, Th) * A**2 + L2(Lam, mu, zeta, Th, sg, s) + L3(Lam, Th) * absA2
-         + L4(Lam, mu, zeta, Th, s) * A + L5(Lam, mu, zeta, Th, s) * absA2 * A
-         - 15.0 / 8.0 * absA2**2 * A)
-    g = g + F_chi_l(A, Lam, mu, c.chi_l, s, c.boundary)
-    g = g + F_chi_l_chi_l(A, c.chi_l, c.boundary)
-    g = g + F_chi_nl(A, c.chi_nl, c.boundary)
-    return g
+    return printed.G2_printed(A, *_args(chain, Lam, mu, zeta))
 
 
 def rest_amplitude(chain: Chain) -> np.ndarray:
@@ -170,7 +110,7 @@ class AmplitudeEquation:
 
     chain: Chain
     order: int = 2
-    terms: str = "derived"
+    terms: str = DEFAULT_TERMS
 
     def __post_init__(self) -> None:
         if self.order not in (1, 2):
@@ -226,7 +166,7 @@ class AmplitudeEquation:
         return join_complex(y)
 
 
-def make_equation(chain: Chain, model: str, terms: str = "derived"):
+def make_equation(chain: Chain, model: str, terms: str = DEFAULT_TERMS) -> Any:
     """The equation object of a model name: ``lattice``, ``order1`` or ``order2``."""
     from .lattice import Lattice
 

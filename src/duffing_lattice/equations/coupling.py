@@ -15,6 +15,8 @@ periodic
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 
@@ -61,3 +63,25 @@ def bond_differences(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
     pad = np.zeros((k,) + X.shape[1:], dtype=X.dtype)
     Xp = np.concatenate([pad, X, pad], axis=0)
     return Xp[:-k] - Xp[k:]
+
+
+def mix_weights(chi_l: Sequence[float]) -> np.ndarray:
+    """Weights w_m, m = 0..2 alpha, with F_chi_l_chi_l = sum_m w_m Delta_m{A}.
+
+    From F = sum_k sum_j chi_l^(k) chi_l^(j) [Delta_{|k-j|}/4 + Delta_{k+j}/4 - Delta_j/2 - Delta_k/2]
+    (Appendix table "auxiliares_sec_2"; Delta_0 = 0).
+    """
+    alpha = len(chi_l)
+    w = np.zeros(2 * alpha + 1)
+    for k in range(1, alpha + 1):
+        for j in range(1, alpha + 1):
+            c = chi_l[k - 1] * chi_l[j - 1]
+            if c == 0.0:
+                continue
+            if k != j:
+                w[abs(k - j)] += 0.25 * c
+            w[k + j] += 0.25 * c
+            w[j] -= 0.5 * c
+            w[k] -= 0.5 * c
+    w[0] = 0.0
+    return w
