@@ -6,6 +6,8 @@ Eqs. "seno_fase" / "coseno_fase"), the time-domain steady state of ``steady_stat
 (``solvers.shooting.periodic_orbit``).
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -18,7 +20,9 @@ from duffing_lattice.equations.state import join_complex, split_complex
 from duffing_lattice.params import ParameterError
 from duffing_lattice.solvers.continuation import (ContinuationOptions, continuation, disordered_site,
                                                   parameter_setter)
-from duffing_lattice.solvers.newton import eigenvalues, jacobian, newton_steady, residual
+from duffing_lattice.solvers.newton import eigenvalues, jacobian, newton_steady, residual, rhs_jacobian
+from duffing_lattice.solvers.results import Result
+from duffing_lattice.status import Status
 from duffing_lattice.solvers.shooting import periodic_orbit
 from duffing_lattice.solvers.steady import SteadyCriterion
 
@@ -81,15 +85,16 @@ def test_newton_converges_quadratically_near_a_regular_solution(hardening):
 
 
 def test_newton_statuses_and_validation(hardening):
-    assert newton_steady(hardening, A0="rest", max_iter=1).status == "max_iter"
+    assert newton_steady(hardening, A0="rest", max_iter=1).status is Status.NOT_CONVERGED
     far = newton_steady(hardening, A0=np.full(hardening.N, 50.0 + 0j), bound=5.0)
-    assert far.status == "diverged" and not far.converged and "max|A|" in far.message
+    assert far.status is Status.DIVERGED and not far.converged and "max|A|" in far.message
     # site 1 decoupled, unforced, undamped, with mu = 2 sigma: its rows of J vanish at A_1 = 0
     c = dl.Chain(zeta_eps=0.0, mu=[0.0, 0.0], K=0.0, eps=0.01, Theta=0.34)
     c = c.replace(mu=[0.0, 2.0 * c.sigma])
     for solver in ("banded", "sparse", "dense"):
         sing = newton_steady(c, "order1", A0=np.array([0.5, 0.0j]), solver=solver)
-        assert sing.status == "singular" and sing.iterations == 0
+        assert sing.status is Status.FAILED and sing.iterations == 0
+        assert sing.message.startswith("singular Jacobian")
     with pytest.raises(ParameterError, match="tol"):
         newton_steady(hardening, tol=-1.0)
     with pytest.raises(ParameterError, match="max_iter"):
@@ -100,6 +105,39 @@ def test_newton_statuses_and_validation(hardening):
         newton_steady(hardening.replace(boundary="periodic"), solver="banded")
     with pytest.raises(ParameterError, match="model"):
         newton_steady(hardening, model="lattice")
+
+
+def test_newton_result_is_a_result(hardening):
+    r = newton_steady(hardening)
+    assert isinstance(r, Result) and r.ok and r.status is Status.CONVERGED and r.nfev >= r.iterations + 1
+    assert r.settings["tol"] == 1e-12 and r.settings["terms"] == "derived"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.iterations = 0  # type: ignore[misc]
+
+
+def test_backtracking_does_at_most_ten_halvings_and_keeps_the_last_accepted_iterate(hardening, monkeypatch):
+    # an ascent direction (minus the Newton step): no step fraction decreases ||G||
+    import duffing_lattice.solvers.newton as nw
+    solve = nw._solve
+    monkeypatch.setattr(nw, "_solve", lambda eq, A, g, solver: -solve(eq, A, g, solver))
+    A0 = -hardening.Lambda.astype(complex)
+    r = newton_steady(hardening, A0=A0)
+    assert r.status is Status.FAILED and "no decrease" in r.message and "10 halvings" in r.message
+    assert r.nfev == 1 + (nw.MAX_HALVINGS + 1) == 12          # lam = 1, 1/2, ..., 1/1024
+    assert r.iterations == 0 and np.array_equal(r.A, A0)      # the rejected trial point is not adopted
+
+
+def test_rhs_jacobian_is_one_transform_for_every_layout(rng):
+    c = random_chain(rng, N=6, alpha=2, boundary="periodic")
+    eq = AmplitudeEquation(c, 2)
+    A = rng.normal(size=6) + 1j * rng.normal(size=6)
+    want = jacobian(eq, A, of="rhs")
+    for layout in ("split", "interleaved"):
+        JG = jacobian(eq, A, layout=layout)
+        perm = np.arange(12) if layout == "split" else np.ravel(np.column_stack([np.arange(6), np.arange(6) + 6]))
+        np.testing.assert_array_equal(rhs_jacobian(JG, layout), want[np.ix_(perm, perm)])
+        np.testing.assert_array_equal(rhs_jacobian(jacobian(eq, A, layout=layout, sparse=True), layout).toarray(),
+                                      want[np.ix_(perm, perm)])
 
 
 def test_newton_equals_the_time_domain_steady_state(hardening):

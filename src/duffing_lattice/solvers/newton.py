@@ -42,14 +42,18 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
-from ..equations.amplitude import AmplitudeEquation, L1, L3, L4, L5, make_equation
+from ..equations import jacobians
+from ..equations.amplitude import AmplitudeEquation, make_equation
+from ..equations.coupling import mix_weights
 from ..equations.state import join_complex, split_complex
+from ..defaults import AMPLITUDE_BOUND
 from ..params import Chain, ParameterError, close_match
+from ..status import Status
+from .results import Result
 
 __all__ = ["Band", "wirtinger", "jacobian", "eigenvalues", "residual", "NewtonResult", "newton_steady",
-           "NEWTON_STATUSES", "LINEAR_SOLVERS", "as_equation"]
+           "LINEAR_SOLVERS", "as_equation", "rhs_jacobian"]
 
-NEWTON_STATUSES = ("converged", "max_iter", "singular", "diverged")
 LINEAR_SOLVERS = ("auto", "banded", "sparse", "dense")
 
 
@@ -109,13 +113,18 @@ class Band:
     def matvec(self, x: np.ndarray) -> np.ndarray:
         return np.sum(self.D * np.asarray(x)[self._idx], axis=0)
 
-    def triplets(self):
-        """(rows, cols, values) of the pattern (duplicates possible when periodic)."""
+    def pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, keep): the entries of the band inside the matrix (``keep`` masks ``D``)."""
         N, w = self.N, self.w
         rows = np.broadcast_to(np.arange(N), (2 * w + 1, N))
         cols = rows + np.arange(-w, w + 1)[:, None]
         keep = np.ones(cols.shape, bool) if self.periodic else (cols >= 0) & (cols < N)
-        return rows[keep], np.mod(cols[keep], N), self.D[keep]
+        return rows[keep], np.mod(cols[keep], N), keep
+
+    def triplets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, values) of the pattern (duplicates possible when periodic)."""
+        rows, cols, keep = self.pattern()
+        return rows, cols, self.D[keep]
 
     def dense(self) -> np.ndarray:
         M = np.zeros((self.N, self.N), dtype=complex)
@@ -194,6 +203,97 @@ def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> Am
     raise ParameterError([("chain", f"must be a Chain or an AmplitudeEquation, got {type(obj).__name__}")])
 
 
+def _vec(x: Any, N: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(x, dtype=complex), (N,))
+
+
+@functools.lru_cache(maxsize=64)
+def _coupling_band(N: int, boundary: str, chi_l: tuple[float, ...], w: int) -> Band:
+    """L = sum_j chi_j sum_(side) N_(j, side): the coupling part of a field's dependence on A."""
+    L = Band(N, boundary == "periodic", w)
+    for j, chi in enumerate(chi_l, start=1):
+        if chi != 0.0:
+            for side in (+1, -1):
+                L.add_scaled(difference_band(N, j, boundary, side, w), c=chi)
+    L.D.setflags(write=False)
+    return L
+
+
+@functools.lru_cache(maxsize=256)
+def _linked_band(N: int, boundary: str, chi_l: tuple[float, ...], k: int, side: int, w: int) -> Band:
+    """N_(k, side) @ L (constant, cached): the bond difference of a coupled field's coupling part."""
+    out = difference_band(N, k, boundary, side, w).matmul(_coupling_band(N, boundary, chi_l, w))
+    out.D.setflags(write=False)
+    return out
+
+
+def _assemble(P: Band, Q: Band, A: np.ndarray, c: Chain, table: str, order: int) -> None:
+    """Add the Wirtinger derivatives of one order of a term table to (P, Q).
+
+    The partial derivatives come from ``equations/jacobians.py`` (generated from the same table
+    as the right-hand side). Per part, with the bond difference N_(k, side) (``difference_band``)
+    and ``d = N A``: an on-site term f(B, Bb) adds diag(f_B) to P and diag(f_Bb) to Q; a per-bond
+    term adds chi (diag(f_B) + diag(f_dB) N) to P and chi (diag(f_Bb) + diag(f_dBb) N) to Q, and
+    for each field X (value X(B, Bb) + link sum_j chi_j d_j): chi diag(f_dX) N (diag(X_B) + link L)
+    to P and chi diag(f_dX) N diag(X_Bb) to Q.
+    """
+    N, bnd, W = c.N, c.boundary, P.w
+    v: dict[str, Any] = {"B": A, "Bb": A.conj(), "Lam": c.Lambda, "mu": c.mu, "zeta": c.zeta_eps,
+                         "Theta": c.Theta, "sigma": c.sigma, "sign": float(c.sign)}
+    g = f"G{order}"
+    local = getattr(jacobians, f"{table}_{g}_local")(v)
+    P.add_diag(_vec(local.get("B", 0.0), N))
+    Q.add_diag(_vec(local.get("Bb", 0.0), N))
+    fields = jacobians.FIELDS[table] if order == 2 else ()
+    values = {name: fn(v) for name, fn, _ in fields}
+    links = {name: link for name, _, link in fields}
+    for X, vals in values.items():
+        x = _vec(vals["value"], N).copy()
+        if links[X] != 0.0:
+            for k, chi in enumerate(c.chi_l, start=1):
+                if chi != 0.0:
+                    for side in (+1, -1):
+                        x = x + links[X] * chi * difference_band(N, k, bnd, side, W).matvec(A)
+        values[X] = {**vals, "value": x}
+    parts = [("lin", c.chi_l)] + ([("nl", c.chi_nl)] if order == 2 else [])
+    for part, chis in parts:
+        fn = getattr(jacobians, f"{table}_{g}_{part}", None)
+        if fn is None:
+            continue
+        for k, chi in enumerate(chis, start=1):
+            if chi == 0.0:
+                continue
+            for side in (+1, -1):
+                Nb = difference_band(N, k, bnd, side, W)
+                dB = Nb.matvec(A)
+                vb = {**v, "dB": dB, "dBb": dB.conj(), "dLam": Nb.matvec(c.Lambda).real}
+                for X, vals in values.items():
+                    vb["d" + X] = Nb.matvec(vals["value"])
+                d = fn(vb)
+                P.add_diag(chi * _vec(d.get("B", 0.0), N))
+                Q.add_diag(chi * _vec(d.get("Bb", 0.0), N))
+                if "dB" in d:
+                    P.add_scaled(Nb, left=_vec(d["dB"], N), c=chi)
+                if "dBb" in d:
+                    Q.add_scaled(Nb, left=_vec(d["dBb"], N), c=chi)
+                for X, vals in values.items():
+                    if "d" + X not in d:
+                        continue
+                    fX = _vec(d["d" + X], N)
+                    P.add_scaled(Nb, left=fX, right=_vec(vals.get("B", 0.0), N), c=chi)
+                    Q.add_scaled(Nb, left=fX, right=_vec(vals.get("Bb", 0.0), N), c=chi)
+                    if links[X] != 0.0:
+                        P.add_scaled(_linked_band(N, bnd, tuple(c.chi_l), k, side, W), left=fX, c=chi * links[X])
+    if order == 2 and jacobians.MIX[table]:
+        for m, w in enumerate(mix_weights(c.chi_l)):
+            if w != 0.0:
+                P.add_scaled(delta_band(N, m, bnd, W), c=w)
+
+
+#: The term table of ``equations/jacobians.py`` for each value of ``terms``.
+TABLES = {"paper": "printed", "derived": "derived"}
+
+
 def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
     """P = dG/dA and Q = dG/d(conj A) of G = eps G1 (+ eps^2 G2), Eq. "soliton".
 
@@ -209,203 +309,40 @@ def wirtinger(eq: AmplitudeEquation, A: np.ndarray) -> tuple[Band, Band]:
 
     Notes
     -----
-    The on-site part of G2 is the same for ``terms="paper"`` and ``"derived"`` (the derived
-    on-site coefficients equal L1..L5); the coupling part follows ``eq.terms``: the printed
-    F_chi_l, F_chi_l_chi_l, F_chi_nl below, or :func:`_derived_coupling`. Term by term for
-    ``"paper"`` (s = +-1 the sign, D = Delta_k, n.d. = on-site):
-
-    * G1: P = 6 s |A|^2 + s 6 Lambda^2 + 2 i zeta + mu - 2 sigma + sum_k chi_k D_k,  Q = 3 s A^2;
-    * L1 A^2 -> P += 2 L1 A;  L3 |A|^2 -> P += L3 conj A, Q += L3 A;  L4 A -> P += L4;
-      L5 |A|^2 A -> P += 2 L5 |A|^2, Q += L5 A^2;  -15 |A|^4 A / 8 -> P += -45 |A|^4 / 8,
-      Q += -15 |A|^2 A^2 / 4;
-    * F_chi_l: 3 A^2 D(conj A)/4 -> P += 3 A D(conj A)/2, Q += 3 diag(A^2) D / 4;
-      -3 D(A |A|^2)/4 -> P += -3 D diag(|A|^2)/2, Q += -3 D diag(A^2)/4;
-      -3 |A|^2 D(A)/2 -> P += -3 (conj A D(A) + diag(|A|^2) D)/2, Q += -3 A D(A)/2;
-      -3 Lambda^2 D(A) -> P += -3 diag(Lambda^2) D (all times s), and
-      -mu D(A)/4 - D(mu A)/4 -> P += -(diag(mu) D + D diag(mu))/4;
-    * F_chi_l chi_l: linear, P += chi_k chi_j (D_|k-j| + D_(k+j) - 2 D_j - 2 D_k)/4;
-    * F_chi_nl: with d = A_n - A_(n +- k) = N_+- A, f(d) = d |d|^2:
-      P += 3 chi_nl 2 diag(|d|^2) N_+-,  Q += 3 chi_nl diag(d^2) N_+-.
+    Assembled by :func:`_assemble` from the partial derivatives generated from the term tables
+    (the printed G1 for order 1; G2 after ``eq.terms``), so the Jacobian follows the equations
+    it differentiates without a hand-written copy.
     """
     c = eq.chain
-    N, s, bnd = c.N, c.sign, c.boundary
-    per = bnd == "periodic"
+    N, per = c.N, c.boundary == "periodic"
     A = np.asarray(A, dtype=complex).reshape(N)
-    Ab = A.conj()
-    a2 = (A * Ab).real
-    Lam, mu, zeta = c.Lambda, c.mu, c.zeta_eps
-    eps = c.eps
     W = max(2 * c.alpha, 1)  # band width: Delta_(k+j) and the derived dP reach 2 alpha
-    # order 1 ------------------------------------------------------------------------------
-    P1 = Band(N, per, W)
-    Q1 = Band(N, per, W)
-    P1.add_diag(6.0 * s * a2 + s * 6.0 * Lam**2 + 2j * zeta + mu - 2.0 * c.sigma)
-    Q1.add_diag(3.0 * s * A**2)
-    D = {}
-
-    def Dk(k):
-        if k not in D:
-            D[k] = delta_band(N, k, bnd, W)
-        return D[k]
-
-    for k, chi in enumerate(c.chi_l, start=1):
-        if chi != 0.0:
-            P1.add_scaled(Dk(k), c=chi)
-    P = Band(N, per, W)
-    Q = Band(N, per, W)
-    P.add_scaled(P1, c=eps)
-    Q.add_scaled(Q1, c=eps)
+    P1, Q1 = Band(N, per, W), Band(N, per, W)
+    _assemble(P1, Q1, A, c, "printed", 1)
+    P, Q = Band(N, per, W), Band(N, per, W)
+    P.add_scaled(P1, c=c.eps)
+    Q.add_scaled(Q1, c=c.eps)
     if eq.order == 1:
         return P, Q
-    # order 2: on-site part ------------------------------------------------------------------
-    Th = c.Theta
-    l1, l3 = L1(Lam, Th), L3(Lam, Th)
-    l4, l5 = L4(Lam, mu, zeta, Th, s), L5(Lam, mu, zeta, Th, s)
-    P2 = Band(N, per, W)
-    Q2 = Band(N, per, W)
-    P2.add_diag(2.0 * l1 * A + l3 * Ab + l4 + 2.0 * l5 * a2 - 45.0 / 8.0 * a2**2)
-    Q2.add_diag(l3 * A + l5 * A**2 - 15.0 / 4.0 * a2 * A**2)
-    if eq.terms == "paper":
-        _paper_coupling(P2, Q2, A, c, Dk)
-    else:
-        _derived_coupling(P2, Q2, A, c)
-    P.add_scaled(P2, c=eps**2)
-    Q.add_scaled(Q2, c=eps**2)
+    P2, Q2 = Band(N, per, W), Band(N, per, W)
+    _assemble(P2, Q2, A, c, TABLES[eq.terms], 2)
+    P.add_scaled(P2, c=c.eps**2)
+    Q.add_scaled(Q2, c=c.eps**2)
     return P, Q
 
 
-def _paper_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain, Dk) -> None:
-    """Wirtinger derivatives of the printed F_chi_l, F_chi_l_chi_l, F_chi_nl (``terms="paper"``)."""
-    N, s, bnd = c.N, c.sign, c.boundary
-    W = P2.w
-    Ab = A.conj()
-    a2 = (A * Ab).real
-    Lam, mu = c.Lambda, c.mu
-    # F_chi_l
-    for k, chi in enumerate(c.chi_l, start=1):
-        if chi == 0.0:
-            continue
-        Dk_ = Dk(k)
-        DA = Dk_.matvec(A)
-        DAb = Dk_.matvec(Ab)
-        P2.add_diag(chi * s * (1.5 * A * DAb - 1.5 * Ab * DA))
-        Q2.add_diag(chi * s * (-1.5 * A * DA))
-        Q2.add_scaled(Dk_, left=0.75 * A**2, c=chi * s)
-        P2.add_scaled(Dk_, right=2.0 * a2, c=-0.75 * chi * s)
-        Q2.add_scaled(Dk_, right=A**2, c=-0.75 * chi * s)
-        P2.add_scaled(Dk_, left=-1.5 * a2 - 3.0 * Lam**2, c=chi * s)
-        P2.add_scaled(Dk_, left=mu, c=-0.25 * chi)
-        P2.add_scaled(Dk_, right=mu, c=-0.25 * chi)
-    # F_chi_l_chi_l
-    alpha = len(c.chi_l)
-    for k in range(1, alpha + 1):
-        for j in range(1, alpha + 1):
-            cc = c.chi_l[k - 1] * c.chi_l[j - 1]
-            if cc == 0.0:
-                continue
-            if k != j:
-                P2.add_scaled(Dk(abs(k - j)), c=0.25 * cc)
-            P2.add_scaled(Dk(k + j), c=0.25 * cc)
-            P2.add_scaled(Dk(j), c=-0.5 * cc)
-            P2.add_scaled(Dk(k), c=-0.5 * cc)
-    # F_chi_nl
-    for k, chn in enumerate(c.chi_nl, start=1):
-        if chn == 0.0:
-            continue
-        for side in (+1, -1):
-            Nb = difference_band(N, k, bnd, side, W)
-            d = Nb.matvec(A)
-            P2.add_scaled(Nb, left=6.0 * (d * d.conj()).real, c=chn)
-            Q2.add_scaled(Nb, left=3.0 * d**2, c=chn)
-
-
-@functools.lru_cache(maxsize=32)
-def _bond_coupling_product(N: int, boundary: str, chi_l: tuple, w: int) -> Band:
-    """sum_(k, side) chi_k N_(k, side) @ sum_(j, side') chi_j N_(j, side'): constant, cached."""
-    L = Band(N, boundary == "periodic", w)
-    for j, chi in enumerate(chi_l, start=1):
-        if chi != 0.0:
-            for side in (+1, -1):
-                L.add_scaled(difference_band(N, j, boundary, side, w), c=chi)
-    out = Band(N, boundary == "periodic", w)
-    for k, chi in enumerate(chi_l, start=1):
-        if chi != 0.0:
-            for side in (+1, -1):
-                out.add_scaled(difference_band(N, k, boundary, side, w).matmul(L), c=chi)
-    out.D.setflags(write=False)
-    return out
-
-
-def _derived_coupling(P2: Band, Q2: Band, A: np.ndarray, c: Chain) -> None:
-    """Wirtinger derivatives of the coupling terms of ``equations.derived.G2_derived``.
-
-    Per bond (k, side), with N_+- the bond difference X_n - X_(n +- k), dB = N A,
-    dLam = N Lambda and dP = N P(A), P the O(eps) field (``derived.P_field``):
-
-    chi_l:  -(6 s Lambda^2 + mu - 2 i zeta) dB / 4 + 3 s Lambda^2 dLam / (Theta^2 - 1) - dP / 4
-            + 12 s Lambda A dLam / (Theta^2 - 1) + 3 s A^2 conj(dB) / 4 - 3 s |A|^2 dB / 2;
-    chi_nl: 3 dB^2 conj(dB) + 6 dB dLam^2 + dLam^3.
-
-    The dP term is the product of two bands (N_+- times the Jacobian of P): reach 2 alpha.
-    """
-    N, s, bnd = c.N, c.sign, c.boundary
-    W = P2.w
-    Ab = A.conj()
-    a2 = (A * Ab).real
-    Lam, mu, zeta, Th = c.Lambda, c.mu, c.zeta_eps, c.Theta
-    d = Th**2 - 1.0
-    if any(chi != 0.0 for chi in c.chi_l):
-        # -dP/4 with dP = N P(A): P's Jacobian is diag(pd) + L (L = sum chi N, constant) in A and
-        # diag(3 s A^2) in conj A, so -N (diag(pd) + L) / 4 = -(N diag(pd) + N L) / 4.
-        pd = 6.0 * s * Lam**2 + mu + 2j * zeta + 6.0 * s * a2
-        P2.add_scaled(_bond_coupling_product(N, bnd, tuple(c.chi_l), W), c=-0.25)
-        for k, chi in enumerate(c.chi_l, start=1):
-            if chi == 0.0:
-                continue
-            for side in (+1, -1):
-                Nb = difference_band(N, k, bnd, side, W)
-                dB = Nb.matvec(A)
-                dLam = Nb.matvec(Lam).real
-                P2.add_scaled(Nb, left=-0.25 * (6.0 * s * Lam**2 + mu - 2j * zeta) - 1.5 * s * a2, c=chi)
-                P2.add_scaled(Nb, right=pd, c=-0.25 * chi)
-                Q2.add_scaled(Nb, right=3.0 * s * A**2, c=-0.25 * chi)
-                P2.add_diag(chi * (12.0 * s * Lam * dLam / d + 1.5 * s * A * dB.conj() - 1.5 * s * Ab * dB))
-                Q2.add_scaled(Nb, left=0.75 * s * A**2, c=chi)
-                Q2.add_diag(chi * (-1.5 * s * A * dB))
-    for k, chn in enumerate(c.chi_nl, start=1):
-        if chn == 0.0:
-            continue
-        for side in (+1, -1):
-            Nb = difference_band(N, k, bnd, side, W)
-            dB = Nb.matvec(A)
-            dLam = Nb.matvec(Lam).real
-            P2.add_scaled(Nb, left=6.0 * (dB * dB.conj()).real + 6.0 * dLam**2, c=chn)
-            Q2.add_scaled(Nb, left=3.0 * dB**2, c=chn)
-
-
 # --- real Jacobians ----------------------------------------------------------------------------
-def _blocks(P: Band, Q: Band, of: str) -> np.ndarray:
-    """Real 2x2 blocks per diagonal, shape (2, 2, 2w + 1, N): block[i, j] couples the
-    component i (0 = Re, 1 = Im) of row n with component j of column n + o."""
+def _blocks(P: Band, Q: Band) -> np.ndarray:
+    """Real 2x2 blocks of the Jacobian of G per diagonal, shape (2, 2, 2w + 1, N): block[i, j]
+    couples the component i (0 = Re, 1 = Im) of row n with component j of column n + o."""
     S, Dm = P.D + Q.D, P.D - Q.D
-    if of == "G":
-        return np.array([[S.real, -Dm.imag], [S.imag, Dm.real]])
-    # rhs = i G / 2
-    return 0.5 * np.array([[-S.imag, -Dm.real], [S.real, -Dm.imag]])
+    return np.array([[S.real, -Dm.imag], [S.imag, Dm.real]])
 
 
-def _pattern(P: Band):
-    N, w = P.N, P.w
-    rows = np.broadcast_to(np.arange(N), (2 * w + 1, N))
-    cols = rows + np.arange(-w, w + 1)[:, None]
-    keep = np.ones(cols.shape, bool) if P.periodic else (cols >= 0) & (cols < N)
-    return rows[keep], np.mod(cols[keep], N), keep
-
-
-def _triplets_real(P: Band, Q: Band, of: str, layout: str):
+def _triplets_real(P: Band, Q: Band, layout: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     N = P.N
-    r0, c0, keep = _pattern(P)
-    blk = _blocks(P, Q, of)[:, :, keep]           # (2, 2, nnz)
+    r0, c0, keep = P.pattern()
+    blk = _blocks(P, Q)[:, :, keep]           # (2, 2, nnz)
     i = np.arange(2)[:, None, None]
     j = np.arange(2)[None, :, None]
     if layout == "interleaved":
@@ -414,6 +351,31 @@ def _triplets_real(P: Band, Q: Band, of: str, layout: str):
         R, C = r0 + i * N, c0 + j * N
     R, C = np.broadcast_arrays(R, C)
     return R.ravel(), C.ravel(), blk.ravel()
+
+
+def rhs_jacobian(J: Any, layout: str = "split") -> Any:
+    """The Jacobian of dA/dt = i G / 2 from the real Jacobian ``J`` of G (dense or sparse).
+
+    With G = Gr + i Gi: d(Re rhs) = -dGi / 2 and d(Im rhs) = dGr / 2, row-block by row-block
+    (``layout`` as in :func:`jacobian`). The one place this transform is written.
+    """
+    n = J.shape[0] // 2
+    if layout == "interleaved":
+        re, im = J[0::2], J[1::2]
+    else:
+        re, im = J[:n], J[n:]
+    if scipy.sparse.issparse(J):
+        if layout == "interleaved":
+            perm = np.ravel(np.column_stack([np.arange(n), np.arange(n) + n]))
+            out = scipy.sparse.vstack([-0.5 * im, 0.5 * re], format="csr")[perm]
+            return out.tocsc()
+        return scipy.sparse.vstack([-0.5 * im, 0.5 * re], format="csc")
+    out = np.empty_like(J)
+    if layout == "interleaved":
+        out[0::2], out[1::2] = -0.5 * im, 0.5 * re
+    else:
+        out[:n], out[n:] = -0.5 * im, 0.5 * re
+    return out
 
 
 def _check_of(of: str) -> None:
@@ -450,9 +412,11 @@ def jacobian(eq: Any, A: np.ndarray, *, of: str = "G", layout: str = "split", sp
     eq = as_equation(eq, model, terms)
     P, Q = wirtinger(eq, A)
     n = 2 * eq.chain.N
-    r, c, v = _triplets_real(P, Q, of, layout)
+    r, c, v = _triplets_real(P, Q, layout)
     M = scipy.sparse.coo_matrix((v, (r, c)), shape=(n, n)).tocsc()
     M.sum_duplicates()
+    if of == "rhs":
+        M = rhs_jacobian(M, layout)
     return M if sparse else M.toarray()
 
 
@@ -462,7 +426,7 @@ def _banded_ab(P: Band, Q: Band) -> tuple[np.ndarray, int]:
     b = max(P.bandwidth, Q.bandwidth)
     u = 2 * b + 1
     ab = np.zeros((2 * u + 1, 2 * N))
-    r, c, v = _triplets_real(P, Q, "G", "interleaved")
+    r, c, v = _triplets_real(P, Q, "interleaved")
     keep = np.abs(r - c) <= u          # diagonals beyond the actual bandwidth hold zeros only
     ab[u + r[keep] - c[keep], c[keep]] = v[keep]  # each (row, col) appears once (non-periodic)
     return ab, u
@@ -503,7 +467,7 @@ def _solve(eq: AmplitudeEquation, A: np.ndarray, g: np.ndarray, solver: str) -> 
                 ab, u = _banded_ab(P, Q)
                 z = scipy.linalg.solve_banded((u, u), ab, rhs, check_finite=False)
             else:
-                r, c, v = _triplets_real(P, Q, "G", "interleaved")
+                r, c, v = _triplets_real(P, Q, "interleaved")
                 M = scipy.sparse.coo_matrix((v, (r, c)), shape=(2 * N, 2 * N)).tocsc()
                 if solver == "sparse":
                     z = scipy.sparse.linalg.splu(M).solve(rhs)
@@ -517,15 +481,13 @@ def _solve(eq: AmplitudeEquation, A: np.ndarray, g: np.ndarray, solver: str) -> 
 
 
 @dataclass(frozen=True, eq=False)
-class NewtonResult:
-    """The outcome of :func:`newton_steady`.
+class NewtonResult(Result):
+    """The outcome of :func:`newton_steady` (base fields: :class:`~duffing_lattice.solvers.results.Result`).
 
     Attributes
     ----------
     A : complex ndarray, shape (N,)
-        The last iterate (the steady amplitude when converged).
-    status : {"converged", "max_iter", "singular", "diverged"}
-    message : str
+        The last accepted iterate (the steady amplitude when converged).
     iterations : int
         Newton steps taken (Jacobian factorizations).
     residuals : ndarray, shape (iterations + 1,)
@@ -534,25 +496,26 @@ class NewtonResult:
         max_n |dA_n| of each (damped) step.
     damping : ndarray, shape (iterations,)
         Step fraction accepted by the backtracking line search (1 = full Newton step).
+    model : str
+    chain : Chain
+    status : Status
+        CONVERGED; NOT_CONVERGED (max_iter steps); FAILED (singular Jacobian, or the line search
+        found no decrease: the message says which); DIVERGED (non-finite or unbounded iterate).
     nfev : int
         Evaluations of G (line search included).
     """
 
     A: np.ndarray
-    status: str
-    message: str
     iterations: int
     residuals: np.ndarray
     steps: np.ndarray
     damping: np.ndarray
-    nfev: int
     model: str
     chain: Chain = field(repr=False)
-    settings: dict = field(default_factory=dict, repr=False)
 
     @property
     def converged(self) -> bool:
-        return self.status == "converged"
+        return self.status is Status.CONVERGED
 
     @property
     def residual(self) -> float:
@@ -564,7 +527,7 @@ class NewtonResult:
         return split_complex(self.A)
 
 
-def _check_newton_options(tol, step_tol, max_iter, bound, solver) -> None:
+def _check_newton_options(tol: Any, step_tol: Any, max_iter: Any, bound: Any, solver: Any) -> None:
     p = []
     for name, v in (("tol", tol), ("step_tol", step_tol), ("bound", bound)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
@@ -577,9 +540,14 @@ def _check_newton_options(tol, step_tol, max_iter, bound, solver) -> None:
         raise ParameterError(p)
 
 
+#: Backtracking: at most this many halvings of the Newton step (Armijo constant ARMIJO).
+MAX_HALVINGS = 10
+ARMIJO = 1e-4
+
+
 def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: float = 1e-12,
                   step_tol: float = 1e-9, max_iter: int = 30, damped: bool = True,
-                  solver: str = "auto", bound: float = 1e2, terms: str | None = None) -> NewtonResult:
+                  solver: str = "auto", bound: float = AMPLITUDE_BOUND, terms: str | None = None) -> NewtonResult:
     """Solve the stationary amplitude equation G(A) = 0 (Eq. "soliton", dA/dt = 0) by Newton.
 
     Parameters
@@ -597,26 +565,29 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
         ... and the last step max_n |dA_n| <= step_tol (1 + max_n |A_n|).
     max_iter : int
     damped : bool
-        Backtracking on ||G||_2: halve the step until ||G|| decreases (Armijo, c = 1e-4), at most
-        10 halvings; without it every step is a full Newton step.
+        Backtracking on ||G||_2: the step fraction lam = 1, 1/2, ..., 2^-MAX_HALVINGS (at most 10
+        halvings) until ||G(A + lam dA)|| <= (1 - 1e-4 lam) ||G(A)|| (Armijo) or the trial point
+        meets ``tol``; if none does, Newton stops (FAILED) at the last accepted iterate. Without
+        damping every step is a full Newton step.
     solver : {"auto", "banded", "sparse", "dense"}
         Linear solver of each step: "banded" (``solve_banded`` on the interleaved band, O(N b^2),
         not for periodic chains), "sparse" (SuperLU of the banded-plus-corner matrix), "dense";
         "auto" picks banded, or sparse when periodic.
     bound : float
-        ``diverged`` when max |A| exceeds it or a residual is not finite.
+        DIVERGED when max |A| exceeds it or a residual is not finite.
 
     Returns
     -------
     NewtonResult
-        ``status``: "converged", "max_iter", "singular" (the Jacobian could not be factorized)
-        or "diverged" (non-finite / unbounded iterate, or the line search found no decrease).
+        ``status``: CONVERGED, NOT_CONVERGED (max_iter steps), FAILED (singular Jacobian: the
+        message starts "singular Jacobian"; or no decrease along the step) or DIVERGED
+        (non-finite / unbounded iterate).
 
     Examples
     --------
     >>> import duffing_lattice as dl
     >>> r = newton_steady(dl.preset("paper-hardening", N=11), "order2")
-    >>> r.status, r.residual < 1e-12
+    >>> str(r.status), r.residual < 1e-12
     ('converged', True)
     """
     eq = as_equation(chain, model, terms)
@@ -630,46 +601,43 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     res = [float(np.max(np.abs(g)))]
     steps: list[float] = []
     lams: list[float] = []
-    settings = dict(tol=tol, step_tol=step_tol, max_iter=max_iter, damped=damped, solver=solver, bound=bound)
+    settings = dict(tol=tol, step_tol=step_tol, max_iter=max_iter, damped=damped, solver=solver, bound=bound,
+                    terms=eq.terms)
 
-    def done(status, msg):
-        return NewtonResult(A=A, status=status, message=msg, iterations=len(steps), residuals=np.array(res),
-                            steps=np.array(steps), damping=np.array(lams), nfev=nfev, model=eq.name,
-                            chain=eq.chain, settings=settings)
+    def done(status: Status, msg: str) -> NewtonResult:
+        return NewtonResult(A, len(steps), np.array(res), np.array(steps), np.array(lams), eq.name, eq.chain,
+                            status=status, message=msg, nfev=nfev, settings=settings)
 
     if not np.isfinite(res[0]):
-        return done("diverged", "initial residual is not finite")
+        return done(Status.DIVERGED, "initial residual is not finite")
     if res[0] == 0.0:
-        return done("converged", "the initial guess solves G(A) = 0 exactly")
+        return done(Status.CONVERGED, "the initial guess solves G(A) = 0 exactly")
     for _ in range(max_iter):
         try:
             dA = _solve(eq, A, g, solver)
         except _Singular as exc:
-            return done("singular", f"singular Jacobian at iteration {len(steps) + 1}: {exc}")
+            return done(Status.FAILED, f"singular Jacobian at iteration {len(steps) + 1}: {exc}")
         norm0 = float(np.linalg.norm(g))
         lam = 1.0
-        while True:
+        for halvings in range(MAX_HALVINGS + 1):
             A_new = A + lam * dA
             g_new = eq.G(A_new)
             nfev += 1
             norm1 = float(np.linalg.norm(g_new))
-            if not damped or (np.isfinite(norm1) and norm1 <= (1.0 - 1e-4 * lam) * norm0) or norm0 == 0.0:
+            if (not damped or (np.isfinite(norm1) and norm1 <= (1.0 - ARMIJO * lam) * norm0)
+                    or float(np.max(np.abs(g_new))) <= tol):
                 break
-            if lam < 1.0 / 1024.0:
-                A = A_new
-                g = g_new
-                steps.append(float(lam * np.max(np.abs(dA))))
-                lams.append(lam)
-                res.append(float(np.max(np.abs(g_new))))
-                return done("diverged", "line search found no decrease of ||G|| along the Newton step")
+            if halvings == MAX_HALVINGS:
+                return done(Status.FAILED, f"line search found no decrease of ||G|| along the Newton step "
+                                           f"in {MAX_HALVINGS} halvings (iteration {len(steps) + 1})")
             lam *= 0.5
         A, g = A_new, g_new
         steps.append(float(lam * np.max(np.abs(dA))))
         lams.append(lam)
         res.append(float(np.max(np.abs(g))))
         if not np.isfinite(res[-1]) or np.max(np.abs(A)) > bound:
-            return done("diverged", f"iterate left max|A| <= {bound} or became non-finite")
+            return done(Status.DIVERGED, f"iterate left max|A| <= {bound} or became non-finite")
         if res[-1] <= tol and steps[-1] <= step_tol * (1.0 + float(np.max(np.abs(A)))):
-            return done("converged", f"max|G| = {res[-1]:.3g} <= {tol} after {len(steps)} steps")
-    return done("max_iter", f"not converged in max_iter = {max_iter} steps (max|G| = {res[-1]:.3g}); "
-                            "try a closer initial guess A0 or a larger max_iter")
+            return done(Status.CONVERGED, f"max|G| = {res[-1]:.3g} <= {tol} after {len(steps)} steps")
+    return done(Status.NOT_CONVERGED, f"not converged in max_iter = {max_iter} steps (max|G| = {res[-1]:.3g}); "
+                                      "try a closer initial guess A0 or a larger max_iter")
