@@ -10,7 +10,8 @@ from duffing_lattice.equations import amplitude as am
 from duffing_lattice.equations import reconstruct as rc
 from duffing_lattice.equations.amplitude import AmplitudeEquation
 from duffing_lattice.equations.lattice import Lattice
-from duffing_lattice.solvers.shooting import orbit_harmonics, periodic_orbit, solve_amplitude
+from duffing_lattice.solvers.newton import newton_steady
+from duffing_lattice.solvers.shooting import orbit_harmonics, periodic_orbit
 from duffing_lattice.solvers.steady import classify_late
 
 from conftest import random_chain
@@ -187,9 +188,9 @@ def _errors(sign, sigma, K, epss):
         for o in (1, 2):
             s = dl.steady_state(c, f"order{o}", t_max=60 / eps)
             assert s.status == "converged"
-            nr = solve_amplitude(AmplitudeEquation(c, o), s.A)
+            nr = newton_steady(AmplitudeEquation(c, o), A0=s.A)
             assert nr.converged
-            A[o] = nr.x[0]
+            A[o] = nr.A[0]
         co = rc.harmonics(np.array([A[2]]), c, order=1, nrt=True)
         y0 = np.array([sum(np.real(v) for v in co.values())[0],
                        sum(np.real(1j * h * c.Theta * v) for h, v in co.items())[0]])

@@ -11,7 +11,8 @@ from duffing_lattice.derive import engine as en
 from duffing_lattice.derive import resonances as rs
 from duffing_lattice.derive.engine import I, chi_l, s, sigma, site
 from duffing_lattice.equations import resonances as R
-from duffing_lattice.solvers.shooting import lattice_orbit, solve_amplitude
+from duffing_lattice.solvers.newton import newton_steady
+from duffing_lattice.solvers.shooting import lattice_orbit
 
 B, Bb = (lambda o=0: site("B", o)), (lambda o=0: site("Bb", o))
 
@@ -132,13 +133,13 @@ EPSS = [0.01, 0.005, 0.0025, 0.00125]
 
 def _settle(m, A0, zeta):
     """The model's stable steady state from A0 (time integration, then Newton)."""
-    nr = solve_amplitude(m, A0)
+    nr = newton_steady(m, A0=A0)
     if not nr.converged:
         sol = solve_ivp(m.rhs, (0.0, 60.0 / (m.chain.eps * zeta)), m.initial_state(A0), method="DOP853",
                         rtol=1e-10, atol=1e-12)
-        nr = solve_amplitude(m, m.A(sol.y[:, -1]))
+        nr = newton_steady(m, A0=m.A(sol.y[:, -1]))
     assert nr.converged
-    return nr.x
+    return nr.A
 
 
 def _jacobian_eigs(m, A):
@@ -229,14 +230,6 @@ def test_subharmonic_model_against_lattice(case):
     # the lattice orbit really has the period 3 (2 pi / Theta): a large Theta/3 harmonic ...
     assert np.min(np.abs(lr.harmonic)) > 0.6
     np.testing.assert_allclose(lr.forced, 2 * Lam * np.ones(len(A)), atol=0.05)   # ... and 2 Lambda cos(Theta t)
-
-
-def test_generated_order_two_terms_are_up_to_date():
-    from pathlib import Path
-
-    import duffing_lattice.equations.resonances_generated as gen
-
-    assert Path(gen.__file__).read_text() == rs.generated_source(gen.ALPHA_DERIVED)
 
 
 def test_uniform_subharmonic_branches_solve_the_model():

@@ -46,7 +46,7 @@ from ..equations import jacobians
 from ..equations.amplitude import AmplitudeEquation, make_equation
 from ..equations.coupling import mix_weights
 from ..equations.state import join_complex, split_complex
-from ..defaults import AMPLITUDE_BOUND
+from ..defaults import AMPLITUDE_BOUND, FD_REL
 from ..params import Chain, ParameterError, close_match
 from ..status import Status
 from .results import Result
@@ -190,9 +190,11 @@ def difference_band(N: int, k: int, boundary: str, side: int, w: int | None = No
 
 
 # --- the Wirtinger derivatives of Eq. "soliton" ----------------------------------------------
-def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> AmplitudeEquation:
+def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> Any:
     """An :class:`AmplitudeEquation` from itself or from a chain, a model name and ``terms``
-    (None: the equation's default)."""
+    (None: the equation's default). Another stationary amplitude equation (an object with ``G``,
+    ``initial_state`` and ``chain``, e.g. the resonance models of ``equations/resonances.py``)
+    is returned as it is."""
     if isinstance(obj, AmplitudeEquation):
         return obj
     if isinstance(obj, Chain):
@@ -200,9 +202,12 @@ def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> Am
             raise ParameterError([("model", f"must be 'order1' or 'order2', got {model!r}"
                                    + close_match(str(model), ("order1", "order2")))])
         return make_equation(obj, model) if terms is None else make_equation(obj, model, terms)
-    raise ParameterError([("chain", f"must be a Chain or an AmplitudeEquation, got {type(obj).__name__}")])
+    if all(hasattr(obj, a) for a in ("G", "initial_state", "chain")) and isinstance(obj.chain, Chain):
+        return obj
+    raise ParameterError([("chain", f"must be a Chain or an amplitude equation, got {type(obj).__name__}")])
 
 
+# --- the Wirtinger derivatives of Eq. "soliton" ----------------------------------------------
 def _vec(x: Any, N: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, dtype=complex), (N,))
 
@@ -452,12 +457,38 @@ class _Singular(Exception):
     pass
 
 
-def _solve(eq: AmplitudeEquation, A: np.ndarray, g: np.ndarray, solver: str) -> np.ndarray:
+def _fd_jacobian(eq: Any, A: np.ndarray) -> np.ndarray:
+    """Central-difference real Jacobian of G, interleaved layout (equations without a term table)."""
+    N = A.size
+    x = np.empty(2 * N)
+    x[0::2], x[1::2] = A.real, A.imag
+    J = np.empty((2 * N, 2 * N))
+    for i in range(2 * N):
+        h = FD_REL * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        gp, gm = eq.G(xp[0::2] + 1j * xp[1::2]), eq.G(xm[0::2] + 1j * xm[1::2])
+        J[0::2, i] = (gp.real - gm.real) / (2 * h)
+        J[1::2, i] = (gp.imag - gm.imag) / (2 * h)
+    return J
+
+
+def _solve(eq: Any, A: np.ndarray, g: np.ndarray, solver: str) -> np.ndarray:
     """Newton step dA solving J dA = -[Re g; Im g] (complex result, shape (N,))."""
     N = eq.chain.N
     rhs = np.empty(2 * N)
     rhs[0::2] = -g.real
     rhs[1::2] = -g.imag
+    if not isinstance(eq, AmplitudeEquation):
+        try:
+            with np.errstate(all="ignore"):
+                z = np.linalg.solve(_fd_jacobian(eq, A), rhs)
+        except np.linalg.LinAlgError as exc:
+            raise _Singular(str(exc)) from None
+        if not np.all(np.isfinite(z)):
+            raise _Singular("non-finite Newton step (singular Jacobian)")
+        return z[0::2] + 1j * z[1::2]
     P, Q = wirtinger(eq, A)
     if solver == "auto":
         solver = "sparse" if eq.chain.boundary == "periodic" else "banded"
@@ -552,7 +583,9 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
 
     Parameters
     ----------
-    chain : Chain or AmplitudeEquation
+    chain : Chain, AmplitudeEquation or another amplitude equation
+        An :class:`AmplitudeEquation` gets the analytic banded Jacobian; another equation with
+        ``G`` (the resonance models of ``equations/resonances.py``) a dense central-difference one.
     model : {"order1", "order2"}
         Ignored when ``chain`` is already an equation.
     terms : {"derived", "paper"}, optional
@@ -602,7 +635,7 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     steps: list[float] = []
     lams: list[float] = []
     settings = dict(tol=tol, step_tol=step_tol, max_iter=max_iter, damped=damped, solver=solver, bound=bound,
-                    terms=eq.terms)
+                    terms=getattr(eq, "terms", None))
 
     def done(status: Status, msg: str) -> NewtonResult:
         return NewtonResult(A, len(steps), np.array(res), np.array(steps), np.array(lams), eq.name, eq.chain,

@@ -1,6 +1,7 @@
-"""Exact steady states without waiting for transients to die.
+"""Exact periodic orbits of the full lattice without waiting for transients to die.
 
-* :func:`solve_amplitude`: Newton on G(A) = 0, the stationary rotating-frame amplitude equation.
+(Steady states of the amplitude equations: :func:`duffing_lattice.solvers.newton.newton_steady`.)
+
 * :func:`periodic_orbit`: Newton shooting on the period map of the full lattice over one forcing
   period T = 2 pi / Theta, with the variational equations for the monodromy matrix; its Floquet
   multipliers are the eigenvalues of that matrix.
@@ -9,42 +10,25 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import root
 
-from ..equations.amplitude import AmplitudeEquation
 from ..equations.lattice import Lattice
-from ..equations.state import join_complex, split_complex
+from ..status import Status
+from .results import Result
 
 
-@dataclass(frozen=True)
-class NewtonResult:
-    x: np.ndarray
-    converged: bool
-    residual: float
-    iterations: int
-    message: str
-
-
-def solve_amplitude(eq: AmplitudeEquation, A_guess: np.ndarray, *, tol: float = 1e-13) -> NewtonResult:
-    """Solve G(A) = 0 (the stationary Eq. "soliton") from a nearby guess; A complex (N,)."""
-    fun = lambda y: split_complex(eq.G(join_complex(y)))  # noqa: E731
-    sol = root(fun, split_complex(np.asarray(A_guess, dtype=complex)), method="hybr", tol=tol)
-    res = float(np.max(np.abs(fun(sol.x))))
-    return NewtonResult(x=join_complex(sol.x), converged=bool(sol.success) or res < 1e-12,
-                        residual=res, iterations=int(sol.nfev), message=str(sol.message))
-
-
-def complex_step_jacobian(fun, t: float, y: np.ndarray, h: float = 1e-30) -> np.ndarray:
+def complex_step_jacobian(fun: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray,
+                          h: float = 1e-30) -> np.ndarray:
     """Exact Jacobian of an analytic rhs (the lattice is polynomial in y) in one batched call."""
     n = y.size
     Y = y[:, None] + 1j * h * np.eye(n)
     return fun(t, Y).imag / h
 
 
-def period_map(eq: Lattice, y0: np.ndarray, *, rtol: float = 1e-12, atol: float = 1e-14,
+def period_map(eq: Any, y0: np.ndarray, *, rtol: float = 1e-12, atol: float = 1e-14,
                monodromy: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """State after one forcing period from y0 and, optionally, the monodromy matrix dy(T)/dy0."""
     n = y0.size
@@ -53,7 +37,7 @@ def period_map(eq: Lattice, y0: np.ndarray, *, rtol: float = 1e-12, atol: float 
         sol = solve_ivp(eq.rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol)
         return sol.y[:, -1], None
 
-    def aug(t, z):
+    def aug(t: float, z: np.ndarray) -> np.ndarray:
         y = z[:n]
         Phi = z[n:].reshape(n, n)
         J = complex_step_jacobian(eq.rhs, t, y)
@@ -65,23 +49,43 @@ def period_map(eq: Lattice, y0: np.ndarray, *, rtol: float = 1e-12, atol: float 
     return z[:n], z[n:].reshape(n, n)
 
 
-@dataclass(frozen=True)
-class PeriodicOrbit:
-    y0: np.ndarray                 # state at t = 0 (phase of the forcing cos(Theta t))
-    floquet: np.ndarray            # multipliers, eigenvalues of the monodromy matrix
-    converged: bool
+@dataclass(frozen=True, eq=False)
+class PeriodicOrbit(Result):
+    """A periodic orbit of the lattice found by :func:`periodic_orbit`.
+
+    Attributes
+    ----------
+    y0 : ndarray, shape (2N,)
+        State at t = 0 (phase of the forcing cos(Theta t)).
+    floquet : ndarray
+        Multipliers, the eigenvalues of the monodromy matrix.
+    residual : float
+        max |P(y0) - y0| / max(max |y0|, 1).
+    iterations : int
+        Shooting (Newton) steps.
+    status : Status
+        CONVERGED or NOT_CONVERGED (max_iter steps).
+    """
+
+    y0: np.ndarray
+    floquet: np.ndarray
     residual: float
     iterations: int
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
 
     @property
     def stable(self) -> bool:
         return bool(np.all(np.abs(self.floquet) < 1.0))
 
 
-def periodic_orbit(eq: Lattice, y_guess: np.ndarray, *, tol: float = 1e-11, max_iter: int = 20,
+def periodic_orbit(eq: Any, y_guess: np.ndarray, *, tol: float = 1e-11, max_iter: int = 20,
                    rtol: float = 1e-12, atol: float = 1e-14) -> PeriodicOrbit:
     """Newton shooting for y0 with P(y0) = y0, P the period map over T = 2 pi / Theta."""
     y = np.array(y_guess, dtype=float)
+    settings = dict(tol=tol, max_iter=max_iter, rtol=rtol, atol=atol)
     scale = max(np.max(np.abs(y)), 1.0)
     res = np.inf
     M = np.eye(y.size)
@@ -90,12 +94,14 @@ def periodic_orbit(eq: Lattice, y_guess: np.ndarray, *, tol: float = 1e-11, max_
         r = yT - y
         res = float(np.max(np.abs(r)) / scale)
         if res < tol:
-            return PeriodicOrbit(y, np.linalg.eigvals(M), True, res, it)
+            return PeriodicOrbit(y, np.linalg.eigvals(M), res, it, status=Status.CONVERGED,
+                                 message=f"|P(y0) - y0| = {res:.3g} < {tol} after {it} steps", settings=settings)
         y = y - np.linalg.solve(M - np.eye(y.size), r)
-    return PeriodicOrbit(y, np.linalg.eigvals(M), False, res, max_iter)
+    return PeriodicOrbit(y, np.linalg.eigvals(M), res, max_iter, status=Status.NOT_CONVERGED,
+                         message=f"not converged in max_iter = {max_iter} steps", settings=settings)
 
 
-def orbit_harmonics(eq: Lattice, y0: np.ndarray, harmonics=(1, 3), samples: int = 4096,
+def orbit_harmonics(eq: Any, y0: np.ndarray, harmonics: tuple[int, ...] = (1, 3), samples: int = 4096,
                     rtol: float = 1e-12, atol: float = 1e-14) -> dict[int, np.ndarray]:
     """Complex harmonics c_h of u_n on one period of an orbit, u_n ~ sum_h Re(c_h e^{i h Theta t})."""
     Theta = eq.chain.Theta
@@ -115,11 +121,11 @@ class _OverPeriods:
     periods: int
 
     @property
-    def chain(self):
+    def chain(self) -> Any:
         c = self.lattice.chain
         return c.replace(Theta=c.Theta / self.periods)
 
-    def rhs(self, t, y):
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         return self.lattice.rhs(t, y)
 
 
@@ -130,7 +136,7 @@ class LatticeResponse:
     orbit: "PeriodicOrbit"    # period r 2 pi / Theta
 
 
-def lattice_orbit(model, A_guess: np.ndarray, *, tol: float = 1e-11,
+def lattice_orbit(model: Any, A_guess: np.ndarray, *, tol: float = 1e-11,
                   samples: int = 2048) -> LatticeResponse:
     """Periodic orbit of the full lattice started from a resonance model's A, and its harmonics
     (``equations/resonances.py``: the primary resonance, r = 1, and the 1/3 subharmonic, r = 3).
