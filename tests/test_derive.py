@@ -7,7 +7,6 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,7 +143,7 @@ def test_check_terms_table():
 
 
 # --- the generated module --------------------------------------------------------------------
-GENERATED = ("derived", "printed", "compiled", "jacobians", "resonances_generated")
+GENERATED = ("derived", "printed", "compiled", "jacobians", "lattice_terms", "resonances_generated")
 
 
 def test_generated_modules_are_up_to_date():

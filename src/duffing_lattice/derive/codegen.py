@@ -35,7 +35,7 @@ import sympy as sp
 from . import engine as en
 from .engine import PLAIN, BondForm, Theta, sigma
 
-I = sp.I
+I = sp.I  # noqa: E741 - the imaginary unit, as in engine.py
 B, Bb, dB, dBb, dLam = (PLAIN[x] for x in ("B", "Bb", "dB", "dBb", "dLam"))
 Lam, mu, zeta, sign = (PLAIN[x] for x in ("Lam", "mu", "zeta", "sign"))
 PARAMS = (Lam, mu, zeta, Theta, sigma, sign)
@@ -418,7 +418,7 @@ class _Rows:
     parts: list[str] = field(default_factory=lambda: ["re"])
 
     def add(self, c: sp.Expr, part: str) -> int:
-        for i, (e, p) in enumerate(zip(self.exprs, self.parts)):
+        for i, (e, p) in enumerate(zip(self.exprs, self.parts, strict=True)):
             if p == part and sp.expand(e - c) == 0:
                 return i
         self.exprs.append(c)
@@ -602,7 +602,7 @@ def _pack_source(kname: str, rows: _Rows) -> str:
              f'    """Rows of ``{kname}_rhs``: shape ({len(rows.exprs)}, N), float64."""',
              "    Lam = np.asarray(Lam, dtype=float)",
              f"    out = np.empty(({len(rows.exprs)}, Lam.size))"]
-    for i, (e, p) in enumerate(zip(rows.exprs, rows.parts)):
+    for i, (e, p) in enumerate(zip(rows.exprs, rows.parts, strict=True)):
         lines.append(f"    out[{i}] = {en._py(e)}  # {p}")
     lines.append("    return out")
     return "\n".join(lines) + "\n"
@@ -626,6 +626,109 @@ def kernel_source(tables: dict[str, TermSet]) -> str:
     return text
 
 
+# --- the lattice ------------------------------------------------------------------------------
+_LATTICE = '''{first}"""The lattice forces of Eq. "Eq mec normalizada", numpy and compiled, from one form.
+
+Generated from ``derive/paper.py`` (``LATTICE_SITE``, ``LATTICE_LIN``, ``LATTICE_NL``):
+
+    u'' = -u - eps [F_site + sum_k chi_l^(k) sum_(+-) F_lin(d)] - eps^2 sum_k chi_nl^(k) sum_(+-) F_nl(d)
+          - K_n cos(Theta t),   F_site = {site},  F_lin = {lin},  F_nl = {nl},
+
+with d = u_n - u_{{n+-k}} (``equations/coupling.py``: fixed ends u = 0 outside, free ends no
+spring, periodic). ``lattice_rhs`` is the lane-innermost kernel of ``equations/kernels.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .coupling import neighbour_difference
+from .lanes import neighbour
+
+
+def site_force(u: Any, v: Any, zeta: Any, mu: Any, sign: float) -> Any:
+    """F_site = {site}."""
+    return {site_np}
+
+
+def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl: float) -> np.ndarray:
+    """sum_k chi_l^(k) sum_(+-) F_lin(d) + eps_nl sum_k chi_nl^(k) sum_(+-) F_nl(d), d = u_n - u_{{n+-k}}."""
+    out = np.zeros_like(u)
+    for k, (cl, cnl) in enumerate(zip(chi_l, chi_nl, strict=False), start=1):
+        if cl == 0.0 and cnl == 0.0:
+            continue
+        dp = neighbour_difference(u, k, boundary, +1)
+        dm = neighbour_difference(u, k, boundary, -1)
+        if cl != 0.0:
+            out += cl * ({lin_p} + {lin_m})
+        if cnl != 0.0:
+            out += eps_nl * cnl * ({nl_p} + {nl_m})
+    return out
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: float, Theta: float, bc: int,
+                work: Any, out: Any) -> None:
+    """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows
+    zeta_eps, mu, K; work (>= 2, W) scratch; out (2N, W) written."""
+    n2, W = y.shape
+    N = n2 // 2
+    alpha = chi_l.size
+    cth = work[0]
+    coup = work[1]
+    for b in range(W):
+        cth[b] = math.cos(Theta * t[b])
+    for n in range(N):
+        for b in range(W):
+            coup[b] = 0.0
+        for k in range(1, alpha + 1):
+            cl = chi_l[k - 1]
+            cnl = chi_nl[k - 1]
+            if cl == 0.0 and cnl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, k, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, k, N, bc, -1)
+            ecnl = eps * cnl
+            for b in range(W):
+                u = y[n, b]
+                dp = wsp * u - wnp * y[jp, b]
+                dm = wsm * u - wnm * y[jm, b]
+                if cl != 0.0:
+                    coup[b] += cl * ({lin_p} + {lin_m})
+                if cnl != 0.0:
+                    coup[b] += ecnl * ({nl_p} + {nl_m})
+        for b in range(W):
+            u = y[n, b]
+            v = y[N + n, b]
+            zeta = P[0, n, b]
+            mu = P[1, n, b]
+            out[n, b] = v
+            out[N + n, b] = -u - eps * (({site_np}) + coup[b]) - P[2, n, b] * cth[b]
+'''
+
+
+def lattice_source() -> str:
+    """``equations/lattice_terms.py``: numpy forces and the compiled lattice kernel, one form."""
+    from . import paper
+
+    allowed = {paper.u, paper.v, zeta, mu, sign}
+    if not (paper.LATTICE_SITE.free_symbols <= allowed and paper.LATTICE_LIN.free_symbols <= {paper.du}
+            and paper.LATTICE_NL.free_symbols <= {paper.du}):
+        raise CodegenError("the lattice form depends on more than u, u', zeta, mu, sign and the elongation")
+
+    def at(e: sp.Expr, d: str) -> str:
+        return "(" + _kpy(e.xreplace({paper.du: sp.Symbol(d, real=True)})) + ")"
+
+    return _LATTICE.format(first=first_line("codegen"), site=sp.sstr(paper.LATTICE_SITE), lin=sp.sstr(paper.LATTICE_LIN),
+                           nl=sp.sstr(paper.LATTICE_NL), site_np=_kpy(paper.LATTICE_SITE),
+                           lin_p=at(paper.LATTICE_LIN, "dp"), lin_m=at(paper.LATTICE_LIN, "dm"),
+                           nl_p=at(paper.LATTICE_NL, "dp"), nl_m=at(paper.LATTICE_NL, "dm"))
+
+
 # --- all generated modules -------------------------------------------------------------------
 def generated_sources(alpha: int = 2) -> dict[Path, str]:
     """{path: text} of every generated module, as the engine produces them now."""
@@ -640,6 +743,7 @@ def generated_sources(alpha: int = 2) -> dict[Path, str]:
         EQUATIONS / "printed.py": printed,
         EQUATIONS / "jacobians.py": jacobian_source([pr, der]),
         EQUATIONS / "compiled.py": kernel_source({"printed": pr, "derived": der}),
+        EQUATIONS / "lattice_terms.py": lattice_source(),
         EQUATIONS / "resonances_generated.py": resonances.generated_source(alpha),
     }
 

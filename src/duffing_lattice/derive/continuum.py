@@ -85,8 +85,8 @@ def _to_continuum(expr: sp.Expr, max_order: int = 2) -> sp.Expr:
 
 def to_phi(expr: sp.Expr) -> sp.Expr:
     """C = G at A -> Phi, i -> -i (the conjugate equation written for Phi = conj(A))."""
-    rep = dict(zip(AS, PHI))
-    rep.update(dict(zip(ABS, PHIB)))
+    rep = dict(zip(AS, PHI, strict=True))
+    rep.update(dict(zip(ABS, PHIB, strict=True)))
     rep[I] = -I
     return sp.expand(expr.xreplace(rep))
 

@@ -57,7 +57,7 @@ class DerivationError(RuntimeError):
 
 
 # --- symbols ------------------------------------------------------------------------------
-I = sp.I
+I = sp.I  # noqa: E741 - the imaginary unit
 Theta = sp.Symbol("Theta", positive=True)
 sigma = sp.Symbol("sigma", real=True)
 s = sp.Symbol("s", real=True)  # the paper's +-, with s**2 = 1

@@ -20,7 +20,7 @@ import sympy as sp
 
 from .engine import PLAIN, BondForm, Theta, sigma
 
-I = sp.I
+I = sp.I  # noqa: E741 - the imaginary unit, as in engine.py
 B, Bb, dB, dBb, dLam = (PLAIN[x] for x in ("B", "Bb", "dB", "dBb", "dLam"))
 Lam, mu, zeta, sign = (PLAIN[x] for x in ("Lam", "mu", "zeta", "sign"))
 C, dC = sp.Symbol("C"), sp.Symbol("dC")
@@ -68,3 +68,12 @@ FIELDS = {"C": (C, dC, B**2 * Bb), "M": (M, dM, mu * B)}
 
 #: G2 contains F_chi_l chi_l = sum_m w_m Delta_m{A} (weights ``mix_weights(chi_l)``, m <= 2 alpha).
 MIX = True
+
+
+# --- the lattice itself: Eq. "Eq mec normalizada" -----------------------------------------------
+#: u'' + u + eps [F_site + sum_k chi_l^(k) sum_(+-) F_lin(d)] + eps^2 sum_k chi_nl^(k) sum_(+-) F_nl(d)
+#: = -K_n cos(Theta t), with d = u_n - u_{n+-k} the spring elongations (``equations/coupling.py``).
+u, v, du = sp.Symbol("u", real=True), sp.Symbol("v", real=True), sp.Symbol("du", real=True)
+LATTICE_SITE = 2 * zeta * v + sign * u**3 + mu * u
+LATTICE_LIN = du
+LATTICE_NL = du**3

@@ -34,7 +34,6 @@ what makes the batched integrator's results independent of batch size, order and
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -44,7 +43,8 @@ from ..defaults import DEFAULT_TERMS, TERMS
 from ..params import Chain, ParameterError, close_match
 from . import compiled
 from .coupling import mix_weights
-from .lanes import BOUNDARY_CODES, neighbour
+from .lanes import BOUNDARY_CODES
+from .lattice_terms import lattice_rhs
 
 #: Model codes of the compiled code (order 2 has one code per set of terms).
 MODEL_LATTICE, MODEL_ORDER1, MODEL_ORDER2_PAPER, MODEL_ORDER2_DERIVED = 0, 1, 2, 3
@@ -60,64 +60,6 @@ N_PAR = {MODEL_LATTICE: 3, MODEL_ORDER1: compiled.N_ROWS["order1"],
 N_SCRATCH = 5
 _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_order2_printed,
          MODEL_ORDER2_DERIVED: compiled.pack_order2_derived}
-
-
-@njit(cache=True, fastmath=False, nogil=True)
-def lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out):
-    """Eq. "Eq mec normalizada" for a lane group (see the module docstring for shapes).
-
-    u'' = -u - eps [2 zeta_eps u' +- u^3 + mu(n) u + sum_k chi_l^(k) Delta_k{u}]
-          - eps^2 sum_k chi_nl^(k) [(u_n - u_{n+k})^3 + (u_n - u_{n-k})^3] - K_n cos(Theta t)
-
-    Parameters
-    ----------
-    t : ndarray, shape (W,)
-    y : ndarray, shape (2N, W)
-    P : ndarray, shape (3, N, W)   rows zeta_eps, mu, K
-    chi_l, chi_nl : ndarray, shape (alpha,)
-    sign, eps, Theta : float
-    bc : int  (0 fixed, 1 free, 2 periodic)
-    work : ndarray, shape (>= 2, W)  scratch
-    out : ndarray, shape (2N, W)  written
-    """
-    n2, W = y.shape
-    N = n2 // 2
-    alpha = chi_l.size
-    cth = work[0]
-    coup = work[1]
-    for b in range(W):
-        cth[b] = math.cos(Theta * t[b])
-    for n in range(N):
-        for b in range(W):
-            coup[b] = 0.0
-        for k in range(1, alpha + 1):
-            cl = chi_l[k - 1]
-            cnl = chi_nl[k - 1]
-            if cl == 0.0 and cnl == 0.0:
-                continue
-            jp, wsp, wnp = neighbour(n, k, N, bc, 1)
-            jm, wsm, wnm = neighbour(n, k, N, bc, -1)
-            if cnl == 0.0:
-                for b in range(W):
-                    u = y[n, b]
-                    dp = wsp * u - wnp * y[jp, b]
-                    dm = wsm * u - wnm * y[jm, b]
-                    coup[b] += cl * (dp + dm)
-            else:
-                ecnl = eps * cnl
-                for b in range(W):
-                    u = y[n, b]
-                    dp = wsp * u - wnp * y[jp, b]
-                    dm = wsm * u - wnm * y[jm, b]
-                    coup[b] += cl * (dp + dm)
-                    coup[b] += ecnl * (dp * dp * dp + dm * dm * dm)
-        for b in range(W):
-            u = y[n, b]
-            v = y[N + n, b]
-            lin = 2.0 * P[0, n, b] * v + sign * (u * u * u) + P[1, n, b] * u
-            lin = lin + coup[b]
-            out[n, b] = v
-            out[N + n, b] = -u - eps * lin - P[2, n, b] * cth[b]
 
 
 @njit(cache=True, fastmath=False, nogil=True)

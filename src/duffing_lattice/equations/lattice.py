@@ -1,5 +1,8 @@
 """The full lattice: Eq. "Eq mec normalizada" (dimensionless) and Eq. "Equação mecânica dim".
 
+The forces are generated (``equations/lattice_terms.py``) from the one form in ``derive/paper.py``,
+as is the compiled kernel of ``equations/kernels.py``.
+
 State layout: ``y = [u_0 .. u_{N-1}, u'_0 .. u'_{N-1}]``, shape (2N,) or (2N, B) for a batch.
 """
 
@@ -11,29 +14,15 @@ from typing import Callable
 import numpy as np
 
 from ..params import Chain, ParameterError, PhysicalParameters
-from .coupling import bond_differences, neighbour_difference
+from .coupling import bond_differences
+from .lattice_terms import coupling_force, site_force
 from .state import explicit_state
-
-
-def coupling_force(u: np.ndarray, chi_l, chi_nl, boundary: str, eps_nl: float) -> np.ndarray:
-    """sum_k chi_l^(k) Delta_k{u} + eps_nl sum_k chi_nl^(k) [(u_n-u_{n+k})^3 + (u_n-u_{n-k})^3]."""
-    out = np.zeros_like(u)
-    for k, (cl, cnl) in enumerate(zip(chi_l, chi_nl), start=1):
-        if cl == 0.0 and cnl == 0.0:
-            continue
-        dp = neighbour_difference(u, k, boundary, +1)
-        dm = neighbour_difference(u, k, boundary, -1)
-        if cl != 0.0:
-            out += cl * (dp + dm)
-        if cnl != 0.0:
-            out += eps_nl * cnl * (dp**3 + dm**3)
-    return out
 
 
 def coupling_energy(u: np.ndarray, chi_l, chi_nl, boundary: str, eps_nl: float) -> np.ndarray:
     """Potential whose gradient is :func:`coupling_force` (springs counted once)."""
     E = np.zeros(u.shape[1:])
-    for k, (cl, cnl) in enumerate(zip(chi_l, chi_nl), start=1):
+    for k, (cl, cnl) in enumerate(zip(chi_l, chi_nl, strict=False), start=1):
         b = bond_differences(u, k, boundary)
         E = E + 0.5 * cl * np.sum(b**2, axis=0) + 0.25 * eps_nl * cnl * np.sum(b**4, axis=0)
     return E
@@ -82,7 +71,7 @@ class Lattice:
         u, v = y[:N], y[N:]
         nd = y.ndim
         mu = c.mu if self.mu_of_t is None else np.asarray(self.mu_of_t(t), dtype=float)
-        lin = 2.0 * _col(c.zeta_eps, nd) * v + c.sign * u**3 + _col(mu, nd) * u
+        lin = site_force(u, v, _col(c.zeta_eps, nd), _col(mu, nd), c.sign)
         lin = lin + coupling_force(u, c.chi_l, c.chi_nl, c.boundary, c.eps)
         acc = -u - c.eps * lin - _col(c.K, nd) * np.cos(c.Theta * t)
         return np.concatenate([v, acc], axis=0)
