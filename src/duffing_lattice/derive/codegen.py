@@ -33,6 +33,8 @@ from pathlib import Path
 import sympy as sp
 
 from . import engine as en
+from sympy.printing.pycode import PythonCodePrinter
+
 from .engine import PLAIN, BondForm, Theta, sigma
 
 I = sp.I  # noqa: E741 - the imaginary unit, as in engine.py
@@ -462,7 +464,43 @@ def _coefficient(c: sp.Expr, rows: _Rows, row_var: str) -> sp.Expr:
     return out
 
 
-def _accumulate(expr: sp.Expr, ts: TermSet, rows: _Rows, tr: str, ti: str, scale: str, indent: str) -> list[str]:
+_BOND_VARS = ("dbr", "dbi", "d2", "dl", "dPr", "dPi", "dCr", "dCi", "dMr", "dMi")
+
+
+def _sided(e: sp.Expr, suffix: str) -> sp.Expr:
+    rep = {sp.Symbol(n, real=True): sp.Symbol(n + suffix, real=True) for n in _BOND_VARS}
+    return e.xreplace(rep)
+
+
+def _side_sum(v: sp.Expr) -> sp.Expr:
+    """v(bond +) + v(bond -), each on-site factor written once: sum_t site_t (bond_t(+) + bond_t(-))."""
+    bond_syms = {sp.Symbol(n + sfx, real=True) for n in _BOND_VARS for sfx in "pm"}
+    groups: dict = defaultdict(lambda: sp.Integer(0))
+    for t in sp.Add.make_args(sp.expand(_sided(v, "p") + _sided(v, "m"))):
+        site_part, bond_part = sp.Integer(1), sp.Integer(1)
+        for f in sp.Mul.make_args(t):
+            if f.free_symbols & bond_syms:
+                bond_part *= f
+            else:
+                site_part *= f
+        groups[site_part] += bond_part
+    by_bond: dict = defaultdict(lambda: sp.Integer(0))
+    for site_part, bond_sum in groups.items():
+        by_bond[bond_sum] += site_part
+    out = []
+    for bond_sum, site_sum in by_bond.items():
+        if site_sum == 1:
+            out.append(sp.UnevaluatedExpr(bond_sum) if bond_sum.is_Add else bond_sum)
+        elif bond_sum.is_Add:
+            out.append(sp.Mul(site_sum, sp.UnevaluatedExpr(bond_sum), evaluate=False))
+        else:
+            out.append(site_sum * bond_sum)
+    return sp.Add(*out)
+
+
+def _accumulate(expr: sp.Expr, ts: TermSet, rows: _Rows, tr: str, ti: str, scale: str, indent: str,
+                sides: bool = False) -> list[str]:
+    """Lines ``tr += scale (Re part)``, ``ti += ...`` of a part; with ``sides``, summed over both bonds."""
     re_acc, im_acc = sp.Integer(0), sp.Integer(0)
     for m, c in collect(expr, ts.state()):
         val = sp.expand(_coefficient(c, rows, "P") * _value(m, ts))
@@ -472,38 +510,63 @@ def _accumulate(expr: sp.Expr, ts: TermSet, rows: _Rows, tr: str, ti: str, scale
     lines = []
     for tgt, v in ((tr, re_acc), (ti, im_acc)):
         v = sp.expand(v)
-        if v != 0:
-            code = _kpy(v)
-            lines.append(f"{indent}{tgt} += {scale}({code})" if scale else f"{indent}{tgt} += {code}")
+        if v == 0:
+            continue
+        code = _kpy(_side_sum(v)) if sides else _kpy(v)
+        lines.append(f"{indent}{tgt} += {scale}({code})" if scale else f"{indent}{tgt} += {code}")
     return lines
 
 
+class _KernelPrinter(PythonCodePrinter):
+    """Python code for numba: small integer powers as products, rationals as floats."""
+
+    def _print_ImaginaryUnit(self, e: sp.Expr) -> str:
+        return "1j"
+
+    def _print_Rational(self, e: sp.Rational) -> str:
+        return repr(float(e)) if e.q != 1 else f"{e.p}.0"
+
+    def _print_Integer(self, e: sp.Integer) -> str:
+        return f"{e.p}.0"
+
+    def _print_Pow(self, e: sp.Expr, rational: bool = False) -> str:
+        base, ex = e.as_base_exp()
+        if ex.is_Integer and 1 < ex <= 4:
+            b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+            return "(" + " * ".join([b] * int(ex)) + ")"
+        return str(super()._print_Pow(e, rational=rational))
+
+
 def _kpy(e: sp.Expr) -> str:
-    return en._py(e).replace("1.0*", "")
+    return str(_KernelPrinter({"standard": "python3"}).doprint(e))
 
 
 def _needs(lines: list[str]) -> set[str]:
-    words = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", "\n".join(lines)))
-    return words & {"br", "bi", "a2", "dbr", "dbi", "d2", "dl", "dPr", "dPi", "dCr", "dCi", "dMr", "dMi"}
+    return set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", "\n".join(lines)))
 
 
 def _reads(needs: set[str], ts: TermSet, indent: str, bond: bool) -> list[str]:
+    """Read (and difference) what the lines use; with ``bond``, for both sides (suffix p, m)."""
     out = []
-    if needs & {"br", "bi", "a2", "dbr", "dbi", "d2"}:
+    sided = {n + sfx for n in _BOND_VARS for sfx in "pm"}
+    if needs & ({"br", "bi", "a2"} | sided):
         out += [f"{indent}br = y[n, b]", f"{indent}bi = y[N + n, b]"]
     if "a2" in needs:
         out.append(f"{indent}a2 = br * br + bi * bi")
-    if bond:
-        if needs & {"dbr", "dbi", "d2"}:
-            out += [f"{indent}dbr = ws * br - wn * y[j, b]", f"{indent}dbi = ws * bi - wn * y[N + j, b]"]
-        if "d2" in needs:
-            out.append(f"{indent}d2 = dbr * dbr + dbi * dbi")
-        if "dl" in needs:
-            out.append(f"{indent}dl = ws * P[0, n, b] - wn * P[0, j, b]")
+    if not bond:
+        return out
+    for sfx, jj, ws, wn in (("p", "jp", "wsp", "wnp"), ("m", "jm", "wsm", "wnm")):
+        if needs & {f"dbr{sfx}", f"dbi{sfx}", f"d2{sfx}"}:
+            out += [f"{indent}dbr{sfx} = {ws} * br - {wn} * y[{jj}, b]",
+                    f"{indent}dbi{sfx} = {ws} * bi - {wn} * y[N + {jj}, b]"]
+        if f"d2{sfx}" in needs:
+            out.append(f"{indent}d2{sfx} = dbr{sfx} * dbr{sfx} + dbi{sfx} * dbi{sfx}")
+        if f"dl{sfx}" in needs:
+            out.append(f"{indent}dl{sfx} = {ws} * P[0, n, b] - {wn} * P[0, {jj}, b]")
         for i, f in enumerate(ts.fields):
-            if f"d{f.name}r" in needs or f"d{f.name}i" in needs:
-                out += [f"{indent}d{f.name}r = ws * S[{2 * i}, n, b] - wn * S[{2 * i}, j, b]",
-                        f"{indent}d{f.name}i = ws * S[{2 * i + 1}, n, b] - wn * S[{2 * i + 1}, j, b]"]
+            if f"d{f.name}r{sfx}" in needs or f"d{f.name}i{sfx}" in needs:
+                out += [f"{indent}d{f.name}r{sfx} = {ws} * S[{2 * i}, n, b] - {wn} * S[{2 * i}, {jj}, b]",
+                        f"{indent}d{f.name}i{sfx} = {ws} * S[{2 * i + 1}, n, b] - {wn} * S[{2 * i + 1}, {jj}, b]"]
     return out
 
 
@@ -512,26 +575,30 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
     ts.check()
     rows = _Rows()
     two = order == 2 and ts.G2 is not None
+    g2 = _require_g2(ts) if two else None
     fields = ts.fields if two else ()
     i8, i12, i16 = " " * 8, " " * 12, " " * 16
+    i20 = i16 + "    "
+    nb = [f"{i12}jp, wsp, wnp = neighbour(n, m, N, bc, 1)", f"{i12}jm, wsm, wnm = neighbour(n, m, N, bc, -1)"]
     body: list[str] = []
     # pass 1: the fields at every site
     if fields:
-        body.append("    for n in range(N):")
+        body += ["    for n in range(N):", f"{i8}for b in range(W):"]
+        acc: list[str] = []
+        init: list[str] = []
         for i, f in enumerate(fields):
-            acc = _accumulate(f.local, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "", i12)
-            init = [f"{i12}S[{2 * i}, n, b] = 0.0", f"{i12}S[{2 * i + 1}, n, b] = 0.0"]
-            body += [f"{i8}for b in range(W):"] + _reads(_needs(acc), ts, i12, False) + init + acc
+            init += [f"{i12}S[{2 * i}, n, b] = 0.0", f"{i12}S[{2 * i + 1}, n, b] = 0.0"]
+            acc += _accumulate(f.local, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "", i12)
+        body += _reads(_needs(acc), ts, i12, False) + init + acc
         lin_f = [(i, f) for i, f in enumerate(fields) if f.lin != 0]
         if lin_f:
             body += [f"{i8}for m in range(1, alpha + 1):", f"{i12}cl = chi_l[m - 1]", f"{i12}if cl == 0.0:",
-                     f"{i16}continue", f"{i12}for side in (1, -1):",
-                     f"{i16}j, ws, wn = neighbour(n, m, N, bc, side)", f"{i16}for b in range(W):"]
+                     f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
             acc = []
             for i, f in lin_f:
-                acc += _accumulate(f.lin, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "cl * ",
-                                   i16 + "    ")
-            body += _reads(_needs(acc), ts, i16 + "    ", True) + acc
+                acc += _accumulate(f.lin, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "cl * ", i16,
+                                   sides=True)
+            body += _reads(_needs(acc), ts, i16, True) + acc
     # pass 2: G1 (and G2) at every site
     body += ["    g1r = work[0]", "    g1i = work[1]"]
     if two:
@@ -539,38 +606,37 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
     body.append("    for n in range(N):")
     loc = [f"{i12}g1r[b] = 0.0", f"{i12}g1i[b] = 0.0"]
     acc = _accumulate(ts.G1.local, ts, rows, "g1r[b]", "g1i[b]", "", i12)
-    if two:
-        _require_g2(ts)
+    if g2 is not None:
         loc += [f"{i12}g2r[b] = 0.0", f"{i12}g2i[b] = 0.0"]
-        acc += _accumulate(ts.G2.local, ts, rows, "g2r[b]", "g2i[b]", "", i12)
+        acc += _accumulate(g2.local, ts, rows, "g2r[b]", "g2i[b]", "", i12)
     body += [f"{i8}for b in range(W):"] + _reads(_needs(acc), ts, i12, False) + loc + acc
     mix = two and ts.mix
-    body.append(f"{i8}for m in range(1, {'mmax' if mix else 'alpha'} + 1):")
-    body.append(f"{i12}cl = chi_l[m - 1] if m <= alpha else 0.0" if mix else f"{i12}cl = chi_l[m - 1]")
+    if mix:
+        # F_chi_l chi_l reaches 2 alpha: the bonds beyond alpha carry it alone
+        body += [f"{i8}for m in range(alpha + 1, 2 * alpha + 1):", f"{i12}wm = wmix[m]", f"{i12}if wm == 0.0:",
+                 f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
+        acc = [f"{i16}g2r[b] += wm * (dbrp + dbrm)", f"{i16}g2i[b] += wm * (dbip + dbim)"]
+        body += _reads(_needs(acc), ts, i16, True) + acc
+    body += [f"{i8}for m in range(1, alpha + 1):", f"{i12}cl = chi_l[m - 1]"]
     if two:
-        body.append(f"{i12}cnl = chi_nl[m - 1] if m <= alpha else 0.0" if mix else f"{i12}cnl = chi_nl[m - 1]")
+        body.append(f"{i12}cnl = chi_nl[m - 1]")
     if mix:
         body.append(f"{i12}wm = wmix[m]")
     conds = ["cl == 0.0"] + (["cnl == 0.0"] if two else []) + (["wm == 0.0"] if mix else [])
-    body += [f"{i12}if {' and '.join(conds)}:", f"{i16}continue", f"{i12}for side in (1, -1):",
-             f"{i16}j, ws, wn = neighbour(n, m, N, bc, side)"]
-    i20 = i16 + "    "
-    i24 = i20 + "    "
-    acc = _accumulate(ts.G1.lin, ts, rows, "g1r[b]", "g1i[b]", "cl * ", i24)
-    if two:
-        _require_g2(ts)
-        acc += _accumulate(ts.G2.lin, ts, rows, "g2r[b]", "g2i[b]", "cl * ", i24)
+    body += [f"{i12}if {' and '.join(conds)}:", f"{i16}continue"] + nb
+    acc = _accumulate(ts.G1.lin, ts, rows, "g1r[b]", "g1i[b]", "cl * ", i20, sides=True)
+    if g2 is not None:
+        acc += _accumulate(g2.lin, ts, rows, "g2r[b]", "g2i[b]", "cl * ", i20, sides=True)
     if mix:
-        body += [f"{i16}if cl != 0.0 or wm != 0.0:", f"{i20}for b in range(W):"]
-        acc += [f"{i24}g2r[b] += wm * dbr", f"{i24}g2i[b] += wm * dbi"]
-        body += _reads(_needs(acc) | {"dbr"}, ts, i24, True) + acc
-    else:
-        body += [f"{i16}if cl != 0.0:", f"{i20}for b in range(W):"] + _reads(_needs(acc), ts, i24, True) + acc
-    if two:
-        _require_g2(ts)
-        acc = _accumulate(ts.G2.nl, ts, rows, "g2r[b]", "g2i[b]", "cnl * ", i24)
+        acc += [f"{i20}g2r[b] += wm * (dbrp + dbrm)", f"{i20}g2i[b] += wm * (dbip + dbim)"]
+    body += [f"{i12}if cl != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
+    if mix:
+        acc = [f"{i20}g2r[b] += wm * (dbrp + dbrm)", f"{i20}g2i[b] += wm * (dbip + dbim)"]
+        body += [f"{i12}elif wm != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
+    if g2 is not None:
+        acc = _accumulate(g2.nl, ts, rows, "g2r[b]", "g2i[b]", "cnl * ", i20, sides=True)
         if acc:
-            body += [f"{i16}if cnl != 0.0:", f"{i20}for b in range(W):"] + _reads(_needs(acc), ts, i24, True) + acc
+            body += [f"{i12}if cnl != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
     body.append(f"{i8}for b in range(W):")
     if two:
         body += [f"{i12}out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])",
@@ -589,11 +655,7 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
     ]
     if two:
         head.append("    eps2 = eps * eps")
-    if mix:
-        head.append("    mmax = 2 * alpha")
-    src = "\n".join(head + body) + "\n"
-    # unused names of the shared signature are fine for numba; keep ruff quiet about none of them
-    return src, rows
+    return "\n".join(head + body) + "\n", rows
 
 
 def _pack_source(kname: str, rows: _Rows) -> str:

@@ -35,22 +35,24 @@ def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, 
             a2 = br * br + bi * bi
             g1r[b] = 0.0
             g1i[b] = 0.0
-            g1r[b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3*a2*br*sign
-            g1i[b] += P[2, n, b]*bi + P[3, n, b]*br + 3*a2*bi*sign
+            g1r[b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1i[b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
                 continue
-            for side in (1, -1):
-                j, ws, wn = neighbour(n, m, N, bc, side)
-                if cl != 0.0:
-                    for b in range(W):
-                        br = y[n, b]
-                        bi = y[N + n, b]
-                        dbr = ws * br - wn * y[j, b]
-                        dbi = ws * bi - wn * y[N + j, b]
-                        g1r[b] += cl * (dbr)
-                        g1i[b] += cl * (dbi)
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
         for b in range(W):
             out[n, b] = -0.5 * (eps * g1i[b])
             out[N + n, b] = 0.5 * (eps * g1r[b])
@@ -75,7 +77,6 @@ def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
     N = n2 // 2
     alpha = chi_l.size
     eps2 = eps * eps
-    mmax = 2 * alpha
     for n in range(N):
         for b in range(W):
             br = y[n, b]
@@ -83,13 +84,10 @@ def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             a2 = br * br + bi * bi
             S[0, n, b] = 0.0
             S[1, n, b] = 0.0
-            S[0, n, b] += a2*br
-            S[1, n, b] += a2*bi
-        for b in range(W):
-            br = y[n, b]
-            bi = y[N + n, b]
             S[2, n, b] = 0.0
             S[3, n, b] = 0.0
+            S[0, n, b] += a2*br
+            S[1, n, b] += a2*bi
             S[2, n, b] += P[1, n, b]*br
             S[3, n, b] += P[1, n, b]*bi
     g1r = work[0]
@@ -105,44 +103,78 @@ def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             g1i[b] = 0.0
             g2r[b] = 0.0
             g2i[b] = 0.0
-            g1r[b] += P[2, n, b] + P[3, n, b]*br - P[4, n, b]*bi + 3*a2*br*sign
-            g1i[b] += P[3, n, b]*bi + P[4, n, b]*br + 3*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*bi**2 + P[8, n, b]*br**2 + P[9, n, b]*a2 - (15/8)*a2**2*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2*P[8, n, b]*bi*br - (15/8)*a2**2*bi
-        for m in range(1, mmax + 1):
-            cl = chi_l[m - 1] if m <= alpha else 0.0
-            cnl = chi_nl[m - 1] if m <= alpha else 0.0
+            g1r[b] += P[2, n, b] + P[3, n, b]*br - P[4, n, b]*bi + 3.0*a2*br*sign
+            g1i[b] += P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*bi*sign
+            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
+            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
+        for m in range(alpha + 1, 2 * alpha + 1):
+            wm = wmix[m]
+            if wm == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(W):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                g2r[b] += wm * (dbrp + dbrm)
+                g2i[b] += wm * (dbip + dbim)
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            cnl = chi_nl[m - 1]
             wm = wmix[m]
             if cl == 0.0 and cnl == 0.0 and wm == 0.0:
                 continue
-            for side in (1, -1):
-                j, ws, wn = neighbour(n, m, N, bc, side)
-                if cl != 0.0 or wm != 0.0:
-                    for b in range(W):
-                        br = y[n, b]
-                        bi = y[N + n, b]
-                        a2 = br * br + bi * bi
-                        dbr = ws * br - wn * y[j, b]
-                        dbi = ws * bi - wn * y[N + j, b]
-                        dCr = ws * S[0, n, b] - wn * S[0, j, b]
-                        dCi = ws * S[1, n, b] - wn * S[1, j, b]
-                        dMr = ws * S[2, n, b] - wn * S[2, j, b]
-                        dMi = ws * S[3, n, b] - wn * S[3, j, b]
-                        g1r[b] += cl * (dbr)
-                        g1i[b] += cl * (dbi)
-                        g2r[b] += cl * (P[12, n, b]*dbr - (3/2)*a2*dbr*sign - (3/4)*bi**2*dbr*sign + ((3/2))*bi*br*dbi*sign + ((3/4))*br**2*dbr*sign - (3/4)*dCr*sign - (1/4)*dMr)
-                        g2i[b] += cl * (P[12, n, b]*dbi - (3/2)*a2*dbi*sign + ((3/4))*bi**2*dbi*sign + ((3/2))*bi*br*dbr*sign - (3/4)*br**2*dbi*sign - (3/4)*dCi*sign - (1/4)*dMi)
-                        g2r[b] += wm * dbr
-                        g2i[b] += wm * dbi
-                if cnl != 0.0:
-                    for b in range(W):
-                        br = y[n, b]
-                        bi = y[N + n, b]
-                        dbr = ws * br - wn * y[j, b]
-                        dbi = ws * bi - wn * y[N + j, b]
-                        d2 = dbr * dbr + dbi * dbi
-                        g2r[b] += cnl * (3*d2*dbr)
-                        g2i[b] += cnl * (3*d2*dbi)
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    a2 = br * br + bi * bi
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dCrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
+                    dCip = wsp * S[1, n, b] - wnp * S[1, jp, b]
+                    dMrp = wsp * S[2, n, b] - wnp * S[2, jp, b]
+                    dMip = wsp * S[3, n, b] - wnp * S[3, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    dCrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
+                    dCim = wsm * S[1, n, b] - wnm * S[1, jm, b]
+                    dMrm = wsm * S[2, n, b] - wnm * S[2, jm, b]
+                    dMim = wsm * S[3, n, b] - wnm * S[3, jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
+                    g2r[b] += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
+                    g2i[b] += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
+                    g2r[b] += wm * (dbrp + dbrm)
+                    g2i[b] += wm * (dbip + dbim)
+            elif wm != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    g2r[b] += wm * (dbrp + dbrm)
+                    g2i[b] += wm * (dbip + dbim)
+            if cnl != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    d2p = dbrp * dbrp + dbip * dbip
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    d2m = dbrm * dbrm + dbim * dbim
+                    g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
         for b in range(W):
             out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])
             out[N + n, b] = 0.5 * (eps * g1r[b] + eps2 * g2r[b])
@@ -183,21 +215,23 @@ def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             a2 = br * br + bi * bi
             S[0, n, b] = 0.0
             S[1, n, b] = 0.0
-            S[0, n, b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3*a2*br*sign
-            S[1, n, b] += P[2, n, b]*bi + P[3, n, b]*br + 3*a2*bi*sign
+            S[0, n, b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            S[1, n, b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
                 continue
-            for side in (1, -1):
-                j, ws, wn = neighbour(n, m, N, bc, side)
-                for b in range(W):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    dbr = ws * br - wn * y[j, b]
-                    dbi = ws * bi - wn * y[N + j, b]
-                    S[0, n, b] += cl * (dbr)
-                    S[1, n, b] += cl * (dbi)
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(W):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[0, n, b] += cl * (dbrm + dbrp)
+                S[1, n, b] += cl * (dbim + dbip)
     g1r = work[0]
     g1i = work[1]
     g2r = work[2]
@@ -211,41 +245,50 @@ def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             g1i[b] = 0.0
             g2r[b] = 0.0
             g2i[b] = 0.0
-            g1r[b] += P[1, n, b] - P[3, n, b]*bi + P[4, n, b]*br + 3*a2*br*sign
-            g1i[b] += P[3, n, b]*br + P[4, n, b]*bi + 3*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*bi**2 + P[8, n, b]*br**2 + P[9, n, b]*a2 - (15/8)*a2**2*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2*P[8, n, b]*bi*br - (15/8)*a2**2*bi
+            g1r[b] += P[1, n, b] - P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*br*sign
+            g1i[b] += P[3, n, b]*br + P[4, n, b]*bi + 3.0*a2*bi*sign
+            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
+            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             cnl = chi_nl[m - 1]
             if cl == 0.0 and cnl == 0.0:
                 continue
-            for side in (1, -1):
-                j, ws, wn = neighbour(n, m, N, bc, side)
-                if cl != 0.0:
-                    for b in range(W):
-                        br = y[n, b]
-                        bi = y[N + n, b]
-                        a2 = br * br + bi * bi
-                        dbr = ws * br - wn * y[j, b]
-                        dbi = ws * bi - wn * y[N + j, b]
-                        dl = ws * P[0, n, b] - wn * P[0, j, b]
-                        dPr = ws * S[0, n, b] - wn * S[0, j, b]
-                        dPi = ws * S[1, n, b] - wn * S[1, j, b]
-                        g1r[b] += cl * (dbr)
-                        g1i[b] += cl * (dbi)
-                        g2r[b] += cl * (P[12, n, b]*dbr - P[13, n, b]*dbi + P[14, n, b]*dl + P[15, n, b]*br*dl - (3/2)*a2*dbr*sign - (3/4)*bi**2*dbr*sign + ((3/2))*bi*br*dbi*sign + ((3/4))*br**2*dbr*sign - (1/4)*dPr)
-                        g2i[b] += cl * (P[12, n, b]*dbi + P[13, n, b]*dbr + P[15, n, b]*bi*dl - (3/2)*a2*dbi*sign + ((3/4))*bi**2*dbi*sign + ((3/2))*bi*br*dbr*sign - (3/4)*br**2*dbi*sign - (1/4)*dPi)
-                if cnl != 0.0:
-                    for b in range(W):
-                        br = y[n, b]
-                        bi = y[N + n, b]
-                        dbr = ws * br - wn * y[j, b]
-                        dbi = ws * bi - wn * y[N + j, b]
-                        d2 = dbr * dbr + dbi * dbi
-                        dl = ws * P[0, n, b] - wn * P[0, j, b]
-                        g2r[b] += cnl * (3*d2*dbr + 6*dbr*dl**2 + dl**3)
-                        g2i[b] += cnl * (3*d2*dbi + 6*dbi*dl**2)
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    a2 = br * br + bi * bi
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
+                    dPrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
+                    dPip = wsp * S[1, n, b] - wnp * S[1, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                    dPrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
+                    dPim = wsm * S[1, n, b] - wnm * S[1, jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
+                    g2r[b] += cl * ((-P[13, n, b] + (1.5)*bi*br*sign)*(dbim + dbip) + (P[14, n, b] + P[15, n, b]*br)*(dlm + dlp) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
+                    g2i[b] += cl * ((P[15, n, b]*bi)*(dlm + dlp) + (P[13, n, b] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+            if cnl != 0.0:
+                for b in range(W):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    d2p = dbrp * dbrp + dbip * dbip
+                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    d2m = dbrm * dbrm + dbim * dbim
+                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                    g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
         for b in range(W):
             out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])
             out[N + n, b] = 0.5 * (eps * g1r[b] + eps2 * g2r[b])

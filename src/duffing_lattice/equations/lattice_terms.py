@@ -24,7 +24,7 @@ from .lanes import neighbour
 
 def site_force(u: Any, v: Any, zeta: Any, mu: Any, sign: float) -> Any:
     """F_site = mu*u + sign*u**3 + 2*v*zeta."""
-    return mu*u + sign*u**3 + 2*v*zeta
+    return mu*u + sign*(u * u * u) + 2.0*v*zeta
 
 
 def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl: float) -> np.ndarray:
@@ -38,7 +38,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
         if cl != 0.0:
             out += cl * ((dp) + (dm))
         if cnl != 0.0:
-            out += eps_nl * cnl * ((dp**3) + (dm**3))
+            out += eps_nl * cnl * (((dp * dp * dp)) + ((dm * dm * dm)))
     return out
 
 
@@ -72,11 +72,11 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
                 if cl != 0.0:
                     coup[b] += cl * ((dp) + (dm))
                 if cnl != 0.0:
-                    coup[b] += ecnl * ((dp**3) + (dm**3))
+                    coup[b] += ecnl * (((dp * dp * dp)) + ((dm * dm * dm)))
         for b in range(W):
             u = y[n, b]
             v = y[N + n, b]
             zeta = P[0, n, b]
             mu = P[1, n, b]
             out[n, b] = v
-            out[N + n, b] = -u - eps * ((mu*u + sign*u**3 + 2*v*zeta) + coup[b]) - P[2, n, b] * cth[b]
+            out[N + n, b] = -u - eps * ((mu*u + sign*(u * u * u) + 2.0*v*zeta) + coup[b]) - P[2, n, b] * cth[b]
