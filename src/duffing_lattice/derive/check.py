@@ -24,7 +24,9 @@ from typing import NamedTuple
 import numpy as np
 import sympy as sp
 
+from ..equations.coupling import mix_weight_terms
 from . import engine as en
+from . import paper
 from .engine import I, Theta, chi_l, chi_nl, delta, s, sigma, site
 
 
@@ -52,13 +54,37 @@ def _abs2(o=0):
     return _B(o) * _Bb(o)
 
 
+def _to_site(e: sp.Expr, k: int = 0, side: int = 1) -> sp.Expr:
+    """A bond-form expression of :mod:`.paper` in site symbols (bond (k, side) for k > 0)."""
+    P = en.PLAIN
+    rep = {P["Lam"]: site("Lam"), P["mu"]: site("mu"), P["zeta"]: site("zeta"), P["sign"]: s,
+           P["B"]: _B(), P["Bb"]: _Bb()}
+    if k:
+        o = side * k
+        rep.update({P["dB"]: _B() - _B(o), P["dBb"]: _Bb() - _Bb(o), P["dLam"]: site("Lam") - site("Lam", o),
+                    paper.dC: _abs2() * _B() - _abs2(o) * _B(o),
+                    paper.dM: site("mu") * _B() - site("mu", o) * _B(o)})
+    return sp.expand(sp.sympify(e).xreplace(rep))
+
+
+def _bond_sum(e: sp.Expr, chi, alpha: int) -> sp.Expr:
+    return sp.Add(*[chi(k) * _to_site(e, k, sd) for k in range(1, alpha + 1) for sd in (1, -1)])
+
+
+def _monomial_coefficients(e: sp.Expr) -> dict:
+    P = en.PLAIN
+    poly = sp.Poly(sp.expand(e), P["B"], P["Bb"])
+    return {m: _to_site(c) for m, c in zip(poly.monoms(), poly.coeffs(), strict=True)}
+
+
 def printed_G1_terms(alpha: int) -> dict:
-    L, mu, z = site("Lam"), site("mu"), site("zeta")
+    """Eq. "Seculares_1" as printed (``derive/paper.py``), term by term, in site symbols."""
+    c = _monomial_coefficients(paper.G1.local)
     return {
-        "G1: +-Lambda^3": s * L**3,
-        "G1: +-3|A|^2 A": 3 * s * _abs2() * _B(),
-        "G1: (+-6 Lambda^2 + 2 i zeta + mu - 2 sigma) A": (6 * s * L**2 + 2 * I * z + mu - 2 * sigma) * _B(),
-        "G1: sum_k chi_l Delta_k{A}": sp.Add(*[chi_l(k) * delta(_B(), k) for k in range(1, alpha + 1)]),
+        "G1: +-Lambda^3": c[(0, 0)],
+        "G1: +-3|A|^2 A": c[(2, 1)] * _abs2() * _B(),
+        "G1: (+-6 Lambda^2 + 2 i zeta + mu - 2 sigma) A": c[(1, 0)] * _B(),
+        "G1: sum_k chi_l Delta_k{A}": _bond_sum(paper.G1.lin, chi_l, alpha),
     }
 
 
@@ -82,18 +108,9 @@ def printed_u1() -> dict:
 
 
 def _L_printed() -> dict:
-    L, mu, z = site("Lam"), site("mu"), site("zeta")
-    d = Theta**2 - 1
-    return {
-        "L1": 3 * L**3 * (Theta**2 - 3 * Theta + 18) / (4 * Theta * (Theta - 3)),
-        "L2": (-3 * L**5 * (Theta**2 - 7) / (2 * d)
-               + s * (I * L**3 * z * (Theta**2 + 12 * Theta - 1) / (2 * d) - L**3 * sigma / 2
-                      - L**3 * mu * (Theta**2 - 13) / (4 * d))),
-        "L3": -3 * L**3 * (Theta**2 - 19) / (2 * d),
-        "L4": s * 3 * L**2 * mu * (5 - Theta**2) / d - 9 * L**4 * (2 * Theta**2 - 11) / (2 * d) - z**2 - mu**2 / 4,
-        "L5": -9 * L**2 * (Theta**4 - 22 * Theta**2 + 69) / ((Theta**2 - 9) * (Theta**2 - 1)) + s * (-3 * I * z - 3 * mu / 2),
-        "quintic": sp.Rational(-15, 8),
-    }
+    """L1..L5 and the quintic coefficient as printed (``derive/paper.py``), in site symbols."""
+    c = _monomial_coefficients(paper.G2.local)
+    return {name: c[m] for name, m in L_MONOMIAL.items()}
 
 
 #: monomial (power of B_n, power of conj B_n) of each on-site coefficient in Eq. "Seculares_2"
@@ -101,20 +118,11 @@ L_MONOMIAL = {"L1": (2, 0), "L2": (0, 0), "L3": (1, 1), "L4": (1, 0), "L5": (2, 
 
 
 def printed_couplings(alpha: int) -> dict:
-    L, mu = site("Lam"), site("mu")
-    B, Bb = _B(), _Bb()
-    Fl, Fll, Fnl = [], [], []
-    for k in range(1, alpha + 1):
-        nl = (sp.Rational(3, 4) * B**2 * delta(Bb, k) - sp.Rational(3, 4) * delta(B * _abs2(), k)
-              - sp.Rational(3, 2) * _abs2() * delta(B, k) - 3 * L**2 * delta(B, k))
-        Fl.append(chi_l(k) * (s * nl - mu * delta(B, k) / 4 - delta(mu * B, k) / 4))
-        for j in range(1, alpha + 1):
-            Fll.append(chi_l(k) * chi_l(j) * (delta(B, abs(k - j)) / 4 + delta(B, k + j) / 4
-                                              - delta(B, j) / 2 - delta(B, k) / 2))
-        for sd in (1, -1):
-            D, Db = B - _B(sd * k), Bb - _Bb(sd * k)
-            Fnl.append(chi_nl(k) * 3 * D**2 * Db)
-    return {"F_chi_l": sp.Add(*Fl), "F_chi_l_chi_l": sp.Add(*Fll), "F_chi_nl": sp.Add(*Fnl)}
+    """F_chi_l, F_chi_l_chi_l and F_chi_nl as printed (``derive/paper.py``), in site symbols."""
+    w = mix_weight_terms([chi_l(k) for k in range(1, alpha + 1)])
+    return {"F_chi_l": _bond_sum(paper.G2.lin, chi_l, alpha),
+            "F_chi_l_chi_l": sp.expand(sp.Add(*[wm * delta(_B(), m) for m, wm in enumerate(w)])),
+            "F_chi_nl": _bond_sum(paper.G2.nl, chi_nl, alpha)}
 
 
 PRINTED_TEXT = {

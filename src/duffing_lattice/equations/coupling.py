@@ -15,7 +15,7 @@ periodic
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -65,23 +65,29 @@ def bond_differences(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
     return Xp[:-k] - Xp[k:]
 
 
-def mix_weights(chi_l: Sequence[float]) -> np.ndarray:
-    """Weights w_m, m = 0..2 alpha, with F_chi_l_chi_l = sum_m w_m Delta_m{A}.
+def mix_weight_terms(chi_l: Sequence[Any]) -> list[Any]:
+    """Weights w_m, m = 0..2 alpha, with F_chi_l_chi_l = sum_m w_m Delta_m{A}, for any number type
+    (floats here, SymPy symbols in ``derive/check.py``).
 
     From F = sum_k sum_j chi_l^(k) chi_l^(j) [Delta_{|k-j|}/4 + Delta_{k+j}/4 - Delta_j/2 - Delta_k/2]
     (Appendix table "auxiliares_sec_2"; Delta_0 = 0).
     """
     alpha = len(chi_l)
-    w = np.zeros(2 * alpha + 1)
+    w: list[Any] = [0 * 1.0 for _ in range(2 * alpha + 1)]
     for k in range(1, alpha + 1):
         for j in range(1, alpha + 1):
             c = chi_l[k - 1] * chi_l[j - 1]
-            if c == 0.0:
+            if c == 0:
                 continue
             if k != j:
-                w[abs(k - j)] += 0.25 * c
-            w[k + j] += 0.25 * c
-            w[j] -= 0.5 * c
-            w[k] -= 0.5 * c
-    w[0] = 0.0
+                w[abs(k - j)] += c / 4
+            w[k + j] += c / 4
+            w[j] -= c / 2
+            w[k] -= c / 2
+    w[0] = 0 * 1.0
     return w
+
+
+def mix_weights(chi_l: Sequence[float]) -> np.ndarray:
+    """:func:`mix_weight_terms` as a float array (the compiled kernels' ``wmix``)."""
+    return np.array(mix_weight_terms([float(c) for c in chi_l]), dtype=float)
