@@ -288,6 +288,8 @@ sequences (k = 1..alpha); Theta, sigma floats; sign +1 / -1; boundary "fixed"/"f
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .coupling import neighbour_difference
@@ -295,7 +297,7 @@ from .coupling import neighbour_difference
 ALPHA_DERIVED = {alpha}  # coupling order of the derivation this file was generated from
 
 
-def _site(X, A):
+def _site(X: Any, A: Any) -> Any:
     X = np.asarray(X, dtype=float)
     if X.ndim == 0:
         X = np.full(A.shape[0], float(X))
@@ -306,14 +308,16 @@ def _site(X, A):
 
 _TEMPLATE = '''
 
-def P_{kind}(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
+def P_{kind}(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, Theta: float, sigma: float, sign: float,
+        boundary: str) -> Any:
     """P = S1 / E of the {kind} resonance (rotating frame), i.e. G1 + 2 sigma A."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
     B, Bb = A, A.conj()
 ''' + en.P_LOOP + '''
 
-def G2_{kind}(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
+def G2_{kind}(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float,
+        sign: float, boundary: str) -> Any:
     """eps^2-order terms G2 of the {kind} resonance as derived."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from ..defaults import DEFAULT_TERMS, TERMS
-from ..params import Chain, ParameterError, close_match
+from ..errors import ParameterError
+from ..params import Chain, close_match
 from . import derived, printed
 from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
@@ -128,10 +129,11 @@ class AmplitudeEquation:
     def n_state(self) -> int:
         return 2 * self.chain.N
 
-    def _params(self, ndim: int):
+    def _params(self, ndim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         c = self.chain
-        cols = (lambda a: a) if ndim == 1 else (lambda a: a[:, None])
-        return cols(c.Lambda), cols(c.mu), cols(c.zeta_eps)
+        if ndim == 1:
+            return c.Lambda, c.mu, c.zeta_eps
+        return c.Lambda[:, None], c.mu[:, None], c.zeta_eps[:, None]
 
     def G(self, A: np.ndarray) -> np.ndarray:
         """eps G1 + eps^2 G2 (order 2) or eps G1 (order 1); A complex, shape (N,) or (N, B)."""
@@ -155,7 +157,7 @@ class AmplitudeEquation:
         """dy/dt for the real layout [Re A; Im A]; autonomous (t unused)."""
         return split_complex(self.dA_dt(join_complex(y)))
 
-    def initial_state(self, kind="rest") -> np.ndarray:
+    def initial_state(self, kind: Any = "rest") -> np.ndarray:
         """``"rest"`` (the lattice at rest, A = -Lambda), ``"zero"`` (A = 0) or explicit A.
 
         An explicit value may be complex of length N or real of length 2N ([Re A; Im A]).

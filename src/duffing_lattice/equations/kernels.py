@@ -40,7 +40,8 @@ import numpy as np
 from numba import njit
 
 from ..defaults import DEFAULT_TERMS, TERMS
-from ..params import Chain, ParameterError, close_match
+from ..errors import ParameterError
+from ..params import Chain, close_match
 from . import compiled
 from .coupling import mix_weights
 from .lanes import BOUNDARY_CODES
@@ -150,7 +151,7 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
     return P
 
 
-def shared_arguments(chain: Chain):
+def shared_arguments(chain: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float, int]:
     """``(chi_l, chi_nl, wmix, sign, eps, Theta, bc)`` of a batch, typed for the kernels."""
     chi_l = np.asarray(chain.chi_l, dtype=np.float64)
     chi_nl = np.asarray(chain.chi_nl, dtype=np.float64)

@@ -9,17 +9,18 @@ State layout: ``y = [u_0 .. u_{N-1}, u'_0 .. u'_{N-1}]``, shape (2N,) or (2N, B)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
-from ..params import Chain, ParameterError, PhysicalParameters
+from ..errors import ParameterError
+from ..params import Chain, PhysicalParameters
 from .coupling import bond_differences
 from .lattice_terms import coupling_force, site_force
 from .state import explicit_state
 
 
-def coupling_energy(u: np.ndarray, chi_l, chi_nl, boundary: str, eps_nl: float) -> np.ndarray:
+def coupling_energy(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl: float) -> np.ndarray:
     """Potential whose gradient is :func:`coupling_force` (springs counted once)."""
     E = np.zeros(u.shape[1:])
     for k, (cl, cnl) in enumerate(zip(chi_l, chi_nl, strict=False), start=1):
@@ -55,7 +56,7 @@ class Lattice:
     def n_state(self) -> int:
         return 2 * self.chain.N
 
-    def initial_state(self, kind="rest") -> np.ndarray:
+    def initial_state(self, kind: Any = "rest") -> np.ndarray:
         """From rest (u = u' = 0), or an explicit state of length 2N."""
         N = self.chain.N
         if isinstance(kind, str):
@@ -106,7 +107,7 @@ class DimensionalLattice:
     def n_state(self) -> int:
         return 2 * self.params.N
 
-    def initial_state(self, kind="rest") -> np.ndarray:
+    def initial_state(self, kind: Any = "rest") -> np.ndarray:
         if isinstance(kind, str):
             return np.zeros(2 * self.params.N)
         return explicit_state(kind, 2 * self.params.N, "y0")

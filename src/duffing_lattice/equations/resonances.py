@@ -38,9 +38,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Any
+
 import numpy as np
 
-from ..params import Chain, ParameterError, close_match
+from ..errors import ParameterError
+from ..params import Chain, close_match
 from . import resonances_generated as generated
 from .coupling import delta
 from .state import amplitude_state, join_complex, split_complex
@@ -59,7 +62,7 @@ def theta_for(kind: str, eps: float, sigma: float) -> float:
     return RATIO[kind] * (1.0 + eps * sigma)
 
 
-def G1_primary(A, k, mu, zeta, chi_l, sigma, sign, boundary):
+def G1_primary(A: Any, k: Any, mu: Any, zeta: Any, chi_l: Any, sigma: float, sign: float, boundary: str) -> Any:
     """G1 of the primary resonance (see the module docstring); per-site k, mu, zeta."""
     A = np.asarray(A, dtype=complex)
     absA2 = (A * A.conj()).real
@@ -70,7 +73,8 @@ def G1_primary(A, k, mu, zeta, chi_l, sigma, sign, boundary):
     return g
 
 
-def G1_subharmonic(A, Lam, mu, zeta, chi_l, sigma, sign, boundary):
+def G1_subharmonic(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, sigma: float, sign: float,
+                   boundary: str) -> Any:
     """G1 of the 1/3 subharmonic (see the module docstring); per-site Lambda, mu, zeta."""
     A = np.asarray(A, dtype=complex)
     absA2 = (A * A.conj()).real
@@ -120,7 +124,7 @@ class _ResonanceEquation:
     def n_state(self) -> int:
         return 2 * self.chain.N
 
-    def _cols(self, ndim: int, *arrs):
+    def _cols(self, ndim: int, *arrs: Any) -> tuple[Any, ...]:
         return tuple(a if ndim == 1 else a[:, None] for a in arrs)
 
     # -- dynamics -------------------------------------------------------------------------------
@@ -159,7 +163,7 @@ class _ResonanceEquation:
     def rest_amplitude(self) -> np.ndarray:
         raise NotImplementedError  # pragma: no cover
 
-    def initial_state(self, kind="zero") -> np.ndarray:
+    def initial_state(self, kind: Any = "zero") -> np.ndarray:
         """``"zero"`` (A = 0), ``"rest"`` (the lattice at rest at leading order) or explicit A."""
         return amplitude_state(kind, self.chain.N, self.rest_amplitude)
 
@@ -172,7 +176,7 @@ class _ResonanceEquation:
         """The complex harmonic of u_n at Theta / r: 2 A_n (u ~ A e^{i Theta t / r} + c.c.)."""
         return 2.0 * np.asarray(A, dtype=complex)
 
-    def displacement(self, A: np.ndarray, t) -> np.ndarray:
+    def displacement(self, A: np.ndarray, t: Any) -> np.ndarray:
         """u_n(t) at leading order, shape (N, len(t))."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return sum(np.real(np.multiply.outer(c, np.exp(1j * w * t))) for w, c in self.harmonics(A).items())
@@ -202,7 +206,7 @@ class PrimaryEquation(_ResonanceEquation):
         k, mu, z = self._cols(A.ndim, self.k, c.mu, c.zeta_eps)
         return G1_primary(A, k, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
 
-    def _lam_kap(self):
+    def _lam_kap(self) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(self.chain.N), self.k
 
     def rest_amplitude(self) -> np.ndarray:
@@ -231,7 +235,7 @@ class SubharmonicEquation(_ResonanceEquation):
         L, mu, z = self._cols(A.ndim, self.Lambda, c.mu, c.zeta_eps)
         return G1_subharmonic(A, L, mu, z, c.chi_l, self.sigma, c.sign, c.boundary)
 
-    def _lam_kap(self):
+    def _lam_kap(self) -> tuple[np.ndarray, np.ndarray]:
         return self.Lambda, np.zeros(self.chain.N)
 
     def harmonics(self, A: np.ndarray) -> dict[float, np.ndarray]:
@@ -256,13 +260,13 @@ class SubharmonicEquation(_ResonanceEquation):
         L, mu, z = (np.asarray(v, dtype=float) for v in (self.Lambda, c.mu, c.zeta_eps))
         if np.ptp(L) > 0 or np.ptp(mu) > 0 or np.ptp(z) > 0:
             raise ParameterError([("K", "uniform_branches needs uniform K, mu and zeta_eps")])
-        L, mu, z, s = float(L[0]), float(mu[0]), float(z[0]), c.sign
-        cc = 2j * z + mu - 2.0 * self.sigma + s * 6.0 * L**2
-        roots = np.roots([9.0, 6.0 * s * cc.real - 9.0 * L**2, abs(cc)**2])
+        Lf, muf, zf, s = float(L[0]), float(mu[0]), float(z[0]), c.sign
+        cc = 2j * zf + muf - 2.0 * self.sigma + s * 6.0 * Lf**2
+        roots = np.roots([9.0, 6.0 * s * cc.real - 9.0 * Lf**2, abs(cc)**2])
         out = []
         for x in sorted((r.real for r in roots if abs(r.imag) < 1e-12 and r.real > 0), reverse=True):
             b = np.sqrt(x)
-            phi = np.angle(-s * 3.0 * L * b / (cc + s * 3.0 * x)) / 3.0
+            phi = np.angle(-s * 3.0 * Lf * b / (cc + s * 3.0 * x)) / 3.0
             out.append(np.full(c.N, b * np.exp(1j * phi)))
         return out
 
@@ -271,7 +275,7 @@ class SubharmonicEquation(_ResonanceEquation):
         return [np.asarray(A, dtype=complex) * np.exp(2j * np.pi * j / 3) for j in range(3)]
 
 
-def make_resonance_equation(chain: Chain, kind: str, order: int = 1):
+def make_resonance_equation(chain: Chain, kind: str, order: int = 1) -> Any:
     """``"primary"`` or ``"subharmonic"`` model of ``chain``."""
     if kind == "primary":
         return PrimaryEquation(chain, order)

@@ -16,6 +16,8 @@ sequences (k = 1..alpha); Theta, sigma floats; sign +1 / -1; boundary "fixed"/"f
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .coupling import neighbour_difference
@@ -23,7 +25,7 @@ from .coupling import neighbour_difference
 ALPHA_DERIVED = 2  # coupling order of the derivation this file was generated from
 
 
-def _site(X, A):
+def _site(X: Any, A: Any) -> Any:
     X = np.asarray(X, dtype=float)
     if X.ndim == 0:
         X = np.full(A.shape[0], float(X))
@@ -32,7 +34,8 @@ def _site(X, A):
     return X
 
 
-def P_primary(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
+def P_primary(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, Theta: float, sigma: float, sign: float,
+        boundary: str) -> Any:
     """P = S1 / E of the primary resonance (rotating frame), i.e. G1 + 2 sigma A."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
@@ -56,7 +59,8 @@ def P_primary(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
     return out
 
 
-def G2_primary(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
+def G2_primary(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float,
+        sign: float, boundary: str) -> Any:
     """eps^2-order terms G2 of the primary resonance as derived."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
@@ -105,7 +109,8 @@ def G2_primary(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundar
     return out
 
 
-def P_subharmonic(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
+def P_subharmonic(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, Theta: float, sigma: float, sign: float,
+        boundary: str) -> Any:
     """P = S1 / E of the subharmonic resonance (rotating frame), i.e. G1 + 2 sigma A."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)
@@ -129,7 +134,8 @@ def P_subharmonic(A, Lam, kap, mu, zeta, chi_l, Theta, sigma, sign, boundary):
     return out
 
 
-def G2_subharmonic(A, Lam, kap, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
+def G2_subharmonic(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float,
+        sign: float, boundary: str) -> Any:
     """eps^2-order terms G2 of the subharmonic resonance as derived."""
     A = np.asarray(A, dtype=complex)
     Lam, kap, mu, zeta = _site(Lam, A), _site(kap, A), _site(mu, A), _site(zeta, A)

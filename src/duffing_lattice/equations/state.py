@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any, Callable
+
 import numpy as np
 
-from ..params import ParameterError, close_match
+from ..errors import ParameterError
+from ..params import close_match
 
 
-def explicit_state(value, n: int, name: str) -> np.ndarray:
+def explicit_state(value: Any, n: int, name: str) -> np.ndarray:
     """A user-given state as a finite float vector of length n (clear error otherwise)."""
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
@@ -31,7 +34,7 @@ def join_complex(y: np.ndarray) -> np.ndarray:
     return y[:N] + 1j * y[N:]
 
 
-def amplitude_state(kind, N: int, rest) -> np.ndarray:
+def amplitude_state(kind: Any, N: int, rest: Callable[[], np.ndarray]) -> np.ndarray:
     """Initial state of an amplitude model: ``"rest"`` (``rest()``, complex (N,)), ``"zero"``, a
     complex A of length N, a real Re A of length N, or the real layout of length 2N."""
     if isinstance(kind, str):

@@ -47,7 +47,8 @@ from ..equations.amplitude import AmplitudeEquation, make_equation
 from ..equations.coupling import mix_weights
 from ..equations.state import join_complex, split_complex
 from ..defaults import AMPLITUDE_BOUND, FD_REL
-from ..params import Chain, ParameterError, close_match
+from ..errors import ParameterError
+from ..params import Chain, close_match
 from ..status import Status
 from .results import Result
 
@@ -77,13 +78,13 @@ class Band:
         self._idx = _index(N, w)
 
     # construction
-    def add(self, off: int, rows) -> None:
+    def add(self, off: int, rows: Any) -> None:
         self.D[off + self.w] += rows
 
-    def add_diag(self, v) -> None:
+    def add_diag(self, v: Any) -> None:
         self.D[self.w] += v
 
-    def add_scaled(self, other: "Band", left=None, right=None, c: complex = 1.0) -> None:
+    def add_scaled(self, other: "Band", left: Any = None, right: Any = None, c: complex = 1.0) -> None:
         """self += c diag(left) other diag(right) (``None`` means the identity)."""
         r = other.D if c == 1.0 else c * other.D
         if left is not None:
@@ -99,7 +100,7 @@ class Band:
         for i in np.flatnonzero(np.any(self.D != 0, axis=1)):
             o1 = i - w
             shifted = other.D[:, self._idx[i]] * self.D[i]      # other rows taken at n + o1
-            lo, hi = max(0, -o1), min(2 * w + 1, 2 * w + 1 - o1)  # keep o1 + o2 within [-w, w]
+            lo, hi = max(0, int(-o1)), min(2 * w + 1, 2 * w + 1 - int(o1))  # keep o1 + o2 within [-w, w]
             if np.any(shifted[:lo] != 0) or np.any(shifted[hi:] != 0):
                 raise ValueError("band product exceeds the band width")
             out.D[lo + o1:hi + o1] += shifted[lo:hi]
@@ -389,7 +390,7 @@ def _check_of(of: str) -> None:
 
 
 def jacobian(eq: Any, A: np.ndarray, *, of: str = "G", layout: str = "split", sparse: bool = False,
-             model: str = "order2", terms: str | None = None):
+             model: str = "order2", terms: str | None = None) -> Any:
     """Real Jacobian of the stationary residual or of the rotating-frame right-hand side.
 
     Parameters

@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -90,7 +90,8 @@ def periodic_orbit(eq: Any, y_guess: np.ndarray, *, tol: float = 1e-11, max_iter
     res = np.inf
     M = np.eye(y.size)
     for it in range(1, max_iter + 1):
-        yT, M = period_map(eq, y, rtol=rtol, atol=atol)
+        yT, Mt = period_map(eq, y, rtol=rtol, atol=atol)
+        M = cast(np.ndarray, Mt)  # monodromy=True returns the matrix
         r = yT - y
         res = float(np.max(np.abs(r)) / scale)
         if res < tol:
