@@ -154,7 +154,7 @@ def collect(expr: sp.Expr, state: list[sp.Symbol]) -> list[tuple[sp.Expr, sp.Exp
 @functools.lru_cache(maxsize=None)
 def _collect(expr: sp.Expr, state: tuple[sp.Symbol, ...]) -> tuple[tuple[sp.Expr, sp.Expr], ...]:
     expr = _plain_sign(expr)
-    groups: dict = defaultdict(lambda: sp.Integer(0))
+    groups: dict[sp.Expr, sp.Expr] = defaultdict(lambda: sp.Integer(0))
     for t in sp.Add.make_args(expr):
         if t == 0:
             continue
@@ -297,17 +297,17 @@ def numpy_source(ts: TermSet, g1_name: str, g2_name: str, title: str, parts: boo
                                          BondForm(f.local, f.lin, sp.Integer(0)), ts, with_fields=False)
     text += "\n\n" + _numpy_function(g1_name, 'The eps-order terms G1 of Eq. "soliton" (Eq. "Seculares_1").',
                                      ts.G1, ts, with_fields=False)
-    _require_g2(ts)
-    text += "\n\n" + _numpy_function(g2_name, 'The eps^2-order terms G2 of Eq. "soliton".', ts.G2, ts,
+    g2 = _require_g2(ts)
+    text += "\n\n" + _numpy_function(g2_name, 'The eps^2-order terms G2 of Eq. "soliton".', g2, ts,
                                      with_fields=True, mix=ts.mix)
     if parts:
         z = sp.Integer(0)
         text += "\n\n" + _numpy_function(g2_name + "_local", "The on-site part of G2.",
-                                         BondForm(ts.G2.local, z, z), ts, with_fields=False)
+                                         BondForm(g2.local, z, z), ts, with_fields=False)
         text += "\n\n" + _numpy_function(g2_name + "_chi_l", "The chi_l part of G2 (one sum over k).",
-                                         BondForm(z, ts.G2.lin, z), ts, with_fields=True, local=False)
+                                         BondForm(z, g2.lin, z), ts, with_fields=True, local=False)
         text += "\n\n" + _numpy_function(g2_name + "_chi_nl", "The chi_nl part of G2.",
-                                         BondForm(z, z, ts.G2.nl), ts, with_fields=False, local=False)
+                                         BondForm(z, z, g2.nl), ts, with_fields=False, local=False)
     return text
 
 
@@ -475,7 +475,7 @@ def _sided(e: sp.Expr, suffix: str) -> sp.Expr:
 def _side_sum(v: sp.Expr) -> sp.Expr:
     """v(bond +) + v(bond -), each on-site factor written once: sum_t site_t (bond_t(+) + bond_t(-))."""
     bond_syms = {sp.Symbol(n + sfx, real=True) for n in _BOND_VARS for sfx in "pm"}
-    groups: dict = defaultdict(lambda: sp.Integer(0))
+    groups: dict[sp.Expr, sp.Expr] = defaultdict(lambda: sp.Integer(0))
     for t in sp.Add.make_args(sp.expand(_sided(v, "p") + _sided(v, "m"))):
         site_part, bond_part = sp.Integer(1), sp.Integer(1)
         for f in sp.Mul.make_args(t):
@@ -484,7 +484,7 @@ def _side_sum(v: sp.Expr) -> sp.Expr:
             else:
                 site_part *= f
         groups[site_part] += bond_part
-    by_bond: dict = defaultdict(lambda: sp.Integer(0))
+    by_bond: dict[sp.Expr, sp.Expr] = defaultdict(lambda: sp.Integer(0))
     for site_part, bond_sum in groups.items():
         by_bond[bond_sum] += site_part
     out = []
@@ -517,7 +517,7 @@ def _accumulate(expr: sp.Expr, ts: TermSet, rows: _Rows, tr: str, ti: str, scale
     return lines
 
 
-class _KernelPrinter(PythonCodePrinter):
+class _KernelPrinter(PythonCodePrinter):  # type: ignore[misc]
     """Python code for numba: small integer powers as products, rationals as floats."""
 
     def _print_ImaginaryUnit(self, e: sp.Expr) -> str:
