@@ -37,3 +37,9 @@ def test_named_codes_and_scratch_rows():
         model = {0: "lattice", 1: "order1", 2: "order2", 3: "order2"}[code]
         terms = "derived" if code == kernels.MODEL_ORDER2_DERIVED else "paper"
         assert kernels.pack_parameters(model, [c], terms).shape == (1, n, 5)
+
+
+def test_source_digest_covers_every_inlined_kernel():
+    names = {p.name for p in kernels.KERNEL_SOURCES}
+    assert names == {"kernels.py", "compiled.py", "lattice_terms.py", "lanes.py"}
+    assert len(kernels.source_digest()) == 64

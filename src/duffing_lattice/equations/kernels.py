@@ -34,6 +34,8 @@ what makes the batched integrator's results independent of batch size, order and
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -42,7 +44,7 @@ from numba import njit
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
 from ..params import Chain, close_match
-from . import compiled
+from . import compiled, lanes, lattice_terms
 from .coupling import mix_weights
 from .lanes import BOUNDARY_CODES
 from .lattice_terms import lattice_rhs
@@ -59,6 +61,18 @@ N_PAR = {MODEL_LATTICE: 3, MODEL_ORDER1: compiled.N_ROWS["order1"],
          MODEL_ORDER2_DERIVED: compiled.N_ROWS["order2_derived"]}
 #: Rows of the scratch array needed by :func:`eval_rhs` (shape (N_SCRATCH, N, W)).
 N_SCRATCH = 5
+#: Source files of every compiled kernel the integrator inlines (hash them all to key a cache).
+KERNEL_SOURCES = tuple(Path(m.__file__) for m in (lanes, lattice_terms, compiled)) + (Path(__file__),)
+
+
+def source_digest() -> str:
+    """sha256 of :data:`KERNEL_SOURCES`: changes whenever any inlined kernel changes."""
+    h = hashlib.sha256()
+    for path in KERNEL_SOURCES:
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_order2_printed,
          MODEL_ORDER2_DERIVED: compiled.pack_order2_derived}
 
