@@ -2,17 +2,23 @@
 
 * :mod:`.engine` -- the SymPy derivation (``derive``, ``derivation``, ``write_generated``);
 * :mod:`.check` -- term-by-term comparison with the printed equations (``check_terms``);
-* :mod:`duffing_lattice.equations.derived` -- the generated plain-numpy ``G1_derived`` / ``G2_derived``.
+* :mod:`.paper` -- the paper's printed terms and the lattice equation, written once (term tables);
+* :mod:`.codegen` -- every generated module from those tables and the engine's derivation
+  (``python -m duffing_lattice.derive.codegen``): ``equations/derived.py``, ``printed.py``,
+  ``compiled.py`` (numba kernels), ``jacobians.py`` (Wirtinger partials), ``lattice_terms.py``;
+  :mod:`.resonances` writes ``equations/resonances_generated.py``.
 
 Importing this package does not import SymPy; ``engine`` and ``check`` do.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = ["check_terms", "derive", "write_generated", "G1_derived", "G2_derived"]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in ("derive", "derivation", "write_generated", "generated_source"):
         from . import engine
         return getattr(engine, name)

@@ -71,6 +71,7 @@ FAMILIES = {
     "B": "Bb", "Bb": "B",          # rotating-frame amplitude, A = B E
     "P": "Pb", "Pb": "P",          # rotating-frame S1 = G1 + 2 sigma B as a field
     "Lam": None, "mu": None, "zeta": None,
+    "kap": None,                   # weak forcing k_n = K_n / eps (derive/resonances.py, primary resonance)
 }
 _SYM: dict[tuple[str, int], sp.Symbol] = {}
 _INFO: dict[sp.Symbol, tuple[str, int]] = {}

@@ -39,8 +39,6 @@ import sympy as sp
 from . import engine as en
 from .engine import E, Ei, I, Theta, chi_l, chi_nl, s, sigma, site
 
-# the weak-forcing amplitude k_n (K_n = eps k_n) as a real site family of the engine
-en.FAMILIES.setdefault("kap", None)
 
 
 @dataclass(frozen=True)
