@@ -122,7 +122,7 @@ def test_coupling_functions_match_explicit_sums(boundary, rng):
         fll = 0
         for k in range(1, 4):
             for j in range(1, 4):
-                d = lambda q: 0 if q == 0 else delta_loop(A, n, q, boundary)  # noqa: E731
+                d = lambda q: 0 if q == 0 else delta_loop(A, n, q, boundary)  # noqa: E731, B023
                 fll += chi[k - 1] * chi[j - 1] * (d(abs(k - j)) / 4 + d(k + j) / 4 - d(j) / 2 - d(k) / 2)
         want_ll.append(fll)
         fnl = 0

@@ -172,7 +172,7 @@ def test_one_dof_folds_match_the_analytic_ones(one_dof, one_dof_branch):
     assert len(analytic) == 2 and 0.34137 < analytic[0] < analytic[1] < 0.34152
     folds = sorted(br.folds, key=lambda f: f.param)
     assert [f.kind for f in br.special_points] == ["fold", "fold"]
-    for f, a in zip(folds, analytic):
+    for f, a in zip(folds, analytic, strict=True):
         lo, hi = f.interval
         assert lo <= a <= hi
         assert hi - lo < 1e-9
@@ -189,7 +189,7 @@ def test_stability_flags_equal_recomputed_eigenvalues(one_dof, one_dof_branch):
         c = br.chain_at(br.p[i])
         eq = AmplitudeEquation(c, 2)
         A = br.states[i]
-        ev = np.linalg.eigvals(fd_jacobian(lambda v: eq.rhs(0.0, v), split_complex(A)))  # independent of ours
+        ev = np.linalg.eigvals(fd_jacobian(lambda v: eq.rhs(0.0, v), split_complex(A)))  # noqa: B023 - independent of ours
         assert br.n_unstable[i] == np.sum(ev.real > 0)
         np.testing.assert_allclose(np.sort_complex(br.eigenvalues[i]), np.sort_complex(ev), atol=1e-8)
         assert residual(eq, A) < 1e-11
@@ -220,7 +220,7 @@ def test_reverse_direction_gives_the_same_branch(one_dof, one_dof_branch):
     X = np.column_stack([fwd.p, fwd.states.real, fwd.states.imag])
     fold_p = [f.param for f in fwd.folds]
     checked = 0
-    for p, A in zip(rev.p, rev.states):
+    for p, A in zip(rev.p, rev.states, strict=True):
         if min(abs(p - q) for q in fold_p) < 2e-6:
             continue
         x = np.concatenate([[p], A.real, A.imag])
@@ -287,7 +287,7 @@ def test_continuation_in_other_parameters(param, start, stop):
     c = dl.preset("paper-hardening", N=11)
     br = continuation(c, param, start, stop, ds=1e-2, A0="rest", save_states=True)
     assert br.status == "completed" and br.p[0] == start and br.p[-1] == stop
-    for p, A in zip(br.p[::4], br.states[::4]):
+    for p, A in zip(br.p[::4], br.states[::4], strict=True):
         ch = br.chain_at(p)
         assert residual(AmplitudeEquation(ch, 2), A) < 1e-11
     end = br.chain_at(stop)
@@ -341,5 +341,5 @@ def test_periodic_chain_branch_uses_the_corner_terms():
     c = dl.preset("paper-hardening", N=13, boundary="periodic")
     br = continuation(c, "Theta", 0.336, 0.3375, A0="rest", ds=1e-2, save_states=True)
     assert br.status == "completed"
-    for p, A in zip(br.p[::5], br.states[::5]):
+    for p, A in zip(br.p[::5], br.states[::5], strict=True):
         assert residual(AmplitudeEquation(br.chain_at(p), 2), A) < 1e-11

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,7 +233,7 @@ def test_generated_site_dependent_differs_by_missing_terms_periodic():
     L, z, s, Th, bc = c.Lambda, c.zeta_eps, c.sign, c.Theta, c.boundary
     miss = np.zeros(14, complex)
     for k, chi in enumerate(c.chi_l, start=1):
-        D = lambda X: num_delta(X, k, bc)  # noqa: E731
+        D = lambda X: num_delta(X, k, bc)  # noqa: E731, B023
         miss += chi * (s * (1.5 * (L**2 * D(A) - D(L**2 * A)) - D(L**3) / 4 + 12 * L * A * D(L) / (Th**2 - 1)
                             + 3 * L**2 * D(L) / (Th**2 - 1)) + 0.5j * (z * D(A) - D(z * A)))
     for k, chi in enumerate(c.chi_nl, start=1):
@@ -362,7 +363,7 @@ def test_against_lattice_error_orders(boundary, K, zeta):
                      Theta=(1.0 - 2.0 * eps) / 3.0, boundary=boundary)
         args = (c.Lambda, c.mu, c.zeta_eps, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
         paper = am.AmplitudeEquation(c, order=2, terms="paper").G
-        derived = lambda A: eps * gen.G1_derived(A, *args) + eps**2 * gen.G2_derived(A, *args)  # noqa: E731
+        derived = lambda A: eps * gen.G1_derived(A, *args) + eps**2 * gen.G2_derived(A, *args)  # noqa: E731, B023
         # the default order-2 model is the derived one
         np.testing.assert_allclose(am.AmplitudeEquation(c, order=2).G(c.Lambda + 0.3j), derived(c.Lambda + 0.3j),
                                    rtol=1e-13)
@@ -375,3 +376,18 @@ def test_against_lattice_error_orders(boundary, K, zeta):
     assert 3.3 < d1 / d2 < 4.5
     assert p1 / p2 < 2.3
     assert d2 < p2 / 3
+
+
+def test_generated_code_has_no_unused_variables():
+    # D14: resonances_generated.py assigned dLam in a loop that never used it (ruff F841)
+    import ast
+    import importlib
+
+    for name in GENERATED:
+        mod = importlib.import_module(f"duffing_lattice.equations.{name}")
+        tree = ast.parse(Path(mod.__file__).read_text())
+        for fn in (n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)):
+            stored = {n.id for n in ast.walk(fn) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+            loaded = {n.id for n in ast.walk(fn) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+            unused = stored - loaded - {"_"}
+            assert not unused, f"{name}.{fn.name} assigns {sorted(unused)} and never reads them"
