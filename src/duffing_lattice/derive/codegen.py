@@ -125,7 +125,14 @@ def derived_terms(alpha: int = 2) -> TermSet:
     if any(g2.lin.has(PLAIN[x]) for x in ("P", "Pb", "dPb")):
         raise CodegenError("derived G2 depends on P beyond the bond differences D{P}")
     fields = (Field("P", _plain_sign(pf.local), _plain_sign(pf.lin)),)
-    return TermSet("derived", _plain_bond(g1), _plain_bond(g2), fields, mix=False,
+    from . import paper
+
+    g1p = _plain_bond(g1)
+    for part in ("local", "lin", "nl"):
+        if sp.expand(getattr(g1p, part) - getattr(paper.G1, part)) != 0:
+            raise CodegenError(f"the derived G1 ({part}) differs from Eq. 'Seculares_1' as printed")
+    # G1 is one form: the printed one, which the derivation reproduces exactly (checked above)
+    return TermSet("derived", paper.G1, _plain_bond(g2), fields, mix=False,
                    doc="the order-2 terms of the multiple-scales derivation (derive/engine.py)")
 
 
@@ -407,7 +414,17 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .coupling import mix_weights, neighbour_difference
 from .lanes import neighbour
+
+
+def _site(X: Any, A: Any) -> Any:
+    X = np.asarray(X, dtype=float)
+    if X.ndim == 0:
+        X = np.full(A.shape[0], float(X))
+    if A.ndim == 2 and X.ndim == 1:
+        X = X[:, None]
+    return X
 '''
 
 
@@ -658,6 +675,96 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
     return "\n".join(head + body) + "\n", rows
 
 
+def _np_lines(lines: list[str], indent: str) -> list[str]:
+    """Per-lane kernel statements as whole-array numpy statements (same operations, same order)."""
+    out = []
+    for ln in lines:
+        ln = re.sub(r"P\[(\d+), n, b\]", r"p[\1]", ln)
+        ln = re.sub(r"S\[(\d+), n, b\]", r"s\1", ln)
+        ln = ln.replace("[b]", "")
+        out.append(indent + ln.lstrip())
+    return out
+
+
+def _np_reads(needs: set[str], ts: TermSet, indent: str) -> list[str]:
+    out = []
+    for sfx, side in (("p", 1), ("m", -1)):
+        if needs & {f"dbr{sfx}", f"dbi{sfx}", f"d2{sfx}"}:
+            out += [f"{indent}dbr{sfx} = neighbour_difference(br, m, boundary, {side})",
+                    f"{indent}dbi{sfx} = neighbour_difference(bi, m, boundary, {side})"]
+        if f"d2{sfx}" in needs:
+            out.append(f"{indent}d2{sfx} = dbr{sfx} * dbr{sfx} + dbi{sfx} * dbi{sfx}")
+        if f"dl{sfx}" in needs:
+            out.append(f"{indent}dl{sfx} = neighbour_difference(Lam, m, boundary, {side})")
+        for i, f in enumerate(ts.fields):
+            if f"d{f.name}r{sfx}" in needs or f"d{f.name}i{sfx}" in needs:
+                out += [f"{indent}d{f.name}r{sfx} = neighbour_difference(s{2 * i}, m, boundary, {side})",
+                        f"{indent}d{f.name}i{sfx} = neighbour_difference(s{2 * i + 1}, m, boundary, {side})"]
+    return out
+
+
+def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows) -> str:
+    """``{kname}_G``: G1 (and G2) in numpy with the kernel's arithmetic, operation for operation, so
+    that the scipy path and the compiled path evaluate the same floating-point numbers."""
+    two = order == 2 and ts.G2 is not None
+    g2 = _require_g2(ts) if two else None
+    fields = ts.fields if two else ()
+    i4, i8, i12 = "    ", " " * 8, " " * 12
+    body = [f"def {kname}_G({_ARGS}) -> tuple[Any, Any]:",
+            f'    """(G1, G2) of the {ts.name} terms at order {order} (G2 = 0 at order 1), with the arithmetic of '
+            f'``{kname}_rhs``."""',
+            "    A = np.asarray(A, dtype=complex)",
+            "    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)",
+            "    alpha = len(chi_l)",
+            "    p = [" + ", ".join(en._py(e) for e in rows.exprs) + "]",
+            "    br, bi = A.real, A.imag",
+            "    a2 = br * br + bi * bi"]
+    if ts.mix and two:
+        body.append("    wmix = mix_weights(chi_l)")
+    for i, f in enumerate(fields):
+        acc_r = _accumulate(f.local, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "", "")
+        body += [f"    s{2 * i} = np.zeros(A.shape)", f"    s{2 * i + 1} = np.zeros(A.shape)"] + _np_lines(acc_r, i4)
+    lin_f = [(i, f) for i, f in enumerate(fields) if f.lin != 0]
+    if lin_f:
+        acc = []
+        for i, f in lin_f:
+            acc += _accumulate(f.lin, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "cl * ", "",
+                               sides=True)
+        body += ["    for m in range(1, alpha + 1):", "        cl = chi_l[m - 1]", "        if cl == 0.0:",
+                 "            continue"] + _np_reads(_needs(acc), ts, i8) + _np_lines(acc, i8)
+    body += ["    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)",
+             "    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)"]
+    acc = _accumulate(ts.G1.local, ts, rows, "g1r[b]", "g1i[b]", "", "")
+    if g2 is not None:
+        acc += _accumulate(g2.local, ts, rows, "g2r[b]", "g2i[b]", "", "")
+    body += _np_lines(acc, i4)
+    mix = two and ts.mix
+    if mix:
+        acc = ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
+        body += ["    for m in range(alpha + 1, 2 * alpha + 1):", "        wm = wmix[m]", "        if wm == 0.0:",
+                 "            continue"] + _np_reads(_needs(acc), ts, i8) + _np_lines(acc, i8)
+    body += ["    for m in range(1, alpha + 1):", "        cl = chi_l[m - 1]"]
+    if two:
+        body.append("        cnl = chi_nl[m - 1]")
+    if mix:
+        body.append("        wm = wmix[m]")
+    acc = _accumulate(ts.G1.lin, ts, rows, "g1r[b]", "g1i[b]", "cl * ", "", sides=True)
+    if g2 is not None:
+        acc += _accumulate(g2.lin, ts, rows, "g2r[b]", "g2i[b]", "cl * ", "", sides=True)
+    if mix:
+        acc += ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
+    body += ["        if cl != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
+    if mix:
+        acc = ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
+        body += ["        elif wm != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
+    if g2 is not None:
+        acc = _accumulate(g2.nl, ts, rows, "g2r[b]", "g2i[b]", "cnl * ", "", sides=True)
+        if acc:
+            body += ["        if cnl != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
+    body.append("    return g1r + 1j * g1i, g2r + 1j * g2i")
+    return "\n\n\n" + "\n".join(body) + "\n"
+
+
 def _pack_source(kname: str, rows: _Rows) -> str:
     lines = ["", "",
              f"def pack_{kname}(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:",
@@ -678,7 +785,7 @@ def kernel_source(tables: dict[str, TermSet]) -> str:
     nrows = {}
     for kname, tname, order in KERNELS:
         src, rows = kernel_source_one(kname, tables[tname], order)
-        text += src + _pack_source(kname, rows)
+        text += src + _pack_source(kname, rows) + numpy_twin_source(kname, tables[tname], order, rows)
         nrows[kname] = len(rows.exprs)
     text += "\n\n#: rows of the packed parameters of each kernel\n"
     text += "N_ROWS = {" + ", ".join(f"{k!r}: {v}" for k, v in nrows.items()) + "}\n"

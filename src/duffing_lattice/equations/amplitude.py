@@ -28,7 +28,7 @@ import numpy as np
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
 from ..params import Chain, close_match
-from . import derived, printed
+from . import compiled, printed
 from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
 
@@ -84,6 +84,10 @@ def G2(A: np.ndarray, chain: Chain, Lam: Any, mu: Any, zeta: Any) -> np.ndarray:
     return printed.G2_printed(A, *_args(chain, Lam, mu, zeta))
 
 
+#: The numpy twin of the order-2 kernel for each value of ``terms``.
+_TWINS = {"paper": compiled.order2_printed_G, "derived": compiled.order2_derived_G}
+
+
 def rest_amplitude(chain: Chain) -> np.ndarray:
     """A_n(0) for the lattice at rest (u = u' = 0) at leading order.
 
@@ -136,18 +140,20 @@ class AmplitudeEquation:
         return c.Lambda[:, None], c.mu[:, None], c.zeta_eps[:, None]
 
     def G(self, A: np.ndarray) -> np.ndarray:
-        """eps G1 + eps^2 G2 (order 2) or eps G1 (order 1); A complex, shape (N,) or (N, B)."""
+        """eps G1 + eps^2 G2 (order 2) or eps G1 (order 1); A complex, shape (N,) or (N, B).
+
+        Evaluated by the numpy twins of the compiled kernels (``equations/compiled.py``, generated
+        from the same term tables as ``printed.py`` and ``derived.py``), which do the kernels'
+        floating-point operations in the kernels' order: both backends integrate the same numbers.
+        """
         Lam, mu, zeta = self._params(A.ndim)
         c = self.chain
         eps = c.eps
-        g = eps * G1(A, c, Lam, mu, zeta)
-        if self.order == 2:
-            if self.terms == "paper":
-                g = g + eps**2 * G2(A, c, Lam, mu, zeta)
-            else:
-                g = g + eps**2 * derived.G2_derived(A, Lam, mu, zeta, c.chi_l, c.chi_nl, c.Theta, c.sigma,
-                                                    c.sign, c.boundary)
-        return g
+        twin = compiled.order1_G if self.order == 1 else _TWINS[self.terms]
+        g1, g2 = twin(A, Lam, mu, zeta, c.chi_l, c.chi_nl, c.Theta, c.sigma, c.sign, c.boundary)
+        if self.order == 1:
+            return eps * g1
+        return eps * g1 + (eps * eps) * g2
 
     def dA_dt(self, A: np.ndarray) -> np.ndarray:
         """Complex time derivative i G(A) / 2."""

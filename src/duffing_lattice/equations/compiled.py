@@ -16,7 +16,17 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from .coupling import mix_weights, neighbour_difference
 from .lanes import neighbour
+
+
+def _site(X: Any, A: Any) -> Any:
+    X = np.asarray(X, dtype=float)
+    if X.ndim == 0:
+        X = np.full(A.shape[0], float(X))
+    if A.ndim == 2 and X.ndim == 1:
+        X = X[:, None]
+    return X
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -67,6 +77,31 @@ def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: 
     out[2] = 6*Lam**2*sign + mu - 2*sigma  # re
     out[3] = 2*zeta  # im
     return out
+
+
+
+def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float, sign: float, boundary: str) -> tuple[Any, Any]:
+    """(G1, G2) of the printed terms at order 1 (G2 = 0 at order 1), with the arithmetic of ``order1_rhs``."""
+    A = np.asarray(A, dtype=complex)
+    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
+    alpha = len(chi_l)
+    p = [Lam, Lam**3*sign, 6*Lam**2*sign + mu - 2*sigma, 2*zeta]
+    br, bi = A.real, A.imag
+    a2 = br * br + bi * bi
+    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
+    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
+    g1r += p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
+    g1i += p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    for m in range(1, alpha + 1):
+        cl = chi_l[m - 1]
+        if cl != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            g1r += cl * (dbrm + dbrp)
+            g1i += cl * (dbim + dbip)
+    return g1r + 1j * g1i, g2r + 1j * g2i
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -200,6 +235,82 @@ def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float
     return out
 
 
+
+def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float, sign: float, boundary: str) -> tuple[Any, Any]:
+    """(G1, G2) of the printed terms at order 2 (G2 = 0 at order 1), with the arithmetic of ``order2_printed_rhs``."""
+    A = np.asarray(A, dtype=complex)
+    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
+    alpha = len(chi_l)
+    p = [Lam, mu, Lam**3*sign, 6*Lam**2*sign + mu - 2*sigma, 2*zeta, -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1)), ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1)), -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1)), ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3)), -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1)), -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3)), -3*sign*zeta, -(1/4)*(12*Lam**2*sign + mu)]
+    br, bi = A.real, A.imag
+    a2 = br * br + bi * bi
+    wmix = mix_weights(chi_l)
+    s0 = np.zeros(A.shape)
+    s1 = np.zeros(A.shape)
+    s0 += a2*br
+    s1 += a2*bi
+    s2 = np.zeros(A.shape)
+    s3 = np.zeros(A.shape)
+    s2 += p[1]*br
+    s3 += p[1]*bi
+    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
+    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
+    g1r += p[2] + p[3]*br - p[4]*bi + 3.0*a2*br*sign
+    g1i += p[3]*bi + p[4]*br + 3.0*a2*bi*sign
+    g2r += p[10]*a2*br - p[11]*a2*bi + p[5] + p[7]*br - p[8]*(bi * bi) + p[8]*(br * br) + p[9]*a2 - 1.875*(a2 * a2)*br
+    g2i += p[10]*a2*bi + p[11]*a2*br + p[6] + p[7]*bi + 2.0*p[8]*bi*br - 1.875*(a2 * a2)*bi
+    for m in range(alpha + 1, 2 * alpha + 1):
+        wm = wmix[m]
+        if wm == 0.0:
+            continue
+        dbrp = neighbour_difference(br, m, boundary, 1)
+        dbip = neighbour_difference(bi, m, boundary, 1)
+        dbrm = neighbour_difference(br, m, boundary, -1)
+        dbim = neighbour_difference(bi, m, boundary, -1)
+        g2r += wm * (dbrp + dbrm)
+        g2i += wm * (dbip + dbim)
+    for m in range(1, alpha + 1):
+        cl = chi_l[m - 1]
+        cnl = chi_nl[m - 1]
+        wm = wmix[m]
+        if cl != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            dCrp = neighbour_difference(s0, m, boundary, 1)
+            dCip = neighbour_difference(s1, m, boundary, 1)
+            dMrp = neighbour_difference(s2, m, boundary, 1)
+            dMip = neighbour_difference(s3, m, boundary, 1)
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            dCrm = neighbour_difference(s0, m, boundary, -1)
+            dCim = neighbour_difference(s1, m, boundary, -1)
+            dMrm = neighbour_difference(s2, m, boundary, -1)
+            dMim = neighbour_difference(s3, m, boundary, -1)
+            g1r += cl * (dbrm + dbrp)
+            g1i += cl * (dbim + dbip)
+            g2r += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
+            g2i += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
+            g2r += wm * (dbrp + dbrm)
+            g2i += wm * (dbip + dbim)
+        elif wm != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            g2r += wm * (dbrp + dbrm)
+            g2i += wm * (dbip + dbim)
+        if cnl != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            d2p = dbrp * dbrp + dbip * dbip
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            d2m = dbrm * dbrm + dbim * dbim
+            g2r += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+            g2i += cnl * (3.0*(d2m*dbim + d2p*dbip))
+    return g1r + 1j * g1i, g2r + 1j * g2i
+
+
 @njit(cache=True, fastmath=False, nogil=True)
 def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float, bc: int,
         S: Any, work: Any, out: Any) -> None:
@@ -315,6 +426,67 @@ def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float
     out[14] = 3*Lam**2*sign/((Theta - 1)*(Theta + 1))  # re
     out[15] = 12*Lam*sign/((Theta - 1)*(Theta + 1))  # re
     return out
+
+
+
+def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float, sign: float, boundary: str) -> tuple[Any, Any]:
+    """(G1, G2) of the derived terms at order 2 (G2 = 0 at order 1), with the arithmetic of ``order2_derived_rhs``."""
+    A = np.asarray(A, dtype=complex)
+    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
+    alpha = len(chi_l)
+    p = [Lam, Lam**3*sign, 6*Lam**2*sign + mu, 2*zeta, 6*Lam**2*sign + mu - 2*sigma, -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1)), ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1)), -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1)), ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3)), -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1)), -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3)), -3*sign*zeta, -(1/4)*(6*Lam**2*sign + mu), ((1/2))*zeta, 3*Lam**2*sign/((Theta - 1)*(Theta + 1)), 12*Lam*sign/((Theta - 1)*(Theta + 1))]
+    br, bi = A.real, A.imag
+    a2 = br * br + bi * bi
+    s0 = np.zeros(A.shape)
+    s1 = np.zeros(A.shape)
+    s0 += p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
+    s1 += p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    for m in range(1, alpha + 1):
+        cl = chi_l[m - 1]
+        if cl == 0.0:
+            continue
+        dbrp = neighbour_difference(br, m, boundary, 1)
+        dbip = neighbour_difference(bi, m, boundary, 1)
+        dbrm = neighbour_difference(br, m, boundary, -1)
+        dbim = neighbour_difference(bi, m, boundary, -1)
+        s0 += cl * (dbrm + dbrp)
+        s1 += cl * (dbim + dbip)
+    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
+    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
+    g1r += p[1] - p[3]*bi + p[4]*br + 3.0*a2*br*sign
+    g1i += p[3]*br + p[4]*bi + 3.0*a2*bi*sign
+    g2r += p[10]*a2*br - p[11]*a2*bi + p[5] + p[7]*br - p[8]*(bi * bi) + p[8]*(br * br) + p[9]*a2 - 1.875*(a2 * a2)*br
+    g2i += p[10]*a2*bi + p[11]*a2*br + p[6] + p[7]*bi + 2.0*p[8]*bi*br - 1.875*(a2 * a2)*bi
+    for m in range(1, alpha + 1):
+        cl = chi_l[m - 1]
+        cnl = chi_nl[m - 1]
+        if cl != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            dlp = neighbour_difference(Lam, m, boundary, 1)
+            dPrp = neighbour_difference(s0, m, boundary, 1)
+            dPip = neighbour_difference(s1, m, boundary, 1)
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            dlm = neighbour_difference(Lam, m, boundary, -1)
+            dPrm = neighbour_difference(s0, m, boundary, -1)
+            dPim = neighbour_difference(s1, m, boundary, -1)
+            g1r += cl * (dbrm + dbrp)
+            g1i += cl * (dbim + dbip)
+            g2r += cl * ((-p[13] + (1.5)*bi*br*sign)*(dbim + dbip) + (p[14] + p[15]*br)*(dlm + dlp) + (p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
+            g2i += cl * ((p[15]*bi)*(dlm + dlp) + (p[13] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+        if cnl != 0.0:
+            dbrp = neighbour_difference(br, m, boundary, 1)
+            dbip = neighbour_difference(bi, m, boundary, 1)
+            d2p = dbrp * dbrp + dbip * dbip
+            dlp = neighbour_difference(Lam, m, boundary, 1)
+            dbrm = neighbour_difference(br, m, boundary, -1)
+            dbim = neighbour_difference(bi, m, boundary, -1)
+            d2m = dbrm * dbrm + dbim * dbim
+            dlm = neighbour_difference(Lam, m, boundary, -1)
+            g2r += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+            g2i += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+    return g1r + 1j * g1i, g2r + 1j * g2i
 
 
 #: rows of the packed parameters of each kernel
