@@ -861,14 +861,19 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
                 continue
             jp, wsp, wnp = neighbour(n, k, N, bc, 1)
             jm, wsm, wnm = neighbour(n, k, N, bc, -1)
-            ecnl = eps * cnl
-            for b in range(W):
-                u = y[n, b]
-                dp = wsp * u - wnp * y[jp, b]
-                dm = wsm * u - wnm * y[jm, b]
-                if cl != 0.0:
+            if cnl == 0.0:
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
                     coup[b] += cl * ({lin_p} + {lin_m})
-                if cnl != 0.0:
+            else:
+                ecnl = eps * cnl
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
+                    coup[b] += cl * ({lin_p} + {lin_m})
                     coup[b] += ecnl * ({nl_p} + {nl_m})
         for b in range(W):
             u = y[n, b]

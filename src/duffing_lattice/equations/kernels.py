@@ -62,7 +62,7 @@ N_PAR = {MODEL_LATTICE: 3, MODEL_ORDER1: compiled.N_ROWS["order1"],
 #: Rows of the scratch array needed by :func:`eval_rhs` (shape (N_SCRATCH, N, W)).
 N_SCRATCH = 5
 #: Source files of every compiled kernel the integrator inlines (hash them all to key a cache).
-KERNEL_SOURCES = tuple(Path(m.__file__) for m in (lanes, lattice_terms, compiled)) + (Path(__file__),)
+KERNEL_SOURCES = tuple(Path(str(m.__file__)) for m in (lanes, lattice_terms, compiled)) + (Path(__file__),)
 
 
 def source_digest() -> str:

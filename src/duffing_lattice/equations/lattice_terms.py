@@ -64,14 +64,19 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
                 continue
             jp, wsp, wnp = neighbour(n, k, N, bc, 1)
             jm, wsm, wnm = neighbour(n, k, N, bc, -1)
-            ecnl = eps * cnl
-            for b in range(W):
-                u = y[n, b]
-                dp = wsp * u - wnp * y[jp, b]
-                dm = wsm * u - wnm * y[jm, b]
-                if cl != 0.0:
+            if cnl == 0.0:
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
                     coup[b] += cl * ((dp) + (dm))
-                if cnl != 0.0:
+            else:
+                ecnl = eps * cnl
+                for b in range(W):
+                    u = y[n, b]
+                    dp = wsp * u - wnp * y[jp, b]
+                    dm = wsm * u - wnm * y[jm, b]
+                    coup[b] += cl * ((dp) + (dm))
                     coup[b] += ecnl * (((dp * dp * dp)) + ((dm * dm * dm)))
         for b in range(W):
             u = y[n, b]
