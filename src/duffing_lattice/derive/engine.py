@@ -42,6 +42,7 @@ Two forms of the result are produced:
 from __future__ import annotations
 
 import functools
+import re
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -50,8 +51,13 @@ from pathlib import Path
 
 import sympy as sp
 
+
+class DerivationError(RuntimeError):
+    """An invariant of the multiple-scales derivation does not hold (not stripped by ``python -O``)."""
+
+
 # --- symbols ------------------------------------------------------------------------------
-I = sp.I
+I = sp.I  # noqa: E741 - the imaginary unit
 Theta = sp.Symbol("Theta", positive=True)
 sigma = sp.Symbol("sigma", real=True)
 s = sp.Symbol("s", real=True)  # the paper's +-, with s**2 = 1
@@ -65,6 +71,7 @@ FAMILIES = {
     "B": "Bb", "Bb": "B",          # rotating-frame amplitude, A = B E
     "P": "Pb", "Pb": "P",          # rotating-frame S1 = G1 + 2 sigma B as a field
     "Lam": None, "mu": None, "zeta": None,
+    "kap": None,                   # weak forcing k_n = K_n / eps (derive/resonances.py, primary resonance)
 }
 _SYM: dict[tuple[str, int], sp.Symbol] = {}
 _INFO: dict[sp.Symbol, tuple[str, int]] = {}
@@ -294,7 +301,7 @@ def _rotate(expr: sp.Expr) -> sp.Expr:
 def _no_E(expr: sp.Expr, what: str) -> sp.Expr:
     expr = reduce_E(expr)
     if expr.has(E) or expr.has(Ei):
-        raise AssertionError(f"{what}: the slow phase E = e^(i sigma T1) does not cancel")
+        raise DerivationError(f"{what}: the slow phase E = e^(i sigma T1) does not cancel")
     return expr
 
 
@@ -305,7 +312,7 @@ def _to_bond(expr: sp.Expr, fams=("B", "Bb", "Lam", "P", "Pb")) -> sp.Expr:
         fam, o = _INFO[x]
         if o != 0:
             if fam not in fams:
-                raise AssertionError(f"neighbour value {x} has no bond form")
+                raise DerivationError(f"neighbour value {x} has no bond form")
             rep[x] = site(fam, 0) - bond(fam, abs(o), 1 if o > 0 else -1)
     return sp.expand(expr.xreplace(rep))
 
@@ -326,13 +333,14 @@ def derive(alpha: int = 2) -> Derivation:
     res1 = resonant(R1)
     S1 = sp.expand(res1 - 2 * I * site("AT1"))
     if S1.has(site("AT1")) or S1.has(site("AT1b")):
-        raise AssertionError("S1 still depends on dA/dT1")
+        raise DerivationError("S1 still depends on dA/dT1")
     # the conjugate resonance (p + q/3 = -1) must be the conjugate condition
     resm = sp.Integer(0)
     for (p, q), v in R1.items():
         if Fraction(p) + Fraction(q, 3) == -1:
             resm += v * E_power(q // 3)
-    assert reduce_E(resm - conj(res1)) == 0
+    if reduce_E(resm - conj(res1)) != 0:
+        raise DerivationError("the conjugate resonance is not the conjugate of the O(eps) secular condition")
     d.S1 = S1
 
     u1 = {}
@@ -342,7 +350,7 @@ def derive(alpha: int = 2) -> Derivation:
         w = p + q * Theta
         u1[(p, q)] = sp.expand(-v / (1 - w**2))
     if any(is_resonant(k) for k in u1):
-        raise AssertionError("u1 has a resonant harmonic")
+        raise DerivationError("u1 has a resonant harmonic")
     d.u1 = u1
     d.timings["order1"] = time.perf_counter() - t0
 
@@ -480,9 +488,9 @@ def bond_form(expr: sp.Expr, alpha: int) -> BondForm:
             i = deg.index(1)
             parts[("l" if i < alpha else "nl", (i % alpha) + 1)] += t / allchi[i]
         else:
-            raise AssertionError(f"coupling term {t} is not linear in one chi")
+            raise DerivationError(f"coupling term {t} is not linear in one chi")
     if local.free_symbols & set(_BOND_INFO):
-        raise AssertionError("local part depends on bond differences")
+        raise DerivationError("local part depends on bond differences")
     out = {}
     for kind in ("l", "nl"):
         ref = None
@@ -495,22 +503,19 @@ def bond_form(expr: sp.Expr, alpha: int) -> BondForm:
                 sides = {_BOND_INFO[x][2] for x in t.free_symbols if x in _BOND_INFO}
                 ks = {_BOND_INFO[x][1] for x in t.free_symbols if x in _BOND_INFO}
                 if len(sides) != 1 or ks != {k}:
-                    raise AssertionError(f"chi_{kind}{k} term {t} does not belong to one bond of order {k}")
+                    raise DerivationError(f"chi_{kind}{k} term {t} does not belong to one bond of order {k}")
                 by_side[sides.pop()] += t
             for sd in (1, -1):
                 plain = sp.expand(by_side[sd].xreplace(_plain_map(k, sd)))
                 if ref is None:
                     ref = plain
                 elif sp.expand(plain - ref) != 0:
-                    raise AssertionError(f"chi_{kind} bond (k={k}, side={sd}) differs from bond (1, +)")
+                    raise DerivationError(f"chi_{kind} bond (k={k}, side={sd}) differs from bond (1, +)")
         out[kind] = ref if ref is not None else sp.Integer(0)
     return BondForm(local=sp.expand(local.xreplace(_plain_map(1, 1))), lin=out["l"], nl=out["nl"])
 
 
 # --- code generation --------------------------------------------------------------------------
-_GEN_PATH = Path(__file__).resolve().parent.parent / "equations" / "derived.py"
-
-
 def _py(expr: sp.Expr) -> str:
     from sympy.printing.pycode import PythonCodePrinter
 
@@ -595,64 +600,6 @@ G2_LOOP = '''    out = np.zeros_like(A)
     return out
 '''
 
-_HEADER = '''"""GENERATED by duffing_lattice.derive.engine.write_generated() -- do not edit.
-
-The amplitude equations derived by the multiple-scales engine (``derive/engine.py``), in the
-rotating frame of Eq. "soliton": 2 i dA/dt + eps G1 + eps^2 G2 = 0, with
-u ~ 2 Lambda cos(Theta t) + (A e^{3 i Theta t} + c.c.).
-
-Plain numpy; boundaries through the bond differences of ``equations/coupling.py``:
-D^{+-}_k{X} = X_n - X_{n+-k} (fixed: X = 0 outside the chain, Lambda and P included; free: a
-missing bond gives 0; periodic). P = G1 + 2 sigma A is the field of the O(eps) secular terms
-(dA_m/dT1 = i e^{i sigma T1} P_m / 2 in the non-rotating frame), so Delta_k{P} carries the
-T1 derivative of the neighbours.
-
-Arguments: A complex, shape (N,) or (N, B); Lam (Lambda_n), mu (mu(n)), zeta (zeta_eps, as
-``Chain.zeta_eps``) per-site arrays of shape (N,) (or
-broadcastable to A, e.g. (N, 1)), or scalars; chi_l, chi_nl sequences (k = 1..alpha); Theta,
-sigma floats; sign +1 / -1; boundary "fixed" / "free" / "periodic".
-"""
-
-from __future__ import annotations
-
-import numpy as np
-
-from .coupling import neighbour_difference
-
-ALPHA_DERIVED = {alpha}  # coupling order of the derivation this file was generated from
-
-
-def _site(X, A):
-    X = np.asarray(X, dtype=float)
-    if X.ndim == 0:
-        X = np.full(A.shape[0], float(X))
-    if A.ndim == 2 and X.ndim == 1:
-        X = X[:, None]
-    return X
-
-
-def P_field(A, Lam, mu, zeta, chi_l, Theta, sigma, sign, boundary):
-    """P = S1 / E: the O(eps) secular terms of Eq. "Seculares_1" in the rotating frame, without -2 sigma A."""
-    A = np.asarray(A, dtype=complex)
-    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
-    B, Bb = A, A.conj()
-''' + P_LOOP + '''
-
-def G1_derived(A, Lam, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
-    """eps-order terms G1 of Eq. "soliton" as derived (chi_nl does not enter at this order)."""
-    A = np.asarray(A, dtype=complex)
-    return P_field(A, Lam, mu, zeta, chi_l, Theta, sigma, sign, boundary) - 2.0 * sigma * A
-
-
-def G2_derived(A, Lam, mu, zeta, chi_l, chi_nl, Theta, sigma, sign, boundary):
-    """eps^2-order terms G2 of Eq. "soliton" as derived: all secular terms of Eq. "Seculares_2"."""
-    A = np.asarray(A, dtype=complex)
-    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
-    B, Bb = A, A.conj()
-    P = P_field(A, Lam, mu, zeta, chi_l, Theta, sigma, sign, boundary)
-''' + G2_LOOP + ''''''
-
-
 def fill_bond_code(text: str, pf: BondForm, g2: BondForm, label: str = "") -> str:
     """Fill the {P_local} ... {G2_nl} slots of a code template with the bond-form expressions.
 
@@ -663,7 +610,7 @@ def fill_bond_code(text: str, pf: BondForm, g2: BondForm, label: str = "") -> st
     for name, ex in (("G2 local", g2.local), ("G2 chi_nl", g2.nl), ("G2 chi_l", g2.lin)):
         bad = [PLAIN[x] for x in ("P", "Pb", "dPb")] + ([] if name == "G2 chi_l" else [PLAIN["dP"]])
         if any(ex.has(x) for x in bad):
-            raise AssertionError(f"{label}{name} depends on P beyond the bond differences D{{P}}")
+            raise DerivationError(f"{label}{name} depends on P beyond the bond differences D{{P}}")
 
     def code(e, ind, tgt):
         return "\n".join(_collected_code(e, st, ind, tgt)) or f"{ind}pass"
@@ -671,29 +618,42 @@ def fill_bond_code(text: str, pf: BondForm, g2: BondForm, label: str = "") -> st
                               ("G2_local", g2.local, "    ", "out"), ("G2_lin", g2.lin, "            ", "acc"),
                               ("G2_nl", g2.nl, "            ", "acc")):
         text = text.replace("{" + slot + "}", code(e, ind, tgt))
-    return text
+    return _drop_unused(text)
+
+
+def _drop_unused(text: str) -> str:
+    """Remove the bond differences a loop computes but never uses (generated code stays ruff-clean)."""
+    out: list[str] = []
+    blocks = re.split(r"(?m)^(?=    for k, chi in enumerate)|^(?=def )|^(?=    return )", text)
+    for block in blocks:
+        lines = block.split("\n")
+        keep = []
+        for i, line in enumerate(lines):
+            m = re.match(r"^\s+(d\w+) = ", line)
+            if m and not any(re.search(rf"\b{m.group(1)}\b", other) for j, other in enumerate(lines) if j != i):
+                continue
+            keep.append(line)
+        out.append("\n".join(keep))
+    return "".join(out)
 
 
 def generated_source(alpha: int = 2) -> str:
-    """The text of ``equations/derived.py`` as the engine produces it now."""
-    d = derivation(alpha)
-    P_bond = reduce_sign(_to_bond(d.P))
-    pf = bond_form(P_bond, alpha)
-    g2 = bond_form(d.G2_bond, alpha)
-    if pf.nl != 0:
-        raise AssertionError("chi_nl enters at order 1")
-    text = _HEADER.replace("{alpha}", str(alpha))
-    return fill_bond_code(text, pf, g2)
+    """The text of ``equations/derived.py`` as the engine produces it now (see :mod:`.codegen`)."""
+    from . import codegen
+
+    return codegen.generated_sources(alpha)[codegen.EQUATIONS / "derived.py"]
 
 
-def write_generated(path: str | Path | None = None, alpha: int = 2) -> Path:
-    """Write ``equations/derived.py`` (or ``path``) from the engine; returns the path."""
-    path = Path(path) if path is not None else _GEN_PATH
-    path.write_text(generated_source(alpha))
-    return path
+def write_generated(path: str | Path | None = None, alpha: int = 2) -> list[Path]:
+    """Write every generated module (``derive/codegen.py``) into ``path`` (a directory; default
+    the package's ``equations/``); returns the paths."""
+    from . import codegen
+
+    return codegen.write_all(path, alpha)
 
 
 if __name__ == "__main__":  # pragma: no cover
     t = time.perf_counter()
-    p = write_generated()
-    print(f"wrote {p} in {time.perf_counter() - t:.2f} s")
+    for p in write_generated():
+        print(f"wrote {p}")
+    print(f"in {time.perf_counter() - t:.2f} s")

@@ -15,6 +15,8 @@ periodic
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import numpy as np
 
 
@@ -61,3 +63,31 @@ def bond_differences(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
     pad = np.zeros((k,) + X.shape[1:], dtype=X.dtype)
     Xp = np.concatenate([pad, X, pad], axis=0)
     return Xp[:-k] - Xp[k:]
+
+
+def mix_weight_terms(chi_l: Sequence[Any]) -> list[Any]:
+    """Weights w_m, m = 0..2 alpha, with F_chi_l_chi_l = sum_m w_m Delta_m{A}, for any number type
+    (floats here, SymPy symbols in ``derive/check.py``).
+
+    From F = sum_k sum_j chi_l^(k) chi_l^(j) [Delta_{|k-j|}/4 + Delta_{k+j}/4 - Delta_j/2 - Delta_k/2]
+    (Appendix table "auxiliares_sec_2"; Delta_0 = 0).
+    """
+    alpha = len(chi_l)
+    w: list[Any] = [0 * 1.0 for _ in range(2 * alpha + 1)]
+    for k in range(1, alpha + 1):
+        for j in range(1, alpha + 1):
+            c = chi_l[k - 1] * chi_l[j - 1]
+            if c == 0:
+                continue
+            if k != j:
+                w[abs(k - j)] += c / 4
+            w[k + j] += c / 4
+            w[j] -= c / 2
+            w[k] -= c / 2
+    w[0] = 0 * 1.0
+    return w
+
+
+def mix_weights(chi_l: Sequence[float]) -> np.ndarray:
+    """:func:`mix_weight_terms` as a float array (the compiled kernels' ``wmix``)."""
+    return np.array(mix_weight_terms([float(c) for c in chi_l]), dtype=float)
