@@ -111,7 +111,7 @@ def main(argv=None) -> None:
           f"{1e3 * t_fast / (args.points - 1):.1f} | same steps as scipy |")
     print(f"| time-domain sweep, scipy path (steady_state from the previous point) | {args.points - 1} | {t_td:.3f} | "
           f"{1e3 * t_td / (args.points - 1):.1f} | mean nfev {np.mean(nfev):.0f}; statuses "
-          f"{ {str(k): int(v) for k, v in zip(*np.unique(status[1:], return_counts=True))} }{extra} |")
+          f"{ {str(k): int(v) for k, v in zip(*np.unique(status[1:], return_counts=True), strict=True)} }{extra} |")
     print(f"| pseudo-arclength to Theta = {args.arc_stop} (through folds) | {len(arc)} | {t_arc:.3f} | "
           f"{1e3 * t_arc / len(arc):.2f} | {arc.status}, p in [{arc.p.min():.5f}, {arc.p.max():.5f}], "
           f"{len(arc.folds)} folds, {len(arc.hopfs)} Hopf, "

@@ -19,11 +19,11 @@ import os
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
+import statistics
+import sys
+import time
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 try:
     import diffrax
@@ -124,7 +124,7 @@ def compare(name, cs, model, f_jax, args_of, t1, y0):
     for label, one in (("jit(vmap)", False), ("whole batch as one ODE", True)):
         fn = solver(f_jax, t1, one)
         fn(Y0, args).block_until_ready()                                            # compile
-        t, out = median(lambda: fn(Y0, args).block_until_ready())
+        t, out = median(lambda fn=fn: fn(Y0, args).block_until_ready())
         err = float(np.max(np.abs(np.asarray(out) - r.y)) / np.max(np.abs(r.y)))
         rows.append((label, t, err))
     print(f"\n{name}: {B} samples, per sample on one core (compile excluded, medians of 3)\n")

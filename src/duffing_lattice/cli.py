@@ -255,7 +255,7 @@ def derive(
     check: bool = typer.Option(True, "--check/--no-check", help="compare with the hand-coded equations"),
     alpha: int = typer.Option(2, "--alpha", help="coupling order of the symbolic chain"),
     latex: Annotated[Optional[Path], typer.Option("--latex", help="write the derived terms as LaTeX")] = None,
-    write: bool = typer.Option(False, "--write", help="regenerate equations/derived.py"),
+    write: bool = typer.Option(False, "--write", help="regenerate every generated module (derive/codegen.py)"),
 ) -> None:
     """Multiple-scales derivation (SymPy): verdict table against the paper's printed terms."""
     if order not in (1, 2):
@@ -264,7 +264,8 @@ def derive(
         raise ParameterError([("--alpha", f"must be 1, 2 or 3, got {alpha}")])
     from .derive import check as ck, engine as en
     if write:
-        typer.echo(f"wrote {en.write_generated()}")
+        for path in en.write_generated():
+            typer.echo(f"wrote {path}")
     if check:
         rows = ck.check_terms(order=order, alpha=alpha)
         typer.echo(ck.format_table(rows))

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..defaults import PERIODS
 from ..params import Chain
-from ..solvers.batched import CONVERGED, integrate_batch
+from ..status import CONVERGED
+from ..solvers.batched import integrate_batch
 from ..solvers.deflation import coexisting_states
 from ..solvers.newton import newton_steady
 from .localization import SolitonRule, classify_soliton, localization_ratio

@@ -135,12 +135,14 @@ def conj(expr: sp.Expr) -> sp.Expr:
     for x in expr.free_symbols:
         if x in _INFO:
             fam, o = _INFO[x]
-            if FAMILIES[fam] is not None:
-                rep[x] = site(FAMILIES[fam], o)
+            conj = FAMILIES[fam]
+            if conj is not None:
+                rep[x] = site(conj, o)
         elif x in _BOND_INFO:
             fam, k, sd = _BOND_INFO[x]
-            if FAMILIES[fam] is not None:
-                rep[x] = bond(FAMILIES[fam], k, sd)
+            conj = FAMILIES[fam]
+            if conj is not None:
+                rep[x] = bond(conj, k, sd)
     return expr.xreplace(rep)
 
 
@@ -273,11 +275,11 @@ class Derivation:
     """All intermediate and final results of one derivation (site n, coupling order alpha)."""
 
     alpha: int
-    R1: Field = field(repr=False, default=None)
+    R1: Field = field(repr=False, default_factory=dict)
     S1: sp.Expr = None            # O(eps) secular terms (non-rotating): 2 i A_T1 + S1 = 0
-    u1: Field = field(repr=False, default=None)   # particular solution, all harmonics
+    u1: Field = field(repr=False, default_factory=dict)   # particular solution, all harmonics
     S2_atoms: sp.Expr = None      # O(eps^2) secular terms with AT1 symbols not yet eliminated
-    S2_pieces: dict = field(repr=False, default=None)  # S2 split by origin
+    S2_pieces: dict = field(repr=False, default_factory=dict)  # S2 split by origin
     P: sp.Expr = None             # rotating-frame S1 / E at site n (in B symbols)
     G1: sp.Expr = None            # rotating-frame order-1 terms, site form
     G2_site: sp.Expr = None       # rotating-frame order-2 terms, fully expanded, site form

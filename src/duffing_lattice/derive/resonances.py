@@ -109,12 +109,12 @@ class ResonanceDerivation:
     resonance: Resonance
     alpha: int
     order: int
-    R1: en.Field = field(repr=False, default=None)
+    R1: en.Field = field(repr=False, default_factory=dict)
     S1: sp.Expr = None        # O(eps) secular terms (non-rotating): 2 i A_T1 + S1 = 0
-    u1: en.Field = field(repr=False, default=None)
+    u1: en.Field = field(repr=False, default_factory=dict)
     P: sp.Expr = None         # S1 / E in the rotating frame (B symbols)
     G1: sp.Expr = None        # P - 2 sigma B
-    S2_pieces: dict = field(repr=False, default=None)
+    S2_pieces: dict = field(repr=False, default_factory=dict)
     G2: sp.Expr = None        # rotating-frame order-2 terms (site form), order >= 2 only
     G2_bond: sp.Expr = None   # the same in bond form (neighbours through D^{+-}_k, P kept as a field)
     timings: dict = field(default_factory=dict)

@@ -64,7 +64,7 @@ from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
 from .batched import integrate_batch
-from .newton import as_equation, jacobian, newton_steady
+from .newton import as_equation, jacobian, newton_steady, rhs_jacobian
 from .results import Result
 
 __all__ = ["PARAMETERS", "METHODS", "BRANCH_STATUSES", "ContinuationOptions", "SpecialKind", "SpecialPoint",
@@ -449,10 +449,7 @@ class _Problem:
         return jacobian(self.eq(p), join_complex(y), sparse=True)
 
     def eigs(self, J: Any) -> np.ndarray:
-        JG = J.toarray()
-        N = self.N
-        Jr = 0.5 * np.vstack([-JG[N:], JG[:N]])
-        return np.linalg.eigvals(Jr)
+        return np.linalg.eigvals(rhs_jacobian(J.toarray()))
 
     def weights(self) -> np.ndarray:
         w = np.ones(2 * self.N + 1)

@@ -47,7 +47,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..equations import reconstruct
-from ..equations.lattice import Lattice, coupling_force
+from ..equations.lattice import Lattice
+from ..equations.lattice_terms import coupling_force
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import Status
