@@ -1,0 +1,418 @@
+"""Readings of the paper's soliton rules (Table "tab:acceptance_rates") and their distance to it.
+
+The robustness section calls a Monte Carlo sample a soliton when it met the steady-state criterion
+(Eq. "critério de regime permanente"), its amplitude at n = n_i lies in [0.25 REF, 4 REF] (REF "the
+maximum amplitude obtained in the absence of uncertainties") and, "after identifying the peaks of
+|A(n, t)|", the second-highest peak is at most half the highest. The text leaves open what the
+band is measured on, which chain gives REF, how peaks are found, whether the impurity-free
+"reference pattern" is taken off first and whether non-steady runs count. A :class:`Reading`
+fixes every one of those choices; :func:`score` applies one to many stored end states at once,
+without re-integration, and :func:`distance_table` ranks readings by their RMS distance to the
+paper's eight percentages (:data:`PAPER_ACCEPTANCE`).
+
+Choices that need new integrations (how Eq. "incertezas" perturbs the stiffness, which parameters
+it perturbs, the start state, the order-2 terms, the full lattice) are described by
+:class:`SampleSetup`; :func:`perturb` is Eq. "incertezas" under each stiffness law.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import binomtest
+
+from ..errors import ParameterError
+from ..params import Chain
+from ..status import CONVERGED, IRREGULAR, NOT_CONVERGED, PERIODIC
+
+#: Table "tab:acceptance_rates" of the paper: % of 1000 samples per delta that stay solitons.
+PAPER_ACCEPTANCE: dict[str, dict[float, float]] = {
+    "hardening": {0.01: 97.1, 0.025: 63.1, 0.05: 4.0, 0.10: 0.4},
+    "softening": {0.01: 100.0, 0.025: 95.3, 0.05: 56.8, 0.10: 25.9},
+}
+#: Samples per delta behind each of the paper's percentages.
+PAPER_SAMPLES = 1000
+
+BAND_AMPLITUDES = ("peak", "impurity")
+BAND_REFERENCES = ("nominal", "impurity_free")
+PEAK_PROFILES = ("absolute", "excess")
+STIFFNESS_LAWS = ("total", "disorder", "disorder_scale", "natural_frequency")
+PERTURBED = ("zeta", "stiffness", "forcing")
+STARTS = ("rest", "zero", "warm", "continuation")
+
+_BOUNDED = (CONVERGED, NOT_CONVERGED, PERIODIC, IRREGULAR)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the paper's three soliton criteria.
+
+    Parameters
+    ----------
+    require_steady : bool
+        The sample must meet Eq. "critério de regime permanente" (status converged). When False,
+        any bounded end state counts (converged, still settling, periodic or irregular); diverged
+        and failed runs never do.
+    band_amplitude : {"peak", "impurity"}
+        What the band [low REF, high REF] bounds: the highest amplitude of the chain max_n |A_n|
+        ("peak"), or |A| at the impurity n = n_i, as the paper's equation writes it ("impurity").
+    band_reference : {"nominal", "impurity_free"}
+        REF is the maximum |A| of the nominal chain without uncertainty (impurity present), or of
+        the impurity-free chain (the paper's "reference pattern").
+    band : (low, high)
+        The band in units of REF; the paper states (0.25, 4).
+    peak_profile : {"absolute", "excess"}
+        Peaks are looked for on |A_n| ("absolute") or on |A_n| - |A_n^free|, the excess over the
+        impurity-free pattern ("excess").
+    ends_are_peaks : bool
+        A chain end standing above its neighbour counts as a peak (default: interior local maxima
+        only, as ``scipy.signal.find_peaks`` finds them).
+    prominence : float
+        Least prominence of a peak, in units of the nominal REF (0: every local maximum).
+    peak_at_impurity : bool
+        The highest peak must sit on the impurity site (a state localized elsewhere is rejected).
+    max_ratio : float
+        Largest second-highest / highest peak ratio; the paper states 0.5.
+    """
+
+    require_steady: bool = True
+    band_amplitude: str = "peak"
+    band_reference: str = "nominal"
+    band: tuple[float, float] = (0.25, 4.0)
+    peak_profile: str = "absolute"
+    ends_are_peaks: bool = False
+    prominence: float = 0.0
+    peak_at_impurity: bool = False
+    max_ratio: float = 0.5
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name, allowed in (("band_amplitude", BAND_AMPLITUDES), ("band_reference", BAND_REFERENCES),
+                              ("peak_profile", PEAK_PROFILES)):
+            if getattr(self, name) not in allowed:
+                problems.append((name, f"must be one of {allowed}, got {getattr(self, name)!r}"))
+        lo, hi = self.band
+        if not 0.0 <= lo < hi:
+            problems.append(("band", f"must be (low, high) with 0 <= low < high, got {self.band!r}"))
+        if not self.prominence >= 0.0:
+            problems.append(("prominence", f"must be >= 0, got {self.prominence!r}"))
+        if not self.max_ratio > 0.0:
+            problems.append(("max_ratio", f"must be > 0, got {self.max_ratio!r}"))
+        if problems:
+            raise ParameterError(problems)
+
+    def label(self) -> str:
+        """A short, unique, readable name of the reading (the table's row label)."""
+        lo, hi = self.band
+        return (f"{'steady' if self.require_steady else 'bounded'}"
+                f"|band {self.band_amplitude}/{'nom' if self.band_reference == 'nominal' else 'free'}"
+                f" [{lo:g},{hi:g}]"
+                f"|peaks {'abs' if self.peak_profile == 'absolute' else 'excess'}"
+                f" {'ends' if self.ends_are_peaks else 'interior'} prom {self.prominence:g}"
+                f"{' at-impurity' if self.peak_at_impurity else ''}"
+                f"|ratio {self.max_ratio:g}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SampleSetup:
+    """The choices of a robustness run that need their own integration (same draws for all).
+
+    stiffness_law : how Eq. "incertezas" varies the stiffness (see :func:`perturb`).
+    perturbed : which of "zeta", "stiffness", "forcing" vary (the paper: all three at once).
+    start : "rest" (the lattice at rest, A = -Lambda), "zero" (A = 0), "warm" (the unperturbed
+        steady state) or "continuation" (delta raised in steps from the unperturbed state).
+    terms : order-2 terms, "derived" or "paper".
+    model : "order2" (Eq. "soliton") or "lattice" (Eq. "Eq mec normalizada", a subsample).
+    """
+
+    stiffness_law: str = "total"
+    perturbed: tuple[str, ...] = PERTURBED
+    start: str = "rest"
+    terms: str = "derived"
+    model: str = "order2"
+
+    def __post_init__(self) -> None:
+        problems = []
+        if self.stiffness_law not in STIFFNESS_LAWS:
+            problems.append(("stiffness_law", f"must be one of {STIFFNESS_LAWS}, got {self.stiffness_law!r}"))
+        if not self.perturbed or any(p not in PERTURBED for p in self.perturbed):
+            problems.append(("perturbed", f"must be a non-empty subset of {PERTURBED}, got {self.perturbed!r}"))
+        if self.start not in STARTS:
+            problems.append(("start", f"must be one of {STARTS}, got {self.start!r}"))
+        if problems:
+            raise ParameterError(problems)
+
+    def label(self) -> str:
+        return (f"{self.model}/{self.terms}|{self.stiffness_law}|{'+'.join(self.perturbed)}|from {self.start}")
+
+
+def perturb(nominal: Chain, delta: float, U: NDArray[np.float64], law: str = "total",
+            perturbed: Sequence[str] = PERTURBED) -> Chain:
+    """Eq. "incertezas", rho(n) = rho_nominal (1 + delta U(n)), on the parameters in ``perturbed``.
+
+    ``U`` is the (3, N) draw on [-1, 1] for damping, stiffness and forcing (in that order, as the
+    study draws it), so every law and every subset shares the same random numbers. The stiffness
+    laws (mu(n) = f(n) / (eps omega0^2), k_n / m = omega0^2 (1 + eps mu(n))):
+
+    - ``"total"``: k_n = k_nominal(n) (1 + delta U), mu -> mu + delta U (1/eps + mu);
+    - ``"disorder"``: only the disorder function varies, f(n) -> f(n) (1 + delta U) (sites
+      without an impurity keep f = 0);
+    - ``"disorder_scale"``: f(n) -> f(n) + delta U max|f|, the variation measured on the
+      impurity's scale, on every site;
+    - ``"natural_frequency"``: omega_n = omega_nominal(n) (1 + delta U).
+    """
+    U = np.asarray(U, dtype=float)
+    if U.shape != (3, nominal.N):
+        raise ParameterError([("U", f"must have shape (3, {nominal.N}), got {U.shape}")])
+    if law not in STIFFNESS_LAWS:
+        raise ParameterError([("law", f"must be one of {STIFFNESS_LAWS}, got {law!r}")])
+    d_zeta, d_k, d_F = (delta if p in perturbed else 0.0 for p in PERTURBED)
+    eps, mu = nominal.eps, nominal.mu
+    if law == "total":
+        mu = mu + d_k * U[1] * (1.0 / eps + mu)
+    elif law == "disorder":
+        mu = mu * (1.0 + d_k * U[1])
+    elif law == "disorder_scale":
+        mu = mu + d_k * U[1] * float(np.max(np.abs(mu)))
+    else:
+        mu = ((1.0 + eps * mu) * (1.0 + d_k * U[1]) ** 2 - 1.0) / eps
+    return nominal.replace(zeta_eps=nominal.zeta_eps * (1.0 + d_zeta * U[0]), mu=mu,
+                           K=nominal.K * (1.0 + d_F * U[2]))
+
+
+def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Local maxima of each row of ``P`` (samples, N) and their prominences.
+
+    The same peaks and prominences as ``scipy.signal.find_peaks`` / ``peak_prominences`` row by
+    row (a flat top is one peak at its middle); with ``ends_are_peaks`` each row is padded as
+    :func:`analysis.localization.profile_peaks` pads it. Returns (mask (samples, N), prominence
+    (samples, N), NaN off the peaks).
+    """
+    X = np.atleast_2d(np.asarray(P, dtype=float))
+    if ends_are_peaks:
+        m = np.min(X, axis=1, keepdims=True)
+        pad = m - 1.0 - np.abs(m)
+        X = np.concatenate([pad, X, pad], axis=1)
+    S, M = X.shape
+    j = np.arange(M)
+    # First index k > i whose value differs from x[i] (scipy scans a flat top up to M - 1).
+    change = np.zeros((S, M), bool)
+    change[:, 1:] = X[:, 1:] != X[:, :-1]
+    nxt = np.where(change, j, M - 1)
+    nxt = np.minimum.accumulate(nxt[:, ::-1], axis=1)[:, ::-1]
+    ahead = np.full((S, M), M - 1)
+    ahead[:, :-1] = nxt[:, 1:]
+    rows = np.arange(S)[:, None]
+    start = np.zeros((S, M), bool)
+    start[:, 1:-1] = (X[:, :-2] < X[:, 1:-1]) & (X[rows, ahead][:, 1:-1] < X[:, 1:-1])
+    mid = (j[None, :] + ahead - 1) // 2
+    mask = np.zeros((S, M), bool)
+    r, c = np.nonzero(start)
+    mask[r, mid[r, c]] = True
+    # Prominence: extend left and right while values stay <= the peak, take the higher minimum.
+    x_i = X[:, :, None]
+    x_j = X[:, None, :]
+    higher = x_j > x_i
+    left_stop = np.max(np.where(higher & (j[None, None, :] < j[None, :, None]), j[None, None, :], -1), axis=2)
+    right_stop = np.min(np.where(higher & (j[None, None, :] > j[None, :, None]), j[None, None, :], M), axis=2)
+    jj = j[None, None, :]
+    ii = j[None, :, None]
+    left_min = np.min(np.where((jj > left_stop[:, :, None]) & (jj <= ii), x_j, np.inf), axis=2)
+    right_min = np.min(np.where((jj >= ii) & (jj < right_stop[:, :, None]), x_j, np.inf), axis=2)
+    prom = np.where(mask, X - np.maximum(left_min, right_min), np.nan)
+    if ends_are_peaks:
+        return mask[:, 1:-1], prom[:, 1:-1]
+    return mask, prom
+
+
+def score(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impurity_free: NDArray[Any],
+          impurity_site: int, reading: Reading = Reading()) -> NDArray[np.bool_]:
+    """Which samples are solitons under ``reading``.
+
+    Parameters
+    ----------
+    A : (samples, N) complex or real
+        End state A_n (or |A_n|) of each sample.
+    status : (samples,) int
+        Status codes (:class:`duffing_lattice.status.Status`).
+    reference, impurity_free : (N,)
+        A_n (or |A_n|) of the nominal chain without uncertainty and of the impurity-free chain.
+    impurity_site : int
+        n_i, the site of the intended disorder (``Chain.disordered_site`` of the nominal chain).
+    """
+    amp = np.abs(np.atleast_2d(np.asarray(A)))
+    st = np.asarray(status).reshape(-1)
+    ref = np.abs(np.asarray(reference)).reshape(-1)
+    free = np.abs(np.asarray(impurity_free)).reshape(-1)
+    S, N = amp.shape
+    if st.shape != (S,) or ref.shape != (N,) or free.shape != (N,):
+        raise ParameterError([("A", f"shapes must be (S, N), (S,), (N,), (N,); got {amp.shape}, {st.shape}, "
+                                    f"{ref.shape}, {free.shape}")])
+    if not 0 <= impurity_site < N:
+        raise ParameterError([("impurity_site", f"must be in [0, {N}), got {impurity_site}")])
+    finite = np.all(np.isfinite(amp), axis=1)
+    amp = np.where(finite[:, None], amp, 0.0)
+    ok = finite & (st == CONVERGED if reading.require_steady else np.isin(st, _BOUNDED))
+    REF_nom = float(np.max(ref))
+    REF = REF_nom if reading.band_reference == "nominal" else float(np.max(free))
+    x = np.max(amp, axis=1) if reading.band_amplitude == "peak" else amp[:, impurity_site]
+    lo, hi = reading.band
+    ok &= (lo * REF <= x) & (x <= hi * REF)
+    P = amp - free[None, :] if reading.peak_profile == "excess" else amp
+    mask, prom = local_maxima(P, reading.ends_are_peaks)
+    if reading.prominence > 0.0:
+        mask &= np.nan_to_num(prom, nan=-np.inf) >= reading.prominence * REF_nom
+    n_peaks = mask.sum(axis=1)
+    vals = np.where(mask, P, -np.inf)
+    order = np.argsort(-vals, axis=1, kind="stable")
+    rows = np.arange(S)
+    v1 = vals[rows, order[:, 0]]
+    v2 = vals[rows, order[:, 1]] if N > 1 else np.full(S, -np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(n_peaks >= 2, np.where(v1 > 0, v2 / np.where(v1 > 0, v1, 1.0), np.nan), 0.0)
+    ok &= (n_peaks >= 1) & np.isfinite(ratio) & (ratio <= reading.max_ratio)
+    if reading.peak_at_impurity:
+        ok &= order[:, 0] == impurity_site
+    return np.asarray(ok, dtype=bool)
+
+
+#: The choices :func:`enumerate_readings` combines (the paper's band and ratio are kept fixed).
+CHOICES: dict[str, tuple[Any, ...]] = {
+    "require_steady": (True, False),
+    "band_amplitude": BAND_AMPLITUDES,
+    "band_reference": BAND_REFERENCES,
+    "peak_profile": PEAK_PROFILES,
+    "ends_are_peaks": (False, True),
+    "prominence": (0.0, 0.01, 0.05, 0.1),
+    "peak_at_impurity": (False, True),
+}
+
+
+def enumerate_readings(choices: Mapping[str, Iterable[Any]] | None = None, **fixed: Any) -> list[Reading]:
+    """Every combination of ``choices`` (default :data:`CHOICES`), other fields from ``fixed``."""
+    ch = dict(CHOICES if choices is None else choices)
+    names = {f.name for f in fields(Reading)}
+    bad = [k for k in list(ch) + list(fixed) if k not in names]
+    if bad:
+        raise ParameterError([("choices", f"unknown Reading fields {bad}")])
+    keys = list(ch)
+    return [Reading(**fixed, **dict(zip(keys, combo))) for combo in itertools.product(*(tuple(ch[k]) for k in keys))]
+
+
+def clopper_pearson_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact binomial interval of k successes in n trials (scipy's ``binomtest``)."""
+    if n <= 0:
+        return (float("nan"), float("nan"))
+    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def rms_distance(rates: Mapping[str, Mapping[float, float]], paper: Mapping[str, Mapping[float, float]] = PAPER_ACCEPTANCE,
+                 regimes: Sequence[str] | None = None) -> float:
+    """RMS difference in percentage points between ``rates`` (%) and the paper's cells."""
+    regs = list(paper) if regimes is None else list(regimes)
+    d = [rates[r][dl] - paper[r][dl] for r in regs for dl in paper[r]]
+    return float(np.sqrt(np.mean(np.square(d)))) if d else float("nan")
+
+
+@dataclass(frozen=True)
+class ScoredReading:
+    """One reading's rates (%), intervals (%) and distances (percentage points) to the paper."""
+
+    setup: str
+    reading: Reading
+    accepted: dict[str, dict[float, int]]
+    samples: dict[str, dict[float, int]]
+    rates: dict[str, dict[float, float]]
+    ci: dict[str, dict[float, tuple[float, float]]]
+    distance: float
+    distance_regime: dict[str, float]
+    name: str = ""
+
+
+def score_store(data: Mapping[str, Mapping[str, Any]], reading: Reading, setup: str = "",
+                name: str = "") -> ScoredReading:
+    """Rates of one reading over stored samples.
+
+    ``data[regime]`` holds ``A`` (deltas, samples, N), ``status`` (deltas, samples), ``reference``
+    and ``impurity_free`` (N,), ``impurity_site`` and ``deltas`` (the delta values, matching the
+    paper's keys).
+    """
+    accepted: dict[str, dict[float, int]] = {}
+    samples: dict[str, dict[float, int]] = {}
+    rates: dict[str, dict[float, float]] = {}
+    ci: dict[str, dict[float, tuple[float, float]]] = {}
+    for regime, d in data.items():
+        accepted[regime], samples[regime], rates[regime], ci[regime] = {}, {}, {}, {}
+        for i, dl in enumerate(d["deltas"]):
+            ok = score(d["A"][i], d["status"][i], d["reference"], d["impurity_free"], int(d["impurity_site"]), reading)
+            k, n = int(ok.sum()), int(ok.size)
+            lo, hi = clopper_pearson_ci(k, n)
+            key = float(dl)
+            accepted[regime][key], samples[regime][key] = k, n
+            rates[regime][key] = 100.0 * k / n
+            ci[regime][key] = (100.0 * lo, 100.0 * hi)
+    regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
+    dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
+    dist = rms_distance(rates, regimes=regs) if regs else float("nan")
+    return ScoredReading(setup, reading, accepted, samples, rates, ci, dist, dist_reg, name)
+
+
+def distance_table(scored: Sequence[ScoredReading], key: str | None = None) -> list[ScoredReading]:
+    """``scored`` sorted by distance (joint, or to one regime with ``key``), the literal reading
+    always kept: callers print the head of the list plus every row named ``"literal"``."""
+    def d(s: ScoredReading) -> float:
+        v = s.distance if key is None else s.distance_regime.get(key, float("nan"))
+        return v if np.isfinite(v) else float("inf")
+    return sorted(scored, key=d)
+
+
+def table_rows(scored: Sequence[ScoredReading], top: int | None = 10, key: str | None = None) -> list[dict[str, Any]]:
+    """Flat rows (one per reading) of the sorted table: the ``top`` closest plus the literal ones."""
+    ranked = distance_table(scored, key)
+    keep = ranked if top is None else ranked[:top] + [s for s in ranked[top:] if s.name == "literal"
+                                                      or (s.reading == RULE_SETS["literal"] and s.setup == ranked[0].setup)]
+    rows = []
+    for rank, s in enumerate(ranked):
+        if s not in keep:
+            continue
+        row: dict[str, Any] = {"rank": rank + 1, "name": s.name, "setup": s.setup, "reading": s.reading.label(),
+                               "distance": s.distance}
+        for r, dr in s.distance_regime.items():
+            row[f"distance_{r}"] = dr
+        for r, by in s.rates.items():
+            for dl, v in by.items():
+                lo, hi = s.ci[r][dl]
+                row[f"{r[0]}{100 * dl:g}"] = v
+                row[f"{r[0]}{100 * dl:g}_ci"] = f"[{lo:.1f}, {hi:.1f}]"
+        rows.append(row)
+    return rows
+
+
+def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table of :func:`table_rows` (rates with their 95 % intervals)."""
+    if not rows:
+        return ""
+    rate_cols = [k for k in rows[0] if k[0] in "hs" and k[1:].replace(".", "").isdigit()]
+    head = ["rank", "setup", "reading", "RMS", "RMS h", "RMS s"] + rate_cols
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r["rank"]), r["setup"], (f"**{r['name']}** " if r["name"] else "") + r["reading"],
+                 f"{r['distance']:.1f}", f"{r.get('distance_hardening', float('nan')):.1f}",
+                 f"{r.get('distance_softening', float('nan')):.1f}"]
+        cells += [f"{r[c]:.1f} {r[c + '_ci']}" for c in rate_cols]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+#: Named rule sets (``--rules NAME``). "literal" is the default reading of the paper's text.
+RULE_SETS: dict[str, Reading] = {
+    "literal": Reading(),
+}
