@@ -187,13 +187,14 @@ def perturb(nominal: Chain, delta: float, U: NDArray[np.float64], law: str = "to
                            K=nominal.K * (1.0 + d_F * U[2]))
 
 
-def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,
+                 prominences: bool = True) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Local maxima of each row of ``P`` (samples, N) and their prominences.
 
     The same peaks and prominences as ``scipy.signal.find_peaks`` / ``peak_prominences`` row by
     row (a flat top is one peak at its middle); with ``ends_are_peaks`` each row is padded as
     :func:`analysis.localization.profile_peaks` pads it. Returns (mask (samples, N), prominence
-    (samples, N), NaN off the peaks).
+    (samples, N), NaN off the peaks; all NaN when ``prominences`` is False).
     """
     X = np.atleast_2d(np.asarray(P, dtype=float))
     if ends_are_peaks:
@@ -216,6 +217,9 @@ def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False) -> tuple[
     mask = np.zeros((S, M), bool)
     r, c = np.nonzero(start)
     mask[r, mid[r, c]] = True
+    if not prominences:
+        prom = np.full((S, M), np.nan)
+        return (mask[:, 1:-1], prom[:, 1:-1]) if ends_are_peaks else (mask, prom)
     # Prominence: extend left and right while values stay <= the peak, take the higher minimum.
     x_i = X[:, :, None]
     x_j = X[:, None, :]
@@ -247,6 +251,13 @@ def score(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impuri
     impurity_site : int
         n_i, the site of the intended disorder (``Chain.disordered_site`` of the nominal chain).
     """
+    return score_many(A, status, reference, impurity_free, impurity_site, [reading])[0]
+
+
+def score_many(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impurity_free: NDArray[Any],
+               impurity_site: int, readings: Sequence[Reading]) -> NDArray[np.bool_]:
+    """:func:`score` for many readings of the same samples, (readings, samples); the peak search
+    is done once per peak profile and end convention."""
     amp = np.abs(np.atleast_2d(np.asarray(A)))
     st = np.asarray(status).reshape(-1)
     ref = np.abs(np.asarray(reference)).reshape(-1)
@@ -259,16 +270,44 @@ def score(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impuri
         raise ParameterError([("impurity_site", f"must be in [0, {N}), got {impurity_site}")])
     finite = np.all(np.isfinite(amp), axis=1)
     amp = np.where(finite[:, None], amp, 0.0)
-    ok = finite & (st == CONVERGED if reading.require_steady else np.isin(st, _BOUNDED))
+    steady = finite & (st == CONVERGED)
+    bounded = finite & np.isin(st, _BOUNDED)
     REF_nom = float(np.max(ref))
-    REF = REF_nom if reading.band_reference == "nominal" else float(np.max(free))
-    x = np.max(amp, axis=1) if reading.band_amplitude == "peak" else amp[:, impurity_site]
-    lo, hi = reading.band
-    ok &= (lo * REF <= x) & (x <= hi * REF)
-    P = amp - free[None, :] if reading.peak_profile == "excess" else amp
-    mask, prom = local_maxima(P, reading.ends_are_peaks)
-    if reading.prominence > 0.0:
-        mask &= np.nan_to_num(prom, nan=-np.inf) >= reading.prominence * REF_nom
+    REFS = {"nominal": REF_nom, "impurity_free": float(np.max(free))}
+    band_x = {"peak": np.max(amp, axis=1), "impurity": amp[:, impurity_site]}
+    profiles = {"absolute": amp, "excess": amp - free[None, :]}
+    peaks: dict[tuple[str, bool, bool], tuple[NDArray[np.bool_], NDArray[np.float64]]] = {}
+    shape_ok: dict[tuple[str, bool, float, float], tuple[NDArray[np.bool_], NDArray[np.int64]]] = {}
+    out = np.zeros((len(readings), S), bool)
+    for k, rd in enumerate(readings):
+        ok = (steady if rd.require_steady else bounded).copy()
+        lo, hi = rd.band
+        REF = REFS[rd.band_reference]
+        x = band_x[rd.band_amplitude]
+        ok &= (lo * REF <= x) & (x <= hi * REF)
+        spatial = (rd.peak_profile, rd.ends_are_peaks, rd.prominence, rd.max_ratio)
+        if spatial not in shape_ok:
+            shape_ok[spatial] = _spatial_test(profiles[rd.peak_profile], rd, REF_nom, peaks)
+        passed, top = shape_ok[spatial]
+        ok &= passed
+        if rd.peak_at_impurity:
+            ok &= top == impurity_site
+        out[k] = ok
+    return out
+
+
+def _spatial_test(P: NDArray[np.float64], rd: Reading, REF_nom: float,
+                  peaks: dict[tuple[str, bool, bool], tuple[NDArray[np.bool_], NDArray[np.float64]]]
+                  ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """The second-peak test of one reading on profiles ``P``: (passed, site of the highest peak)."""
+    S, N = P.shape
+    need_prom = rd.prominence > 0.0
+    key = (rd.peak_profile, rd.ends_are_peaks, need_prom)
+    if key not in peaks:
+        peaks[key] = local_maxima(P, rd.ends_are_peaks, prominences=need_prom)
+    mask, prom = peaks[key]
+    if need_prom:
+        mask = mask & (np.nan_to_num(prom, nan=-np.inf) >= rd.prominence * REF_nom)
     n_peaks = mask.sum(axis=1)
     vals = np.where(mask, P, -np.inf)
     order = np.argsort(-vals, axis=1, kind="stable")
@@ -277,10 +316,8 @@ def score(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impuri
     v2 = vals[rows, order[:, 1]] if N > 1 else np.full(S, -np.inf)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(n_peaks >= 2, np.where(v1 > 0, v2 / np.where(v1 > 0, v1, 1.0), np.nan), 0.0)
-    ok &= (n_peaks >= 1) & np.isfinite(ratio) & (ratio <= reading.max_ratio)
-    if reading.peak_at_impurity:
-        ok &= order[:, 0] == impurity_site
-    return np.asarray(ok, dtype=bool)
+    passed = (n_peaks >= 1) & np.isfinite(ratio) & (ratio <= rd.max_ratio)
+    return passed, order[:, 0]
 
 
 #: The choices :func:`enumerate_readings` combines (the paper's band and ratio are kept fixed).
@@ -337,32 +374,37 @@ class ScoredReading:
     name: str = ""
 
 
-def score_store(data: Mapping[str, Mapping[str, Any]], reading: Reading, setup: str = "",
-                name: str = "") -> ScoredReading:
-    """Rates of one reading over stored samples.
+def score_store(data: Mapping[str, Mapping[str, Any]], readings: Sequence[Reading], setup: str = "",
+                names: Mapping[Reading, str] | None = None) -> list[ScoredReading]:
+    """Rates of many readings over stored samples (one :class:`ScoredReading` each).
 
     ``data[regime]`` holds ``A`` (deltas, samples, N), ``status`` (deltas, samples), ``reference``
     and ``impurity_free`` (N,), ``impurity_site`` and ``deltas`` (the delta values, matching the
-    paper's keys).
+    paper's keys). ``names`` gives a rule-set name to some readings (e.g. ``{Reading(): "literal"}``).
     """
-    accepted: dict[str, dict[float, int]] = {}
-    samples: dict[str, dict[float, int]] = {}
-    rates: dict[str, dict[float, float]] = {}
-    ci: dict[str, dict[float, tuple[float, float]]] = {}
+    readings = list(readings)
+    names = dict(names or {})
+    acc: dict[str, dict[float, NDArray[np.int64]]] = {}
+    n: dict[str, dict[float, int]] = {}
     for regime, d in data.items():
-        accepted[regime], samples[regime], rates[regime], ci[regime] = {}, {}, {}, {}
+        acc[regime], n[regime] = {}, {}
         for i, dl in enumerate(d["deltas"]):
-            ok = score(d["A"][i], d["status"][i], d["reference"], d["impurity_free"], int(d["impurity_site"]), reading)
-            k, n = int(ok.sum()), int(ok.size)
-            lo, hi = clopper_pearson_ci(k, n)
-            key = float(dl)
-            accepted[regime][key], samples[regime][key] = k, n
-            rates[regime][key] = 100.0 * k / n
-            ci[regime][key] = (100.0 * lo, 100.0 * hi)
-    regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
-    dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
-    dist = rms_distance(rates, regimes=regs) if regs else float("nan")
-    return ScoredReading(setup, reading, accepted, samples, rates, ci, dist, dist_reg, name)
+            ok = score_many(d["A"][i], d["status"][i], d["reference"], d["impurity_free"],
+                            int(d["impurity_site"]), readings)
+            acc[regime][float(dl)] = ok.sum(axis=1)
+            n[regime][float(dl)] = int(ok.shape[1])
+    out = []
+    for k, rd in enumerate(readings):
+        accepted = {r: {dl: int(v[k]) for dl, v in by.items()} for r, by in acc.items()}
+        rates = {r: {dl: 100.0 * accepted[r][dl] / n[r][dl] for dl in by} for r, by in acc.items()}
+        ci = {r: {dl: tuple(100.0 * c for c in clopper_pearson_ci(accepted[r][dl], n[r][dl])) for dl in by}
+              for r, by in acc.items()}
+        regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
+        dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
+        dist = rms_distance(rates, regimes=regs) if regs else float("nan")
+        out.append(ScoredReading(setup, rd, accepted, {r: dict(v) for r, v in n.items()}, rates,
+                                 ci, dist, dist_reg, names.get(rd, "")))  # type: ignore[arg-type]
+    return out
 
 
 def distance_table(scored: Sequence[ScoredReading], key: str | None = None) -> list[ScoredReading]:
@@ -374,14 +416,14 @@ def distance_table(scored: Sequence[ScoredReading], key: str | None = None) -> l
     return sorted(scored, key=d)
 
 
-def table_rows(scored: Sequence[ScoredReading], top: int | None = 10, key: str | None = None) -> list[dict[str, Any]]:
-    """Flat rows (one per reading) of the sorted table: the ``top`` closest plus the literal ones."""
+def table_rows(scored: Sequence[ScoredReading], top: int | None = 10, key: str | None = None,
+               always: Sequence[str] = ("literal",)) -> list[dict[str, Any]]:
+    """Flat rows (one per reading) of the sorted table: the ``top`` closest, then every row whose
+    ``name`` is in ``always`` (the literal reading is always shown)."""
     ranked = distance_table(scored, key)
-    keep = ranked if top is None else ranked[:top] + [s for s in ranked[top:] if s.name == "literal"
-                                                      or (s.reading == RULE_SETS["literal"] and s.setup == ranked[0].setup)]
     rows = []
     for rank, s in enumerate(ranked):
-        if s not in keep:
+        if top is not None and rank >= top and s.name not in always:
             continue
         row: dict[str, Any] = {"rank": rank + 1, "name": s.name, "setup": s.setup, "reading": s.reading.label(),
                                "distance": s.distance}
