@@ -34,3 +34,10 @@ for key in (None, "hardening", "softening"):
     print("\n### sorted by", key or "joint")
     rows = R.table_rows(allscored, top=10, key=key)
     print(R.markdown(rows))
+out = Path("explore/out"); out.mkdir(exist_ok=True)
+(out / "readings.csv").write_text(R.csv_text(R.table_rows(allscored, top=None)))
+md = []
+for key in (None, "hardening", "softening"):
+    md.append(f"## Sorted by RMS distance ({key or 'joint'})\n\n" + R.markdown(R.table_rows(allscored, top=10, key=key)) + "\n")
+(out / "readings.md").write_text("\n".join(md))
+print("wrote", out)

@@ -136,7 +136,7 @@ def test_score_equals_classify_soliton(ends, subtract, prom):
     REF = float(ref.max())
     rule = SolitonRule(ends_are_peaks=ends, subtract_reference=subtract, prominence=prom)
     expected = np.array([classify_soliton(p, s == CONVERGED, REF, rule, reference=free).soliton
-                         for p, s in zip(P, status)])
+                         for p, s in zip(P, status, strict=True)])
     got = R.score(P, status, ref, free, N // 2, R.Reading(ends_are_peaks=ends, prominence=prom,
                                                          peak_profile="excess" if subtract else "absolute"))
     assert expected.any() and not expected.all()
@@ -157,7 +157,7 @@ def test_literal_rule_set_is_classify_soliton_default():
 def test_local_maxima_and_prominences_equal_scipy(seed):
     P = _random_profiles(seed, S=200)
     mask, prom = R.local_maxima(P)
-    for p, m, pr in zip(P, mask, prom):
+    for p, m, pr in zip(P, mask, prom, strict=True):
         idx, _ = find_peaks(p)
         np.testing.assert_array_equal(np.flatnonzero(m), idx)
         if idx.size:
@@ -244,7 +244,7 @@ def test_literal_row_is_shown_even_when_far():
     rows = R.table_rows(scored, top=3)
     assert len(rows) in (3, 4) and any(r["name"] == "literal" for r in rows)
     ranked = R.distance_table(scored)
-    assert all(a.distance <= b.distance for a, b in zip(ranked, ranked[1:]))
+    assert all(a.distance <= b.distance for a, b in zip(ranked, ranked[1:], strict=False))
 
 
 def test_enumeration_covers_every_combination_once():

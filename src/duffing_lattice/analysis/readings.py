@@ -340,7 +340,7 @@ def enumerate_readings(choices: Mapping[str, Iterable[Any]] | None = None, **fix
     if bad:
         raise ParameterError([("choices", f"unknown Reading fields {bad}")])
     keys = list(ch)
-    return [Reading(**fixed, **dict(zip(keys, combo))) for combo in itertools.product(*(tuple(ch[k]) for k in keys))]
+    return [Reading(**fixed, **dict(zip(keys, combo, strict=True))) for combo in itertools.product(*(tuple(ch[k]) for k in keys))]
 
 
 def clopper_pearson_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -374,6 +374,10 @@ class ScoredReading:
     name: str = ""
 
 
+def _percent(ci: tuple[float, float]) -> tuple[float, float]:
+    return (100.0 * ci[0], 100.0 * ci[1])
+
+
 def score_store(data: Mapping[str, Mapping[str, Any]], readings: Sequence[Reading], setup: str = "",
                 names: Mapping[Reading, str] | None = None) -> list[ScoredReading]:
     """Rates of many readings over stored samples (one :class:`ScoredReading` each).
@@ -397,13 +401,12 @@ def score_store(data: Mapping[str, Mapping[str, Any]], readings: Sequence[Readin
     for k, rd in enumerate(readings):
         accepted = {r: {dl: int(v[k]) for dl, v in by.items()} for r, by in acc.items()}
         rates = {r: {dl: 100.0 * accepted[r][dl] / n[r][dl] for dl in by} for r, by in acc.items()}
-        ci = {r: {dl: tuple(100.0 * c for c in clopper_pearson_ci(accepted[r][dl], n[r][dl])) for dl in by}
-              for r, by in acc.items()}
+        ci = {r: {dl: _percent(clopper_pearson_ci(accepted[r][dl], n[r][dl])) for dl in by} for r, by in acc.items()}
         regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
         dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
         dist = rms_distance(rates, regimes=regs) if regs else float("nan")
         out.append(ScoredReading(setup, rd, accepted, {r: dict(v) for r, v in n.items()}, rates,
-                                 ci, dist, dist_reg, names.get(rd, "")))  # type: ignore[arg-type]
+                                 ci, dist, dist_reg, names.get(rd, "")))
     return out
 
 
@@ -454,7 +457,58 @@ def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(out)
 
 
-#: Named rule sets (``--rules NAME``). "literal" is the default reading of the paper's text.
+def csv_text(rows: Sequence[Mapping[str, Any]]) -> str:
+    """:func:`table_rows` as CSV text (one header line, the union of the rows' keys)."""
+    import csv
+    import io
+
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+#: Named rule sets (``--rules NAME``). "literal" is the default: the paper's text read word for
+#: word (steady, max|A| in [0.25, 4] REF_nominal, second-highest interior local maximum of |A_n|
+#: at most half the highest). The fits are the readings closest to Table "tab:acceptance_rates"
+#: over 1000 samples per delta (derived terms); each comes with the :class:`SampleSetup` it was
+#: fitted under in :data:`RULE_SET_SETUPS`.
 RULE_SETS: dict[str, Reading] = {
     "literal": Reading(),
+    # Peaks of the excess over the impurity-free pattern (the flat bulk at 41 % of the central
+    # peak no longer competes), chain ends counted, prominence >= 0.1 REF; REF and the band
+    # [0.25, 4] from the impurity-free chain. Hardening 100.0 / 63.0 / 4.3 / 0.3 % (RMS 1.5 pp),
+    # the same from any start state; it rejects the softening soliton (its peak is 28 x the
+    # impurity-free maximum, far above 4 REF).
+    "paper-hardening-fit": Reading(band_reference="impurity_free", peak_profile="excess", ends_are_peaks=True,
+                                   prominence=0.1),
+    # Any bounded end state (periodic and irregular runs count), |A| at the impurity in
+    # [0.25, 4] REF_nominal, peaks of |A_n| with prominence >= 0.05 REF. With delta raised in
+    # steps from the unperturbed state (start = "continuation"): softening
+    # 99.1 / 78.5 / 63.9 / 25.5 % (RMS 9.1 pp); the 2.5 % cell stays 17 points short.
+    "paper-softening-fit": Reading(require_steady=False, band_amplitude="impurity", prominence=0.05),
+    # One reading for both regimes (continuation start): bounded, max|A| in [0.25, 4] REF_nominal,
+    # peaks of the excess over the impurity-free pattern, the highest on the impurity.
+    # RMS 7.4 pp (hardening 5.2: its 5 % cell is 13.7 against 4.0; softening 9.2).
+    "paper-fit": Reading(require_steady=False, peak_profile="excess", peak_at_impurity=True),
 }
+
+#: The integration each named rule set was fitted under (the study options it assumes).
+RULE_SET_SETUPS: dict[str, SampleSetup] = {
+    "literal": SampleSetup(),
+    "paper-hardening-fit": SampleSetup(),
+    "paper-softening-fit": SampleSetup(start="continuation"),
+    "paper-fit": SampleSetup(start="continuation"),
+}
+
+
+def rule_set(name: str) -> Reading:
+    """The named rule set (``--rules NAME``); ParameterError naming the known ones otherwise."""
+    if name not in RULE_SETS:
+        raise ParameterError([("rules", f"unknown rule set {name!r}; known: {sorted(RULE_SETS)}")])
+    return RULE_SETS[name]
