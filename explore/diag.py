@@ -6,6 +6,7 @@ for nm in names:
     d = np.load(f"explore/data/{nm}.npz")
     print("=====", nm)
     for reg in ("hardening", "softening"):
+        if f"{reg}/A" not in d: continue
         ref, free = np.abs(d[f"{reg}/ref_A"]), np.abs(d[f"{reg}/clean_A"])
         REF = ref.max()
         if nm == names[0]:

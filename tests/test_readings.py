@@ -300,3 +300,35 @@ def test_perturbing_a_subset_keeps_the_others_nominal():
         R.perturb(nom, 0.1, U[:2], "total")
     with pytest.raises(ParameterError):
         R.SampleSetup(perturbed=("mass",))
+
+
+def test_rule_set_lookup_and_setups():
+    assert R.rule_set("literal") == R.Reading()
+    assert set(R.RULE_SET_SETUPS) == set(R.RULE_SETS)
+    with pytest.raises(ParameterError, match="paper-hardening-fit"):
+        R.rule_set("paper")
+
+
+def test_hardening_fit_ignores_the_bulk_pattern_that_the_literal_rule_sees():
+    # A flat impurity-free bulk at 0.21 with a bump of 0.26 at one site and the soliton (0.5) at
+    # the impurity: |A_n| peaks 0.26 / 0.5 = 0.52 (literal: rejected); the excess over the
+    # pattern has peaks 0.05 / 0.29 = 0.17 (fit: accepted).
+    free = np.full(9, 0.21)
+    p = free.copy()
+    p[1], p[4] = 0.26, 0.5
+    assert not one(p, R.rule_set("literal"), reference=p, free=free)
+    assert one(p, R.rule_set("paper-hardening-fit"), reference=p, free=free)
+
+
+def test_csv_and_markdown_with_a_regime_missing():
+    data = _store({"hardening": [20, 12, 1, 0], "softening": [20, 19, 11, 5]})
+    soft = {"softening": data["softening"]}
+    scored = R.score_store(data, [R.Reading()], setup="both", names={R.Reading(): "literal"})
+    scored += R.score_store(soft, [R.Reading()], setup="soft-only")
+    assert math.isnan(scored[1].distance) and scored[1].distance_regime["softening"] >= 0
+    rows = R.table_rows(scored, top=None, key="softening")
+    text = R.csv_text(rows)
+    assert text.splitlines()[0].startswith("rank,name,setup,reading,distance")
+    assert len(text.splitlines()) == 3
+    md = R.markdown(rows)
+    assert "| - |" in md or "| - " in md

@@ -404,7 +404,8 @@ def score_store(data: Mapping[str, Mapping[str, Any]], readings: Sequence[Readin
         ci = {r: {dl: _percent(clopper_pearson_ci(accepted[r][dl], n[r][dl])) for dl in by} for r, by in acc.items()}
         regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
         dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
-        dist = rms_distance(rates, regimes=regs) if regs else float("nan")
+        # The joint distance needs every regime of the paper's table; one regime alone has only its own.
+        dist = rms_distance(rates) if len(regs) == len(PAPER_ACCEPTANCE) else float("nan")
         out.append(ScoredReading(setup, rd, accepted, {r: dict(v) for r, v in n.items()}, rates,
                                  ci, dist, dist_reg, names.get(rd, "")))
     return out
@@ -445,14 +446,17 @@ def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     """A Markdown table of :func:`table_rows` (rates with their 95 % intervals)."""
     if not rows:
         return ""
-    rate_cols = [k for k in rows[0] if k[0] in "hs" and k[1:].replace(".", "").isdigit()]
+    rate_cols: list[str] = []
+    for r in rows:
+        rate_cols += [k for k in r if k[0] in "hs" and k[1:].replace(".", "").isdigit() and k not in rate_cols]
+    rate_cols.sort(key=lambda k: (k[0], float(k[1:])))
     head = ["rank", "setup", "reading", "RMS", "RMS h", "RMS s"] + rate_cols
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r["rank"]), r["setup"], (f"**{r['name']}** " if r["name"] else "") + r["reading"],
                  f"{r['distance']:.1f}", f"{r.get('distance_hardening', float('nan')):.1f}",
                  f"{r.get('distance_softening', float('nan')):.1f}"]
-        cells += [f"{r[c]:.1f} {r[c + '_ci']}" for c in rate_cols]
+        cells += [f"{r[c]:.1f} {r[c + '_ci']}" if c in r else "-" for c in rate_cols]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
 
@@ -489,8 +493,9 @@ RULE_SETS: dict[str, Reading] = {
                                    prominence=0.1),
     # Any bounded end state (periodic and irregular runs count), |A| at the impurity in
     # [0.25, 4] REF_nominal, peaks of |A_n| with prominence >= 0.05 REF. With delta raised in
-    # steps from the unperturbed state (start = "continuation"): softening
-    # 99.1 / 78.5 / 63.9 / 25.5 % (RMS 9.1 pp); the 2.5 % cell stays 17 points short.
+    # steps from the unperturbed state (start = "continuation", 4 steps): softening
+    # 99.1 / 78.5 / 63.9 / 25.5 % (RMS 9.1 pp; 10 steps: 99.2 / 80.1 / 66.0 / 25.6 %, 8.9 pp).
+    # The 2.5 % cell stays 15 to 17 points short under every reading tried.
     "paper-softening-fit": Reading(require_steady=False, band_amplitude="impurity", prominence=0.05),
     # One reading for both regimes (continuation start): bounded, max|A| in [0.25, 4] REF_nominal,
     # peaks of the excess over the impurity-free pattern, the highest on the impurity.
