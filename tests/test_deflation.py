@@ -9,7 +9,7 @@ import pytest
 
 import duffing_lattice as dl
 from duffing_lattice.analysis.coexistence import coexistence_scan, is_localized
-from duffing_lattice.analysis.one_dof import steady_states
+from duffing_lattice.analysis.one_dof import response_roots
 from duffing_lattice.equations.state import split_complex
 from duffing_lattice.params import ParameterError
 from duffing_lattice.solvers.deflation import coexisting_states, deflated_newton
@@ -19,7 +19,7 @@ from duffing_lattice.solvers.newton import as_equation
 def test_deflation_finds_every_one_dof_state():
     c = dl.preset("one-dof-hardening").replace(Theta=0.3414)      # between the folds: three states
     cs = coexisting_states(c, n_random=10, scale=0.5)
-    a, g = steady_states(c, a_max=5.0)
+    a, g = response_roots(c, a_max=5.0)
     assert a.size == 3
     want = a * np.exp(-1j * g) / 2                                 # A = a e^{-i gamma} / 2
     assert len(cs) == 3
@@ -34,7 +34,7 @@ def test_deflation_finds_every_one_dof_state():
 def test_deflation_does_not_return_to_a_deflated_root():
     c = dl.preset("one-dof-hardening").replace(Theta=0.3414)
     eq = as_equation(c)
-    a, g = steady_states(c, a_max=5.0)
+    a, g = response_roots(c, a_max=5.0)
     roots = [split_complex(np.array([x * np.exp(-1j * y) / 2])) for x, y in zip(a, g, strict=True)]
     start = roots[2] + 0.05
     y, _ = deflated_newton(eq, start, roots[:2])           # the other two deflated: converges to the third
