@@ -264,7 +264,8 @@ def derive(
         raise ParameterError([("--alpha", f"must be 1, 2 or 3, got {alpha}")])
     from .derive import check as ck, engine as en
     if write:
-        for path in en.write_generated():
+        from .derive import codegen
+        for path in codegen.write_all():
             typer.echo(f"wrote {path}")
     if check:
         rows = ck.check_terms(order=order, alpha=alpha)

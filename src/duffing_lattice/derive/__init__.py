@@ -1,6 +1,6 @@
 """Symbolic multiple-scales derivation of the amplitude equations and its check against the paper.
 
-* :mod:`.engine` -- the SymPy derivation (``derive``, ``derivation``, ``write_generated``);
+* :mod:`.engine` -- the SymPy derivation (``derive``, ``derivation``, ``write_all`` in codegen);
 * :mod:`.check` -- term-by-term comparison with the printed equations (``check_terms``);
 * :mod:`.paper` -- the paper's printed terms and the lattice equation, written once (term tables);
 * :mod:`.codegen` -- every generated module from those tables and the engine's derivation
@@ -15,13 +15,16 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["check_terms", "derive", "write_generated", "G1_derived", "G2_derived"]
+__all__ = ["check_terms", "derive", "write_all", "G1_derived", "G2_derived"]
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("derive", "derivation", "write_generated", "generated_source"):
+    if name in ("derive", "derivation"):
         from . import engine
         return getattr(engine, name)
+    if name in ("write_all", "generated_sources"):
+        from . import codegen
+        return getattr(codegen, name)
     if name in ("check_terms", "missing_terms"):
         from . import check
         return getattr(check, name)

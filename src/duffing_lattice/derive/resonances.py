@@ -23,7 +23,7 @@ Eq. "soliton" generalizes to ``2 i dB/dt + eps G1 + eps^2 G2 = 0`` with ``G1 = S
 ``G2 = S2/E``. The order-2 step follows :func:`.engine.derive` line by line (the O(eps)
 condition and its T1 derivative eliminate ``dA/dT1`` and ``d2A/dT1^2``); it is provided in site
 form (bulk / periodic ends) and in the boundary-correct bond form of :mod:`.engine`, from
-which :func:`write_generated` prints ``equations/resonances_generated.py`` (the order-2 terms of
+which ``derive/codegen.py`` writes into ``equations/resonances_generated.py`` (the order-2 terms of
 the runnable models of ``equations/resonances.py``).
 """
 
@@ -265,7 +265,6 @@ def primary_G2_one_dof() -> sp.Expr:
 
 
 # --- code generation of the order-2 terms ---------------------------------------------------------
-_GEN_PATH = en.Path(__file__).resolve().parent.parent / "equations" / "resonances_generated.py"
 GENERATED_KINDS = ("primary", "subharmonic")
 _KAP = sp.Symbol("kap", real=True)
 
@@ -326,9 +325,7 @@ def G2_{kind}(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl
 
 def generated_source(alpha: int = 2) -> str:
     """The text of ``equations/resonances_generated.py`` as derived now."""
-    from .codegen import first_line
-
-    text = _HEADER.replace("{alpha}", str(alpha)).replace("{first}", first_line("resonances"))
+    text = _HEADER.replace("{alpha}", str(alpha)).replace("{first}", en.first_line("resonances"))
     for kind in GENERATED_KINDS:
         d = resonance_derivation(kind, alpha, 2)
         kap = {site("kap"): _KAP}
@@ -338,15 +335,3 @@ def generated_source(alpha: int = 2) -> str:
             raise en.DerivationError("chi_nl enters at order 1")
         text += en.fill_bond_code(_TEMPLATE.replace("{kind}", kind), pf, g2, label=f"{kind}: ")
     return text
-
-
-def write_generated(path=None, alpha: int = 2):
-    """Write ``equations/resonances_generated.py`` (or the file ``path``); returns the path."""
-    path = en.Path(path) if path is not None else _GEN_PATH
-    path.write_text(generated_source(alpha))
-    return path
-
-
-if __name__ == "__main__":  # pragma: no cover
-    t = time.perf_counter()
-    print(f"wrote {write_generated()} in {time.perf_counter() - t:.2f} s")

@@ -8,7 +8,7 @@ like Eq. "soliton":
     2 i dA_n/dt + G_n(A) = 0,   dA/dt = i G / 2,   G = eps G1 (order 1) or eps G1 + eps^2 G2 (order 2).
 
 G1 is written out below; G2 (all the O(eps^2) secular terms, boundary-correct bond form) is
-generated into ``equations/resonances_generated.py`` by ``derive.resonances.write_generated``.
+generated into ``equations/resonances_generated.py`` by ``derive/codegen.py`` (``python -m duffing_lattice.derive.codegen``).
 
 ``PrimaryEquation`` -- ``Theta = 1 + eps sigma``, weak forcing ``K_n = eps k_n``
     (the classical damped driven discrete NLS):

@@ -86,6 +86,10 @@ def tangent(Hx: np.ndarray, t_ref: Vector) -> Vector:
     return z if float(np.dot(z, t_ref)) >= 0.0 else -z
 
 
+#: A corrector iterate further than this many step lengths from the last point is refused.
+TRUST_RADIUS = 10.0
+
+
 def correct(H: Residual, Hx: JacobianFn, x_a: Vector, t_a: Vector, s: float, *, tol: float,
             step_tol: float, max_iter: int, J_frozen: np.ndarray | None = None) -> tuple[Vector, int, float]:
     """Newton (or chord, when ``J_frozen`` is given) on H(x) = 0, t_a . (x - x_a) = s.
@@ -105,6 +109,10 @@ def correct(H: Residual, Hx: JacobianFn, x_a: Vector, t_a: Vector, s: float, *, 
         x = x + dx
         if not np.all(np.isfinite(x)):
             raise CorrectorFailed("non-finite corrector iterate")
+        # A Newton iterate far from the predictor has jumped to another part of the curve (or out
+        # of the parameter domain): refuse it, so that the step is shortened.
+        if s and float(np.linalg.norm(x - x_a)) > TRUST_RADIUS * abs(s):
+            raise CorrectorFailed(f"corrector left the trust region ({TRUST_RADIUS:g} x the step)")
         r = H(x)
         res = float(np.max(np.abs(r)))
         if not np.isfinite(res):
