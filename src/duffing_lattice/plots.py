@@ -1,26 +1,38 @@
 """Figures of the paper, drawn from stored Datasets only (never from in-memory results).
 
-Colour convention of the paper: viridis for hardening, plasma for softening (:data:`CMAPS`, the
-one table of it). Every figure is written as PNG and PDF through ``duffing_lattice.atomic``.
+Each figure is the paper's figure it reproduces: :data:`PAPER_FIGURES` (the one table of them,
+numbered in order of appearance in paper.tex) gives its LaTeX label, number and what it shows;
+the panels carry the paper's letters (a), (b), ... and mathematical labels. Figures are drawn at
+print size (7.0 in for the paper's two-column ``figure*``, 3.4 in for a single column) with
+fonts >= 7 pt. Colour convention of the paper: viridis for hardening, plasma for softening
+(:data:`CMAPS`). Runs that did not meet the steady-state criterion are never drawn as results:
+heat-map cells are grey ("no steady state", in the legend) and RMSE values are withheld. A quick
+run (dataset attribute ``quick``) is stamped in a corner of every figure. Every figure is written
+as PNG and PDF through ``duffing_lattice.atomic``.
 
 Figures are ``matplotlib.figure.Figure`` objects made without pyplot: they belong to no GUI
 backend and need no display, so importing this module selects no backend and changes no global
-matplotlib state. ``savefig`` renders with the file format's own canvas (Agg for PNG).
+matplotlib state (the style is applied with ``rc_context`` while a figure is drawn, then
+restored). ``savefig`` renders with the file format's own canvas (Agg for PNG).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Mapping, NamedTuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
-from matplotlib import colormaps
+from matplotlib import colormaps, rc_context
 from matplotlib.axes import Axes
 from matplotlib.colors import Colormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 
 from .atomic import atomic_output
 from .errors import StoreError
@@ -29,6 +41,76 @@ from .status import Status
 
 #: The paper's colour maps: viridis for hardening, plasma for softening.
 CMAPS = {"hardening": "viridis", "softening": "plasma"}
+
+#: Print widths (inches): one column, and the paper's two-column ``figure*``.
+COLUMN_IN = 3.4
+PAGE_IN = 7.0
+
+#: The style figures are drawn with (fonts >= 7 pt at print size).
+STYLE: Mapping[str, Any] = {
+    "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 7, "ytick.labelsize": 7,
+    "legend.fontsize": 7, "figure.titlesize": 8, "lines.linewidth": 1.1, "lines.markersize": 3.5,
+    "axes.linewidth": 0.6, "legend.frameon": False, "pcolor.shading": "nearest",
+}
+
+#: Colour of cells and bands that did not meet the steady-state criterion (the paper's grey).
+NO_STEADY = "0.78"
+
+THETA = r"$\Theta = \Omega/\omega_0$"
+SITE = r"site $n$"
+
+
+class PaperFigure(NamedTuple):
+    """A figure (or table) of the paper: its LaTeX label, its number, what it shows."""
+
+    label: str
+    number: str
+    summary: str
+
+
+#: study figure stem -> the paper's figure it reproduces. Numbers follow the order of appearance
+#: in paper.tex (Fig. 1 "Sistema" is the model sketch; it has no study). Stems not listed here
+#: (the continuation figure, the robustness diagnostics) go beyond the paper.
+PAPER_FIGURES: dict[str, PaperFigure] = {
+    "validation-hardening": PaperFigure("ValidationHardening", "Fig. 2",
+                                        "order 1 and order 2 against the lattice from rest, hardening, panels (a)-(c): F"),
+    "validation-softening": PaperFigure("ValidationSoftening", "Fig. 3",
+                                        "order 1 and order 2 against the lattice from rest, softening, panels (a)-(c): F"),
+    "one-dof": PaperFigure("1DOF", "Fig. 4",
+                           "1-DOF superharmonic response: (a)-(c) hardening, (d)-(f) softening; u, a, gamma"),
+    "disorder-sweep-negative": PaperFigure("Prova_de_soliton", "Fig. 5",
+                                           "soliton nucleation sweeps, negative disorder: (a, c) disorder, (b, d) Theta"),
+    "disorder-toggle": PaperFigure("TimeResponse", "Fig. 6",
+                                   "disorder toggled on and off: (a) hardening, (b) softening"),
+    "saturation-hardening": PaperFigure("HardeningFig5", "Fig. 7",
+                                        "saturation in the number of oscillators N, hardening: log10 E_c over (Theta, N)"),
+    "saturation-softening": PaperFigure("SofteningFig5", "Fig. 8",
+                                        "saturation in the number of oscillators N, softening: log10 E_c over (Theta, N)"),
+    "robustness-hardening-derived": PaperFigure("PerturbedHardening", "Fig. 9",
+                                                "Monte Carlo profiles under uncertainty, hardening (derived terms)"),
+    "robustness-hardening-paper": PaperFigure("PerturbedHardening", "Fig. 9",
+                                              "Monte Carlo profiles under uncertainty, hardening (the paper's terms)"),
+    "robustness-softening-derived": PaperFigure("PerturbedSoftening", "Fig. 10",
+                                                "Monte Carlo profiles under uncertainty, softening (derived terms)"),
+    "robustness-softening-paper": PaperFigure("PerturbedSoftening", "Fig. 10",
+                                              "Monte Carlo profiles under uncertainty, softening (the paper's terms)"),
+    "robustness-acceptance": PaperFigure("tab:acceptance_rates", "Table 1",
+                                         "acceptance rate against delta with 95 % Clopper-Pearson bars"),
+    "validation-surface": PaperFigure("validação_soliton_num", "Fig. 11",
+                                      "order-2 surface over (Theta, n) with lattice points from rest, hardening"),
+    "disorder-sweep-positive": PaperFigure("prova_de_solitonIMPpos", "Fig. 12",
+                                           "soliton nucleation sweeps, positive disorder: (a, c) disorder, (b, d) Theta"),
+    "nonlinear-coupling-hardening": PaperFigure("ParamKnlNH", "Fig. 13", "nonlinear coupling C_nl, hardening"),
+    "nonlinear-coupling-softening": PaperFigure("ParamKnlNS", "Fig. 14", "nonlinear coupling C_nl, softening"),
+    "time-evolution": PaperFigure("Timeevo", "Fig. 15",
+                                  "space-time |A_n(t)|: (a, b) converged, (c, d) periodic, (e, f) irregular"),
+}
+
+
+def paper_figure(stem: str) -> PaperFigure | None:
+    """The paper's figure a study figure (file stem, with or without extension) reproduces."""
+    return PAPER_FIGURES.get(Path(str(stem)).stem if str(stem).endswith((".png", ".pdf")) else str(stem))
+
 
 FigureFn = Callable[[xr.Dataset, Path], list[Path]]
 F = TypeVar("F", bound=FigureFn)
@@ -44,23 +126,78 @@ def cmap(regime: Any) -> Colormap:
     return colormaps[CMAPS.get(str(regime), "viridis")]
 
 
+def masked_cmap(regime: Any) -> Colormap:
+    """The regime's colour map with NaN cells drawn grey (no steady state)."""
+    return cmap(regime).with_extremes(bad=NO_STEADY)
+
+
 def colour(regime: Any, x: float = 0.35) -> tuple[float, float, float, float]:
     return cmap(regime)(x)
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
-    """A pyplot-free ``Figure`` and its axes (``Figure.subplots`` keywords: squeeze, sharex, gridspec_kw)."""
-    fig = Figure(figsize=figsize)
+    """A pyplot-free ``Figure`` (constrained layout) and its axes (``Figure.subplots`` keywords)."""
+    fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def save(fig: Figure, out: Path, stem: str) -> list[Path]:
-    """PNG (150 dpi) and PDF, each written atomically (``duffing_lattice.atomic``)."""
+def is_quick(attrs: Mapping[str, Any]) -> bool:
+    """Whether a stored Dataset (its attributes) comes from a ``--quick`` run.
+
+    Read defensively: the runner stores ``quick`` as 1 / 0 (older stores: True / False, or
+    the strings "true" / "1").
+    """
+    q = attrs.get("quick", False)
+    if isinstance(q, str):
+        return q.strip().lower() in ("1", "true", "yes")
+    try:
+        return bool(int(q))
+    except (TypeError, ValueError):
+        return False
+
+
+def quick_text(ds: xr.Dataset) -> str:
+    """The stamp of a quick run: what is coarse about it."""
+    n = f", {int(ds.sizes['sample'])} samples per cell" if "sample" in ds.sizes else ""
+    return f"QUICK RUN: coarse grids{n}; not a result"
+
+
+def letter(ax: Axes, text: str) -> None:
+    """The paper's panel letter: "(a)" in front of the axes' title, which moves to the left."""
+    title = ax.get_title()
+    ax.set_title("")
+    ax.set_title(f"({text}) {title}".rstrip(), loc="left")
+
+
+def corner(ax: Axes, text: str, loc: str = "upper left") -> None:
+    """A short label inside the axes, on a white box (for heat maps)."""
+    x, ha = (0.03, "left") if "left" in loc else (0.97, "right")
+    y, va = (0.96, "top") if "upper" in loc else (0.04, "bottom")
+    ax.text(x, y, text, transform=ax.transAxes, ha=ha, va=va, fontsize=7,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+
+
+LETTERS = "abcdefghijklmnopqrstuvwxyz"
+
+
+def save(fig: Figure, out: Path, stem: str, ds: xr.Dataset | None = None) -> list[Path]:
+    """PNG (200 dpi) and PDF, each written atomically (``duffing_lattice.atomic``).
+
+    With ``ds``: the paper's figure number and label (:data:`PAPER_FIGURES`) at the top left and,
+    for a quick run, the stamp :func:`quick_text` in red at the top right.
+    """
+    pf = paper_figure(stem)
+    if ds is not None:
+        head = f"{pf.number} \u201c{pf.label}\u201d" if pf else "beyond the paper"
+        fig.text(0.0, 1.0, head, ha="left", va="bottom", fontsize=7, color="0.3", transform=fig.transFigure)
+        if is_quick(ds.attrs):
+            fig.text(1.0, 1.0, quick_text(ds), ha="right", va="bottom", fontsize=7, color="#c00000",
+                     fontweight="bold", transform=fig.transFigure)
     paths = []
     for ext in ("png", "pdf"):
         final = Path(out) / f"{stem}.{ext}"
         with atomic_output(final, suffix=f".{ext}") as tmp:
-            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext)
+            fig.savefig(tmp, dpi=200, bbox_inches="tight", pad_inches=0.04, format=ext)
         paths.append(final)
     return paths
 
@@ -69,9 +206,14 @@ FIGURES: dict[str, FigureFn] = {}
 
 
 def figure(name: str) -> Callable[[F], F]:
-    """Register the figures of the study ``name`` (the decorator fills :data:`FIGURES`)."""
+    """Register the figures of the study ``name`` (the decorator fills :data:`FIGURES`); the
+    function runs inside the figure style :data:`STYLE`."""
     def deco(fn: F) -> F:
-        FIGURES[name] = fn
+        @functools.wraps(fn)
+        def styled(ds: xr.Dataset, out: Path) -> list[Path]:
+            with rc_context(dict(STYLE)):  # type: ignore[arg-type]  # keys checked by matplotlib at run time
+                return fn(ds, out)
+        FIGURES[name] = styled
         return fn
     return deco
 
@@ -96,320 +238,664 @@ def _status_label(code: Any) -> str:
         return f"status {code}"
 
 
+def _config(ds: xr.Dataset) -> dict[str, Any]:
+    try:
+        cfg = json.loads(ds.attrs.get("config", "{}"))
+    except ValueError:
+        return {}
+    return cfg if isinstance(cfg, dict) else {}
+
+
+def _case(ds: xr.Dataset) -> dict[str, Any]:
+    from .cases import CASE_DEFAULTS
+    return {**CASE_DEFAULTS, **_config(ds).get("case", {})}
+
+
+def _disordered_site(ds: xr.Dataset, N: int) -> int:
+    site = _case(ds).get("disorder_site")
+    return int(site) if site is not None else N // 2
+
+
+def _converged(status: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    return np.asarray(np.asarray(status) == int(Status.CONVERGED), dtype=bool)
+
+
+def no_steady_handle() -> Patch:
+    return Patch(facecolor=NO_STEADY, edgecolor="0.5", lw=0.5, label="no steady state")
+
+
+def _heatmap(fig: Figure, ax: Axes, x: npt.ArrayLike, y: npt.ArrayLike, z: npt.ArrayLike, ok: npt.ArrayLike,
+             regime: Any, label: str, **kw: Any) -> None:
+    """A heat map whose non-steady cells (``ok`` False, broadcast over z) are grey."""
+    z = np.where(np.broadcast_to(np.asarray(ok, bool), np.shape(z)), z, np.nan)
+    im = ax.pcolormesh(x, y, z, cmap=masked_cmap(regime), rasterized=True, **kw)
+    fig.colorbar(im, ax=ax, label=label, pad=0.01, fraction=0.06)
+
+
+def _outside_legend(fig: Figure, handles: list[Any], ncols: int = 4) -> None:
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, handlelength=2.2, columnspacing=1.2)
+
+
 # --- robustness --------------------------------------------------------------------------------
+#: The paper's Table "tab:acceptance_rates" (delta in %, hardening %, softening %), for comparison.
+PAPER_ACCEPTANCE = {"hardening": {1.0: 97.1, 2.5: 63.1, 5.0: 4.0, 10.0: 0.4},
+                    "softening": {1.0: 100.0, 2.5: 95.3, 5.0: 56.8, 10.0: 25.9}}
+
+#: Fewer accepted samples than this: no RSD printed (a spread of a handful means little).
+MIN_SAMPLES_RSD = 10
+
+
 @figure("robustness")
 def robustness(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. "PerturbedHardening" / "PerturbedSoftening": profiles of the accepted samples
+    (median and 5-95 % band), the reference, the accepted count per panel; then the acceptance
+    rate against delta (Table "tab:acceptance_rates") and where the accepted peaks sit."""
     paths = []
     site = ds.site.values
+    n_samples = int(ds.sizes["sample"])
+    imp = _disordered_site(ds, ds.sizes["site"])
     for terms in ds.terms.values:
         for regime in ds.regime.values:
             sub = ds.sel(terms=terms, regime=regime)
             nd = sub.sizes["delta"]
-            fig, axes = subplots(2, nd, figsize=(3.2 * nd, 5.6), sharex=True, squeeze=False)
+            fig, axes = subplots(2, nd, figsize=(PAGE_IN, 3.9), sharex=True, squeeze=False)
             cm = cmap(regime)
             for j, d in enumerate(sub.delta.values):
                 s = sub.sel(delta=d)
-                rate = float(s.acceptance_rate.sel(rule="literal"))
-                for i, (name, ref, lab) in enumerate((("u", s.reference_u_amplitude, "u amplitude"),
-                                                      ("a", 2 * s.reference_A_abs, "a = 2|A|"))):
+                acc = s.soliton.sel(rule="literal").values.astype(bool)
+                k = int(acc.sum())
+                for i, (name, raw, ref, lab) in enumerate((
+                        ("u", s.u_amplitude, s.reference_u_amplitude, r"$\max_t |u_n|$"),
+                        ("a", 2 * s.A_abs, 2 * s.reference_A_abs, r"$a_n = 2|A_n|$"))):
                     ax = axes[i, j]
-                    m, sd = s[f"mean_{name}"].values, s[f"sd_{name}"].values
-                    ax.fill_between(site, m - sd, m + sd, color=cm(0.55), alpha=0.35, lw=0, label="mean ± SD")
-                    ax.plot(site, m, color=cm(0.55), lw=1.5, label="mean (accepted)")
-                    ax.plot(site, ref.values, color=cm(0.05), lw=1.2, ls="--", label="reference")
+                    x = raw.values[acc]
+                    if k >= 1:
+                        lo, med, hi = np.nanpercentile(x, [5, 50, 95], axis=0)
+                        if k >= 2:
+                            ax.fill_between(site, lo, hi, color=cm(0.6), alpha=0.35, lw=0)
+                        ax.plot(site, med, color=cm(0.55), lw=1.3)
+                    ax.plot(site, ref.values, color="k", lw=0.9, ls="--")
+                    ax.axvline(imp, color="0.6", lw=0.5, ls=":")
                     r = s[f"rsd_{name}"].values
-                    if np.any(np.isfinite(r)):
-                        ax.text(0.02, 0.97, f"RSD min {np.nanmin(r):.3f}\nmax {np.nanmax(r):.3f}\nmean {np.nanmean(r):.3f}",
-                                transform=ax.transAxes, va="top", fontsize=7)
+                    txt = f"$n = {k}$ of {n_samples}"
+                    if k >= MIN_SAMPLES_RSD and np.any(np.isfinite(r)):
+                        txt += f"\nRSD {np.nanmin(r):.3f}-{np.nanmax(r):.3f}"
+                    ax.text(0.98, 0.97, txt, transform=ax.transAxes, ha="right", va="top", fontsize=7)
+                    ax.set_ylim(bottom=0)
                     if j == 0:
-                        ax.set_ylabel(f"{lab} (dimensionless)")
+                        ax.set_ylabel(lab)
                     if i == 0:
-                        ax.set_title(f"δ = {100 * d:g} %, accepted {100 * rate:.1f} %", fontsize=9)
-                    if i == 1:
-                        ax.set_xlabel("site n")
-            axes[0, 0].legend(fontsize=7, loc="upper right")
-            fig.suptitle(f"{regime}, terms = {terms}: {int(ds.sizes['sample'])} samples per δ", fontsize=10)
-            paths += save(fig, out, f"robustness-{regime}-{terms}")
+                        ax.set_title(rf"$\delta = {100 * d:g}\,\%$")
+                    else:
+                        ax.set_xlabel(SITE)
+                    letter(ax, LETTERS[i * nd + j])
+            _outside_legend(fig, [Line2D([], [], color=cm(0.55), lw=1.3, label="median of accepted samples"),
+                                  Patch(color=cm(0.6), alpha=0.35, label="5-95 % of accepted samples"),
+                                  Line2D([], [], color="k", lw=0.9, ls="--", label="nominal (no uncertainty)"),
+                                  Line2D([], [], color="0.6", lw=0.5, ls=":", label=f"impurity, site {imp}")])
+            paths += save(fig, out, f"robustness-{regime}-{terms}", ds)
+    paths += _acceptance_figure(ds, out)
+    paths += _peak_site_figure(ds, out)
     return paths
 
 
-def _gray_nonconverged(ax: Axes, x: npt.ArrayLike, status: npt.ArrayLike, label: bool = True) -> None:
+def _acceptance_figure(ds: xr.Dataset, out: Path) -> list[Path]:
+    nt = ds.sizes["terms"]
+    fig, axes = subplots(1, nt, figsize=(COLUMN_IN * (1 if nt == 1 else 2), 2.6), squeeze=False, sharey=True)
+    n = int(ds.sizes["sample"])
+    for j, terms in enumerate(ds.terms.values):
+        ax = axes[0, j]
+        for k, regime in enumerate(ds.regime.values):
+            s = ds.sel(rule="literal", terms=terms, regime=regime)
+            x = 100 * ds.delta.values * (1 + 0.03 * (k - 0.5))   # side by side, not on top
+            rate = 100 * s.acceptance_rate.values
+            err = np.vstack([rate - 100 * s.acceptance_ci_low.values, 100 * s.acceptance_ci_high.values - rate])
+            ax.errorbar(x, rate, yerr=err, fmt="o-", color=colour(regime, 0.3 if regime == "hardening" else 0.6),
+                        capsize=2, ms=3.5, lw=1, label=f"{regime}, this run ({n} samples)")
+            pap = PAPER_ACCEPTANCE.get(str(regime), {})
+            if pap:
+                ax.plot(list(pap), list(pap.values()), "s", mfc="none", ms=4.5,
+                        color=colour(regime, 0.3 if regime == "hardening" else 0.6), label=f"{regime}, paper")
+        ax.set_xscale("log")
+        ax.set_xticks(100 * ds.delta.values, [f"{100 * d:g}" for d in ds.delta.values])
+        ax.set_xlabel(r"$\delta_\rho$ (%)")
+        ax.set_ylim(-3, 103)
+        ax.set_title(f"terms = {terms}")
+        if j == 0:
+            ax.set_ylabel("solitons preserved (%)")
+        letter(ax, LETTERS[j])
+    h, lab = axes[0, 0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="outside lower center", ncols=2)
+    return save(fig, out, "robustness-acceptance", ds)
+
+
+def _peak_site_figure(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Where the accepted samples peak (argmax_n |A_n|): at the impurity, or elsewhere."""
+    nr, nd = ds.sizes["regime"], ds.sizes["delta"]
+    fig, axes = subplots(nr, nd, figsize=(PAGE_IN, 1.5 * nr + 0.6), squeeze=False, sharex=True)
+    N = ds.sizes["site"]
+    imp = _disordered_site(ds, N)
+    terms = ds.terms.values[0]
+    bins = np.arange(N + 1) - 0.5
+    for i, regime in enumerate(ds.regime.values):
+        for j, d in enumerate(ds.delta.values):
+            ax = axes[i, j]
+            s = ds.sel(terms=terms, regime=regime, delta=d)
+            acc = s.soliton.sel(rule="literal").values.astype(bool)
+            A = s.A_abs.values[acc]
+            peaks = np.nanargmax(A, axis=1) if A.size and np.all(np.any(np.isfinite(A), axis=1)) else np.array([], int)
+            ax.hist(peaks, bins=bins, color=colour(regime, 0.5))
+            ax.axvline(imp, color="k", lw=0.6, ls="--")
+            at = int(np.sum(peaks == imp))
+            ax.text(0.98, 0.95, f"{at} of {peaks.size} at site {imp}", transform=ax.transAxes, ha="right", va="top",
+                    fontsize=7)
+            ax.yaxis.set_major_locator(MaxNLocator(3, integer=True))
+            ax.set_ylim(0, max(1, ax.get_ylim()[1]))
+            if i == 0:
+                ax.set_title(rf"$\delta = {100 * d:g}\,\%$")
+            if i == nr - 1:
+                ax.set_xlabel(r"site of $\max_n |A_n|$")
+            if j == 0:
+                ax.set_ylabel(f"{regime}\naccepted samples")
+            letter(ax, LETTERS[i * nd + j])
+    return save(fig, out, "robustness-peak-sites", ds)
+
+
+def _gray_nonconverged(ax: Axes, x: npt.ArrayLike, status: npt.ArrayLike) -> None:
     """Shade the points that did not meet the steady-state criterion (the paper's gray region)."""
-    bad = np.asarray(status) != int(Status.CONVERGED)
+    bad = ~_converged(status)
     if not np.any(bad):
         return
     x = np.asarray(x, dtype=float)
-    dx = float(np.diff(x).mean()) / 2 if x.size > 1 else 0.5
-    first = True
-    for xi in np.asarray(x)[bad]:
-        ax.axvspan(xi - dx, xi + dx, color="0.8", alpha=0.6, lw=0,
-                   label="no steady state" if (label and first) else None)
-        first = False
+    dx = float(np.abs(np.diff(x)).mean()) / 2 if x.size > 1 else 0.5
+    for xi in x[bad]:
+        ax.axvspan(xi - dx, xi + dx, color=NO_STEADY, alpha=0.6, lw=0, zorder=0)
+
+
+# --- continuation branches (overlaid on the sweeps) ---------------------------------------------
+_SPECIAL_MARKS = {0: ("o", "fold"), 1: ("*", "Hopf point"), 2: ("d", "branch point")}
+
+
+def _special_y(th: np.ndarray, a: np.ndarray, nu: np.ndarray, x: float) -> float:
+    """Amplitude of a special point on its branch: where the branch crosses its Theta with a
+    change of stability (the branch is multivalued in Theta: interpolating on sorted Theta is wrong)."""
+    best, y = np.inf, np.nan
+    for i in range(len(th) - 1):
+        if not (np.isfinite(th[i]) and np.isfinite(th[i + 1])):
+            continue
+        if (th[i] - x) * (th[i + 1] - x) <= 0 or nu[i] != nu[i + 1]:
+            dist = abs(0.5 * (th[i] + th[i + 1]) - x) + (0.0 if nu[i] != nu[i + 1] else 1.0)
+            if dist < best:
+                w = 0.0 if th[i + 1] == th[i] else (x - th[i]) / (th[i + 1] - th[i])
+                best, y = dist, float(a[i] + np.clip(w, 0, 1) * (a[i + 1] - a[i]))
+    return y
+
+
+def draw_branch(ax: Axes, ds: xr.Dataset, case: str, color: Any = "k", specials: bool = True) -> None:
+    """One continuation branch: stable solid, unstable dashed, special points marked."""
+    s = ds.sel(case=case)
+    th, a, nu = s.Theta.values, s.u_amplitude.values, s.n_unstable.values
+    ax.plot(th, np.where(nu == 0, a, np.nan), "-", color=color, lw=0.9)
+    ax.plot(th, np.where(nu > 0, a, np.nan), "--", color=color, lw=0.7, dashes=(3, 1.5))
+    if not specials:
+        return
+    for j in range(ds.sizes["special"]):
+        kind = int(s.special_kind.values[j])
+        if kind < 0 or kind == 2:   # branch points sit on the folds (a detector artefact): not drawn
+            continue
+        x = float(s.special_Theta.values[j])
+        ax.plot([x], [_special_y(th, a, nu, x)], _SPECIAL_MARKS[kind][0], color=color, mfc="white",
+                ms=4 if kind == 0 else 5, mew=0.7, zorder=5)
+
+
+def branch_handles(color: Any = "k") -> list[Any]:
+    return [Line2D([], [], color=color, lw=0.9, label="continuation, stable"),
+            Line2D([], [], color=color, lw=0.7, ls="--", dashes=(3, 1.5), label="continuation, unstable"),
+            Line2D([], [], marker="o", ls="", color=color, mfc="white", label="fold"),
+            Line2D([], [], marker="*", ls="", color=color, mfc="white", ms=5, label="Hopf point")]
+
+
+def _open_sibling(out: Path, name: str) -> xr.Dataset | None:
+    p = Path(out) / f"{name}.zarr"
+    if not p.exists():
+        return None
+    from .store import open_zarr
+    return open_zarr(p)
 
 
 # --- disorder sweep ------------------------------------------------------------------------------
 @figure("disorder-sweep")
 def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. "Prova_de_soliton" / "prova_de_solitonIMPpos": per column one sweep, (a, c)
+    disorder, (b, d) Theta; rows: heat map of the up sweep, of the down sweep, and the
+    disordered site's amplitude of both with the continuation branches (``continuation.zarr``
+    of the same folder) overlaid on the Theta sweeps."""
+    cont = _open_sibling(out, "continuation")
     paths = []
+    N = ds.sizes["site"]
+    site = _disordered_site(ds, N)
+    cfg = _config(ds)
     for pol in ds.polarity.values:
-        fig, axes = subplots(2, ds.sizes["regime"] * 2, figsize=(4.2 * ds.sizes["regime"] * 2, 6.4), squeeze=False)
+        nreg = ds.sizes["regime"]
+        fig, axes = subplots(3, 2 * nreg, figsize=(PAGE_IN, 5.6), squeeze=False, sharex="col")
+        overlaid = False
         for ir, reg in enumerate(ds.regime.values):
-            cm = cmap(reg)
-            for jp, (panel, _xname, xlabel) in enumerate((("disorder", "disorder", "f(20) / ω0²"),
-                                                          ("Theta", "Theta", "Θ = Ω / ω0"))):
+            for jp, panel in enumerate(("disorder", "Theta")):
                 col = 2 * ir + jp
                 sub = ds.sel(regime=reg, polarity=pol)
-                x = (sub.disorder.values if panel == "disorder" else sub.Theta.values)
-                up = sub.sel(direction="up")
-                u = up[f"{panel}_sweep_u_amplitude"].values
-                ax = axes[0, col]
-                im = ax.pcolormesh(x, ds.site.values, u.T, cmap=cm, shading="nearest")
-                fig.colorbar(im, ax=ax, label="u amplitude")
-                ax.set_xlabel(xlabel)
-                ax.set_ylabel("site n")
-                ax.set_title(f"{reg}: {panel} sweep (up)", fontsize=9)
-                ax2 = axes[1, col]
-                site = int(ds.sizes["site"] // 2)
-                for d, ls in (("up", "-"), ("down", "--")):
+                x = sub.disorder.values if panel == "disorder" else sub.Theta.values
+                xlabel = rf"$f({site})/\omega_0^2$" if panel == "disorder" else THETA
+                for row, d in enumerate(("up", "down")):
                     s = sub.sel(direction=d)
-                    ax2.plot(x, s[f"{panel}_sweep_u_amplitude"].values[:, site], ls, color=cm(0.3 if d == "up" else 0.7),
-                             marker="o", ms=3, label=f"sweep {d}")
-                _gray_nonconverged(ax2, x, up[f"{panel}_sweep_status"].values)
+                    ax = axes[row, col]
+                    _heatmap(fig, ax, x, ds.site.values, s[f"{panel}_sweep_u_amplitude"].values.T,
+                             _converged(s[f"{panel}_sweep_status"].values)[None, :], reg,
+                             r"$\max_t|u_n|$" if col == 2 * nreg - 1 else "")
+                    arrow = "\u2192" if (d == "up") == (x[-1] >= x[0]) else "\u2190"
+                    corner(ax, f"sweep {d} {arrow}")
+                    if col == 0:
+                        ax.set_ylabel(SITE)
+                    if row == 0:
+                        ax.set_title(f"{reg}, " + ("disorder" if panel == "disorder" else r"$\Theta$"))
+                        letter(ax, LETTERS[col])
+                ax2 = axes[2, col]
+                cm = cmap(reg)
+                if panel == "Theta" and cont is not None and pol == "negative":
+                    for c in (f"chain-{reg}-up", f"chain-{reg}-down"):
+                        if c in [str(v) for v in cont.case.values]:
+                            draw_branch(ax2, cont, c, color="0.25")
+                            overlaid = True
+                for d, shade in (("up", 0.25), ("down", 0.7)):
+                    # The markers point the way the sweep went (up: grid order).
+                    mk = ">" if (d == "up") == (x[-1] >= x[0]) else "<"
+                    s = sub.sel(direction=d)
+                    ax2.plot(x, s[f"{panel}_sweep_u_amplitude"].values[:, site], "-", marker=mk, color=cm(shade),
+                             ms=3.5, lw=0.6, zorder=3)
+                st = np.where(_converged(sub.sel(direction="up")[f"{panel}_sweep_status"].values)
+                              & _converged(sub.sel(direction="down")[f"{panel}_sweep_status"].values),
+                              int(Status.CONVERGED), int(Status.NOT_CONVERGED))
+                _gray_nonconverged(ax2, x, st)
                 ax2.set_xlabel(xlabel)
-                ax2.set_ylabel(f"u amplitude, site {site}")
-                ax2.legend(fontsize=7)
-        fig.suptitle(f"Soliton nucleation, {pol} disorder, numerical continuation", fontsize=10)
-        fig.tight_layout()
-        paths += save(fig, out, f"disorder-sweep-{pol}")
+                ax2.xaxis.set_major_locator(MaxNLocator(4))
+                if col == 0:
+                    ax2.set_ylabel(rf"$\max|u_{{{site}}}|$")
+        handles = [Line2D([], [], color="0.25", marker=">", lw=0.6, label="time domain, sweep up (dark)"),
+                   Line2D([], [], color="0.65", marker="<", lw=0.6, label="time domain, sweep down (light)"),
+                   no_steady_handle()]
+        if overlaid:
+            handles += branch_handles("0.25")
+        _outside_legend(fig, handles, ncols=4)
+        paths += save(fig, out, f"disorder-sweep-{pol}", ds)
+    del cfg
     return paths
 
 
 # --- time evolution ------------------------------------------------------------------------------
 @figure("time-evolution")
 def time_evolution(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Fig. "Timeevo": |A_n(t)| maps (a, c, e) and the late-window profiles (b, d, f)."""
     nT = ds.sizes["Theta"]
-    fig, axes = subplots(nT, 2, figsize=(10, 3.0 * nT), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
-    cm = cmap(json_regime(ds))
+    cfg = _config(ds)
+    regime = str(cfg.get("regime", "softening"))
+    fig, axes = subplots(nT, 2, figsize=(PAGE_IN, 1.9 * nT + 0.4), squeeze=False, gridspec_kw={"width_ratios": [3, 1]})
+    cm = cmap(regime)
+    t = ds.time.values
+    late = t >= t[-1] * (1 - float(cfg.get("late_fraction", 0.3)))
     for i, Th in enumerate(ds.Theta.values):
         s = ds.sel(Theta=Th)
         ax = axes[i, 0]
-        im = ax.pcolormesh(ds.time.values, ds.site.values, s.A_abs.values.T, cmap=cm, shading="nearest")
-        fig.colorbar(im, ax=ax, label="|A_n(t)|")
-        label = _status_label(s.status)
-        ax.set_title(f"Θ = {Th:g}: {label}", fontsize=9)
-        ax.set_ylabel("site n")
-        ax.set_xlabel("t (dimensionless)")
+        z = s.A_abs.values
+        # The colour scale is set by the late window: the start-up transient would wash it out.
+        vmax = float(np.nanmax(z[late])) if np.any(np.isfinite(z[late])) else None
+        im = ax.pcolormesh(t, ds.site.values, z.T, cmap=cm, vmin=0, vmax=vmax, rasterized=True)
+        fig.colorbar(im, ax=ax, label=r"$|A_n(t)|$", extend="max", pad=0.01)
+        ax.set_title(rf"{regime}, $\Theta = {Th:g}$: {_status_label(s.status)}")
+        ax.set_ylabel(SITE)
+        if i == nT - 1:
+            ax.set_xlabel(r"$t = \omega_0 t_{\mathrm{phys}}$ (dimensionless)")
+        letter(ax, LETTERS[2 * i])
         ax2 = axes[i, 1]
-        ax2.fill_between(ds.site.values, s.late_min.values, s.late_max.values, color=cm(0.6), alpha=0.4,
-                         label="late window min-max")
-        ax2.plot(ds.site.values, s.final_A_abs.values, color=cm(0.1), label="t = t_max")
-        ax2.set_xlabel("site n")
-        ax2.set_ylabel("|A_n|")
-        ax2.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, out, "time-evolution")
+        ax2.fill_between(ds.site.values, s.late_min.values, s.late_max.values, color=cm(0.6), alpha=0.45, lw=0)
+        ax2.plot(ds.site.values, s.final_A_abs.values, color=cm(0.1), lw=1)
+        if i == nT - 1:
+            ax2.set_xlabel(SITE)
+        ax2.set_ylabel(r"$|A_n|$")
+        ax2.set_ylim(bottom=0)
+        letter(ax2, LETTERS[2 * i + 1])
+    _outside_legend(fig, [Patch(color=cm(0.6), alpha=0.45, label="late window, min-max"),
+                          Line2D([], [], color=cm(0.1), label=r"$t = t_{\max}$")], ncols=2)
+    return save(fig, out, "time-evolution", ds)
 
 
 def json_regime(ds: xr.Dataset) -> str:
-    try:
-        return str(json.loads(ds.attrs.get("config", "{}")).get("regime", "softening"))
-    except ValueError:
-        return "softening"
+    return str(_config(ds).get("regime", "softening"))
 
 
 # --- saturation ------------------------------------------------------------------------------------
 @figure("saturation")
 def saturation(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. "HardeningFig5" / "SofteningFig5": log10 E_c at the disordered site over (Theta, N),
+    one panel per C_l^(1). Rows are the computed N only (one row each, nothing extrapolated)."""
     paths = []
+    Ns = ds.N.values
+    yy = np.arange(len(Ns))
     for reg in ds.regime.values:
         nC = ds.sizes["C_l1"]
-        fig, axes = subplots(1, nC, figsize=(4.4 * nC, 3.8), squeeze=False)
+        fig, axes = subplots(1, nC, figsize=(PAGE_IN if nC > 1 else COLUMN_IN, 2.8), squeeze=False, sharey=True)
         s = ds.sel(regime=reg)
         Th = s.Theta.values
+        finite = s.log10_E_c.values[_converged(s.status.values)]
+        vmin, vmax = (float(np.nanmin(finite)), float(np.nanmax(finite))) if finite.size else (None, None)
         for j, C in enumerate(ds.C_l1.values):
             ax = axes[0, j]
             z = s.log10_E_c.sel(C_l1=C).values
-            z = np.where(s.status.sel(C_l1=C).values == int(Status.CONVERGED), z, np.nan)  # non-converged left blank
-            im = ax.pcolormesh(Th, ds.N.values, z, cmap=cmap(reg), shading="nearest")
-            fig.colorbar(im, ax=ax, label="log10 E_c (disordered site)")
-            ax.set_xlabel("Θ = Ω / ω0")
-            ax.set_ylabel("N")
-            ax.set_title(f"C_l(1) = {100 * C:g} % ω0²; blank: no steady state", fontsize=9)
-        fig.suptitle(f"Saturation in N, {reg}", fontsize=10)
-        fig.tight_layout()
-        paths += save(fig, out, f"saturation-{reg}")
+            ok = _converged(s.status.sel(C_l1=C).values)
+            _heatmap(fig, ax, Th, yy, z, ok, reg, r"$\log_{10} E_c$" if j == nC - 1 else "", vmin=vmin, vmax=vmax)
+            ax.set_yticks(yy, [str(int(n)) for n in Ns])
+            if len(Ns) > 12:
+                for k, lab in enumerate(ax.get_yticklabels()):
+                    lab.set_visible(k % 2 == 0)
+            ax.set_xlabel(THETA)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            if j == 0:
+                ax.set_ylabel(r"oscillators $N$")
+            ax.set_title(rf"{reg}, $C_l^{{(1)}} = {100 * C:g}\,\%\,\omega_0^2$")
+            letter(ax, LETTERS[j])
+        _outside_legend(fig, [no_steady_handle()], ncols=1)
+        paths += save(fig, out, f"saturation-{reg}", ds)
     return paths
 
 
 # --- one-dof -------------------------------------------------------------------------------------
+def _branch_curves(th: np.ndarray, y: np.ndarray, st: np.ndarray, br: np.ndarray,
+                   folds: list[tuple[float, float]]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per branch label: (Theta, y, stable) sorted in Theta, closed at the folds it starts or ends at."""
+    out = []
+    span = float(np.nanmax(th) - np.nanmin(th)) if np.any(np.isfinite(th)) else 1.0
+    for lab in np.unique(br[br >= 0]):
+        i, j = np.nonzero(br == lab)
+        order = np.argsort(th[i])
+        t, v, s = th[i][order], y[i, j][order], st[i, j][order].astype(float)
+        for ft, fy in folds:
+            if abs(t[0] - ft) < 1e-6 * span:
+                t, v, s = np.r_[ft, t], np.r_[fy, v], np.r_[s[0], s]
+            if abs(t[-1] - ft) < 1e-6 * span:
+                t, v, s = np.r_[t, ft], np.r_[v, fy], np.r_[s, s[-1]]
+        out.append((t, v, s))
+    return out
+
+
+def _plot_by_stability(ax: Axes, t: np.ndarray, v: np.ndarray, s: np.ndarray, color: Any) -> None:
+    """Stable runs solid, unstable runs dashed; consecutive runs share their end point."""
+    start = 0
+    for k in range(1, len(t) + 1):
+        if k == len(t) or s[k] != s[start]:
+            seg = slice(start, min(k + 1, len(t)))
+            if s[start] > 0:
+                ax.plot(t[seg], v[seg], "-", color=color, lw=1.2)
+            else:
+                ax.plot(t[seg], v[seg], "--", color=color, lw=0.9, dashes=(3, 1.5))
+            start = k
+
+
 @figure("one-dof")
 def one_dof(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Fig. "1DOF": u amplitude, a and gamma against Theta, (a)-(c) hardening, (d)-(f) softening;
+    every branch from the polynomial roots on a fold-refined grid, stable solid, unstable dashed,
+    folds marked; squares: the full equation integrated from points of the analytic curve."""
     nr = ds.sizes["regime"]
-    fig, axes = subplots(nr, 3, figsize=(13, 3.6 * nr), squeeze=False)
+    cfg = _config(ds)
+    fig, axes = subplots(nr, 3, figsize=(PAGE_IN, 2.1 * nr + 0.4), squeeze=False, sharex=True)
+    traced = "trace_Theta" in ds
     for i, reg in enumerate(ds.regime.values):
         s = ds.sel(regime=reg)
         cm = cmap(reg)
-        Th = ds.Theta.values
-        for j, (var, lab) in enumerate((("u_amplitude", "u amplitude"), ("a", "a"), ("gamma", "γ (rad)"))):
+        col = cm(0.3 if reg == "hardening" else 0.55)
+        if traced:
+            th = s.trace_Theta.values
+            keep = np.isfinite(th)
+            th = th[keep]
+            get = {v: s[f"trace_{v}"].values[keep] for v in ("u_amplitude", "a", "gamma", "stable", "branch")}
+            fth = s.fold_Theta.values
+            fmask = np.isfinite(fth)
+        else:
+            th = ds.Theta.values
+            get = {v: s[v].values for v in ("u_amplitude", "a", "gamma", "stable", "branch")}
+            fmask = np.zeros(0, bool)
+            fth = np.zeros(0)
+        F = cfg.get(f"F_{reg}")
+        for j, (var, lab) in enumerate((("u_amplitude", r"$\max_t |u|$"), ("a", r"$a$"), ("gamma", r"$\gamma$ (rad)"))):
             ax = axes[i, j]
-            for r in ds.root.values:
-                y = s[var].sel(root=r).values
-                st = s.stable.sel(root=r).values
-                ax.plot(Th, np.where(st == 1, y, np.nan), "-", color=cm(0.25 + 0.15 * r), lw=1.6,
-                        label="stable" if r == 0 else None)
-                ax.plot(Th, np.where(st == 0, y, np.nan), ":", color=cm(0.25 + 0.15 * r), lw=1.2,
-                        label="unstable" if r == 0 else None)
+            y = get[var]
+            if var == "gamma":
+                y = np.where(np.isfinite(y), np.mod(y + np.pi, 2 * np.pi) - np.pi, np.nan)
+            folds = [(float(t), float(v)) for t, v in zip(fth[fmask], s[f"fold_{var}"].values[fmask], strict=True)] \
+                if traced else []
+            for t, v, st in _branch_curves(th, y, get["stable"], get["branch"], folds):
+                _plot_by_stability(ax, t, v, st, col)
+            for ft, fy in folds:
+                ax.plot([ft], [fy], "o", color="k", mfc="white", ms=3.5, mew=0.7, zorder=5)
             if var == "u_amplitude":
-                ax.plot(s.validation_Theta.values, s.validation_u_numeric.values, "ks", ms=4, mfc="none",
-                        label="full equation")
-            ax.set_xlabel("Θ = Ω / ω0")
+                ok = s.validation_status.values == int(Status.COMPLETED)
+                ax.plot(s.validation_Theta.values[ok], s.validation_u_numeric.values[ok], "ks", ms=3.5, mfc="none",
+                        mew=0.7, zorder=6)
             ax.set_ylabel(lab)
-            ax.set_title(f"{reg}", fontsize=9)
-            if j == 0:
-                ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, out, "one-dof")
+            ax.set_title(f"{reg}" + (f", $F = {F:g}$ m/s$^2$" if F is not None else ""))
+            if i == nr - 1:
+                ax.set_xlabel(THETA)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            letter(ax, LETTERS[3 * i + j])
+    _outside_legend(fig, [Line2D([], [], color="0.3", lw=1.2, label="stable"),
+                          Line2D([], [], color="0.3", lw=0.9, ls="--", dashes=(3, 1.5), label="unstable"),
+                          Line2D([], [], marker="o", ls="", color="k", mfc="white", label="fold"),
+                          Line2D([], [], marker="s", ls="", color="k", mfc="none", label="full equation from the curve")])
+    return save(fig, out, "one-dof", ds)
 
 
 # --- validation ----------------------------------------------------------------------------------
+def validation_flags(s: xr.Dataset) -> dict[str, bool]:
+    """Which runs of one (regime, F) met the steady-state criterion."""
+    return {m: bool(_converged(s[f"{m}_status"].values)) for m in ("lattice", "order1", "order2")}
+
+
 @figure("validation")
 def validation(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. "ValidationHardening" / "ValidationSoftening": one panel per F, (a)-(c); and the
+    appendix Fig. "validação_soliton_num" (order-2 surface, lattice points)."""
     paths = []
     site = ds.site.values
     for reg in ds.regime.values:
         nF = ds.sizes["F"]
-        fig, axes = subplots(1, nF, figsize=(4.2 * nF, 3.6), squeeze=False)
+        fig, axes = subplots(nF, 1, figsize=(COLUMN_IN, 1.55 * nF + 0.6), squeeze=False, sharex=True)
         cm = cmap(reg)
         for j, F in enumerate(ds.F.values):
             s = ds.sel(regime=reg, F=F)
-            ax = axes[0, j]
-            ax.plot(site, s.lattice_u.values, "ks", ms=3.5, mfc="none", label="lattice (from rest)")
-            ax.plot(site, s.order1_u.values, "-", color=cm(0.25), label=f"order 1, RMSE {float(s.rmse_eps):.4f}")
-            ax.plot(site, s.order2_u.values, "--", color=cm(0.7), label=f"order 2, RMSE {float(s.rmse_eps2):.4f}")
-            ax.set_title(f"{reg}, F = {F:g} m/s²", fontsize=9)
-            ax.set_xlabel("site n")
-            ax.set_ylabel("u amplitude (dimensionless)")
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        paths += save(fig, out, f"validation-{reg}")
+            ok = validation_flags(s)
+            ax = axes[j, 0]
+            ax.plot(site, s.lattice_u.values, "ks", ms=3, mfc="none", mew=0.6)
+            ax.plot(site, s.order1_u.values, "-", color=cm(0.2), lw=1.1)
+            ax.plot(site, s.order2_u.values, "--", color=cm(0.65), lw=1.1)
+            notes = []
+            for m, key, name in (("order1", "rmse_eps", r"$\varepsilon$"), ("order2", "rmse_eps2", r"$\varepsilon^2$")):
+                if ok["lattice"] and ok[m]:
+                    notes.append(f"RMSE {name}: {float(s[key]):.4f}")
+                else:
+                    notes.append(f"RMSE {name}: n/a")
+            bad = [m for m, good in ok.items() if not good]
+            if bad:
+                notes.append("no steady state: " + ", ".join(bad))
+                ax.set_facecolor("0.93")
+            ax.text(0.02, 0.96, "\n".join(notes), transform=ax.transAxes, ha="left", va="top", fontsize=7)
+            ax.set_title(f"{reg}, $F = {F:g}$ m/s$^2$")
+            ax.set_ylabel(r"$\max_t|u_n|$")
+            letter(ax, LETTERS[j])
+        axes[-1, 0].set_xlabel(SITE)
+        _outside_legend(fig, [Line2D([], [], marker="s", ls="", color="k", mfc="none", label="lattice from rest"),
+                              Line2D([], [], color=cm(0.2), label="order 1"),
+                              Line2D([], [], color=cm(0.65), ls="--", label="order 2")], ncols=3)
+        paths += save(fig, out, f"validation-{reg}", ds)
     # Appendix: the order-2 solution continued in Theta, lattice points from rest.
-    fig, ax = subplots(figsize=(6.5, 4))
+    fig, ax = subplots(figsize=(COLUMN_IN, 2.6))
+    reg = str(_config(ds).get("surface_regime", "hardening"))
     z = ds.surface_order2_u.values
-    im = ax.pcolormesh(ds.surface_Theta.values, site, z.T, cmap="viridis", shading="nearest")
-    fig.colorbar(im, ax=ax, label="u amplitude (order 2, continuation)")
+    good = _converged(ds.surface_order2_status.values)[:, None] if "surface_order2_status" in ds \
+        else np.ones((z.shape[0], 1), bool)
+    _heatmap(fig, ax, ds.surface_Theta.values, site, z.T, np.broadcast_to(good, z.shape).T, reg,
+             r"$\max_t|u_n|$, order 2 (continued in $\Theta$)")
     lat = ds.surface_lattice_u.values
     for i, th in enumerate(ds.surface_Theta.values):
         if np.all(np.isfinite(lat[i])):
             err = np.max(np.abs(lat[i] - z[i]))
-            ax.plot([th], [site[np.argmax(lat[i])]], "ks", ms=5, mfc="none")
-            ax.annotate(f"{err:.3f}", (th, site[np.argmax(lat[i])]), fontsize=6, xytext=(2, 4), textcoords="offset points")
-    ax.set_xlabel("Θ = Ω / ω0")
-    ax.set_ylabel("site n")
-    ax.set_title("order 2 (surface) vs lattice (squares: peak site, max |difference|)", fontsize=9)
-    fig.tight_layout()
-    return paths + save(fig, out, "validation-surface")
+            n_pk = site[np.argmax(lat[i])]
+            ax.plot([th], [n_pk], "ks", ms=4, mfc="none", mew=0.8)
+            ax.annotate(f"{err:.3f}", (th, n_pk), fontsize=7, xytext=(3, 4), textcoords="offset points")
+    ax.set_xlabel(THETA)
+    ax.set_ylabel(SITE)
+    ax.set_title(f"{reg}: squares = lattice peak site,\nlabel = max$_n$ |lattice - order 2|")
+    _outside_legend(fig, [no_steady_handle()], ncols=1)
+    return paths + save(fig, out, "validation-surface", ds)
 
 
 # --- disorder toggle -----------------------------------------------------------------------------
 @figure("disorder-toggle")
 def disorder_toggle(ds: xr.Dataset, out: Path) -> list[Path]:
-    cfg = json.loads(ds.attrs.get("config", "{}"))
+    """Fig. "TimeResponse": disorder on and off, (a) hardening, (b) softening; below each map
+    the perturbed oscillator's response."""
+    cfg = _config(ds)
     nr = ds.sizes["regime"]
-    fig, axes = subplots(2, nr, figsize=(6 * nr, 6.5), squeeze=False, gridspec_kw={"height_ratios": [2, 1]})
+    fig, axes = subplots(2, nr, figsize=(PAGE_IN, 4.2), squeeze=False, gridspec_kw={"height_ratios": [2, 1]},
+                         sharex="col")
+    N = ds.sizes["site"]
+    probe = _disordered_site(ds, N)
+    on, off = cfg.get("on_period"), cfg.get("off_period")
     for j, reg in enumerate(ds.regime.values):
         s = ds.sel(regime=reg)
         ax = axes[0, j]
-        im = ax.pcolormesh(ds.period.values, ds.site.values, s.envelope.values.T, cmap=cmap(reg), shading="nearest")
-        fig.colorbar(im, ax=ax, label="max |u_n| per period")
-        for key in ("on_period", "off_period"):
-            if key in cfg:
-                ax.axvline(cfg[key], color="w", ls="--", lw=1)
-        ax.set_title(f"{reg}: disorder on at period {cfg.get('on_period')}, off at {cfg.get('off_period')}", fontsize=9)
-        ax.set_ylabel("site n")
+        env = s.envelope.values
+        per = ds.period.values
+        # The colour scale comes from the periods after the disorder is switched on: the
+        # start-up transient from rest would wash out the localization.
+        after = per >= (on if on is not None else 0)
+        vmax = float(np.nanmax(env[after])) if np.any(np.isfinite(env[after])) else None
+        im = ax.pcolormesh(per, ds.site.values, env.T, cmap=cmap(reg), vmin=0, vmax=vmax, rasterized=True)
+        fig.colorbar(im, ax=ax, label=r"$\max |u_n|$ per period", extend="max", pad=0.01)
+        for p in (on, off):
+            if p is not None:
+                ax.axvline(p, color="w", ls="--", lw=0.8)
+        Th = cfg.get(f"Theta_{reg}")
+        ax.set_title(f"{reg}, $\\Theta = {Th}$, $f({probe}) = {cfg.get('disorder')}\\,\\omega_0^2$ "
+                     f"on at period {on}, off at {off}")
+        ax.set_ylabel(SITE)
+        letter(ax, LETTERS[j])
         ax2 = axes[1, j]
-        T = 2 * np.pi / float(cfg.get(f"Theta_{reg}", 1 / 3))
-        ax2.plot(s.t_probe.values / T, s.u_probe.values, color=colour(reg, 0.3), lw=0.3)
+        T = 2 * np.pi / float(Th if Th else 1 / 3)
+        ax2.plot(s.t_probe.values / T, s.u_probe.values, color=colour(reg, 0.6), lw=0.25, rasterized=True)
+        ax2.plot(per + 0.5, env[:, probe], color=colour(reg, 0.1), lw=0.9)
         ax2.set_xlabel("forcing periods")
-        ax2.set_ylabel("u of the perturbed oscillator")
-    fig.tight_layout()
-    return save(fig, out, "disorder-toggle")
+        ax2.set_ylabel(rf"$u_{{{probe}}}$ (dimensionless)")
+    _outside_legend(fig, [Line2D([], [], color="0.5", lw=0.4, label=f"$u_{{{probe}}}(t)$"),
+                          Line2D([], [], color="0.1", lw=0.9, label=f"max $|u_{{{probe}}}|$ per period"),
+                          Line2D([], [], color="0.5", ls="--", lw=0.8, label="disorder on / off")], ncols=3)
+    return save(fig, out, "disorder-toggle", ds)
 
 
 # --- nonlinear coupling --------------------------------------------------------------------------
+def coupling_spread(ds: xr.Dataset, regime: str) -> float:
+    """Largest relative difference of the disordered site's amplitude between the C_nl values
+    (converged points only): the figure says so when the curves coincide."""
+    s = ds.sel(regime=regime)
+    site = _disordered_site(ds, ds.sizes["site"])
+    u = s.u_amplitude.isel(site=site).values          # (C_nl1, Theta) or (Theta, C_nl1)
+    if s.u_amplitude.isel(site=site).dims[0] != "C_nl1":
+        u = u.T
+    ok = np.all(_converged(s.status.transpose("C_nl1", ...).values), axis=0)
+    if not np.any(ok):
+        return float("nan")
+    u = u[:, ok]
+    return float(np.nanmax((np.nanmax(u, axis=0) - np.nanmin(u, axis=0)) / np.nanmax(np.abs(u), axis=0)))
+
+
 @figure("nonlinear-coupling")
 def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Figs. "ParamKnlNH" / "ParamKnlNS": heat maps over (Theta, n) per C_nl^(1), and the
+    disordered site's amplitude against Theta for every C_nl^(1)."""
     paths = []
+    site_d = _disordered_site(ds, ds.sizes["site"])
     for reg in ds.regime.values:
         s = ds.sel(regime=reg)
         nC = ds.sizes["C_nl1"]
-        fig, axes = subplots(1, nC + 1, figsize=(4 * (nC + 1), 3.6), squeeze=False)
+        fig, axes = subplots(1, nC + 1, figsize=(PAGE_IN, 2.6), squeeze=False)
         Th = s.Theta.values
         for j, C in enumerate(ds.C_nl1.values):
             ax = axes[0, j]
-            z = np.where(s.status.sel(C_nl1=C).values[:, None] == int(Status.CONVERGED), s.u_amplitude.sel(C_nl1=C).values, np.nan)
-            im = ax.pcolormesh(Th, ds.site.values, z.T, cmap=cmap(reg), shading="nearest")
-            fig.colorbar(im, ax=ax, label="u amplitude")
-            ax.set_title(f"C_nl(1) = {C:g} β", fontsize=9)
-            ax.set_xlabel("Θ")
-            ax.set_ylabel("site n")
+            st = s.status.sel(C_nl1=C).values
+            _heatmap(fig, ax, Th, ds.site.values, s.u_amplitude.sel(C_nl1=C).transpose("site", ...).values,
+                     _converged(st)[None, :], reg, r"$\max_t|u_n|$" if j == nC - 1 else "")
+            ax.set_title(rf"$C_{{nl}}^{{(1)}} = {C:g}\,\beta$")
+            ax.set_xlabel(THETA)
+            ax.xaxis.set_major_locator(MaxNLocator(3))
+            if j == 0:
+                ax.set_ylabel(SITE)
+            letter(ax, LETTERS[j])
         ax = axes[0, -1]
-        centre = ds.sizes["site"] // 2
         for j, C in enumerate(ds.C_nl1.values):
-            ax.plot(Th, s.u_amplitude.sel(C_nl1=C).values[:, centre], "o-", ms=3, color=cmap(reg)(0.15 + 0.7 * j / max(nC - 1, 1)),
-                    label=f"C_nl(1) = {C:g} β")
-        ax.set_xlabel("Θ")
-        ax.set_ylabel(f"u amplitude, site {centre}")
-        ax.legend(fontsize=7)
-        fig.suptitle(f"Nonlinear coupling, {reg}", fontsize=10)
-        fig.tight_layout()
-        paths += save(fig, out, f"nonlinear-coupling-{reg}")
+            ax.plot(Th, s.u_amplitude.sel(C_nl1=C).isel(site=site_d).values, "o-", ms=3 + 1.5 * (nC - 1 - j),
+                    mfc="none", lw=0.8, color=cmap(reg)(0.1 + 0.75 * j / max(nC - 1, 1)),
+                    label=rf"$C_{{nl}}^{{(1)}} = {C:g}\,\beta$")
+        _gray_nonconverged(ax, Th, np.where(np.all(_converged(s.status.transpose("C_nl1", ...).values), axis=0),
+                                            int(Status.CONVERGED), int(Status.NOT_CONVERGED)))
+        spread = coupling_spread(ds, str(reg))
+        if np.isfinite(spread) and spread < 0.01:
+            ax.text(0.02, 0.97, f"curves coincide\n(max difference {100 * spread:.2g} %)", transform=ax.transAxes,
+                    ha="left", va="top", fontsize=7)
+        ax.set_xlabel(THETA)
+        ax.xaxis.set_major_locator(MaxNLocator(3))
+        ax.set_ylabel(rf"$\max_t|u_{{{site_d}}}|$")
+        letter(ax, LETTERS[nC])
+        h, lab = ax.get_legend_handles_labels()
+        _outside_legend(fig, h + [no_steady_handle()], ncols=min(len(h) + 1, 5))
+        paths += save(fig, out, f"nonlinear-coupling-{reg}", ds)
     return paths
 
 
 # --- continuation --------------------------------------------------------------------------------
 @figure("continuation")
 def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
-    """Branches coloured by stability; special points marked; the time-domain disorder sweep of
-    the same folder overlaid when its store exists."""
-    sweep = None
-    p = Path(out) / "disorder-sweep.zarr"
-    if p.exists():
-        from .store import open_zarr
-        sweep = open_zarr(p)
+    """Beyond the paper: branches of the isolated oscillator and of the chain, stable solid,
+    unstable dashed, folds and Hopf points marked; the time-domain Theta sweeps of the same folder
+    (``disorder-sweep.zarr``) overlaid when present."""
+    sweep = _open_sibling(out, "disorder-sweep")
     cases = [str(c) for c in ds.case.values]
     groups: dict[str, list[str]] = {}
     for c in cases:
         key = "one-dof" if c.startswith("one-dof") else c.split("-")[1]
         groups.setdefault(key, []).append(c)
-    fig, axes = subplots(1, len(groups), figsize=(5.5 * len(groups), 4), squeeze=False)
-    marks = {0: ("o", "fold"), 1: ("*", "Hopf"), 2: ("d", "branch point")}
-    for ax, (key, cs) in zip(axes[0], groups.items(), strict=True):
+    fig, axes = subplots(1, len(groups), figsize=(PAGE_IN, 2.6), squeeze=False)
+    for k, (ax, (key, cs)) in enumerate(zip(axes[0], groups.items(), strict=True)):
         cm = cmap("softening" if key == "softening" else "hardening")
-        for k, c in enumerate(cs):
-            s = ds.sel(case=c)
-            th, a, nu = s.Theta.values, s.u_amplitude.values, s.n_unstable.values
-            ax.plot(th, np.where(nu == 0, a, np.nan), "-", color=cm(0.2 + 0.5 * k), lw=1.6, label=f"{c} stable")
-            ax.plot(th, np.where(nu > 0, a, np.nan), ":", color=cm(0.2 + 0.5 * k), lw=1.2, label=f"{c} unstable")
-            for j in range(ds.sizes["special"]):
-                kind = int(s.special_kind.values[j])
-                if kind < 0:
-                    continue
-                x = s.special_Theta.values[j]
-                ok = np.isfinite(th)
-                order = np.lexsort((a[ok], th[ok]))   # by Theta, ties by amplitude
-                y = np.interp(x, th[ok][order], a[ok][order]) if np.any(ok) else np.nan
-                ax.plot([x], [y], marks[kind][0], color="k", ms=6, mfc="none")
-        if sweep is not None and key in [str(r) for r in sweep.regime.values] and "negative" in [str(x) for x in sweep.polarity.values]:
+        for ic, c in enumerate(cs):
+            draw_branch(ax, ds, c, color=cm(0.15 + 0.45 * ic))
+            st = _status_label(ds.status.sel(case=c).values)
+            if st != "completed":
+                th = ds.Theta.sel(case=c).values
+                ax.text(0.02, 0.97 - 0.08 * ic, f"{c}: {st} at $\\Theta = {np.nanmin(th) if 'down' in c else np.nanmax(th):.4f}$",
+                        transform=ax.transAxes, fontsize=7, va="top", color="#c00000")
+        if sweep is not None and key in [str(r) for r in sweep.regime.values] \
+                and "negative" in [str(x) for x in sweep.polarity.values]:
             sw = sweep.sel(regime=key, polarity="negative")
-            site = sw.sizes["site"] // 2
-            for d, mk in (("up", "^"), ("down", "v")):
-                ax.plot(sw.Theta.values, sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site], mk, color="0.3",
-                        ms=4, mfc="none", label=f"time domain, sweep {d}")
-        for m, lab in marks.values():
-            ax.plot([], [], m, color="k", mfc="none", label=lab)
-        ax.set_xlabel("Θ = Ω / ω0")
-        ax.set_ylabel("u amplitude at the disordered site")
-        ax.set_title(key, fontsize=9)
-        ax.legend(fontsize=6)
-    fig.tight_layout()
-    return save(fig, out, "continuation")
+            site = _disordered_site(sweep, sw.sizes["site"])
+            for d, mk in (("up", ">"), ("down", "<")):
+                ax.plot(sw.Theta.values, sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site], mk, color="0.4",
+                        ms=3.5, mfc="none", mew=0.6)
+        ax.set_xlabel(THETA)
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        if k == 0:
+            ax.set_ylabel("u amplitude at the disordered site")
+        ax.set_title({"one-dof": "isolated oscillator (hardening)"}.get(key, f"chain, {key}"))
+        letter(ax, LETTERS[k])
+    handles = branch_handles("0.25")
+    if sweep is not None:
+        handles += [Line2D([], [], marker=">", ls="", color="0.4", mfc="none", label="time domain, sweep up"),
+                    Line2D([], [], marker="<", ls="", color="0.4", mfc="none", label="time domain, sweep down")]
+    _outside_legend(fig, handles, ncols=3)
+    return save(fig, out, "continuation", ds)

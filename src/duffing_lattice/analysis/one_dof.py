@@ -58,6 +58,7 @@ __all__ = [
     "V", "W", "X", "Y", "Z", "sin_gamma", "cos_gamma", "Pi_1", "Pi_2",
     "displacement", "displacement_amplitude", "amplitude_polynomial", "response_roots",
     "finite_difference_jacobian", "FrequencyResponse", "frequency_response", "find_folds",
+    "fold_refined_grid", "fold_points",
     "ValidationPoint", "validate_points", "analytic_initial_state",
 ]
 
@@ -572,6 +573,61 @@ def find_folds(chain_or_params: Any, Theta_lo: float, Theta_hi: float, *, n: int
                     hi = mid
             folds.append(0.5 * (lo + hi))
     return folds
+
+
+#: Relative distances from a fold (in units of the grid step) at which :func:`fold_refined_grid`
+#: adds points on each side: the branches meet like sqrt(|Theta - Theta_fold|), so geometric
+#: spacing down to 1e-9 of a step closes the drawn curve to ~1e-4.5 of a step in amplitude.
+FOLD_OFFSETS = tuple(float(x) for x in np.geomspace(1e-9, 0.5, 12))
+
+
+def fold_refined_grid(chain_or_params: Any, Theta_lo: float, Theta_hi: float, n: int, *,
+                      a_max: float | None = None, n_search: int = 601,
+                      max_folds: int = 4) -> tuple[FloatArray, list[float]]:
+    """A Theta grid for drawing the response curve of Fig. "1DOF" through its folds.
+
+    The uniform ``n``-point grid misses windows narrower than its step (the hardening bistable
+    window Theta = 0.3413792-0.3415187 is 1.4e-4 wide; a 241-point grid over [0.30, 0.36] steps
+    2.5e-4). The folds are located by :func:`find_folds` on an ``n_search``-point grid (bisection
+    to 1e-12) and points are added at the geometric offsets :data:`FOLD_OFFSETS` (times the
+    local step) on both sides of each. Returns the sorted grid and the folds (at most
+    ``max_folds``, the first ones in Theta).
+    """
+    folds = find_folds(chain_or_params, Theta_lo, Theta_hi, n=n_search, a_max=a_max)[:max_folds]
+    grid = list(np.linspace(Theta_lo, Theta_hi, n))
+    step = (Theta_hi - Theta_lo) / max(n - 1, 1)
+    for f in folds:
+        for o in FOLD_OFFSETS:
+            for t in (f - o * step, f + o * step):
+                if Theta_lo <= t <= Theta_hi:
+                    grid.append(t)
+    return np.unique(np.asarray(grid, dtype=float)), [float(f) for f in folds]
+
+
+def fold_points(chain_or_params: Any, folds: Sequence[float], *, a_max: float | None = None,
+                n_grid: int = 2048) -> list[tuple[float, float, float, float]]:
+    """(Theta, a, gamma, u_amplitude) of each fold: the double root, taken as the mean of the
+    two closest roots just inside the window where they exist (1e-11 from the fold)."""
+    base = _one_dof_chain(chain_or_params)
+    out = []
+    for f in folds:
+        best: tuple[float, float, float] | None = None
+        for t in (f - 1e-11, f + 1e-11):
+            c = base.replace(Theta=float(t))
+            a, g = response_roots(c, a_max=a_max)
+            if a.size >= 2:
+                k = int(np.argmin(np.diff(a)))
+                gap = float(a[k + 1] - a[k])
+                if best is None or gap < best[0]:
+                    best = (gap, float(0.5 * (a[k] + a[k + 1])), float(np.angle(0.5 * (np.exp(1j * g[k]) + np.exp(1j * g[k + 1])))))
+        if best is None:
+            continue
+        c = base.replace(Theta=float(f))
+        Lam, zeta, Thi, _sg, eps, s = _scalars(c)
+        u = float(displacement_amplitude(np.array([best[1]]), np.array([best[2]]), Lam, zeta, Thi, eps, s,
+                                         n_grid=n_grid)[0])
+        out.append((float(f), best[1], best[2], u))
+    return out
 
 
 # --- numerical validation (Fig. "1DOF", black squares) ----------------------------------------

@@ -8,9 +8,10 @@ from . import (continuation, disorder_sweep, disorder_toggle, nonlinear_coupling
                saturation, time_evolution, validation)
 from .base import REGISTRY, get_study
 
-#: The studies in the order ``reproduce`` runs them.
-STUDIES = ("one-dof", "validation", "disorder-sweep", "time-evolution", "disorder-toggle", "saturation",
-           "nonlinear-coupling", "robustness", "continuation")
+#: The studies in the order ``reproduce`` runs them: continuation before disorder-sweep, so that
+#: the sweep figures (Figs. "Prova_de_soliton", "prova_de_solitonIMPpos") overlay its branches.
+STUDIES = ("one-dof", "validation", "continuation", "disorder-sweep", "time-evolution", "disorder-toggle",
+           "saturation", "nonlinear-coupling", "robustness")
 
 __all__ = ["REGISTRY", "STUDIES", "get_study", "continuation", "disorder_sweep",
            "disorder_toggle", "nonlinear_coupling", "one_dof", "robustness", "saturation", "time_evolution",

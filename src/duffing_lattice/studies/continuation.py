@@ -46,7 +46,7 @@ class ContinuationConfig(StudyConfig):
     terms: Terms = "derived"
     case: dict[str, object] = Field(default_factory=dict)
 
-    QUICK = MappingProxyType({"max_points": 400, "cases": ["one-dof-hardening", "chain-hardening-up",
+    QUICK = MappingProxyType({"max_points": 800, "cases": ["one-dof-hardening", "chain-hardening-up",
                                                            "chain-softening-down"]})
 
     @model_validator(mode="after")

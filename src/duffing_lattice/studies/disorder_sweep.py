@@ -51,7 +51,7 @@ class DisorderSweepConfig(StudyConfig):
     case: dict[str, Any] = Field(default_factory=dict)
     backend: Backend = "fast"
 
-    QUICK = MappingProxyType({"n_disorder": 6, "n_Theta": 6, "polarities": ["negative"]})
+    QUICK = MappingProxyType({"n_disorder": 11, "n_Theta": 21, "polarities": ["negative"]})
 
     @model_validator(mode="after")
     def _chains(self) -> DisorderSweepConfig:

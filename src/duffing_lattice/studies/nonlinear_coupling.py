@@ -31,7 +31,7 @@ class NonlinearCouplingConfig(StudyConfig):
     case: dict[str, Any] = Field(default_factory=dict)
     backend: Backend = "fast"
 
-    QUICK = MappingProxyType({"C_nl1": [0.0, 0.02], "n_Theta": 4})
+    QUICK = MappingProxyType({"C_nl1": [0.0, 0.02], "n_Theta": 9})
 
     @model_validator(mode="after")
     def _chains(self) -> NonlinearCouplingConfig:

@@ -10,7 +10,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..analysis.one_dof import frequency_response, validate_points
+from ..analysis.one_dof import FOLD_OFFSETS, fold_points, fold_refined_grid, frequency_response, validate_points
 from ..cases import preset
 from ..errors import ParameterError
 from ..params import Chain
@@ -20,6 +20,8 @@ from .common import raise_problems
 from .fields import PosInt, Positive, Regimes, StudyConfig, ThetaRange
 
 MAX_ROOTS = 5
+#: Folds stored per regime (the figure marks them; the trace grid is refined around them).
+MAX_FOLDS = 4
 
 
 class OneDofConfig(StudyConfig):
@@ -39,7 +41,10 @@ class OneDofConfig(StudyConfig):
     n_discard: PosInt = 200
     points_per_cycle: Annotated[int, Field(strict=True, ge=8)] = 1000
 
-    QUICK = MappingProxyType({"n_Theta": 61, "n_validation": 4, "validation_chunk": 2, "n_cycles": 150,
+    #: Grid of the fold search (bisection to 1e-12 from there); see analysis.one_dof.fold_refined_grid.
+    n_fold_search: Annotated[int, Field(strict=True, ge=3)] = 601
+
+    QUICK = MappingProxyType({"n_Theta": 121, "n_validation": 4, "validation_chunk": 2, "n_cycles": 150,
                               "n_discard": 60, "points_per_cycle": 200})
 
     @model_validator(mode="after")
@@ -70,10 +75,26 @@ class OneDof(Study[OneDofConfig]):
         return preset(f"one-dof-{regime}", F=getattr(cfg, f"F_{regime}"))
 
     def layout(self, cfg: OneDofConfig) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
+        n_trace = cfg.n_Theta + 2 * len(FOLD_OFFSETS) * MAX_FOLDS
         coords = {"regime": np.array(cfg.regimes), "Theta": np.linspace(*cfg.Theta_range, cfg.n_Theta),
-                  "root": np.arange(MAX_ROOTS), "point": np.arange(cfg.n_validation)}
+                  "root": np.arange(MAX_ROOTS), "point": np.arange(cfg.n_validation),
+                  "trace": np.arange(n_trace), "fold": np.arange(MAX_FOLDS)}
         d = ("regime", "Theta", "root")
+        t = ("regime", "trace", "root")
+        f = ("regime", "fold")
         return coords, {
+            # The curve as the figure draws it: the uniform grid plus points refined around each
+            # fold (NaN-padded to a fixed length), and the folds themselves (double roots).
+            "trace_Theta": Var(("regime", "trace"), np.float64, {"long_name": "Theta of the fold-refined grid"}),
+            "trace_a": Var(t, np.float64, {"long_name": "amplitude a on the fold-refined grid"}),
+            "trace_gamma": Var(t, np.float64, {"long_name": "phase gamma on the fold-refined grid", "units": "rad"}),
+            "trace_u_amplitude": Var(t, np.float64, {"long_name": "max_t |u| on the fold-refined grid"}),
+            "trace_stable": Var(t, np.int8, {"long_name": "stable (1) / unstable (0) / no root (-1)"}),
+            "trace_branch": Var(t, np.int64, {"long_name": "continuation label of the root (-1: none)"}),
+            "fold_Theta": Var(f, np.float64, {"long_name": "Theta of a fold (saddle-node), NaN: none"}),
+            "fold_a": Var(f, np.float64, {"long_name": "a at the fold (double root)"}),
+            "fold_gamma": Var(f, np.float64, {"long_name": "gamma at the fold", "units": "rad"}),
+            "fold_u_amplitude": Var(f, np.float64, {"long_name": "max_t |u| at the fold"}),
             "a": Var(d, np.float64, {"long_name": "amplitude a of the 3 Theta component (Eq. polar)"}),
             "gamma": Var(d, np.float64, {"long_name": "phase gamma", "units": "rad"}),
             "u_amplitude": Var(d, np.float64, {"long_name": "max_t |u| of Eq. solu_1DOF"}),
@@ -86,7 +107,9 @@ class OneDof(Study[OneDofConfig]):
                                         {"long_name": "max |u| of the full equation from the analytic state"}),
         }
 
-    RESPONSE_VARS = ("a", "gamma", "u_amplitude", "stable", "branch")
+    RESPONSE_VARS = ("a", "gamma", "u_amplitude", "stable", "branch", "trace_Theta", "trace_a", "trace_gamma",
+                     "trace_u_amplitude", "trace_stable", "trace_branch", "fold_Theta", "fold_a", "fold_gamma",
+                     "fold_u_amplitude")
     VALIDATION_VARS = ("validation_Theta", "validation_status", "validation_u_analytic", "validation_u_numeric")
 
     def validation_Thetas(self, cfg: OneDofConfig) -> np.ndarray:
@@ -94,7 +117,8 @@ class OneDof(Study[OneDofConfig]):
         return np.linspace(lo, hi, cfg.n_validation + 2)[1:-1]
 
     def tasks(self, cfg: OneDofConfig) -> list[Task]:
-        out, i = [], 0
+        out: list[Task] = []
+        i = 0
         for ir, _ in enumerate(cfg.regimes):
             out.append(Task(i, {"regime": (ir, ir + 1), "Theta": (0, cfg.n_Theta)}, {"kind": "response"},
                             self.RESPONSE_VARS))
@@ -119,10 +143,12 @@ class OneDof(Study[OneDofConfig]):
                                       axis=1).astype(dt)
 
             stable = np.where(fr.valid[:, :k], fr.stable[:, :k].astype(np.int8), -1)
-            return TaskResult({"a": pad(fr.a, np.nan, float)[None], "gamma": pad(fr.gamma, np.nan, float)[None],
-                               "u_amplitude": pad(fr.u_amplitude, np.nan, float)[None],
-                               "stable": pad(stable, -1, np.int8)[None], "branch": pad(fr.branch, -1, np.int64)[None]})
-        s, e = task.region["point"]
+            values = {"a": pad(fr.a, np.nan, float)[None], "gamma": pad(fr.gamma, np.nan, float)[None],
+                      "u_amplitude": pad(fr.u_amplitude, np.nan, float)[None],
+                      "stable": pad(stable, -1, np.int8)[None], "branch": pad(fr.branch, -1, np.int64)[None]}
+            values.update(self._trace(cfg, chain))
+            return TaskResult(values)
+        s, e = task.region["point"]  # a validation task
         Th = self.validation_Thetas(cfg)[s:e]
         pts = validate_points(chain, Th.tolist(), which="stable", a_max=cfg.a_max, n_cycles=cfg.n_cycles,
                               n_discard=cfg.n_discard, points_per_cycle=cfg.points_per_cycle)
@@ -138,3 +164,29 @@ class OneDof(Study[OneDofConfig]):
                     for t, good in zip(Th, ok, strict=True) if not good}
         return TaskResult({"validation_Theta": Th[None], "validation_u_analytic": ua[None],
                            "validation_u_numeric": un[None], "validation_status": st[None]}, failures)
+
+
+    def _trace(self, cfg: OneDofConfig, chain: Chain) -> dict[str, np.ndarray]:
+        """The fold-refined curve and the folds (what the figure draws: every branch, folds marked)."""
+        grid, folds = fold_refined_grid(chain, *cfg.Theta_range, cfg.n_Theta, a_max=cfg.a_max,
+                                        n_search=cfg.n_fold_search, max_folds=MAX_FOLDS)
+        n_trace = cfg.n_Theta + 2 * len(FOLD_OFFSETS) * MAX_FOLDS
+        fr = frequency_response(chain, grid.tolist(), a_max=cfg.a_max)
+        k = min(MAX_ROOTS, fr.a.shape[1])
+        n = grid.size
+
+        def pad2(x: np.ndarray, fill: float, dt: type) -> np.ndarray:
+            out: np.ndarray = np.full((n_trace, MAX_ROOTS), fill, dtype=dt)
+            out[:n, :k] = x[:, :k]
+            return out[None]
+
+        th = np.full(n_trace, np.nan)
+        th[:n] = grid
+        stable = np.where(fr.valid[:, :k], fr.stable[:, :k].astype(np.int8), -1)
+        fp = np.full((4, MAX_FOLDS), np.nan)
+        for j, pt in enumerate(fold_points(chain, folds, a_max=cfg.a_max)):
+            fp[:, j] = pt
+        return {"trace_Theta": th[None], "trace_a": pad2(fr.a, np.nan, float), "trace_gamma": pad2(fr.gamma, np.nan, float),
+                "trace_u_amplitude": pad2(fr.u_amplitude, np.nan, float), "trace_stable": pad2(stable, -1, np.int8),
+                "trace_branch": pad2(fr.branch, -1, np.int64), "fold_Theta": fp[0][None], "fold_a": fp[1][None],
+                "fold_gamma": fp[2][None], "fold_u_amplitude": fp[3][None]}

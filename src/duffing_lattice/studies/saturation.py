@@ -32,7 +32,7 @@ class SaturationConfig(StudyConfig):
     case: dict[str, Any] = Field(default_factory=dict)
     backend: Backend = "fast"
 
-    QUICK = MappingProxyType({"C_l1": [0.025], "N": [9, 21, 41], "n_Theta": 5})
+    QUICK = MappingProxyType({"C_l1": [0.025], "N": [9, 21, 41], "n_Theta": 9})
 
     @model_validator(mode="after")
     def _chains(self) -> SaturationConfig:
