@@ -159,7 +159,7 @@ def is_quick(attrs: Mapping[str, Any]) -> bool:
 def quick_text(ds: xr.Dataset) -> str:
     """The stamp of a quick run: what is coarse about it."""
     n = f", {int(ds.sizes['sample'])} samples per cell" if "sample" in ds.sizes else ""
-    return f"QUICK RUN: coarse grids{n}; not a result"
+    return f"QUICK RUN: coarse{n}, not a result"
 
 
 def letter(ax: Axes, text: str) -> None:
@@ -516,7 +516,7 @@ def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
                               int(Status.CONVERGED), int(Status.NOT_CONVERGED))
                 _gray_nonconverged(ax2, x, st)
                 ax2.set_xlabel(xlabel)
-                ax2.xaxis.set_major_locator(MaxNLocator(4))
+                ax2.xaxis.set_major_locator(MaxNLocator(3 if panel == "disorder" else 4))
                 if col == 0:
                     ax2.set_ylabel(rf"$\max|u_{{{site}}}|$")
         handles = [Line2D([], [], color="0.25", marker=">", lw=0.6, label="time domain, sweep up (dark)"),
@@ -718,15 +718,15 @@ def validation(ds: xr.Dataset, out: Path) -> list[Path]:
             notes = []
             for m, key, name in (("order1", "rmse_eps", r"$\varepsilon$"), ("order2", "rmse_eps2", r"$\varepsilon^2$")):
                 if ok["lattice"] and ok[m]:
-                    notes.append(f"RMSE {name}: {float(s[key]):.4f}")
+                    notes.append(f"RMSE {name} {float(s[key]):.4f}")
                 else:
-                    notes.append(f"RMSE {name}: n/a")
-            bad = [m for m, good in ok.items() if not good]
+                    notes.append(f"RMSE {name} n/a")
+            bad = [m.replace("order", "order ") for m, good in ok.items() if not good]
+            line = ", ".join(notes)
             if bad:
-                notes.append("no steady state: " + ", ".join(bad))
+                line = "no steady state: " + ", ".join(bad) + " (RMSE withheld)"
                 ax.set_facecolor("0.93")
-            ax.text(0.02, 0.96, "\n".join(notes), transform=ax.transAxes, ha="left", va="top", fontsize=7)
-            ax.set_title(f"{reg}, $F = {F:g}$ m/s$^2$")
+            ax.set_title(f"{reg}, $F = {F:g}$ m/s$^2$\n{line}")
             ax.set_ylabel(r"$\max_t|u_n|$")
             letter(ax, LETTERS[j])
         axes[-1, 0].set_xlabel(SITE)
@@ -776,15 +776,16 @@ def disorder_toggle(ds: xr.Dataset, out: Path) -> list[Path]:
         # The colour scale comes from the periods after the disorder is switched on: the
         # start-up transient from rest would wash out the localization.
         after = per >= (on if on is not None else 0)
-        vmax = float(np.nanmax(env[after])) if np.any(np.isfinite(env[after])) else None
-        im = ax.pcolormesh(per, ds.site.values, env.T, cmap=cmap(reg), vmin=0, vmax=vmax, rasterized=True)
-        fig.colorbar(im, ax=ax, label=r"$\max |u_n|$ per period", extend="max", pad=0.01)
+        fin = env[after][np.isfinite(env[after])]
+        vmin, vmax = (float(fin.min()), float(fin.max())) if fin.size else (None, None)
+        im = ax.pcolormesh(per, ds.site.values, env.T, cmap=cmap(reg), vmin=vmin, vmax=vmax, rasterized=True)
+        fig.colorbar(im, ax=ax, label=r"$\max |u_n|$ per period", extend="both", pad=0.01)
         for p in (on, off):
             if p is not None:
                 ax.axvline(p, color="w", ls="--", lw=0.8)
+        ax.set_xlim(per[0], per[-1])
         Th = cfg.get(f"Theta_{reg}")
-        ax.set_title(f"{reg}, $\\Theta = {Th}$, $f({probe}) = {cfg.get('disorder')}\\,\\omega_0^2$ "
-                     f"on at period {on}, off at {off}")
+        ax.set_title(f"{reg}, $\\Theta = {Th}$")
         ax.set_ylabel(SITE)
         letter(ax, LETTERS[j])
         ax2 = axes[1, j]
@@ -795,7 +796,9 @@ def disorder_toggle(ds: xr.Dataset, out: Path) -> list[Path]:
         ax2.set_ylabel(rf"$u_{{{probe}}}$ (dimensionless)")
     _outside_legend(fig, [Line2D([], [], color="0.5", lw=0.4, label=f"$u_{{{probe}}}(t)$"),
                           Line2D([], [], color="0.1", lw=0.9, label=f"max $|u_{{{probe}}}|$ per period"),
-                          Line2D([], [], color="0.5", ls="--", lw=0.8, label="disorder on / off")], ncols=3)
+                          Line2D([], [], color="0.5", ls="--", lw=0.8,
+                                 label=f"disorder $f({probe}) = {cfg.get('disorder')}\\,\\omega_0^2$ on at period {on}, "
+                                       f"off at {off}")], ncols=3)
     return save(fig, out, "disorder-toggle", ds)
 
 

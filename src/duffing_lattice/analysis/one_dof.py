@@ -577,8 +577,9 @@ def find_folds(chain_or_params: Any, Theta_lo: float, Theta_hi: float, *, n: int
 
 #: Relative distances from a fold (in units of the grid step) at which :func:`fold_refined_grid`
 #: adds points on each side: the branches meet like sqrt(|Theta - Theta_fold|), so geometric
-#: spacing down to 1e-9 of a step closes the drawn curve to ~1e-4.5 of a step in amplitude.
-FOLD_OFFSETS = tuple(float(x) for x in np.geomspace(1e-9, 0.5, 12))
+#: spacing down to 1e-7 of a step (above the 1e-12 bisection tolerance of the fold) closes the
+#: drawn curve to ~3e-4 of the branch separation a step away.
+FOLD_OFFSETS = tuple(float(x) for x in np.geomspace(1e-7, 0.5, 12))
 
 
 def fold_refined_grid(chain_or_params: Any, Theta_lo: float, Theta_hi: float, n: int, *,

@@ -1,0 +1,152 @@
+"""The report stands alone: quick banner, HTML tables, embedded figures, statuses as words,
+unconverged cases flagged; and a real headless browser renders it (every image loads, no console
+error, a 1280 px screenshot that is not blank)."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from duffing_lattice import plots, report
+from duffing_lattice.status import Status
+
+CHROMIUM = os.environ.get("DUFFING_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+def _figure(tmp_path: Path, quick: bool) -> list[Path]:
+    fig, ax = plots.subplots(figsize=(plots.COLUMN_IN, 2.0))
+    ax.plot(np.linspace(0, 1, 50), np.sin(np.linspace(0, 6, 50)))
+    ds = xr.Dataset(attrs={"quick": 1 if quick else 0})
+    return plots.save(fig, tmp_path, "one-dof", ds)
+
+
+def _entries(tmp_path: Path, quick: bool = True) -> list[dict]:
+    figs = _figure(tmp_path, quick)
+    table = tmp_path / "validation-rmse.md"
+    table.write_text("| regime | F (m/s^2) | RMSE_eps |\n|---|---|---|\n| softening | 1050 | n/a (no steady state) |\n")
+    attrs = {"package_version": "9.9", "git_revision": "abc1234", "created_utc": "2026-12-15T00:00:00+00:00",
+             "quick": 1 if quick else 0, "config": json.dumps({"n_Theta": 121, "F_softening": 400.0})}
+    return [{"name": "one-dof", "title": "Isolated oscillator", "caption": "c", "figures": figs, "tables": [table],
+             "wall_s": 1.0, "compute_s": 2.0, "statuses": {"converged": 3, "not_converged": 1}, "attrs": attrs}]
+
+
+def test_quick_report_says_so_and_stands_alone(tmp_path):
+    md_path, html_path = report.write_report(_entries(tmp_path), tmp_path)
+    md, page = md_path.read_text(), html_path.read_text()
+    assert "QUICK RUN" in md.split("\n## ")[0]                     # banner at the top of report.md
+    assert page.index("class='banner'") < page.index("<nav>")       # and of report.html
+    assert "<pre>" not in page and "<table>" in page
+    assert "src='data:image/png;base64," in page and "one-dof.png" not in page.split("<body>")[1].split("alt=")[0]
+    assert "alt='Fig. 4 of the paper" in page                        # captions cite the paper's numbers
+    assert "not converged 1" in page and "{&quot;" not in page       # statuses as words, not JSON
+    assert "abc1234" in page and "n_Theta" in page and "Run time 1.0 s" in page
+    assert "href='#one-dof'" in page and "id='one-dof'" in page      # table of contents
+
+
+def test_full_report_has_no_banner(tmp_path):
+    md_path, html_path = report.write_report(_entries(tmp_path, quick=False), tmp_path)
+    assert "QUICK RUN" not in md_path.read_text() and "class='banner'" not in html_path.read_text()
+
+
+def test_markdown_tables_become_html_tables():
+    h = report.markdown_tables_to_html("intro **bold**\n\n| a | b |\n|---|---|\n| 1 | 2 |\n| 3 | 4 |\n")
+    assert h.count("<table>") == 1 and h.count("<tr>") == 3 and "<th>a</th>" in h and "<strong>bold</strong>" in h
+
+
+def _validation_ds(lattice_status: int) -> xr.Dataset:
+    st = np.array([[int(Status.CONVERGED), lattice_status]], np.int8)
+    ok = np.full((1, 2), int(Status.CONVERGED), np.int8)
+    return xr.Dataset({"lattice_status": (("regime", "F"), st), "order1_status": (("regime", "F"), ok),
+                       "order2_status": (("regime", "F"), ok),
+                       "rmse_eps": (("regime", "F"), np.array([[0.0051, 3.7601]])),
+                       "rmse_eps2": (("regime", "F"), np.array([[0.0008, 3.2303]]))},
+                      coords={"regime": ["softening"], "F": [350.0, 1050.0]}, attrs={"study": "validation"})
+
+
+def test_rmse_table_withholds_unconverged_cases():
+    md = report.rmse_markdown(_validation_ds(int(Status.NOT_CONVERGED)))
+    assert "3.7601" not in md and "3.2303" not in md and "n/a (no steady state)" in md
+    assert "0.0051" in md and "not converged" in md and "1 of 2 cases" in md
+    assert "2 of 2 cases" in report.rmse_markdown(_validation_ds(int(Status.CONVERGED)))
+
+
+def test_status_table_gives_the_converged_fraction(tmp_path):
+    attrs = dict(Status.cf_attrs())
+    ds = xr.Dataset({"sweep_status": (("i",), np.array([0, 0, 0, 3], np.int8), attrs)}, attrs={"study": "x"})
+    md = report.status_markdown(ds)
+    assert "| sweep_status | 3 | 4 | 75 | irregular 1 |" in md
+    assert [p.name for p in report.write_tables(ds, tmp_path)] == ["x-status.md"]
+
+
+def _robustness_ds(quick: bool) -> xr.Dataset:
+    dims = ("rule", "terms", "regime", "delta")
+    k = np.array([[[[8, 0]]]])
+    return xr.Dataset({"acceptance_rate": (dims, k / 12), "accepted": (dims, k),
+                       "acceptance_ci_low": (dims, np.array([[[[0.35, 0.0]]]])),
+                       "acceptance_ci_high": (dims, np.array([[[[0.9, 0.26]]]])),
+                       "converged_fraction": (("terms", "regime", "delta"), np.array([[[1.0, 0.5]]]))},
+                      coords={"rule": ["literal"], "terms": ["derived"], "regime": ["hardening"], "delta": [0.01, 0.1],
+                              "sample": np.arange(12)}, attrs={"quick": 1 if quick else 0})
+
+
+def test_acceptance_table_of_a_quick_run_states_its_sample_count():
+    md = report.acceptance_markdown(_robustness_ds(True))
+    assert "QUICK RUN" in md and "12 samples per cell" in md
+    assert "66.7 (8/12; 35.0-90.0; converged 100)" in md and "0.0 (0/12; 0.0-26.0; converged 50)" in md
+    assert "QUICK RUN" not in report.acceptance_markdown(_robustness_ds(False))
+
+
+# --- the browser test --------------------------------------------------------------------------------
+def _browser_or_skip() -> object:
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        reason = "report browser test skipped: the Python package 'playwright' is not installed"
+        print(reason)
+        pytest.skip(reason)
+    if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
+        reason = (f"report browser test skipped: no chromium at {CHROMIUM} "
+                  "(apt-get install chromium, or set DUFFING_CHROMIUM)")
+        print(reason)
+        pytest.skip(reason)
+    return sync_playwright
+
+
+def test_report_renders_in_a_headless_browser(tmp_path):
+    sync_playwright = _browser_or_skip()
+    entries = _entries(tmp_path)
+    _, html_path = report.write_report(entries, tmp_path)
+    # The page must stand alone: moving it away from its PNGs changes nothing.
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    page_path = alone / "report.html"
+    shutil.copy(html_path, page_path)
+    errors: list[str] = []
+    with sync_playwright() as p:  # type: ignore[operator]
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(page_path.as_uri())
+            page.wait_for_load_state("load")
+            widths = page.eval_on_selector_all("img", "els => els.map(e => e.complete ? e.naturalWidth : 0)")
+            alts = page.eval_on_selector_all("img", "els => els.map(e => e.alt)")
+            shot = page.screenshot(full_page=True)
+        finally:
+            browser.close()
+    assert widths and all(w > 0 for w in widths), widths
+    assert all(a.startswith("Fig. 4") for a in alts), alts
+    assert errors == []
+    from matplotlib.image import imread
+    img = imread(io.BytesIO(shot), format="png")
+    assert img.shape[1] == 1280 and float(np.var(img[..., :3])) > 1e-3     # not blank
