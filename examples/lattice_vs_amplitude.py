@@ -14,13 +14,13 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent) if "__file__" in globals() else "examples")
-from _size import out_dir, size  # noqa: E402
+from _size import out_dir, size
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import duffing_lattice as dl  # noqa: E402
-from duffing_lattice import plots  # noqa: E402
-from duffing_lattice.analysis.validation import rmse  # noqa: E402
+import duffing_lattice as dl
+from duffing_lattice import plots
+from duffing_lattice.analysis.validation import rmse
 
 SIZE = size()
 # small: a short chain and a short window (seconds); paper: N = 41, 500 periods, 200 discarded.

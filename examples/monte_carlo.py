@@ -13,10 +13,10 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent) if "__file__" in globals() else "examples")
-from _size import out_dir, size  # noqa: E402
+from _size import out_dir, size
 
-from duffing_lattice import plots, report  # noqa: E402
-from duffing_lattice.execution import run_study  # noqa: E402
+from duffing_lattice import plots, report
+from duffing_lattice.execution import run_study
 
 SIZE = size()
 settings = ({"samples": 4, "chunk": 4, "deltas": [0.01, 0.05], "terms": ["derived"], "case": {"N": 11}}

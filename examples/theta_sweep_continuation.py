@@ -13,13 +13,13 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent) if "__file__" in globals() else "examples")
-from _size import out_dir, size  # noqa: E402
+from _size import out_dir, size
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import duffing_lattice as dl  # noqa: E402
-from duffing_lattice import plots  # noqa: E402
-from duffing_lattice.studies.common import time_domain_sweep  # noqa: E402
+import duffing_lattice as dl
+from duffing_lattice import plots
+from duffing_lattice.studies.common import time_domain_sweep
 
 SIZE = size()
 # small: 11 sites, a short interval; paper: N = 41 over the paper's interval 0.332 -> 0.300.
@@ -38,7 +38,7 @@ for sp in sorted(branch.special_points, key=lambda s: s.param):
 Thetas = np.linspace(HI, LO, N_SWEEP)
 sweep = time_domain_sweep([chain.replace(Theta=float(t)) for t in Thetas])
 statuses = [str(dl.Status.parse(int(s))) for s in sweep["status"]]
-print("time-domain sweep down:", ", ".join(f"{t:.4f} {s}" for t, s in zip(Thetas, statuses)))
+print("time-domain sweep down:", ", ".join(f"{t:.4f} {s}" for t, s in zip(Thetas, statuses, strict=True)))
 
 # %%
 fig, ax = plots.subplots(figsize=(plots.COLUMN_IN, 2.4))

@@ -84,6 +84,8 @@ def test_status_table_gives_the_converged_fraction(tmp_path):
     ds = xr.Dataset({"sweep_status": (("i",), np.array([0, 0, 0, 3], np.int8), attrs)}, attrs={"study": "x"})
     md = report.status_markdown(ds)
     assert "| sweep_status | 3 | 4 | 75 | irregular 1 |" in md
+    ds["branch_status"] = (("i",), np.array([6, 6, 1, 6], np.int8), attrs)   # completed counts as done
+    assert "| branch_status | 3 | 4 | 75 | not converged 1 |" in report.status_markdown(ds)
     assert [p.name for p in report.write_tables(ds, tmp_path)] == ["x-status.md"]
 
 

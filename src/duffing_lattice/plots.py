@@ -848,15 +848,18 @@ def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
         _gray_nonconverged(ax, Th, np.where(np.all(_converged(s.status.transpose("C_nl1", ...).values), axis=0),
                                             int(Status.CONVERGED), int(Status.NOT_CONVERGED)))
         spread = coupling_spread(ds, str(reg))
+        note = []
         if np.isfinite(spread) and spread < 0.01:
-            ax.text(0.02, 0.97, f"curves coincide\n(max difference {100 * spread:.2g} %)", transform=ax.transAxes,
-                    ha="left", va="top", fontsize=7)
+            # Why they coincide: C_nl^(1) <= 0.02 beta is 2 % of the on-site cubic term and acts
+            # only on the differences u_n - u_m, which are small outside the localized core.
+            note = [Patch(color="none", label=f"curves coincide to {100 * spread:.2g} % (steady states): "
+                          rf"$C_{{nl}}^{{(1)}} \leq {float(np.max(ds.C_nl1.values)):g}\,\beta$ acts on $u_n - u_m$ only")]
         ax.set_xlabel(THETA)
         ax.xaxis.set_major_locator(MaxNLocator(3))
         ax.set_ylabel(rf"$\max_t|u_{{{site_d}}}|$")
         letter(ax, LETTERS[nC])
         h, lab = ax.get_legend_handles_labels()
-        _outside_legend(fig, h + [no_steady_handle()], ncols=min(len(h) + 1, 5))
+        _outside_legend(fig, h + [no_steady_handle()] + note, ncols=min(len(h) + 1, 5))
         paths += save(fig, out, f"nonlinear-coupling-{reg}", ds)
     return paths
 

@@ -131,8 +131,11 @@ def rmse_markdown(ds: xr.Dataset) -> str:
 
 
 def status_markdown(ds: xr.Dataset) -> str:
-    """Per status variable: how many runs met the steady-state criterion, and the other outcomes."""
-    lines = ["| variable | converged | total | converged (%) | other outcomes |", "|---|---|---|---|---|"]
+    """Per status variable: how many runs met the steady-state criterion (or, for runs with a
+    fixed end such as a continuation branch or a fixed-window simulation, completed), and the
+    other outcomes."""
+    lines = ["| variable | converged or completed | total | fraction (%) | other outcomes |", "|---|---|---|---|---|"]
+    good = (int(Status.CONVERGED), int(Status.COMPLETED))
     rows = 0
     for name, var in ds.data_vars.items():
         if not (str(name).endswith("status") and var.attrs.get("flag_meanings")):
@@ -141,8 +144,9 @@ def status_markdown(ds: xr.Dataset) -> str:
         vals = vals[vals != int(Status.PENDING)]
         if vals.size == 0:
             continue
-        k = int(np.sum(vals == int(Status.CONVERGED)))
-        u, c = np.unique(vals[vals != int(Status.CONVERGED)], return_counts=True)
+        ok = np.isin(vals, good)
+        k = int(np.sum(ok))
+        u, c = np.unique(vals[~ok], return_counts=True)
         other = ", ".join(f"{_label(int(a))} {int(b)}" for a, b in zip(u, c, strict=True)) or "none"
         lines.append(f"| {name} | {k} | {vals.size} | {100 * k / vals.size:.0f} | {other} |")
         rows += 1
@@ -249,7 +253,7 @@ def _statuses_text(statuses: Mapping[str, int]) -> str:
     return ", ".join(parts)
 
 
-def _figure_caption(path: Path, study_caption: str) -> str:
+def _figure_caption(path: Path) -> str:
     pf = paper_figure(path.stem)
     if pf is None:
         head = f"{path.stem}: beyond the paper."
@@ -320,7 +324,7 @@ def write_report(entries: list[dict[str, Any]], out: Path, title: str = "duffing
             p = Path(f)
             if p.suffix != ".png":
                 continue
-            cap = _figure_caption(p, e.get("caption", ""))
+            cap = _figure_caption(p)
             if is_quick(attrs):
                 cap += " Quick run: coarse grids."
             rel = p.relative_to(out) if p.is_relative_to(out) else p
