@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
+from matplotlib.transforms import ScaledTranslation
 
 from .atomic import atomic_output
 from .errors import StoreError
@@ -191,8 +192,10 @@ def save(fig: Figure, out: Path, stem: str, ds: xr.Dataset | None = None) -> lis
         head = f"{pf.number} \u201c{pf.label}\u201d" if pf else "beyond the paper"
         fig.text(0.0, 1.0, head, ha="left", va="bottom", fontsize=7, color="0.3", transform=fig.transFigure)
         if is_quick(ds.attrs):
-            fig.text(1.0, 1.0, quick_text(ds), ha="right", va="bottom", fontsize=7, color="#c00000",
-                     fontweight="bold", transform=fig.transFigure)
+            # One line above the figure label (a narrow figure has no room beside it).
+            above = fig.transFigure + ScaledTranslation(0, 10 / 72, fig.dpi_scale_trans)
+            fig.text(0.0, 1.0, quick_text(ds), ha="left", va="bottom", fontsize=7, color="#c00000",
+                     fontweight="bold", transform=above)
     paths = []
     for ext in ("png", "pdf"):
         final = Path(out) / f"{stem}.{ext}"

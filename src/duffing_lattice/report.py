@@ -258,7 +258,7 @@ def _figure_caption(path: Path) -> str:
     if pf is None:
         head = f"{path.stem}: beyond the paper."
     else:
-        head = f"{pf.number} of the paper (\\label{{{pf.label}}}): {pf.summary}."
+        head = f"{pf.number} of the paper (\u201c{pf.label}\u201d): {pf.summary}."
     return head
 
 

@@ -137,6 +137,8 @@ class Study(Generic[C]):
         from ..cases import CASE_DEFAULTS
         cfg = json.loads(ds.attrs.get("config", "{}"))
         case = {**CASE_DEFAULTS, **cfg.get("case", {})}
+        if isinstance(cfg.get("disorder"), (int, float)):   # a study-level disorder wins (disorder-toggle)
+            case["disorder"] = cfg["disorder"]
         site = case["disorder_site"] if case["disorder_site"] is not None else f"{case['N'] // 2} (centre)"
         lattice = (f"zeta = {case['zeta']:g}, f0 = {case['f0']:g} Hz, beta = {case['beta']:g} N/(kg m^3), "
                    f"eps = {case['eps']:g}, F = {case['F']} m/s^2, N = {case['N']}, alpha = {case['alpha']}, "

@@ -190,3 +190,19 @@ class OneDof(Study[OneDofConfig]):
                 "trace_u_amplitude": pad2(fr.u_amplitude, np.nan, float), "trace_stable": pad2(stable, -1, np.int8),
                 "trace_branch": pad2(fr.branch, -1, np.int64), "fold_Theta": fp[0][None], "fold_a": fp[1][None],
                 "fold_gamma": fp[2][None], "fold_u_amplitude": fp[3][None]}
+
+    def caption(self, ds: Any) -> str:
+        """The isolated oscillator's parameters (not the chain's): N = 1, no coupling, no disorder."""
+        import json
+
+        from ..cases import CASE_DEFAULTS
+        cfg = json.loads(ds.attrs.get("config", "{}"))
+        c = {**CASE_DEFAULTS, **cfg.get("case", {})}
+        forces = ", ".join(f"F = {cfg.get(f'F_{r}')} m/s^2 ({r})" for r in cfg.get("regimes", ()))
+        lo, hi = cfg.get("Theta_range", (None, None))
+        return (f"{self.title}. Isolated oscillator (N = 1, no coupling, no disorder): zeta = {c['zeta']:g}, "
+                f"f0 = {c['f0']:g} Hz, beta = {c['beta']:g} N/(kg m^3), eps = {c['eps']:g}, {forces}. "
+                f"Theta from {lo} to {hi}: {cfg.get('n_Theta')} grid points plus points refined around each fold "
+                f"(the folds located to 1e-12); {cfg.get('n_validation')} validation points integrated "
+                f"(LSODA, {cfg.get('n_cycles')} cycles, first {cfg.get('n_discard')} discarded, "
+                f"{cfg.get('points_per_cycle')} points per cycle).")
