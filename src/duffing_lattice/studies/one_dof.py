@@ -134,20 +134,7 @@ class OneDof(Study[OneDofConfig]):
         regime = cfg.regimes[task.region["regime"][0]]
         chain = self.chain(cfg, regime)
         if task.payload["kind"] == "response":
-            grid = np.linspace(*cfg.Theta_range, cfg.n_Theta)
-            fr = frequency_response(chain, grid.tolist(), a_max=cfg.a_max)
-            k = min(MAX_ROOTS, fr.a.shape[1])
-
-            def pad(x: np.ndarray, fill: float, dt: type) -> np.ndarray:
-                return np.concatenate([x[:, :k], np.full((x.shape[0], MAX_ROOTS - k), fill, dtype=dt)],
-                                      axis=1).astype(dt)
-
-            stable = np.where(fr.valid[:, :k], fr.stable[:, :k].astype(np.int8), -1)
-            values = {"a": pad(fr.a, np.nan, float)[None], "gamma": pad(fr.gamma, np.nan, float)[None],
-                      "u_amplitude": pad(fr.u_amplitude, np.nan, float)[None],
-                      "stable": pad(stable, -1, np.int8)[None], "branch": pad(fr.branch, -1, np.int64)[None]}
-            values.update(self._trace(cfg, chain))
-            return TaskResult(values)
+            return TaskResult(self._response(cfg, chain))
         s, e = task.region["point"]  # a validation task
         Th = self.validation_Thetas(cfg)[s:e]
         pts = validate_points(chain, Th.tolist(), which="stable", a_max=cfg.a_max, n_cycles=cfg.n_cycles,
@@ -166,43 +153,33 @@ class OneDof(Study[OneDofConfig]):
                            "validation_u_numeric": un[None], "validation_status": st[None]}, failures)
 
 
-    def _trace(self, cfg: OneDofConfig, chain: Chain) -> dict[str, np.ndarray]:
-        """The fold-refined curve and the folds (what the figure draws: every branch, folds marked)."""
+    def _response(self, cfg: OneDofConfig, chain: Chain) -> dict[str, np.ndarray]:
+        """Every root on the uniform grid (the ``Theta`` coordinate) and on the fold-refined grid
+        (``trace_*``, what the figure draws: every branch, folds marked), from one root solve: the
+        uniform grid is part of the refined one."""
         grid, folds = fold_refined_grid(chain, *cfg.Theta_range, cfg.n_Theta, a_max=cfg.a_max,
                                         n_search=cfg.n_fold_search, max_folds=MAX_FOLDS)
         n_trace = cfg.n_Theta + 2 * len(FOLD_OFFSETS) * MAX_FOLDS
         fr = frequency_response(chain, grid.tolist(), a_max=cfg.a_max)
         k = min(MAX_ROOTS, fr.a.shape[1])
         n = grid.size
+        uniform = np.searchsorted(grid, np.linspace(*cfg.Theta_range, cfg.n_Theta))
+        stable = np.where(fr.valid[:, :k], fr.stable[:, :k].astype(np.int8), -1)
 
-        def pad2(x: np.ndarray, fill: float, dt: type) -> np.ndarray:
+        def pad2(x: np.ndarray, fill: float, dt: type) -> tuple[np.ndarray, np.ndarray]:
             out: np.ndarray = np.full((n_trace, MAX_ROOTS), fill, dtype=dt)
             out[:n, :k] = x[:, :k]
-            return out[None]
+            return out[None], out[:n][uniform][None]
 
         th = np.full(n_trace, np.nan)
         th[:n] = grid
-        stable = np.where(fr.valid[:, :k], fr.stable[:, :k].astype(np.int8), -1)
         fp = np.full((4, MAX_FOLDS), np.nan)
         for j, pt in enumerate(fold_points(chain, folds, a_max=cfg.a_max)):
             fp[:, j] = pt
-        return {"trace_Theta": th[None], "trace_a": pad2(fr.a, np.nan, float), "trace_gamma": pad2(fr.gamma, np.nan, float),
-                "trace_u_amplitude": pad2(fr.u_amplitude, np.nan, float), "trace_stable": pad2(stable, -1, np.int8),
-                "trace_branch": pad2(fr.branch, -1, np.int64), "fold_Theta": fp[0][None], "fold_a": fp[1][None],
-                "fold_gamma": fp[2][None], "fold_u_amplitude": fp[3][None]}
-
-    def caption(self, ds: Any) -> str:
-        """The isolated oscillator's parameters (not the chain's): N = 1, no coupling, no disorder."""
-        import json
-
-        from ..cases import CASE_DEFAULTS
-        cfg = json.loads(ds.attrs.get("config", "{}"))
-        c = {**CASE_DEFAULTS, **cfg.get("case", {})}
-        forces = ", ".join(f"F = {cfg.get(f'F_{r}')} m/s^2 ({r})" for r in cfg.get("regimes", ()))
-        lo, hi = cfg.get("Theta_range", (None, None))
-        return (f"{self.title}. Isolated oscillator (N = 1, no coupling, no disorder): zeta = {c['zeta']:g}, "
-                f"f0 = {c['f0']:g} Hz, beta = {c['beta']:g} N/(kg m^3), eps = {c['eps']:g}, {forces}. "
-                f"Theta from {lo} to {hi}: {cfg.get('n_Theta')} grid points plus points refined around each fold "
-                f"(the folds located to 1e-12); {cfg.get('n_validation')} validation points integrated "
-                f"(LSODA, {cfg.get('n_cycles')} cycles, first {cfg.get('n_discard')} discarded, "
-                f"{cfg.get('points_per_cycle')} points per cycle).")
+        values = {"trace_Theta": th[None], "fold_Theta": fp[0][None], "fold_a": fp[1][None],
+                  "fold_gamma": fp[2][None], "fold_u_amplitude": fp[3][None]}
+        for name, x, fill, dt in (("a", fr.a, np.nan, float), ("gamma", fr.gamma, np.nan, float),
+                                  ("u_amplitude", fr.u_amplitude, np.nan, float), ("stable", stable, -1, np.int8),
+                                  ("branch", fr.branch, -1, np.int64)):
+            values[f"trace_{name}"], values[name] = pad2(x, fill, dt)
+        return values
