@@ -192,7 +192,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
     ds = ds.drop_vars("task_done")
     ds = study.finalize(ds, cfg)
     ds.attrs = {}
-    ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=quick, tasks=len(tasks),
+    ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=int(quick), tasks=len(tasks),
                                compute_s=compute_s, failures=failures, tracebacks=tracebacks))
     write_zarr(ds, final)
     shutil.rmtree(partial, ignore_errors=True)
