@@ -451,9 +451,14 @@ def markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         rate_cols += [k for k in r if k[0] in "hs" and k[1:].replace(".", "").isdigit() and k not in rate_cols]
     rate_cols.sort(key=lambda k: (k[0], float(k[1:])))
     head = ["rank", "setup", "reading", "RMS", "RMS h", "RMS s"] + rate_cols
+
+    def esc(text: str) -> str:
+        # The labels separate their parts with "|", which would end a Markdown cell.
+        return text.replace("|", "\\|")
+
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [str(r["rank"]), r["setup"], (f"**{r['name']}** " if r["name"] else "") + r["reading"],
+        cells = [str(r["rank"]), esc(r["setup"]), (f"**{r['name']}** " if r["name"] else "") + esc(r["reading"]),
                  f"{r['distance']:.1f}", f"{r.get('distance_hardening', float('nan')):.1f}",
                  f"{r.get('distance_softening', float('nan')):.1f}"]
         cells += [f"{r[c]:.1f} {r[c + '_ci']}" if c in r else "-" for c in rate_cols]

@@ -7,17 +7,31 @@ through mu(n)) and the forcing K_n, all at once. delta is read as a relative var
 (model notes). Each sample draws from ``SeedSequence(seed, spawn_key=(regime, delta, sample))``;
 the same draws serve both order-2 variants (``terms``), so they are compared pairwise.
 
-Stored raw per sample: status, |A_n|, u amplitude (Eq. "solu_1DOF"), E_c, end time, nfev; and,
-one task per (terms, regime), the nominal chain and the impurity-free one. ``finalize`` solves
-nothing: it derives everything else from the store: REF (the nominal maximum |A|), the soliton
-classification with the paper's rules (analysis/localization.py) and with the open variants,
-acceptance rates with Clopper-Pearson 95 % intervals, mean / SD profiles over the accepted samples
-and their RSD.
+Stored raw per sample: status, |A_n| and its phase (the complex end state), u amplitude (Eq.
+"solu_1DOF"), E_c, end time, nfev; and, one task per (terms, regime), the nominal chain and the
+impurity-free one (complex profiles) and the impurity site n_i. ``finalize`` solves nothing: it
+derives everything else from the store: REF (the nominal maximum |A|), the soliton classification
+with the named rule set ``rules`` (analysis/readings.py; default the literal reading) and with
+the open variants, acceptance rates with Clopper-Pearson 95 % intervals, mean / SD profiles over
+the accepted samples and their RSD, and (``readings = true``) the readings step of issue 13: every
+reading of :func:`~duffing_lattice.analysis.readings.enumerate_readings` scored on the same stored
+samples, with its RMS distance to Table "tab:acceptance_rates" (:func:`readings_tables`).
+
+Options that need their own integration, on the same draws (common random numbers): the
+stiffness law and the perturbed parameters of Eq. "incertezas" (``readings.perturb``), the start
+state (``rest``: A = -Lambda, the lattice at rest; ``zero``; ``warm``: the unperturbed steady
+state; ``continuation``: delta raised in ``continuation_steps`` equal steps from it) and the model
+(``lattice``: Eq. "Eq mec normalizada" from u = u' = 0 on the first ``lattice_samples`` samples,
+|A_n| = |u_n at 3 Theta| / 2 over the last 300 periods, steady when max|y(t_end) - y(t_end - T)| /
+max|y| < 1e-3, else periodic).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import warnings
+from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
 
@@ -25,14 +39,16 @@ import numpy as np
 import xarray as xr
 from pydantic import Field, Strict, model_validator
 
+from ..analysis import readings as rd
 from ..analysis.localization import SolitonRule, classify_soliton
 from ..analysis.statistics import clopper_pearson, rsd
+from ..atomic import write_text
+from ..errors import ParameterError
 from ..params import Chain
 from ..status import Status
 from .base import Study, Task, TaskResult, Var, chunks, register, sample_rng, status_var
-from .common import REGIMES, chain_problems, raise_problems, regime_chain, sample_failures, solve_many
-from .fields import (AmplitudeModel, Backend, Distinct, NonEmpty, NonNegInt, PosInt, Positive, Regimes, StudyConfig,
-                     Terms)
+from .common import REGIMES, Solved, chain_problems, raise_problems, regime_chain, sample_failures, solve_many
+from .fields import Backend, Distinct, NonEmpty, NonNegInt, PosInt, Positive, Regimes, StudyConfig, Terms
 
 RULE_VARIANTS = {
     "literal": SolitonRule(),
@@ -40,6 +56,20 @@ RULE_VARIANTS = {
     "subtract_reference": SolitonRule(subtract_reference=True),
     "prominence_0.05": SolitonRule(prominence=0.05),
 }
+
+#: The same variants as readings of analysis/readings.py (a test checks them against
+#: ``classify_soliton`` sample by sample).
+VARIANT_READINGS = {
+    "literal": rd.Reading(),
+    "ends_are_peaks": rd.Reading(ends_are_peaks=True),
+    "subtract_reference": rd.Reading(peak_profile="excess"),
+    "prominence_0.05": rd.Reading(prominence=0.05),
+}
+
+StiffnessLaw = Literal["total", "disorder", "disorder_scale", "natural_frequency"]
+Perturbed = Literal["zeta", "stiffness", "forcing"]
+Start = Literal["rest", "zero", "warm", "continuation"]
+RobustnessModel = Literal["order1", "order2", "lattice"]
 
 #: A relative variation: 1 + delta U must stay positive for damping, stiffness and forcing.
 Delta = Annotated[float, Strict(), Field(ge=0.0, lt=1.0)]
@@ -54,9 +84,21 @@ class RobustnessConfig(StudyConfig):
     deltas: Annotated[tuple[Delta, ...], NonEmpty, Distinct] = (0.01, 0.025, 0.05, 0.10)
     samples: PosInt = 1000
     seed: NonNegInt = 20261214
-    model: AmplitudeModel = "order2"
+    model: RobustnessModel = "order2"
     terms: Annotated[tuple[Terms, ...], NonEmpty, Distinct] = ("derived", "paper")
-    stiffness_law: Literal["total", "disorder"] = "total"
+    #: How Eq. "incertezas" varies the stiffness (``analysis.readings.perturb``).
+    stiffness_law: StiffnessLaw = "total"
+    #: Which parameters vary (the paper: all three at once).
+    perturbed: Annotated[tuple[Perturbed, ...], NonEmpty, Distinct] = ("zeta", "stiffness", "forcing")
+    start: Start = "rest"
+    continuation_steps: PosInt = 4
+    #: model = "lattice": samples per delta (the first of the draws) and time samples per period.
+    lattice_samples: PosInt = 200
+    lattice_samples_per_period: PosInt = 40
+    #: The named rule set of ``soliton`` / ``accepted`` and of the profiles (``analysis.readings.RULE_SETS``).
+    rules: Annotated[str, Strict()] = "literal"
+    #: Run the readings step (issue 13) in finalize.
+    readings: Annotated[bool, Strict()] = True
     t_max_periods: Positive = 500.0
     chunk: PosInt = 250
     case: dict[str, Any] = Field(default_factory=dict)
@@ -69,26 +111,57 @@ class RobustnessConfig(StudyConfig):
         p: list[tuple[str, str]] = []
         for r in self.regimes:
             p += chain_problems(r, self.case, {"Theta": (f"Theta_{r}", getattr(self, f"Theta_{r}"))})
+        if self.rules not in rd.RULE_SETS:
+            p.append(("rules", f"unknown rule set {self.rules!r}; known: {sorted(rd.RULE_SETS)}"))
+        if self.model == "lattice" and len(self.terms) > 1:
+            p.append(("terms", "the lattice model has no order-2 terms: set terms = [\"derived\"] with model = \"lattice\""))
+        if self.model == "lattice" and self.start != "rest":
+            p.append(("start", "the lattice model starts from rest (u = u' = 0): set start = \"rest\""))
         raise_problems(p)
         return self
 
+    @property
+    def n_samples(self) -> int:
+        """Samples per delta actually run: ``samples``, or ``lattice_samples`` (at most) for the lattice."""
+        return min(self.samples, self.lattice_samples) if self.model == "lattice" else self.samples
 
-def perturbed_chain(nominal: Chain, delta: float, rng: np.random.Generator, stiffness_law: str = "total") -> Chain:
-    """One sample of Eq. "incertezas" applied to damping, stiffness and forcing at once.
+    def setup(self, terms: str) -> rd.SampleSetup:
+        """The integration choices of this run (the readings table's ``setup`` column)."""
+        return rd.SampleSetup(stiffness_law=self.stiffness_law, perturbed=tuple(self.perturbed), start=self.start,
+                              terms=terms, model=self.model)
+
+
+def perturbed_chain(nominal: Chain, delta: float, rng: np.random.Generator, stiffness_law: str = "total",
+                    perturbed: tuple[str, ...] = rd.PERTURBED) -> Chain:
+    """One sample of Eq. "incertezas": the (3, N) draw U on [-1, 1] for damping, stiffness and forcing
+    (in that order, whatever is perturbed), applied by :func:`analysis.readings.perturb`.
 
     ``stiffness_law="total"``: k_n = k_nominal(n) (1 + delta U) with k_nominal/m = omega0^2 + f(n), so
     mu(n) -> mu(n) + delta U (1/eps + mu(n)). ``"disorder"``: only the disorder function varies,
-    f(n) -> f(n) (1 + delta U).
+    f(n) -> f(n) (1 + delta U); ``"disorder_scale"`` and ``"natural_frequency"``: see ``perturb``.
     """
-    N = nominal.N
-    U_zeta, U_k, U_F = rng.uniform(-1.0, 1.0, (3, N))
-    zeta = nominal.zeta_eps * (1.0 + delta * U_zeta)
-    if stiffness_law == "total":
-        mu = nominal.mu + delta * U_k * (1.0 / nominal.eps + nominal.mu)
-    else:
-        mu = nominal.mu * (1.0 + delta * U_k)
-    K = nominal.K * (1.0 + delta * U_F)
-    return nominal.replace(zeta_eps=zeta, mu=mu, K=K)
+    return rd.perturb(nominal, delta, rng.uniform(-1.0, 1.0, (3, nominal.N)), stiffness_law, perturbed)
+
+
+def _lattice_end_states(chains: list[Chain], spp: int, periods: float) -> dict[str, np.ndarray]:
+    """The full lattice (Eq. "Eq mec normalizada") from rest: complex A_n = (u_n at 3 Theta) / 2
+    over the last 300 periods, status converged when max|y(t_end) - y(t_end - T)| / max|y| < 1e-3,
+    periodic when bounded but not T-periodic, else the integrator's own (diverged, failed)."""
+    from ..solvers.batched import integrate_batch
+
+    T = 2 * np.pi / chains[0].Theta
+    t_end = periods * T
+    window = min(300.0, 0.6 * periods)
+    r = integrate_batch("lattice", chains, "rest", t_end, window=(t_end - window * T, T / spp, int(window * spp)),
+                        harmonics=(3,), t_record=t_end - T)
+    A = r.harmonic(3) / 2.0
+    reached = np.isin(r.status, (int(Status.CONVERGED), int(Status.NOT_CONVERGED))) & np.all(np.isfinite(A), axis=1)
+    with np.errstate(invalid="ignore"):
+        steady = reached & (r.periodicity_residual < 1e-3)
+    status = np.where(steady, int(Status.CONVERGED), np.where(reached, int(Status.PERIODIC), r.status)).astype(np.int8)
+    u = r.max_abs if r.max_abs is not None else np.full(A.shape, np.nan)
+    return {"status": status, "A": A, "u_amplitude": np.asarray(u, float), "E_c": np.full(A.shape, np.nan),
+            "t_end": np.asarray(r.t, float), "nfev": np.asarray(r.nfev, np.int64)}
 
 
 @register
@@ -106,13 +179,15 @@ class Robustness(Study[RobustnessConfig]):
     def layout(self, cfg: RobustnessConfig) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
         N = self.nominal(cfg, cfg.regimes[0]).N
         coords = {"terms": np.array(cfg.terms), "regime": np.array(cfg.regimes),
-                  "delta": np.array(cfg.deltas, dtype=float), "sample": np.arange(cfg.samples),
+                  "delta": np.array(cfg.deltas, dtype=float), "sample": np.arange(cfg.n_samples),
                   "site": np.arange(N)}
         d = ("terms", "regime", "delta", "sample")
         r = ("terms", "regime")
+        phase = {"long_name": "arg A_n at the end of the run", "units": "rad"}
         variables = {
             "status": status_var(d),
             "A_abs": Var(d + ("site",), np.float64, {"long_name": "|A_n| at the end of the run", "units": "1"}),
+            "A_phase": Var(d + ("site",), np.float64, phase),
             "u_amplitude": Var(d + ("site",), np.float64, {"long_name": "reconstructed max_t |u_n|", "units": "1"}),
             "E_c": Var(d + ("site",), np.float64, {"long_name": "kinetic energy over one period (Eq. E_c)", "units": "1"}),
             "t_end": Var(d, np.float64, {"long_name": "time reached", "units": "1 (t = omega0 t_f)"}),
@@ -120,16 +195,20 @@ class Robustness(Study[RobustnessConfig]):
             # The nominal chain (REF) and the impurity-free one (the paper's "reference pattern").
             "reference_status": status_var(r),
             "reference_A_abs": Var(r + ("site",), np.float64, {"long_name": "|A_n| without uncertainty", "units": "1"}),
+            "reference_A_phase": Var(r + ("site",), np.float64, {**phase, "long_name": "arg A_n without uncertainty"}),
             "reference_u_amplitude": Var(r + ("site",), np.float64,
                                          {"long_name": "u amplitude without uncertainty", "units": "1"}),
             "clean_status": status_var(r),
             "clean_A_abs": Var(r + ("site",), np.float64,
                                {"long_name": "|A_n| of the impurity-free chain (reference pattern)", "units": "1"}),
+            "clean_A_phase": Var(r + ("site",), np.float64, {**phase, "long_name": "arg A_n of the impurity-free chain"}),
+            "impurity_site": Var(r, np.int64, {"long_name": "n_i, the site of the intended disorder (Chain.disordered_site)"}),
         }
         return coords, variables
 
-    SAMPLE_VARS = ("status", "A_abs", "u_amplitude", "E_c", "t_end", "nfev")
-    REFERENCE_VARS = ("reference_status", "reference_A_abs", "reference_u_amplitude", "clean_status", "clean_A_abs")
+    SAMPLE_VARS = ("status", "A_abs", "A_phase", "u_amplitude", "E_c", "t_end", "nfev")
+    REFERENCE_VARS = ("reference_status", "reference_A_abs", "reference_A_phase", "reference_u_amplitude",
+                      "clean_status", "clean_A_abs", "clean_A_phase", "impurity_site")
 
     def tasks(self, cfg: RobustnessConfig) -> list[Task]:
         out = []
@@ -137,7 +216,7 @@ class Robustness(Study[RobustnessConfig]):
         for it, _ in enumerate(cfg.terms):
             for ir, _ in enumerate(cfg.regimes):
                 for idl, _ in enumerate(cfg.deltas):
-                    for s0, s1 in chunks(cfg.samples, cfg.chunk):
+                    for s0, s1 in chunks(cfg.n_samples, cfg.chunk):
                         out.append(Task(i, {"terms": (it, it + 1), "regime": (ir, ir + 1), "delta": (idl, idl + 1),
                                             "sample": (s0, s1)}, {"kind": "samples"}, self.SAMPLE_VARS))
                         i += 1
@@ -149,54 +228,91 @@ class Robustness(Study[RobustnessConfig]):
                 i += 1
         return out
 
+    def _solve(self, cfg: RobustnessConfig, chains: list[Chain], terms: str, nominal: Chain,
+               A0s: list[Any] | None = None) -> Solved:
+        if cfg.model == "lattice":
+            return Solved(_lattice_end_states(chains, cfg.lattice_samples_per_period, cfg.t_max_periods))
+        return solve_many(chains, model=cfg.model, terms=terms, t_max=self.t_max(cfg, nominal), backend=cfg.backend,
+                          A0s=A0s)
+
     def compute(self, cfg: RobustnessConfig, task: Task) -> TaskResult:
         it, ir = task.region["terms"][0], task.region["regime"][0]
         regime, terms = cfg.regimes[ir], cfg.terms[it]
         nominal = self.nominal(cfg, regime)
         if task.payload["kind"] == "reference":
-            r = solve_many([nominal, nominal.replace(mu=0.0)], model=cfg.model, terms=terms,
-                           t_max=self.t_max(cfg, nominal), backend=cfg.backend)
+            # The references come from the same model as the samples (lattice REF from the lattice).
+            r = self._solve(cfg, [nominal, nominal.replace(mu=0.0)], terms, nominal)
             return TaskResult({"reference_status": r["status"][:1].reshape(1, 1),
                                "reference_A_abs": np.abs(r["A"][0]).reshape(1, 1, -1),
+                               "reference_A_phase": np.angle(r["A"][0]).reshape(1, 1, -1),
                                "reference_u_amplitude": r["u_amplitude"][0].reshape(1, 1, -1),
                                "clean_status": r["status"][1:].reshape(1, 1),
-                               "clean_A_abs": np.abs(r["A"][1]).reshape(1, 1, -1)},
+                               "clean_A_abs": np.abs(r["A"][1]).reshape(1, 1, -1),
+                               "clean_A_phase": np.angle(r["A"][1]).reshape(1, 1, -1),
+                               "impurity_site": np.array([[_impurity_site(nominal)]], np.int64)},
                               sample_failures(r.failures, lambda i: f"{terms}/{regime}/"
                                               + ("reference" if i == 0 else "clean")))
         idl = task.region["delta"][0]
         delta = cfg.deltas[idl]
         s0, s1 = task.region["sample"]
-        # The regime and delta indices come from the config order, not the task split.
-        chains = [perturbed_chain(nominal, delta, sample_rng(cfg.seed, REGIMES.index(regime), idl, s),
-                                  cfg.stiffness_law) for s in range(s0, s1)]
-        r = solve_many(chains, model=cfg.model, terms=terms, t_max=self.t_max(cfg, nominal), backend=cfg.backend)
-        sh = (1, 1, 1, s1 - s0)
+        perturbed = tuple(cfg.perturbed)
+
+        def draw(d: float) -> list[Chain]:
+            # The regime and delta indices come from the config order, not the task split; every
+            # start state and law uses the same draws (a fresh generator per sample and step).
+            return [perturbed_chain(nominal, d, sample_rng(cfg.seed, REGIMES.index(regime), idl, s), cfg.stiffness_law,
+                                    perturbed) for s in range(s0, s1)]
+
+        B = s1 - s0
+        if cfg.start in ("rest", "zero") or cfg.model == "lattice":
+            r = self._solve(cfg, draw(delta), terms, nominal, [cfg.start] * B)
+        else:
+            # warm / continuation: from the unperturbed steady state (solved once per task).
+            A_nom = self._solve(cfg, [nominal], terms, nominal)["A"][0]
+            A0s: list[Any] = [A_nom if np.all(np.isfinite(A_nom)) else "rest"] * B
+            steps = cfg.continuation_steps if cfg.start == "continuation" else 1
+            for j in range(1, steps + 1):
+                r = self._solve(cfg, draw(delta * j / steps), terms, nominal, A0s)
+                A0s = [a if np.all(np.isfinite(a)) else "rest" for a in r["A"]]
+        sh = (1, 1, 1, B)
         return TaskResult({"status": r["status"].reshape(sh), "A_abs": np.abs(r["A"]).reshape(sh + (-1,)),
+                           "A_phase": np.angle(r["A"]).reshape(sh + (-1,)),
                            "u_amplitude": r["u_amplitude"].reshape(sh + (-1,)), "E_c": r["E_c"].reshape(sh + (-1,)),
                            "t_end": r["t_end"].reshape(sh), "nfev": r["nfev"].reshape(sh)},
                           sample_failures(r.failures, lambda i: f"{terms}/{regime}/delta={delta:g}/sample={s0 + i}"))
 
     def finalize(self, ds: xr.Dataset, cfg: RobustnessConfig) -> xr.Dataset:
-        clean_A = ds["clean_A_abs"].values
         ds["REF"] = ds["reference_A_abs"].max("site", skipna=True).assign_attrs(
             long_name="max |A| without uncertainty")
         shape = ds["status"].shape
-        variants = list(RULE_VARIANTS)
-        soliton = np.zeros((len(variants),) + shape, bool)
+        # The named rule set first (the default "literal" is the first variant), then the variants.
+        chosen = rd.rule_set(cfg.rules)
+        setup_of = rd.RULE_SET_SETUPS[cfg.rules]
+        if cfg.rules != "literal" and setup_of != cfg.setup(setup_of.terms):
+            warnings.warn(f"rule set {cfg.rules!r} was fitted under {setup_of.label()}, this run is "
+                          f"{cfg.setup(setup_of.terms).label()}", UserWarning, stacklevel=2)
+        variants = dict(VARIANT_READINGS)
+        if cfg.rules not in variants:
+            variants = {cfg.rules: chosen, **variants}
+        names = list(variants)
+        soliton = np.zeros((len(names),) + shape, bool)
+        A = ds["A_abs"].values
+        status = ds["status"].values
+        site = ds["impurity_site"].values
+        for idx in np.ndindex(shape[:3]):
+            it, ir = idx[0], idx[1]
+            soliton[(slice(None),) + idx] = rd.score_many(A[idx], status[idx], ds["reference_A_abs"].values[it, ir],
+                                                          ds["clean_A_abs"].values[it, ir], int(site[it, ir]),
+                                                          list(variants.values()))
+        # max|A| and the literal second-peak ratio per sample (analysis/localization.py).
         peak = np.full(shape, np.nan)
         ratio = np.full(shape, np.nan)
-        A = ds["A_abs"].values
-        conv = ds["status"].values == int(Status.CONVERGED)
+        conv = status == int(Status.CONVERGED)
         REFs = ds["REF"].values
         for idx in np.ndindex(shape):
-            REF = float(REFs[idx[0], idx[1]])
-            ref = clean_A[idx[0], idx[1]]
-            for iv, v in enumerate(variants):
-                c = classify_soliton(A[idx], bool(conv[idx]), REF, RULE_VARIANTS[v], reference=ref)
-                soliton[(iv,) + idx] = c.soliton
-                if iv == 0:
-                    peak[idx], ratio[idx] = c.peak, c.ratio
-        ds = ds.assign_coords(rule=np.array(variants))
+            c = classify_soliton(A[idx], bool(conv[idx]), float(REFs[idx[0], idx[1]]), RULE_VARIANTS["literal"])
+            peak[idx], ratio[idx] = c.peak, c.ratio
+        ds = ds.assign_coords(rule=np.array(names))
         ds["soliton"] = (("rule",) + ds["status"].dims, soliton,
                          {"long_name": "soliton preserved (converged, peak in band, second peak ratio)"})
         ds["peak"] = (ds["status"].dims, peak, {"long_name": "max_n |A_n|"})
@@ -212,8 +328,8 @@ class Robustness(Study[RobustnessConfig]):
         ds["acceptance_ci_high"] = (dims, hi, {"long_name": "Clopper-Pearson 95 % upper bound"})
         ds["converged_fraction"] = (("terms", "regime", "delta"), conv.mean(axis=-1),
                                     {"long_name": "fraction of samples that met the steady-state criterion", "units": "1"})
-        # Mean / SD profiles and RSD over the accepted samples (literal rule).
-        accepted = ds["soliton"].sel(rule="literal", drop=True)
+        # Mean / SD profiles and RSD over the accepted samples (the named rule set).
+        accepted = ds["soliton"].sel(rule=cfg.rules, drop=True)
         for name, src in (("u", ds["u_amplitude"]), ("a", 2.0 * ds["A_abs"])):
             x = src.where(accepted)
             with warnings.catch_warnings():
@@ -226,4 +342,157 @@ class Robustness(Study[RobustnessConfig]):
             ds[f"sd_{name}"] = sd.assign_attrs(long_name=f"SD of the {name} amplitude over accepted samples")
             ds[f"rsd_{name}"] = (mean.dims, rsd(np.moveaxis(x.values, 3, 0), axis=0),
                                  {"long_name": f"RSD of the {name} amplitude"})
+        if cfg.readings:
+            ds = readings_step(ds, cfg)
         return ds
+
+
+def _impurity_site(chain: Chain) -> int:
+    return int(chain.disordered_site)
+
+
+def readings_step(ds: xr.Dataset, cfg: RobustnessConfig,
+                  readings: list[rd.Reading] | None = None) -> xr.Dataset:
+    """Issue 13's readings step (reads the store, solves nothing): every reading of
+    :func:`analysis.readings.enumerate_readings` scored on the stored samples of each terms.
+
+    Adds ``reading_accepted`` (reading, terms, regime, delta), ``reading_rate`` (%),
+    ``reading_ci_low`` / ``reading_ci_high`` (%, Clopper-Pearson 95 %), ``reading_distance``
+    (reading, terms; RMS in percentage points over the paper's eight numbers, NaN without both
+    regimes and the paper's four deltas) and ``reading_distance_regime`` (reading, terms, regime),
+    with a ``reading`` coordinate of labels, ``reading_name`` (the rule-set name, or "") and the
+    readings' fields as ``reading_<field>`` coordinates (:func:`stored_readings`).
+    """
+    readings = rd.enumerate_readings() if readings is None else list(readings)
+    names = {v: k for k, v in rd.RULE_SETS.items()}
+    # Every named rule set is scored too, so the table always shows them (the literal one first of all).
+    for rset in rd.RULE_SETS.values():
+        if rset not in readings:
+            readings.append(rset)
+    R, T, G, D = len(readings), ds.sizes["terms"], ds.sizes["regime"], ds.sizes["delta"]
+    acc = np.zeros((R, T, G, D), np.int64)
+    rate, lo, hi = (np.full((R, T, G, D), np.nan) for _ in range(3))
+    dist = np.full((R, T), np.nan)
+    dist_reg = np.full((R, T, G), np.nan)
+    site = ds["impurity_site"].values
+    for it, terms in enumerate(ds.terms.values):
+        data = {str(regime): {"A": ds["A_abs"].values[it, ig], "status": ds["status"].values[it, ig],
+                              "reference": ds["reference_A_abs"].values[it, ig],
+                              "impurity_free": ds["clean_A_abs"].values[it, ig],
+                              "impurity_site": int(site[it, ig]), "deltas": ds.delta.values}
+                for ig, regime in enumerate(ds.regime.values)}
+        scored = rd.score_store(data, readings, setup=cfg.setup(str(terms)).label(), names=names)
+        for k, s in enumerate(scored):
+            dist[k, it] = s.distance
+            for ig, regime in enumerate(ds.regime.values):
+                dist_reg[k, it, ig] = s.distance_regime.get(str(regime), np.nan)
+                for idl, dl in enumerate(ds.delta.values):
+                    acc[k, it, ig, idl] = s.accepted[str(regime)][float(dl)]
+                    rate[k, it, ig, idl] = s.rates[str(regime)][float(dl)]
+                    lo[k, it, ig, idl], hi[k, it, ig, idl] = s.ci[str(regime)][float(dl)]
+    labels = np.array([r.label() for r in readings])
+    ds = ds.assign_coords(reading=labels, reading_name=("reading", np.array([names.get(r, "") for r in readings])))
+    dims = ("reading", "terms", "regime", "delta")
+    ds["reading_accepted"] = (dims, acc, {"long_name": "samples accepted under each reading"})
+    ds["reading_rate"] = (dims, rate, {"long_name": "acceptance rate under each reading", "units": "%"})
+    ds["reading_ci_low"] = (dims, lo, {"long_name": "Clopper-Pearson 95 % lower bound", "units": "%"})
+    ds["reading_ci_high"] = (dims, hi, {"long_name": "Clopper-Pearson 95 % upper bound", "units": "%"})
+    ds["reading_distance"] = (("reading", "terms"), dist,
+                              {"long_name": "RMS distance to Table tab:acceptance_rates (8 cells)", "units": "pp"})
+    ds["reading_distance_regime"] = (("reading", "terms", "regime"), dist_reg,
+                                     {"long_name": "RMS distance to the paper's column of a regime", "units": "pp"})
+    # Each reading's fields as coordinates (the runner keeps no Dataset attributes of finalize).
+    for f in READING_FIELDS:
+        if f == "band":
+            ds = ds.assign_coords(reading_band_low=("reading", np.array([r.band[0] for r in readings])),
+                                  reading_band_high=("reading", np.array([r.band[1] for r in readings])))
+        else:
+            ds = ds.assign_coords({f"reading_{f}": ("reading", np.array([getattr(r, f) for r in readings]))})
+    return ds
+
+
+READING_FIELDS = tuple(f.name for f in dataclasses.fields(rd.Reading))
+
+
+def stored_readings(ds: xr.Dataset) -> list[rd.Reading]:
+    """The readings of a stored readings step, rebuilt from their ``reading_*`` coordinates."""
+    out = []
+    for k in range(ds.sizes["reading"]):
+        kw: dict[str, Any] = {}
+        for f in READING_FIELDS:
+            if f == "band":
+                kw[f] = (float(ds["reading_band_low"].values[k]), float(ds["reading_band_high"].values[k]))
+            else:
+                v = ds[f"reading_{f}"].values[k]
+                kw[f] = v.item() if hasattr(v, "item") else v
+                kw[f] = str(kw[f]) if isinstance(kw[f], str) else kw[f]
+        out.append(rd.Reading(**kw))
+    return out
+
+
+def scored_readings(ds: xr.Dataset, terms: str | None = None) -> list[rd.ScoredReading]:
+    """The stored readings step as :class:`analysis.readings.ScoredReading` rows (no re-scoring),
+    for one ``terms`` (default the first stored)."""
+    if "reading_accepted" not in ds:
+        raise ParameterError([("readings", "this robustness store has no readings step (run it with readings = true)")])
+    cfg = json.loads(ds.attrs.get("config", "{}"))
+    t = str(ds.terms.values[0]) if terms is None else terms
+    it = [str(x) for x in ds.terms.values].index(t)
+    readings = stored_readings(ds)
+    setup = rd.SampleSetup(stiffness_law=cfg.get("stiffness_law", "total"),
+                           perturbed=tuple(cfg.get("perturbed", rd.PERTURBED)), start=cfg.get("start", "rest"),
+                           terms=t, model=cfg.get("model", "order2")).label()
+    n = ds.sizes["sample"]
+    regimes = [str(r) for r in ds.regime.values]
+    deltas = [float(d) for d in ds.delta.values]
+    out = []
+    for k, reading in enumerate(readings):
+        sel = {"reading": k, "terms": it}
+        acc = ds["reading_accepted"][sel].values
+        out.append(rd.ScoredReading(
+            setup, reading,
+            accepted={r: {d: int(acc[ig, idl]) for idl, d in enumerate(deltas)} for ig, r in enumerate(regimes)},
+            samples={r: dict.fromkeys(deltas, n) for r in regimes},
+            rates={r: {d: float(ds["reading_rate"][sel].values[ig, idl]) for idl, d in enumerate(deltas)}
+                   for ig, r in enumerate(regimes)},
+            ci={r: {d: (float(ds["reading_ci_low"][sel].values[ig, idl]), float(ds["reading_ci_high"][sel].values[ig, idl]))
+                    for idl, d in enumerate(deltas)} for ig, r in enumerate(regimes)},
+            distance=float(ds["reading_distance"][sel].values),
+            distance_regime={r: float(v) for r, v in zip(regimes, ds["reading_distance_regime"][sel].values, strict=True)
+                             if np.isfinite(v)},
+            name=str(ds["reading_name"].values[k])))
+    return out
+
+
+def readings_tables(ds: xr.Dataset, top: int = 10) -> dict[str, str]:
+    """The readings tables of a finalized robustness store, per stored terms: file name -> text.
+
+    ``robustness-readings[-TERMS].csv``: every reading, sorted by the joint distance;
+    ``robustness-readings[-TERMS].md``: the ``top`` closest jointly, to hardening and to softening,
+    each with the named rule sets, beside the paper's numbers. The suffix is left out for the first terms.
+    """
+    out: dict[str, str] = {}
+    paper = "; ".join(f"{r} " + " / ".join(f"{v:g}" for v in by.values()) for r, by in rd.PAPER_ACCEPTANCE.items())
+    for i, t in enumerate(str(x) for x in ds.terms.values):
+        scored = scored_readings(ds, t)
+        suffix = "" if i == 0 else f"-{t}"
+        out[f"robustness-readings{suffix}.csv"] = rd.csv_text(rd.table_rows(scored, top=None))
+        parts = [f"Readings of Table \"tab:acceptance_rates\" ({ds.sizes['sample']} samples per delta, setup "
+                 f"{scored[0].setup}); the paper: {paper} (%). Rates in %, 95 % Clopper-Pearson intervals; "
+                 "RMS in percentage points; named rule sets in bold."]
+        always = tuple(rd.RULE_SETS)
+        for key, title in ((None, "closest jointly"), ("hardening", "closest to the hardening column"),
+                           ("softening", "closest to the softening column")):
+            parts.append(f"\n### {title}\n\n" + rd.markdown(rd.table_rows(scored, top=top, key=key, always=always)))
+        out[f"robustness-readings{suffix}.md"] = "\n".join(parts) + "\n"
+    return out
+
+
+def write_readings_tables(ds: xr.Dataset, out_dir: str | Path, top: int = 10) -> list[Path]:
+    """:func:`readings_tables` written atomically into ``out_dir``; the paths written."""
+    paths = []
+    for name, text in readings_tables(ds, top).items():
+        path = Path(out_dir) / name
+        write_text(path, text)
+        paths.append(path)
+    return paths
