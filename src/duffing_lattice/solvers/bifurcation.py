@@ -67,13 +67,13 @@ from ..equations.state import join_complex, split_complex
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import Status
-from .continuation import PARAMETERS, SpecialPoint, parameter_setter
+from .continuation import PARAMETERS, SpecialPoint, continuation, parameter_setter
 from .newton import as_equation, jacobian, newton_steady
 from .palc import CorrectorFailed, PalcPath, correct, palc
 
 __all__ = ["SteadySystem", "mirror_map", "symmetry_bases", "parity", "BranchPointAnalysis",
            "analyse_branch_point", "SwitchedBranch", "switch_branch", "TwoParameterCurve",
-           "fold_curve", "hopf_curve", "continue_steady"]
+           "fold_curve", "hopf_curve", "continue_steady", "two_parameter_curves"]
 
 Params = Sequence[float] | np.ndarray
 FD_Y = 1e-6      # relative step of the J v derivative (J(y +- h v))
@@ -755,3 +755,42 @@ def hopf_curve(chain: Chain, point: SpecialPoint | tuple[float, np.ndarray], par
                              max_abs_A=np.max(np.abs(states), axis=1) if ok else np.zeros(0),
                              omega=path.x[:, 3 * n].copy() if ok else None, residual=path.residual, path=path,
                              status=path.status, message=path.message)
+
+
+def two_parameter_curves(chain: Chain, param: str, param2: str, start: float, stop: float, *,
+                         bounds2: tuple[float, float], kinds: tuple[str, ...] = ("fold", "hopf"),
+                         directions: tuple[float, ...] = (1.0, -1.0), model: str = "order2",
+                         terms: str | None = None, A0: Any = None, ds: float = 1e-2, ds_max: float = 0.1,
+                         max_points: int = 300, branch_max_points: int | None = None,
+                         tol: float = 1e-10) -> list[TwoParameterCurve]:
+    """Continue ``chain`` in ``param`` from ``start`` to ``stop`` (``solvers.continuation``), then
+    every fold (and Hopf point) it meets in the plane (``param``, ``param2``): :func:`fold_curve`
+    / :func:`hopf_curve`, one curve per special point and direction of ``param2`` (the order of
+    ``branch.special_points``, then ``directions``). What ``continue --param2`` calls.
+
+    Parameters
+    ----------
+    param2 : one of ``solvers.continuation.PARAMETERS``; ``mu`` is mu(n) at the impurity.
+    bounds2 : (lo, hi)
+        Each curve stops where ``param2`` leaves this interval.
+    kinds : the special points to continue, ``"fold"`` and / or ``"hopf"``.
+    A0 : the start of the one-parameter branch (``continuation``'s; None: the steady state in time).
+    """
+    bad = [k for k in kinds if k not in ("fold", "hopf")]
+    if bad or not kinds:
+        raise ParameterError([("kinds", f"must be a non-empty subset of ('fold', 'hopf'), got {kinds!r}")])
+    if not bounds2[0] < bounds2[1]:
+        raise ParameterError([("bounds2", f"must be (low, high) with low < high, got {bounds2!r}")])
+    parameter_setter(chain, param2)                           # an unknown name fails here, with its hint
+    c = chain.replace(**{param: float(start)}) if param in ("Theta", "eps") else chain
+    br = continuation(c, param, start, stop, model=model, terms=terms, A0=A0, ds=ds,
+                      **({"max_points": branch_max_points} if branch_max_points else {}))
+    out: list[TwoParameterCurve] = []
+    for sp in br.special_points:
+        if str(sp.kind) not in kinds:
+            continue
+        f = fold_curve if str(sp.kind) == "fold" else hopf_curve
+        for d in directions:
+            out.append(f(c, sp, (param, param2), bounds2=bounds2, model=model, terms=terms, direction=d, ds=ds,
+                         ds_max=ds_max, max_points=max_points, tol=tol))
+    return out
