@@ -413,3 +413,79 @@ def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
         ax.legend(fontsize=6)
     fig.tight_layout()
     return save(fig, out, "continuation")
+
+
+# --- bifurcation (issue 15; beyond the paper) ---------------------------------------------------
+_BEYOND = "Beyond the paper"
+_MODEL_STYLE = {"order1": ("order 1", 0.25), "order2": ("order 2", 0.65), "lattice": ("lattice", None)}
+
+
+def _model_colour(model: str, regime: str) -> Any:
+    x = _MODEL_STYLE[model][1]
+    return "k" if x is None else cmap(regime)(x)
+
+
+@figure("bifurcation")
+def bifurcation(ds: xr.Dataset, out: Path) -> list[Path]:
+    """Overlay of the lattice, order-1 and order-2 branches (3 Theta amplitude at the impurity,
+    unstable dashed, folds marked), the two-parameter fold / Hopf curves in (Theta, parameter),
+    and the count of coexisting states against Theta. None of these is a figure of the paper."""
+    paths: list[Path] = []
+    quick = str(ds.attrs.get("quick", "")).lower() in ("true", "1")
+    tag = " (quick run)" if quick else ""
+    if "branch_Theta" in ds and np.any(np.isfinite(ds.branch_Theta.values)):
+        regimes = [str(r) for r in ds.regime.values]
+        fig, axes = subplots(1, len(regimes), figsize=(6.0 * len(regimes), 4.2), squeeze=False)
+        for ax, regime in zip(axes[0], regimes, strict=True):
+            for model in ("order1", "order2", "lattice"):
+                s = ds.sel(regime=regime, model=model)
+                th, a, st = s.branch_Theta.values, s.branch_amplitude3.values, s.branch_stable.values
+                col = _model_colour(model, regime)
+                lw = 1.8 if model == "lattice" else 1.3
+                ax.plot(th, np.where(st == 1, a, np.nan), "-", color=col, lw=lw, label=f"{_MODEL_STYLE[model][0]} stable")
+                ax.plot(th, np.where(st == 0, a, np.nan), "--", color=col, lw=0.9, label=f"{_MODEL_STYLE[model][0]} unstable")
+                ok = np.isfinite(th) & np.isfinite(a)
+                for f in s.fold_Theta.values[np.isfinite(s.fold_Theta.values)]:
+                    if np.any(ok):
+                        # the fold's amplitude: the branch point nearest in Theta
+                        j = int(np.argmin(np.abs(th[ok] - f)))
+                        ax.plot([f], [a[ok][j]], "o", color=col, ms=5, mfc="none")
+            if "switch_Theta" in ds and regime == "hardening" and np.any(np.isfinite(ds.switch_Theta.values)):
+                ax.plot(ds.switch_Theta.values, ds.switch_amplitude3.values, "-.", color="0.5", lw=1.0,
+                        label="switched (asymmetric) branch, order 2")
+            ax.plot([], [], "o", color="k", mfc="none", label="fold")
+            ax.set_xlabel("Θ = Ω / ω0")
+            ax.set_ylabel("|u at 3Θ| at the impurity")
+            ax.set_title(f"{regime}{tag}", fontsize=9)
+            ax.legend(fontsize=6)
+        fig.suptitle(f"{_BEYOND}: branches of the lattice and of the amplitude equations", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, "bifurcation-overlay")
+    if "curve_p1" in ds and np.any(np.isfinite(ds.curve_p1.values)):
+        curves = [str(c) for c in ds.curve.values]
+        fig, axes = subplots(1, len(curves), figsize=(4.2 * len(curves), 3.8), squeeze=False)
+        for ax, name in zip(axes[0], curves, strict=True):
+            regime, kind, p2 = name.split(":")
+            s = ds.sel(curve=name)
+            ax.plot(s.curve_p1.values, s.curve_p2.values, "-", color=cmap(regime)(0.3), lw=1.6)
+            ax.set_xlabel("Θ = Ω / ω0")
+            ax.set_ylabel({"mu": "μ at the impurity", "K": "K (forcing)", "chi_l": "χ_l (linear coupling)"}.get(p2, p2))
+            ax.set_title(f"{regime}: {kind} curve (Θ, {p2}){tag}", fontsize=9)
+        fig.suptitle(f"{_BEYOND}: two-parameter fold and Hopf curves (the localized branch exists / is bistable "
+                     "on one side)", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, "bifurcation-fold-curves")
+    if "n_states" in ds and np.all(ds.n_states.values >= 0):
+        fig, ax = subplots(figsize=(6.0, 3.8))
+        th = ds.coexistence_Theta.values
+        for k, (var, lab) in enumerate((("n_states", "steady states"), ("n_stable", "stable"),
+                                        ("n_stable_localized", "stable localized"),
+                                        ("n_time_domain", "end states from random starts"))):
+            ax.plot(th, ds[var].values, "o-", color=cmap("softening")(0.15 + 0.22 * k), ms=4, label=lab)
+        ax.set_xlabel("Θ = Ω / ω0")
+        ax.set_ylabel("count")
+        ax.legend(fontsize=7)
+        fig.suptitle(f"{_BEYOND}: coexisting steady states against Θ{tag}", fontsize=10)
+        fig.tight_layout()
+        paths += save(fig, out, "bifurcation-coexistence")
+    return paths

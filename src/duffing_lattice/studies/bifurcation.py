@@ -91,7 +91,7 @@ class BifurcationConfig(StudyConfig):
 
     QUICK = MappingProxyType({
         "N": 5, "regimes": ["hardening"], "parts": ["overlay", "fold_curves", "coexistence"],
-        "Theta_range_hardening": [0.336, 0.3425], "max_points": 60, "ds_lattice": 0.05, "ds_max_lattice": 0.4,
+        "Theta_range_hardening": [0.336, 0.3425], "max_points": 120, "ds_lattice": 0.05, "ds_max_lattice": 0.4,
         "curves": ["hardening:fold:K"], "curve_points": 8, "coexistence_Thetas": [0.336],
         "coexistence_random": 2, "coexistence_deflation_random": 1, "coexistence_attempts": 6})
 
@@ -304,9 +304,10 @@ class Bifurcation(Study[BifurcationConfig]):
         halves = [f(c.replace(Theta=lo), points[0], ("Theta", p2), bounds2=bounds, direction=d, ds=1e-2, ds_max=0.1,
                     max_points=C) for d in (-1.0, 1.0)]
         # One curve through the start point: the decreasing half reversed, then the increasing one.
-        a = np.concatenate([halves[0].p1[::-1], halves[1].p1])
-        b = np.concatenate([halves[0].p2[::-1], halves[1].p2])
-        m = np.concatenate([halves[0].max_abs_A[::-1], halves[1].max_abs_A])
+        # (both start at the fold itself: it is kept once)
+        a = np.concatenate([halves[0].p1[::-1], halves[1].p1[1:]])
+        b = np.concatenate([halves[0].p2[::-1], halves[1].p2[1:]])
+        m = np.concatenate([halves[0].max_abs_A[::-1], halves[1].max_abs_A[1:]])
         p1[0], pp2[0], amax[0] = _pad(a, 2 * C), _pad(b, 2 * C), _pad(m, 2 * C)
         worst = max((branch_code(h.status) for h in halves), key=int)
         return TaskResult({"curve_status": np.array([int(worst)], np.int8), "curve_p1": p1, "curve_p2": pp2,
@@ -345,15 +346,18 @@ def branch_code(status: Any) -> Status:
 
 def fold_rows(ds: xr.Dataset) -> list[dict[str, Any]]:
     """The fold table of a stored bifurcation study: regime, model, fold index, Theta, and the
-    distance to the lattice's fold of the same index (NaN where the lattice has none)."""
+    signed distance to the nearest fold of the lattice (NaN where the lattice has none)."""
     rows = []
     for regime in ds.regime.values:
+        lat = ds["fold_Theta"].sel(regime=regime, model="lattice").values
+        lat = lat[np.isfinite(lat)]
         for model in MODELS:
             th = ds["fold_Theta"].sel(regime=regime, model=model).values
-            lat = ds["fold_Theta"].sel(regime=regime, model="lattice").values
             for k in np.flatnonzero(np.isfinite(th)):
+                d = th[k] - lat
+                near = float(d[np.argmin(np.abs(d))]) if d.size else float("nan")
                 rows.append({"regime": str(regime), "model": model, "fold": int(k), "Theta": float(th[k]),
-                             "minus_lattice": float(th[k] - lat[k]) if np.isfinite(lat[k]) else float("nan")})
+                             "minus_lattice": near})
     return rows
 
 
@@ -363,7 +367,7 @@ def tables(ds: xr.Dataset) -> dict[str, str]:
              if str(ds.attrs.get("quick", "")).lower() in ("true", "1") else "")
     out: dict[str, str] = {}
     if "fold_Theta" in ds and np.any(np.isfinite(ds["fold_Theta"].values)):
-        lines = [f"Fold positions in Theta (beyond the paper){quick}", "", "| regime | model | fold | Theta | minus lattice |",
+        lines = [f"Fold positions in Theta (beyond the paper){quick}", "", "| regime | model | fold | Theta | minus nearest lattice fold |",
                  "|---|---|---|---|---|"]
         lines += [f"| {r['regime']} | {r['model']} | {r['fold']} | {r['Theta']:.9f} | {r['minus_lattice']:.2e} |"
                   for r in fold_rows(ds)]
