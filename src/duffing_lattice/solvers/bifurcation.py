@@ -783,8 +783,7 @@ def two_parameter_curves(chain: Chain, param: str, param2: str, start: float, st
         raise ParameterError([("bounds2", f"must be (low, high) with low < high, got {bounds2!r}")])
     parameter_setter(chain, param2)                           # an unknown name fails here, with its hint
     c = chain.replace(**{param: float(start)}) if param in ("Theta", "eps") else chain
-    br = continuation(c, param, start, stop, model=model, terms=terms, A0=A0, ds=ds,
-                      **({"max_points": branch_max_points} if branch_max_points else {}))
+    br = continuation(c, param, start, stop, model=model, terms=terms, A0=A0, ds=ds, max_points=branch_max_points)
     out: list[TwoParameterCurve] = []
     for sp in br.special_points:
         if str(sp.kind) not in kinds:

@@ -47,8 +47,8 @@ from .base import Study, Task, TaskResult, Var, describe, register, status_var
 from .fields import Distinct, NonEmpty, NonNegInt, PosInt, Positive, Regimes, StudyConfig, ThetaRange
 
 MODELS = ("order1", "order2", "lattice")
-PARTS = ("overlay", "branch_points", "fold_curves", "fold_accuracy", "coexistence")
 Part = Literal["overlay", "branch_points", "fold_curves", "fold_accuracy", "coexistence"]
+PARTS: tuple[Part, ...] = ("overlay", "branch_points", "fold_curves", "fold_accuracy", "coexistence")
 #: Codes of ``BranchPointAnalysis.kind`` / ``.symmetry`` as stored.
 BP_KINDS = {"fold": 0, "pitchfork": 1, "transcritical": 2}
 SYMMETRIES = {"symmetric": 0, "antisymmetric": 1, "mixed": 2, "none": 3}
