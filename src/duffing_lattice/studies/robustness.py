@@ -483,9 +483,23 @@ def readings_tables(ds: xr.Dataset, top: int = 10) -> dict[str, str]:
         always = tuple(rd.RULE_SETS)
         for key, title in ((None, "closest jointly"), ("hardening", "closest to the hardening column"),
                            ("softening", "closest to the softening column")):
-            parts.append(f"\n### {title}\n\n" + rd.markdown(rd.table_rows(scored, top=top, key=key, always=always)))
+            rows = [paper_row()] + rd.table_rows(scored, top=top, key=key, always=always)
+            parts.append(f"\n### {title}\n\n" + rd.markdown(rows))
         out[f"robustness-readings{suffix}.md"] = "\n".join(parts) + "\n"
     return out
+
+
+def paper_row() -> dict[str, Any]:
+    """The paper's Table "tab:acceptance_rates" as a first row of the readings tables (its
+    intervals as k / 1000 samples)."""
+    row: dict[str, Any] = {"rank": "-", "name": "", "setup": "the paper", "reading": "Table tab:acceptance_rates",
+                           "distance": 0.0, "distance_hardening": 0.0, "distance_softening": 0.0}
+    for r, by in rd.PAPER_ACCEPTANCE.items():
+        for dl, v in by.items():
+            lo, hi = rd.clopper_pearson_ci(round(v * rd.PAPER_SAMPLES / 100), rd.PAPER_SAMPLES)
+            row[f"{r[0]}{100 * dl:g}"] = v
+            row[f"{r[0]}{100 * dl:g}_ci"] = f"[{100 * lo:.1f}, {100 * hi:.1f}]"
+    return row
 
 
 def write_readings_tables(ds: xr.Dataset, out_dir: str | Path, top: int = 10) -> list[Path]:
