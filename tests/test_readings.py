@@ -235,6 +235,11 @@ def test_score_store_rates_intervals_and_table():
     assert [r["name"] for r in rows][-1] == "literal"
     md = R.markdown(rows)
     assert "**literal**" in md and md.count("\n") == len(rows) + 1
+    # The labels' "|" separators are escaped: every row has as many cells as the header.
+    import re
+    lines = md.splitlines()
+    cells = [len(re.split(r"(?<!\\)\|", line)) for line in lines]
+    assert len(set(cells)) == 1 and "\\|" in lines[2]
 
 
 def test_literal_row_is_shown_even_when_far():
