@@ -409,10 +409,15 @@ def continue_(
     method: str = typer.Option("arclength", "--method", help="arclength or natural"),
     max_points: int = typer.Option(2000, "--max-points"),
     terms: str = typer.Option("derived", "--terms"),
+    param2: Optional[str] = typer.Option(None, "--param2", help="continue each fold and Hopf point in (PARAM, "
+                                         "PARAM2): mu (at the impurity), K, zeta_eps, chi_l, chi_nl or eps"),
+    param2_range: Optional[tuple[float, float]] = typer.Option(None, "--param2-range", help="LO HI of PARAM2"),
     out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/continue.zarr")] = None,
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
-    """Trace a branch of steady states (stable and unstable) with folds and Hopf points."""
+    """Trace a branch of steady states (stable and unstable) with folds and Hopf points; with
+    --model lattice the periodic orbits of the full lattice (shooting, Floquet multipliers, folds,
+    period doubling, Neimark-Sacker); with --param2 the two-parameter fold / Hopf curves."""
     import xarray as xr
 
     from .solvers.continuation import continuation
@@ -420,6 +425,17 @@ def continue_(
     chain = _chain(case)
     if param == "Theta":
         chain = chain.replace(Theta=start)
+    if (param2 is None) != (param2_range is None):
+        raise ParameterError([("param2", "--param2 and --param2-range LO HI go together")])
+    if model == "lattice":
+        if param != "Theta" or param2 is not None:
+            raise ParameterError([("model", "the lattice is continued in Theta only (--param Theta, no --param2)")])
+        _continue_lattice(chain, case, start, stop, max_points=max_points, out=out, as_json=as_json)
+        return
+    if param2 is not None and param2_range is not None:
+        _continue_two_parameter(chain, case, param, param2, start, stop, param2_range, model=model, terms=terms,
+                                max_points=max_points, out=out, as_json=as_json)
+        return
     br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points, terms=terms)
     specials: list[dict[str, Any]] = [{"kind": str(sp.kind), "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
                 for sp in br.special_points]
@@ -448,6 +464,74 @@ def presets() -> None:
     """List the named cases."""
     for name, over in PRESETS.items():
         typer.echo(f"{name}: {over}")
+
+
+def _continue_lattice(chain: Chain, case: dict[str, Any], start: float, stop: float, *, max_points: int,
+                      out: Path | None, as_json: bool) -> None:
+    """``continue --model lattice``: periodic orbits of the full lattice by shooting (issue 15)."""
+    import xarray as xr
+
+    from .solvers.lattice_continuation import lattice_branch
+    lb = lattice_branch(chain, start, stop, max_points=max_points)
+    lspecial: list[dict[str, Any]] = [{"kind": s.kind, "param": s.param, "interval": [min(s.interval), max(s.interval)],
+                 "multiplier": [s.multiplier.real, s.multiplier.imag]} for s in lb.special_points]
+    payload: dict[str, Any] = {"model": "lattice", "status": str(lb.status), "message": lb.message,
+                               "points": len(lb), "wall_s": lb.wall_s, "param": "Theta", "p": lb.Theta.tolist(),
+                               "amplitude3_impurity": lb.amplitude3.tolist(), "n_unstable": lb.n_unstable.tolist(),
+                               "special_points": lspecial}
+    if out is not None:
+        from .store import provenance, write_zarr
+        ds = xr.Dataset({"p": (("point",), lb.Theta, {"long_name": "Theta"}),
+                         "amplitude3": (("point",), lb.amplitude3, {"long_name": "|u at 3 Theta| at the impurity"}),
+                         "n_unstable": (("point",), lb.n_unstable,
+                                        {"long_name": "Floquet multipliers outside the unit circle"}),
+                         "residual": (("point",), lb.residual, {"long_name": "shooting residual"})})
+        ds.attrs.update(provenance({"case": case, "param": "Theta", "from": start, "to": stop, "model": "lattice"},
+                                   special_points=lspecial, status=str(lb.status)))
+        payload["store"] = str(write_zarr(ds, out / "continue.zarr"))
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    typer.echo(f"lattice, Theta: {start} -> {stop}, {len(lb)} orbits, {lb.status} ({lb.message}), {lb.wall_s:.2f} s")
+    for sp in lspecial:
+        typer.echo(f"  {sp['kind']:13s} Theta = {sp['param']:.10g}  in [{sp['interval'][0]:.10g}, {sp['interval'][1]:.10g}]")
+    if "store" in payload:
+        typer.echo(f"results: {payload['store']}")
+
+
+def _continue_two_parameter(chain: Chain, case: dict[str, Any], param: str, param2: str, start: float, stop: float,
+                            bounds2: tuple[float, float], *, model: str, terms: str, max_points: int,
+                            out: Path | None, as_json: bool) -> None:
+    """``continue --param2 NAME --param2-range LO HI``: fold and Hopf curves in two parameters (issue 15)."""
+    import xarray as xr
+
+    from .solvers.bifurcation import two_parameter_curves
+    curves = two_parameter_curves(chain, param, param2, start, stop, bounds2=bounds2, model=model, terms=terms,
+                                  max_points=max_points)
+    payload: dict[str, Any] = {"param": param, "param2": param2, "curves": [
+        {"kind": c.kind, "status": str(c.status), "message": c.message, "p": c.p1.tolist(), "p2": c.p2.tolist(),
+         "max_abs_A": c.max_abs_A.tolist()} for c in curves]}
+    if out is not None:
+        from .store import provenance, write_zarr
+        L = max((len(c.p1) for c in curves), default=0)
+
+        def pad(x: Any) -> Any:
+            return np.concatenate([np.asarray(x, float), np.full(L - len(x), np.nan)])
+        ds = xr.Dataset({"p": (("curve", "point"), np.array([pad(c.p1) for c in curves]).reshape(len(curves), L)),
+                         "p2": (("curve", "point"), np.array([pad(c.p2) for c in curves]).reshape(len(curves), L))},
+                        coords={"kind": (("curve",), np.array([c.kind for c in curves], dtype=str))})
+        ds.attrs.update(provenance({"case": case, "param": param, "param2": param2, "from": start, "to": stop,
+                                    "param2_range": list(bounds2), "model": model}))
+        payload["store"] = str(write_zarr(ds, out / "continue.zarr"))
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    typer.echo(f"{len(curves)} two-parameter curves in ({param}, {param2})")
+    for c in curves:
+        typer.echo(f"  {c.kind}: {len(c.p1)} points, {param} {np.nanmin(c.p1):.6g}..{np.nanmax(c.p1):.6g}, "
+                   f"{param2} {np.nanmin(c.p2):.6g}..{np.nanmax(c.p2):.6g}, {c.status} ({c.message})")
+    if "store" in payload:
+        typer.echo(f"results: {payload['store']}")
 
 
 def main() -> None:

@@ -166,6 +166,13 @@ def write_tables(ds: xr.Dataset, out: Path) -> list[Path]:
         paths.append(write_text_atomic(out / "robustness-acceptance.csv", csv))
         md = acceptance_markdown(ds) + "\nDependence on the classification options:\n\n" + rule_variants_markdown(ds) + "\n"
         paths.append(write_text_atomic(out / "robustness-acceptance.md", md))
+    if name == "robustness" and "reading_accepted" in ds:
+        from .studies.robustness import write_readings_tables
+        paths += write_readings_tables(ds, out)          # robustness-readings[.md|.csv][-paper]
+    if name == "bifurcation":
+        from .studies.bifurcation import tables as bifurcation_tables
+        for fname, text in bifurcation_tables(ds).items():
+            paths.append(write_text_atomic(out / fname, text))
     if name == "validation" and "rmse_eps" in ds:
         paths.append(write_text_atomic(out / "validation-rmse.md", rmse_markdown(ds) + "\n"))
     st = status_markdown(ds)
