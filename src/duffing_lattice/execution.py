@@ -13,8 +13,11 @@ the run with its traceback and leaves the partial store for ``--resume``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
 import shutil
+import socket
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -22,12 +25,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import filelock
 import numpy as np
 import xarray as xr
 import zarr
 
+from . import atomic
 from .errors import NUMERICAL_ERRORS, StoreError
 from .executors import EXECUTORS, Executor, ProcessExecutor, SerialExecutor, make_executor
+from .provenance import git_revision, version
 from .store import open_zarr, provenance, recover, write_zarr
 from .studies.base import Study, Task, TaskResult, Var, describe, get_study
 from .studies.fields import StudyConfig
@@ -67,8 +73,94 @@ def run_task(job: tuple[str, StudyConfig, Task]) -> TaskOutcome:
     return TaskOutcome(result, time.perf_counter() - t0)
 
 
+#: What reading a damaged Zarr store raises (garbage chunk: blosc RuntimeError / ValueError; bad
+#: JSON metadata: ValueError; a deleted array or group: KeyError / FileNotFoundError / zarr's own
+#: not-found errors, which subclass these or TypeError).
+_READ_ERRORS: tuple[type[BaseException], ...] = (RuntimeError, ValueError, OSError, KeyError, TypeError,
+                                                  AttributeError, IndexError)
+
+#: Failures recorded by an older version when a pool worker died: an executor fault, not a
+#: numerical outcome, so ``--resume`` recomputes those tasks.
+_EXECUTOR_FAULTS = ("BrokenProcessPool", "CancelledError", "KilledWorker", "BrokenExecutor")
+
+
 def _region_index(var: Var, region: Mapping[str, tuple[int, int]]) -> tuple[slice, ...]:
     return tuple(slice(*region[d]) if d in region else slice(None) for d in var.dims)
+
+
+def _task_vars(task: Task, variables: Mapping[str, Var]) -> tuple[str, ...]:
+    """The variables a task fills: its ``writes``, or every variable that spans its region."""
+    return task.writes or tuple(n for n, v in variables.items() if set(task.region) <= set(v.dims))
+
+
+def _digest(parts: list[tuple[str, np.ndarray]]) -> int:
+    """A 63-bit checksum of a task's stored region (never 0: 0 means "no checksum")."""
+    h = hashlib.blake2b(digest_size=8)
+    for name, arr in parts:
+        a = np.ascontiguousarray(arr)
+        h.update(name.encode())
+        h.update(str(a.dtype).encode())
+        h.update(a.tobytes())
+    return (int.from_bytes(h.digest(), "little") & (2**63 - 1)) or 1
+
+
+def _stored_checksum(root: Any, task: Task, variables: Mapping[str, Var],
+                     cache: Mapping[str, np.ndarray | None] | None = None) -> int | None:
+    """The checksum of what the store holds in a task's region, or None if it cannot be read."""
+    parts = []
+    for name in _task_vars(task, variables):
+        idx = _region_index(variables[name], task.region)
+        full = cache.get(name) if cache is not None else None
+        if full is not None:
+            parts.append((name, full[idx]))
+            continue
+        try:
+            parts.append((name, np.asarray(root[name][idx])))
+        except _READ_ERRORS:
+            return None
+    return _digest(parts)
+
+
+def _read_all(root: Any, names: set[str]) -> dict[str, np.ndarray | None]:
+    out: dict[str, np.ndarray | None] = {}
+    for name in names:
+        try:
+            out[name] = np.asarray(root[name][...])
+        except _READ_ERRORS:
+            out[name] = None        # a damaged chunk: read task by task, to find which
+    return out
+
+
+def _read_flags(root: Any, name: str, n: int, dtype: Any) -> np.ndarray:
+    try:
+        a = np.asarray(root[name][:], dtype=dtype)
+        if a.shape == (n,):
+            return a
+    except _READ_ERRORS:
+        pass
+    return np.zeros(n, dtype=dtype)
+
+
+def _verify_tasks(root: Any, tasks: list[Task], variables: Mapping[str, Var]) -> tuple[np.ndarray, list[int]]:
+    """Which tasks the store really holds: flag set, checksum recorded, and the region reads back
+    to that checksum. Returns the done mask and the ids of tasks flagged done that failed the check."""
+    n = len(tasks)
+    flags = _read_flags(root, "task_done", n, bool)
+    sums = _read_flags(root, "task_checksum", n, np.int64)
+    names = {v for t in tasks if sums[t.id] for v in _task_vars(t, variables)}
+    cache = _read_all(root, names)
+    done = np.zeros(n, dtype=bool)
+    bad = []
+    for t in tasks:
+        if not sums[t.id]:
+            if flags[t.id]:
+                bad.append(t.id)
+            continue
+        if _stored_checksum(root, t, variables, cache) == int(sums[t.id]):
+            done[t.id] = True
+        else:
+            bad.append(t.id)
+    return done, bad
 
 
 def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path) -> None:
@@ -79,7 +171,7 @@ def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path
         for d, (a, b) in t.region.items():
             split.setdefault(d, b - a)
     data = {}
-    encoding = {}
+    encoding: dict[str, dict[str, Any]] = {}
     for name, var in variables.items():
         shape = tuple(len(coords[d]) for d in var.dims)
         dt = np.dtype(var.dtype)
@@ -88,17 +180,69 @@ def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path
         encoding[name] = {"chunks": tuple(split.get(d, len(coords[d])) for d in var.dims)}
     data["task_done"] = xr.DataArray(np.zeros(len(tasks), dtype=bool), dims=("task",),
                                      attrs={"long_name": "task finished and written"})
+    data["task_checksum"] = xr.DataArray(np.zeros(len(tasks), dtype=np.int64), dims=("task",),
+                                         attrs={"long_name": "checksum of the task's stored region (0: none)"})
     ds = xr.Dataset(data, coords=dict(coords))
     ds.attrs.update({"study": study.name, "config_hash": config_hash(cfg), "config": cfg.to_json(),
-                     "compute_s": 0.0})
+                     "compute_s": 0.0, **_code_version()})
     if path.exists():
         shutil.rmtree(path)
-    ds.to_zarr(path, mode="w", consolidated=False, encoding=encoding, zarr_format=2)
+    try:
+        ds.to_zarr(path, mode="w", consolidated=False, encoding=encoding, zarr_format=2)
+    except BaseException:
+        shutil.rmtree(path, ignore_errors=True)
+        raise
+
+
+def _code_version() -> dict[str, str]:
+    return {"package_version": version(), "git_revision": git_revision()}
+
+
+def _check_code_version(attrs: Mapping[str, Any], where: Path, force: bool) -> None:
+    now = _code_version()
+    then = {k: attrs.get(k) for k in now}
+    if then != now and not force:
+        raise StoreError(f"--resume: {where} was made by another code version ({then['package_version']}, "
+                         f"git {then['git_revision']}; this is {now['package_version']}, git "
+                         f"{now['git_revision']}); rerun without --resume, or pass --force-resume to mix them")
+
+
+class _StoreLock:
+    """An exclusive lock on ``DIR/NAME.zarr`` for one run (``DIR/.NAME.zarr.lock``, filelock),
+    with the holder's pid, host and start time beside it so that a second run can name it."""
+
+    def __init__(self, out: Path, name: str):
+        self.lock = filelock.FileLock(str(out / f".{name}.zarr.lock"))
+        self.info = out / f".{name}.zarr.lock.info"
+        self.target = out / f"{name}.zarr"
+
+    def __enter__(self) -> "_StoreLock":
+        try:
+            self.lock.acquire(timeout=0)
+        except filelock.Timeout:
+            try:
+                holder = self.info.read_text(encoding="utf-8").strip() or "unknown"
+            except OSError:
+                holder = "unknown"
+            raise StoreError(f"{self.target} is being written by another run ({holder}); wait for it to "
+                             "finish or use another --out") from None
+        atomic.write_text(self.info, f"pid {os.getpid()} on {socket.gethostname()}, since "
+                                     f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        with contextlib.suppress(OSError):
+            self.info.unlink()
+        self.lock.release()
 
 
 @dataclass(frozen=True)
 class StudyRun:
-    """What :func:`run_study` returns: the stored Dataset, where it is, and timings."""
+    """What :func:`run_study` returns: the stored Dataset, where it is, and timings.
+
+    ``notes`` says what the runner found and did (tasks recomputed after a damaged store, a
+    finished study reused).
+    """
 
     name: str
     path: Path
@@ -107,19 +251,50 @@ class StudyRun:
     compute_s: float
     tasks_run: int
     tasks_total: int
+    notes: tuple[str, ...] = ()
+
+
+def _open_partial(partial: Path) -> Any:
+    try:
+        root = zarr.open_group(str(partial), mode="r+")
+        dict(root.attrs)
+    except _READ_ERRORS as exc:
+        raise StoreError(f"--resume: {partial} is damaged ({type(exc).__name__}: {str(exc)[:200]}); "
+                         "rerun without --resume to start over") from None
+    return root
+
+
+def _finished(final: Path, h: str, force: bool) -> bool:
+    """Whether ``final`` is this very study (config and code version), so ``--resume`` reuses it."""
+    try:
+        attrs = dict(zarr.open_group(str(final), mode="r").attrs)
+    except _READ_ERRORS:
+        return False
+    if attrs.get("config_hash") != h:
+        raise StoreError(f"--resume: {final} was made with another configuration; rerun without --resume "
+                         "to start over")
+    _check_code_version(attrs, final, force)
+    return True
 
 
 def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: bool = False,
               out: str | Path = "results", executor: Executor | None = None, resume: bool = False,
-              progress: Callable[[int, int], None] | None = None) -> StudyRun:
+              progress: Callable[[int, int], None] | None = None, force_resume: bool = False,
+              notify: Callable[[str], None] | None = None) -> StudyRun:
     """Run (or resume) a study and write ``out/NAME.zarr``.
 
     Store life cycle: ``out/NAME.zarr.partial`` holds the skeleton (every variable allocated, a
-    ``task_done`` flag per task); each finished task writes its region and then its flag.
-    ``resume`` reopens the partial store (refusing one made with another config:
-    :class:`StoreError`) and submits only the tasks whose flag is unset. When all are done the
-    finalized Dataset is written to ``out/NAME.zarr`` (``store.write_zarr``) and the partial
-    store is removed. The config is validated before anything is written.
+    ``task_done`` flag and a ``task_checksum`` per task); each finished task writes its region,
+    then its checksum (of the region as read back) and its flag. One run at a time: the run holds
+    ``out/.NAME.zarr.lock`` and a second one is refused (:class:`StoreError`, naming the first).
+
+    ``resume`` reopens the partial store, refusing one made with another config or another code
+    version (package version and git revision; ``force_resume`` accepts the latter), verifies
+    every stored task against its checksum, recomputes exactly those that fail (a deleted or
+    garbage chunk; listed in ``notes``) and those never done. On a finished study (``out/NAME.zarr``
+    of this config and code), ``resume`` reuses it and runs nothing. The final Dataset is written
+    only when every task's flag is set and its region verifies; then the partial store is removed.
+    The config is validated before anything is written.
 
     Parameters
     ----------
@@ -127,6 +302,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         caller's: it is not closed.
     progress : callable ``progress(done, total)``, before the first task and after each one.
         An exception it raises stops the run as an interrupt does (the partial store is kept).
+    notify : callable given each note as it is made (the CLI prints them).
     """
     study = get_study(name)
     cfg = study.config(overrides, quick=quick)
@@ -134,66 +310,114 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
     _, variables = study.layout(cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    final = out / f"{name}.zarr"
-    partial = out / f"{name}.zarr.partial"
-    recover(final)
-    h = config_hash(cfg)
-    if resume and partial.exists():
-        root: Any = zarr.open_group(str(partial), mode="r+")
-        if root.attrs.get("config_hash") != h:
-            raise StoreError(f"--resume: {partial} was made with another configuration; "
-                             "rerun without --resume to start over")
-    else:
-        _skeleton(study, cfg, tasks, partial)
-        root = zarr.open_group(str(partial), mode="r+")
-    done = np.asarray(root["task_done"][:], dtype=bool)
-    todo = [t for t in tasks if not done[t.id]]
-    compute_s = float(root.attrs.get("compute_s", 0.0))
-    failures: dict[str, str] = dict(root.attrs.get("failures", {}))
-    tracebacks: dict[str, str] = dict(root.attrs.get("tracebacks", {}))
-    start = time.perf_counter()
-    n_done = int(done.sum())
-    if progress:
-        progress(n_done, len(tasks))
-    own = executor is None
-    ex: Executor = SerialExecutor() if executor is None else executor
-    ran = 0
-    gen = ex.run(run_task, [(name, cfg, t) for t in todo])
-    try:
-        for job, outcome in gen:
-            task = job[2]
-            compute_s += outcome.wall_s
-            if outcome.result is None:
-                values: Mapping[str, np.ndarray] = study.failed(cfg, task)
-                failures[str(task.id)] = (outcome.error or "")[:500]
-                tracebacks[str(task.id)] = (outcome.traceback or "")[-4000:]
-                root.attrs["tracebacks"] = tracebacks
-            else:
-                values = outcome.result.values
-                failures.update({f"{task.id}:{where}": msg[:500] for where, msg in outcome.result.failures.items()})
-            if failures:
-                root.attrs["failures"] = failures
-            for vname, arr in values.items():
-                root[vname][_region_index(variables[vname], task.region)] = arr
-            root["task_done"][task.id] = True
-            root.attrs["compute_s"] = compute_s
-            ran += 1
-            n_done += 1
-            if progress:
-                progress(n_done, len(tasks))
-    finally:
-        close = getattr(gen, "close", None)  # a generator: stop the executor's submissions
-        if close is not None:
-            close()
-        if own:
-            ex.close()
-    wall = time.perf_counter() - start
-    ds = xr.open_zarr(partial, consolidated=False).load()
-    ds = ds.drop_vars("task_done")
-    ds = study.finalize(ds, cfg)
-    ds.attrs = {}
-    ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=quick, tasks=len(tasks),
-                               compute_s=compute_s, failures=failures, tracebacks=tracebacks))
-    write_zarr(ds, final)
-    shutil.rmtree(partial, ignore_errors=True)
-    return StudyRun(name, final, open_zarr(final), wall, compute_s, ran, len(tasks))
+    notes: list[str] = []
+
+    def note(msg: str) -> None:
+        notes.append(msg)
+        if notify is not None:
+            notify(msg)
+
+    with _StoreLock(out, name):
+        final = out / f"{name}.zarr"
+        partial = out / f"{name}.zarr.partial"
+        recover(final)
+        h = config_hash(cfg)
+        if resume and not partial.exists() and final.exists() and _finished(final, h, force_resume):
+            note(f"{name}: already complete in {final}; reusing it (rerun without --resume to recompute)")
+            ds = open_zarr(final)
+            return StudyRun(name, final, ds, 0.0, float(ds.attrs.get("compute_s", 0.0)), 0, len(tasks),
+                            tuple(notes))
+        if resume and partial.exists():
+            root = _open_partial(partial)
+            if root.attrs.get("config_hash") != h:
+                raise StoreError(f"--resume: {partial} was made with another configuration; "
+                                 "rerun without --resume to start over")
+            _check_code_version(root.attrs, partial, force_resume)
+            for flags in ("task_done", "task_checksum"):
+                if flags not in root:
+                    raise StoreError(f"--resume: {partial} has no {flags} array (damaged, or written by an "
+                                     "older version); rerun without --resume to start over")
+            done, bad = _verify_tasks(root, tasks, variables)
+            failures: dict[str, str] = dict(root.attrs.get("failures", {}))
+            tracebacks: dict[str, str] = dict(root.attrs.get("tracebacks", {}))
+            faulted = [int(k) for k, msg in failures.items() if k.isdigit() and msg.startswith(_EXECUTOR_FAULTS)]
+            for tid in faulted:
+                done[tid] = False
+            redo = sorted(set(bad) | set(faulted))
+            if redo:
+                shown = ", ".join(map(str, redo[:20])) + (" ..." if len(redo) > 20 else "")
+                note(f"--resume: {len(redo)} stored task(s) failed verification or were lost to an executor "
+                     f"fault and will be recomputed: {shown}")
+            redo_set = {str(t) for t in range(len(tasks)) if not done[t]}
+            failures = {k: v for k, v in failures.items() if k.split(":")[0] not in redo_set}
+            tracebacks = {k: v for k, v in tracebacks.items() if k.split(":")[0] not in redo_set}
+            root["task_done"][:] = done
+            root.attrs.update({"failures": failures, "tracebacks": tracebacks})
+        else:
+            _skeleton(study, cfg, tasks, partial)
+            root = zarr.open_group(str(partial), mode="r+")
+            done = np.zeros(len(tasks), dtype=bool)
+            failures, tracebacks = {}, {}
+        todo = [t for t in tasks if not done[t.id]]
+        compute_s = float(root.attrs.get("compute_s", 0.0))
+        start = time.perf_counter()
+        n_done = int(done.sum())
+        if progress:
+            progress(n_done, len(tasks))
+        own = executor is None
+        ex: Executor = SerialExecutor() if executor is None else executor
+        ran = 0
+        gen = ex.run(run_task, [(name, cfg, t) for t in todo])
+        try:
+            for job, outcome in gen:
+                task = job[2]
+                compute_s += outcome.wall_s
+                if outcome.result is None:
+                    values: Mapping[str, np.ndarray] = study.failed(cfg, task)
+                    failures[str(task.id)] = (outcome.error or "")[:500]
+                    tracebacks[str(task.id)] = (outcome.traceback or "")[-4000:]
+                else:
+                    values = outcome.result.values
+                    failures.update({f"{task.id}:{where}": msg[:500]
+                                     for where, msg in outcome.result.failures.items()})
+                for vname, arr in values.items():
+                    root[vname][_region_index(variables[vname], task.region)] = arr
+                # The checksum of the region as stored (read back), then the flag: a task is done
+                # only once both are written, and resume re-reads the region against it.
+                digest = _stored_checksum(root, task, variables)
+                if digest is None:
+                    raise StoreError(f"{partial}: task {task.id} cannot be read back after writing it")
+                root.attrs.update({"failures": failures, "tracebacks": tracebacks, "compute_s": compute_s})
+                root["task_checksum"][task.id] = digest
+                root["task_done"][task.id] = True
+                ran += 1
+                n_done += 1
+                if progress:
+                    progress(n_done, len(tasks))
+        finally:
+            close = getattr(gen, "close", None)  # a generator: stop the executor's submissions
+            if close is not None:
+                close()
+            if own:
+                ex.close()
+        wall = time.perf_counter() - start
+        # Finalize only what is really there: every flag set and every region as it was written.
+        done, bad = _verify_tasks(root, tasks, variables)
+        if not done.all():
+            missing = sorted(set(np.flatnonzero(~done).tolist()) | set(bad))
+            raise StoreError(f"{partial}: {len(missing)} task(s) are not stored intact ({missing[:20]}); "
+                             "nothing was finalized; rerun with --resume to recompute them")
+        try:
+            ds = xr.open_zarr(partial, consolidated=False).load()
+        except _READ_ERRORS as exc:
+            raise StoreError(f"{partial} cannot be read ({type(exc).__name__}: {str(exc)[:200]}); rerun with "
+                             "--resume to recompute damaged tasks") from None
+        ds = ds.drop_vars(["task_done", "task_checksum"])
+        ds = study.finalize(ds, cfg)
+        ds.attrs = {}
+        ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=quick, tasks=len(tasks),
+                                   compute_s=compute_s, failures=failures, tracebacks=tracebacks,
+                                   config_hash=h))
+        write_zarr(ds, final)
+        shutil.rmtree(partial, ignore_errors=True)
+        return StudyRun(name, final, open_zarr(final), wall, compute_s, ran, len(tasks), tuple(notes))

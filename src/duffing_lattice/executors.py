@@ -11,14 +11,24 @@ pickled for processes).
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, TypeVar
 
 from .dask_executor import DaskExecutor
-from .errors import ParameterError
+from .errors import ExecutorError, ParameterError
 from .params import close_match
+
+#: How many times in a row the pool may die under one item before the run gives up (an item
+#: that kills every worker it lands on, e.g. by exhausting memory, is not retried for ever).
+POOL_RESTARTS = 3
 
 EXECUTORS = ("serial", "processes", "dask")
 
@@ -51,8 +61,39 @@ class SerialExecutor:
         pass
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: end this worker when the process that started it dies.
+
+    A worker blocked on its pipe, or busy in a compiled loop, would otherwise outlive a CLI
+    killed by SIGKILL or SIGTERM for minutes. On Linux the kernel sends SIGKILL on the parent's
+    death (``PR_SET_PDEATHSIG``); everywhere a daemon thread also polls the parent pid.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)        # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:      # the parent died before the line above ran
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 class ProcessExecutor:
-    """A local pool of worker processes (``workers`` defaults to the number of cores)."""
+    """A local pool of worker processes (``workers`` defaults to the number of cores).
+
+    Workers exit with the process that started them (:func:`_exit_with_parent`). A worker that
+    dies (killed, out of memory) costs only time: the pool is rebuilt and every item that was in
+    flight is submitted again, at most :data:`POOL_RESTARTS` times in a row for one item
+    (then :class:`ExecutorError`).
+    """
 
     name = "processes"
 
@@ -66,31 +107,71 @@ class ProcessExecutor:
         todo = list(items)
         if not todo:
             return
-        if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
-        pool = self._pool
+        it = iter([(x,) for x in todo])  # wrapped, so that no item is mistaken for the end
         # Keep a bounded number in flight so that an interrupted run has little work in the air.
         pending: dict[Future[R], T] = {}
-        it = iter(todo)
+        retry: list[T] = []          # items lost with a dead pool, submitted again first
+        restarts = 0
 
-        def submit() -> None:
-            for item in it:
-                pending[pool.submit(fn, item)] = item
-                return
+        def rebuild() -> None:
+            # Every future of a broken pool fails: take them all back, and start a new pool.
+            nonlocal restarts
+            retry.extend(pending.values())
+            pending.clear()
+            restarts += 1
+            if restarts > POOL_RESTARTS:
+                raise ExecutorError(f"the process pool died {restarts} times in a row (a worker was killed: "
+                                    "out of memory?); the partial store is kept for --resume")
+            self._discard_pool()
 
-        for _ in range(2 * self.workers):
-            submit()
+        def fill() -> None:
+            while len(pending) < 2 * self.workers:
+                if retry:
+                    item = retry.pop(0)
+                else:
+                    nxt = next(it, None)
+                    if nxt is None:
+                        return
+                    item = nxt[0]
+                try:
+                    pending[self._ensure_pool().submit(fn, item)] = item
+                except BrokenProcessPool:
+                    retry.insert(0, item)
+                    rebuild()
+
+        fill()
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                broken = False
                 for fut in done:
                     item = pending.pop(fut)
-                    # A worker's exception is raised here, its traceback chained as the cause.
-                    yield item, fut.result()
-                    submit()
+                    try:
+                        # A worker's exception is raised here, its traceback chained as the cause.
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        retry.append(item)
+                        broken = True
+                        continue
+                    restarts = 0
+                    yield item, result
+                if broken:
+                    rebuild()
+                fill()
         finally:
             for fut in pending:
                 fut.cancel()
+
+    def _ensure_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_exit_with_parent,
+                                             initargs=(os.getpid(),))
+        return self._pool
+
+    def _discard_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:
