@@ -333,10 +333,13 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                 raise StoreError(f"--resume: {partial} was made with another configuration; "
                                  "rerun without --resume to start over")
             _check_code_version(root.attrs, partial, force_resume)
-            for flags in ("task_done", "task_checksum"):
-                if flags not in root:
-                    raise StoreError(f"--resume: {partial} has no {flags} array (damaged, or written by an "
-                                     "older version); rerun without --resume to start over")
+            for arr_name in ("task_done", "task_checksum", *variables):
+                try:
+                    root[arr_name]
+                except _READ_ERRORS as exc:
+                    raise StoreError(f"--resume: {partial}: the array {arr_name!r} is missing or damaged "
+                                     f"({type(exc).__name__}; or written by an older version); rerun without "
+                                     "--resume to start over") from None
             done, bad = _verify_tasks(root, tasks, variables)
             failures: dict[str, str] = dict(root.attrs.get("failures", {}))
             tracebacks: dict[str, str] = dict(root.attrs.get("tracebacks", {}))
