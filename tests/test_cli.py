@@ -58,7 +58,7 @@ def test_steady_writes_a_store_with_provenance(tmp_path):
     (["steady", "--set", "beta=-1.0"], "beta: must be a finite number >= 0"),
     (["steady", "--set", "sign=2"], "sign: must be +1"),
     (["steady", "--set", "eps=1.0"], "eps: must satisfy 0 < eps < 1"),
-    (["steady", "--set", "Theta=-0.3"], "Omega: must be a finite number > 0"),
+    (["steady", "--set", "Theta=-0.3"], "Theta: must be a finite number > 0, got -0.3"),
     (["steady", "--set", "Theta=1.0"], "Theta = 1.0 is a singularity"),
     (["steady", "--set", "F=nan"], "F: must be finite"),
     (["steady", "--set", "F=[1.0, 2.0]"], "F: must be a scalar or have length N = 41"),

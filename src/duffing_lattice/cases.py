@@ -10,11 +10,23 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 from typing import Any, Mapping
 
 import numpy as np
 
 from .params import Chain, ParameterError, PhysicalParameters, close_match
+
+#: The largest chain a case may ask for, and the memory its states take per site: the integrators
+#: keep a few dozen length-N double arrays (DOP853 stages, a batch of states) and the stored
+#: histories more; beyond this the run cannot fit in a workstation's memory anyway.
+MAX_SITES = 1_000_000
+BYTES_PER_SITE = 8 * 64
+
+
+def _gib(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.3g} GiB"
+
 
 #: Every key a case accepts, with its default (the paper's reference case, hardening).
 CASE_DEFAULTS: dict[str, Any] = {
@@ -51,8 +63,17 @@ PRESETS: dict[str, dict[str, Any]] = {
 COUPLING_LAWS = ("inverse-square", "equal")
 
 
+#: Pairs of alternative keys: a case gives at most one of each (the paper's unit or its SI twin).
+ALTERNATIVES = (("f0", "omega0"), ("Theta", "Omega"))
+
+#: Keys that are lists of numbers (a string there is an error, not a sequence of characters).
+LIST_KEYS = ("C_l", "C_nl", "f")
+
+
 def preset_case(name: str) -> dict[str, Any]:
     """The full case mapping of a named preset."""
+    if not isinstance(name, str):
+        raise ParameterError([("preset", f"must be a preset name (a string), got {name!r}; known: {sorted(PRESETS)}")])
     if name not in PRESETS:
         raise ParameterError([("preset", f"unknown preset {name!r}; known: {sorted(PRESETS)}"
                                + close_match(name, PRESETS))])
@@ -63,14 +84,18 @@ def preset_case(name: str) -> dict[str, Any]:
 
 def merge_case(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """``base`` updated with ``overrides``; every unknown key is reported at once."""
-    bad = [(k, "unknown case parameter" + close_match(k, CASE_DEFAULTS)) for k in overrides
+    bad = [(k, "unknown case parameter" + close_match(str(k), CASE_DEFAULTS)) for k in overrides
            if k not in CASE_DEFAULTS]
+    # Two alternative keys in one set of overrides contradict each other: neither silently wins.
+    bad += [(f"{a}/{b}", f"give one of {a} and {b}, not both (got {a} = {overrides[a]!r}, {b} = {overrides[b]!r})")
+            for a, b in ALTERNATIVES
+            if overrides.get(a) is not None and overrides.get(b) is not None]
     if bad:
         raise ParameterError(bad)
     case = dict(base)
     case.update(overrides)
-    # Setting one of two alternative keys clears the other, so that overrides win.
-    for a, b in (("f0", "omega0"), ("Theta", "Omega")):
+    # Setting one of two alternative keys clears the other, so that overrides win over the base.
+    for a, b in ALTERNATIVES:
         if a in overrides and overrides[a] is not None and b not in overrides:
             case[b] = None
         if b in overrides and overrides[b] is not None and a not in overrides:
@@ -97,19 +122,37 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
 
     def num(name: str) -> float | None:
         v = case[name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
             problems.append((name, f"must be a number, got {v!r}"))
             return None
         return float(v)
 
+    def positive(name: str, unit: str) -> float | None:
+        # Checked here, under the user's key, so that a bad Theta is not reported as "Omega".
+        v = num(name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            problems.append((name, f"must be a finite number > 0{unit}, got {case[name]!r}"))
+            return None
+        return v
+
     N = case["N"]
+    if isinstance(N, numbers.Integral) and not isinstance(N, bool):
+        N = int(N)          # numpy integers are integers
     if isinstance(N, bool) or not isinstance(N, int) or N < 1:
         problems.append(("N", f"must be an integer >= 1, got {N!r}"))
         N = 1
+    elif N > MAX_SITES:
+        problems.append(("N", f"must be at most {MAX_SITES} sites (a chain of {N} needs about "
+                              f"{_gib(N * BYTES_PER_SITE)} of memory for its states alone), got {N}"))
+        N = 1
+    for key in LIST_KEYS:
+        if isinstance(case[key], (str, bytes, Mapping)):
+            problems.append((key, f"must be a list of numbers, got {case[key]!r}"))
+            case[key] = None
     if case["omega0"] is not None:
-        omega0 = num("omega0")
+        omega0 = positive("omega0", " (rad/s)")
     else:
-        f0 = num("f0")
+        f0 = positive("f0", " (Hz)")
         omega0 = None if f0 is None else 2.0 * math.pi * f0
     alpha = case["alpha"]
     if isinstance(alpha, bool) or not isinstance(alpha, int) or alpha < 0:
@@ -120,12 +163,19 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
         problems.append(("coupling_law", f"must be one of {COUPLING_LAWS}, got {law!r}"))
         law = "inverse-square"
     beta = num("beta")
+    if beta is not None and not (math.isfinite(beta) and beta >= 0):
+        problems.append(("beta", f"must be a finite number >= 0 (N/(kg m^3)); use sign=-1 for softening, "
+                                 f"got {case['beta']!r}"))
+        beta = None
     C_l_rel = case["C_l"] if case["C_l"] is not None else _law(num("C_l1") or 0.0, alpha, law)
     C_nl_rel = case["C_nl"] if case["C_nl"] is not None else _law(num("C_nl1") or 0.0, alpha, law)
     if case["f"] is not None:
         f_rel = case["f"]
     else:
         d = num("disorder")
+        if d is not None and not math.isfinite(d):
+            problems.append(("disorder", f"must be a finite number (a fraction of omega0^2), got {case['disorder']!r}"))
+            d = None
         f_rel = np.zeros(N)
         sites = case["disorder_site"]
         sites = [N // 2] if sites is None else np.atleast_1d(sites).tolist()
@@ -136,19 +186,38 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
                 f_rel[s] = d
     w2 = (omega0 or 2.0 * math.pi) ** 2
     if case["Omega"] is not None:
-        Omega = num("Omega")
+        Omega = positive("Omega", " (rad/s)")
     else:
-        Th = num("Theta")
+        Th = positive("Theta", "")
         Omega = None if Th is None or omega0 is None else Th * omega0
     f: Any
-    try:
-        C_l = tuple(float(c) * w2 for c in C_l_rel)
-        C_nl = tuple(float(c) * (beta or 0.0) for c in C_nl_rel)
-        f = np.asarray(f_rel, dtype=float) * w2
-    except (TypeError, ValueError) as exc:
-        problems.append(("C_l/C_nl/f", f"must be lists of numbers ({exc})"))
-        C_l, C_nl, f = (), (), 0.0
+    C_l: tuple[float, ...] = ()
+    C_nl: tuple[float, ...] = ()
+    f = 0.0
+    # Overflow here gives inf, which the checks below report; no RuntimeWarning before the error.
+    with np.errstate(all="ignore"):
+        for key, rel, scale in (("C_l", C_l_rel, w2), ("C_nl", C_nl_rel, beta or 0.0)):
+            try:
+                vals = tuple(float(c) * scale for c in (rel if rel is not None else ()))
+            except (TypeError, ValueError) as exc:
+                problems.append((key, f"must be a list of numbers ({exc})"))
+                continue
+            if key == "C_l":
+                C_l = vals
+            else:
+                C_nl = vals
+        try:
+            f = np.asarray(f_rel if f_rel is not None else 0.0, dtype=float) * w2
+        except (TypeError, ValueError) as exc:
+            problems.append(("f", f"must be a number or a list of numbers ({exc})"))
+            f = 0.0
     flagged = {name for name, _ in problems}
+    # A bad user key implies bad derived fields: report the user's key only.
+    derived = {"f0": {"omega0", "Omega", "C_l", "f"}, "omega0": {"Omega", "C_l", "f"},
+               "Theta": {"Omega"}, "beta": {"C_nl"}, "disorder": {"f"}}
+    for user_key, fields in derived.items():
+        if user_key in flagged:
+            flagged |= fields
     # Build even when some fields failed, with neutral stand-ins, so that one error lists all.
     try:
         params = PhysicalParameters(
@@ -166,8 +235,20 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
 
 
 def case_to_chain(case: Mapping[str, Any]) -> Chain:
-    """Dimensionless chain of a case."""
-    return case_to_physical(case).to_chain()
+    """Dimensionless chain of a case.
+
+    A valid case whose scaling leaves the double range (``eps = 1e-300``) is reported under
+    ``eps`` (every scaled field divides by it), not under the chain's field names.
+    """
+    phys = case_to_physical(case)
+    with np.errstate(all="ignore"):
+        try:
+            return phys.to_chain()
+        except ParameterError as exc:
+            # Every dimensionless field divides by eps (and K, chi_nl by sqrt(beta eps)): name eps.
+            scaled = "; ".join(f"{n}: {m}" for n, m in exc.problems)
+            raise ParameterError([("eps", f"eps = {phys.eps!r} scales the chain out of the floating-point "
+                                   f"range with F = {case.get('F', CASE_DEFAULTS['F'])!r} ({scaled})")]) from None
 
 
 def preset(name: str, **overrides: Any) -> Chain:

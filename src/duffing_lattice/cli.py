@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import functools
 import json
+import math
+import os
+import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Callable, Optional, TypeVar
 
@@ -19,7 +23,7 @@ import typer
 
 from .analysis.localization import localization_ratio
 from .cases import CASE_DEFAULTS, PRESETS, case_to_chain, merge_case, preset_case
-from .config import load_toml, parse_sets
+from .config import deep_merge, load_toml, parse_sets, show_key
 from .defaults import SAMPLES_PER_PERIOD
 from .errors import ExecutorError, SolverError, StoreError
 from .params import Chain, ParameterError, close_match
@@ -38,29 +42,107 @@ USER_ERRORS = (ParameterError, StoreError, ExecutorError)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+#: An error line is at most this long (a 20 kB value is not echoed whole).
+MAX_ERROR_CHARS = 1000
+
+
+def _printable(text: str) -> str:
+    """Terminal control characters (ANSI escapes in a key) shown escaped, never interpreted."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _fail(msg: str) -> None:
-    typer.echo(f"error: {msg}", err=True)
+    line = _printable(msg)
+    if len(line) > MAX_ERROR_CHARS:
+        line = line[:MAX_ERROR_CHARS - 30] + f"... ({len(line)} characters)"
+    typer.echo(f"error: {line}", err=True)
     raise typer.Exit(2)
 
 
 def load_case(preset: str | None, config: Path | None, sets: list[str] | None) -> dict[str, Any]:
-    """Preset, then config file, then --set overrides; every bad key reported at once."""
+    """Preset, then config file, then --set overrides; every bad key reported at once.
+
+    Each layer is merged on the one below it: a key of a pair of alternatives (``f0`` /
+    ``omega0``, ``Theta`` / ``Omega``) clears the other from the layers below, and both in one
+    layer are an error.
+    """
     cfg: dict[str, Any] = load_toml(config) if config else {}
-    name = preset or cfg.pop("preset", None) or "paper-hardening"
-    cfg.pop("preset", None)
-    overrides = dict(cfg)
-    overrides.update(parse_sets(sets or []))
-    unknown = [(k, "unknown case parameter" + close_match(k, CASE_DEFAULTS)) for k in overrides
-               if k not in CASE_DEFAULTS]
-    case = merge_case(preset_case(name), {k: v for k, v in overrides.items() if k in CASE_DEFAULTS})
+    file_preset = cfg.pop("preset", None)
+    name = preset or file_preset or "paper-hardening"
+    sets_ = parse_sets(sets or [])
+    unknown = [(show_key(k), "unknown case parameter" + close_match(k, CASE_DEFAULTS))
+               for layer in (cfg, sets_) for k in layer if k not in CASE_DEFAULTS]
+    problems: list[tuple[str, str]] = []
+    case: dict[str, Any] = {}
     try:
-        case_to_chain(case)
+        case = preset_case(name)
+        for layer in (cfg, sets_):
+            case = merge_case(case, {k: v for k, v in layer.items() if k in CASE_DEFAULTS})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # the error says what is wrong
+            case_to_chain(case)
     except ParameterError as exc:
-        raise ParameterError(unknown + exc.problems) from None
-    if unknown:
-        raise ParameterError(unknown)
+        problems = exc.problems
+    if unknown or problems:
+        raise ParameterError(unknown + problems)
     case["preset"] = name
     return case
+
+
+def check_output_dir(path: Path, option: str = "--out") -> None:
+    """Refuse, before any compute, an output folder that cannot be written: an existing file, a
+    path under a file, or a folder (or its nearest existing parent) without write permission."""
+    if path.exists() and not path.is_dir():
+        raise ParameterError([(option, f"{path} exists and is not a directory")])
+    check_writable_parent(path, option)
+
+
+def check_writable_parent(path: Path, option: str) -> None:
+    """The nearest existing folder at or above ``path`` must be a writable directory."""
+    p = path if path.is_dir() else path.parent
+    while not p.exists():
+        p = p.parent
+    if not p.is_dir():
+        raise ParameterError([(option, f"{path} is under {p}, which is a file, not a directory")])
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise ParameterError([(option, f"{p} is not writable (permission denied)")])
+
+
+def check_output_file(path: Path, option: str) -> None:
+    """Refuse an output file path that is a directory or cannot be created."""
+    if path.is_dir():
+        raise ParameterError([(option, f"{path} is a directory; give a file name")])
+    check_writable_parent(path, option)
+
+
+def _physical_memory() -> int:
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):    # not POSIX: a conservative 8 GiB
+        return 8 << 30
+
+
+def check_memory(nbytes: float, what: str, option: str) -> None:
+    """Refuse a run whose stored samples alone would take more than half of this machine's memory."""
+    limit = _physical_memory() // 2
+    if not math.isfinite(nbytes) or nbytes > limit:
+        raise ParameterError([(option, f"{what} would need about {nbytes / 2**30:.3g} GiB of memory, more than "
+                                       f"half of this machine's {limit * 2 / 2**30:.3g} GiB; ask for fewer")])
+
+
+def _finite_json(x: Any) -> Any:
+    """NaN and infinities as JSON null (``json.dumps`` would print the invalid ``NaN``)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_json(v) for v in x]
+    return x
+
+
+def _echo_json(payload: dict[str, Any]) -> None:
+    typer.echo(json.dumps(_finite_json(payload), allow_nan=False))
 
 
 def _chain(case: dict[str, Any]) -> Chain:
@@ -106,6 +188,10 @@ def _guard(fn: F) -> F:
             return fn(*args, **kwargs)
         except USER_ERRORS as exc:
             _fail(str(exc))
+        except OSError as exc:          # a full disk, a folder removed under us: the environment
+            where = f" ({exc.filename})" if exc.filename else ""
+            _fail(f"{exc.strerror or exc}{where}; a study's partial store is kept: rerun with --resume "
+                  "once the cause is fixed")
     return wrapper  # type: ignore[return-value]
 
 
@@ -133,7 +219,7 @@ def simulate(
              f"(at least {AMPLITUDE_SAMPLES_PER_PERIOD[0]}; a note says when a request is clamped)"),
     terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
     out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/simulate.zarr")] = None,
-    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+    as_json: bool = typer.Option(False, "--json", metavar="", help="print one JSON object"),
 ) -> None:
     """Integrate one model of one case from rest (the paper's protocol by default)."""
     from .solvers.run import MODELS, simulate as run_simulate
@@ -141,14 +227,24 @@ def simulate(
         raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(model, MODELS))])
     case = load_case(preset, config, set_)
     chain = _chain(case)
+    if out is not None:
+        check_output_dir(out)
     if discard is None:
         discard = min(200.0, periods / 2) if isinstance(periods, (int, float)) and periods > 0 else 0.0
     if model == "lattice":
         spp = SAMPLES_PER_PERIOD if samples_per_period is None else samples_per_period
+        if math.isfinite(periods) and math.isfinite(discard) and periods > discard:
+            # The retained window is sampled (u and v, N sites) and reduced to harmonics.
+            check_memory(max(periods - discard, 0) * float(spp) * 2 * chain.N * 8 * 2,
+                         f"--periods {periods:g} --discard {discard:g} at {spp} samples per period", "--periods")
     else:
         spp, note = amplitude_samples(samples_per_period)
         if note:
             typer.echo(note, err=True)
+        if math.isfinite(periods) and periods > 0:
+            # The whole history is kept: periods x samples x N complex amplitudes (and the time axis).
+            check_memory(periods * spp * (chain.N * 16 + 16) * 2, f"--periods {periods:g} of the {model} history",
+                         "--periods")
     res = run_simulate(chain, model, method=method, rtol=rtol, atol=atol, periods=periods,
                        discard=discard if model == "lattice" else 0.0, samples_per_period=spp, terms=terms)
     payload: dict[str, Any] = {"model": model, "status": str(res.status), "nfev": res.nfev, "wall_s": res.wall_s,
@@ -189,12 +285,14 @@ def steady(
     atol: float = typer.Option(1e-8, "--atol"),
     terms: str = typer.Option("derived", "--terms", help="derived (complete, default) or paper (as printed)"),
     out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/steady.zarr")] = None,
-    as_json: bool = typer.Option(False, "--json"),
+    as_json: bool = typer.Option(False, "--json", metavar=""),
 ) -> None:
     """Integrate an amplitude equation to the paper's steady-state criterion."""
     from .solvers.run import steady_state
     case = load_case(preset, config, set_)
     chain = _chain(case)
+    if out is not None:
+        check_output_dir(out)
     res = steady_state(chain, model, A0=A0, t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms)
     payload = {"model": model, "status": str(res.status), "nfev": res.nfev, "wall_s": res.wall_s, "t_end": res.t_end,
                "A_abs": res.A_abs.tolist(), "u_amplitude": res.u_amplitude.tolist(), "E_c": res.E_c.tolist()}
@@ -206,7 +304,7 @@ def steady(
 
 def _report(payload: dict[str, Any], chain: Chain, as_json: bool) -> None:
     if as_json:
-        typer.echo(json.dumps(payload))
+        _echo_json(payload)
         return
     typer.echo(f"{payload['model']}: {chain!r}")
     typer.echo(f"status {payload['status']}, t_end {payload['t_end']:.6g}, nfev {payload['nfev']}, "
@@ -227,6 +325,7 @@ def demo(out: Annotated[Path, typer.Option("--out", help="folder for the result 
     """Both paper presets: lattice from rest (paper protocol) and the order-1 / order-2 steady states."""
     from .solvers.run import simulate as run_simulate, steady_state
     from .store import result_dataset, write_zarr
+    check_output_dir(out)
     written = []
     for name in ("paper-hardening", "paper-softening"):
         case = preset_case(name)
@@ -252,16 +351,18 @@ def demo(out: Annotated[Path, typer.Option("--out", help="folder for the result 
 @_guard
 def derive(
     order: int = typer.Option(2, "--order", help="1 or 2"),
-    check: bool = typer.Option(True, "--check/--no-check", help="compare with the hand-coded equations"),
+    check: bool = typer.Option(True, "--check/--no-check", metavar="", help="compare with the hand-coded equations"),
     alpha: int = typer.Option(2, "--alpha", help="coupling order of the symbolic chain"),
     latex: Annotated[Optional[Path], typer.Option("--latex", help="write the derived terms as LaTeX")] = None,
-    write: bool = typer.Option(False, "--write", help="regenerate equations/derived.py"),
+    write: bool = typer.Option(False, "--write", metavar="", help="regenerate equations/derived.py"),
 ) -> None:
     """Multiple-scales derivation (SymPy): verdict table against the paper's printed terms."""
     if order not in (1, 2):
         raise ParameterError([("--order", f"must be 1 or 2, got {order}")])
     if alpha < 1 or alpha > 3:
         raise ParameterError([("--alpha", f"must be 1, 2 or 3, got {alpha}")])
+    if latex is not None:
+        check_output_file(latex, "--latex")
     from .derive import check as ck, engine as en
     if write:
         typer.echo(f"wrote {en.write_generated()}")
@@ -283,20 +384,54 @@ def derive(
 
 
 def _study_overrides(config: Path | None, sets: list[str] | None) -> dict[str, Any]:
+    """Config file, then --set, merged table by table (``--set case.N=21`` keeps the file's [case])."""
     cfg: dict[str, Any] = load_toml(config) if config else {}
-    cfg.update(parse_sets(sets or []))
-    return cfg
+    return deep_merge(cfg, parse_sets(sets or []))
 
 
-def _executor(executor: str, workers: int | None, scheduler: str | None, dask_local: int | None) -> Any:
+#: A Dask scheduler address: a comm scheme, a host and a port.
+SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx|inproc)://[^\s/:]+(:\d{1,5})?/?$")
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse a malformed ``--scheduler`` before any connection is tried."""
+    if not address.strip():
+        raise ParameterError([("--scheduler", "is empty; give tcp://HOST:PORT (default port 8786)")])
+    if address.startswith(("http://", "https://")):
+        raise ParameterError([("--scheduler", f"{address!r} is a web address (the dashboard, port 8787); the "
+                                              "scheduler is tcp://HOST:8786")])
+    if not SCHEDULER_ADDRESS.match(address):
+        raise ParameterError([("--scheduler", f"expected tcp://HOST:PORT, got {address!r}")])
+
+
+def _executor(executor: str | None, workers: int | None, scheduler: str | None, dask_local: int | None) -> Any:
+    """The executor the options ask for; contradictory options are an error, not a silent choice."""
     from .execution import make_executor
-    if executor == "dask" or scheduler or dask_local:
+    problems = []
+    if scheduler is not None and dask_local is not None:
+        problems.append(("--scheduler/--dask-local", "give one: a running scheduler or a local cluster"))
+    dask_opts = [o for o, v in (("--scheduler", scheduler), ("--dask-local", dask_local)) if v is not None]
+    if executor is not None and executor != "dask" and dask_opts:
+        problems.append(("--executor", f"{executor} conflicts with {' and '.join(dask_opts)} (Dask options); "
+                                       "drop one"))
+    if dask_local is not None and dask_local < 1:
+        problems.append(("--dask-local", f"must be an integer >= 1, got {dask_local}"))
+    if workers is not None and workers < 1:
+        problems.append(("--workers", f"must be an integer >= 1, got {workers}"))
+    if scheduler is not None:
+        try:
+            check_scheduler(scheduler)
+        except ParameterError as exc:
+            problems += exc.problems
+    if problems:
+        raise ParameterError(problems)
+    if executor == "dask" or dask_opts:
         return make_executor("dask", workers=workers, scheduler=scheduler, local_workers=dask_local)
-    return make_executor(executor, workers)
+    return make_executor(executor or "processes", workers)
 
 
 def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Path, resume: bool,
-                  executor: Any, quiet: bool) -> dict[str, Any]:
+                  executor: Any, quiet: bool, force_resume: bool = False) -> dict[str, Any]:
     """Run a study with a progress bar, then its figures and tables from the stored data."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -305,8 +440,10 @@ def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Pat
     from .studies.base import get_study
     from .store import open_zarr
     study = get_study(name)
+    note = functools.partial(typer.echo, err=True)
     if quiet:
-        run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume)
+        run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume,
+                        force_resume=force_resume, notify=note)
     else:
         with Progress(TextColumn(f"[bold]{name}"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
@@ -322,59 +459,102 @@ def run_one_study(name: str, overrides: dict[str, Any], *, quick: bool, out: Pat
                 rate = f"{(done - first['done']) / el:.2f} tasks/s" if el > 0 and done > first["done"] else ""
                 bar.update(tid, completed=done, total=total, rate=rate)
 
-            run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume, progress=progress)
+            run = run_study(name, overrides, quick=quick, out=out, executor=executor, resume=resume, progress=progress,
+                            force_resume=force_resume, notify=note)
     stored = open_zarr(run.path)
     figs = plots.figures(stored, out)
     tables = report.write_tables(stored, out)
     if not quiet:
-        typer.echo(f"{name}: {run.tasks_total} tasks, {run.wall_s:.1f} s; store {run.path}")
+        ran = f"{run.tasks_run} run now" if run.tasks_run != run.tasks_total else "all run now"
+        typer.echo(f"{name}: {run.tasks_total} tasks ({ran}), {run.wall_s:.1f} s; store {run.path}")
         for f in figs + tables:
             typer.echo(f"  {f}")
+        typer.echo(headline(stored, tables))
     return {"name": name, "title": study.title, "caption": study.caption(stored), "figures": figs, "tables": tables,
             "wall_s": run.wall_s, "compute_s": run.compute_s, "statuses": report.status_counts(stored),
             "attrs": dict(stored.attrs)}
 
 
-ExecOpt = typer.Option("processes", "--executor", help="serial, processes or dask")
+def headline(stored: Any, tables: list[Path]) -> str:
+    """What a study ends by printing: its main table as report.write_tables wrote it (robustness:
+    the acceptance table; validation: the RMSE table), else the counts of each status."""
+    from . import report
+    for key in ("acceptance", "rmse"):
+        for t in tables:
+            if key in t.name and t.suffix == ".md":
+                try:
+                    return t.read_text(encoding="utf-8").rstrip()
+                except OSError:
+                    break
+    counts = report.status_counts(stored)
+    return "statuses: " + (", ".join(f"{k} {v}" for k, v in counts.items()) or "none")
+
+
+ExecOpt = typer.Option(None, "--executor", help="serial, processes (the default) or dask")
 WorkersOpt = typer.Option(None, "--workers", help="worker processes (default: all cores)")
 SchedOpt = typer.Option(None, "--scheduler", help="dask: address of a running scheduler, tcp://HOST:PORT")
 DaskLocalOpt = typer.Option(None, "--dask-local", help="dask: start a LocalCluster of N workers")
+ForceResumeOpt = typer.Option(False, "--force-resume", metavar="",
+                              help="resume a partial store made by another code version (mixes their results)")
+
+
+def _study_names() -> str:
+    from .studies import STUDIES
+    return ", ".join(STUDIES)
 
 
 @app.command()
 @_guard
 def study(
-    name: str = typer.Argument(..., help="one-dof, validation, disorder-sweep, time-evolution, disorder-toggle, "
-                                         "saturation, nonlinear-coupling, robustness"),
+    name: str = typer.Argument(..., help="the study: " + _study_names()),
     config: Annotated[Optional[Path], typer.Option("--config", help="TOML file of study settings")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="override a setting, key=value (TOML literal)")] = None,
-    quick: bool = typer.Option(False, "--quick", help="the coarse version used by reproduce --quick"),
+    quick: bool = typer.Option(False, "--quick", metavar="", help="the coarse version used by reproduce --quick"),
     out: Annotated[Path, typer.Option("--out")] = Path("results"),
-    resume: bool = typer.Option(False, "--resume", help="continue an interrupted run"),
-    executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
+    resume: bool = typer.Option(False, "--resume", metavar="",
+                                help="continue an interrupted run (a finished one is reused)"),
+    executor: Optional[str] = ExecOpt, workers: Optional[int] = WorkersOpt,
     scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
-    quiet: bool = typer.Option(False, "--quiet"),
+    quiet: bool = typer.Option(False, "--quiet", metavar=""),
+    force_resume: bool = ForceResumeOpt,
 ) -> None:
     """Run one study of the paper: DIR/NAME.zarr, its figures and tables."""
     from .studies.base import get_study
     overrides = _study_overrides(config, set_)
-    get_study(name).config(overrides, quick=quick)      # a bad setting never starts a pool or a cluster
+    study_ = get_study(name)
+    cfg = study_.config(overrides, quick=quick)      # a bad setting never starts a pool or a cluster
+    check_study_size(study_, cfg)
+    check_output_dir(out)
     ex = _executor(executor, workers, scheduler, dask_local)
     try:
-        run_one_study(name, overrides, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet)
+        run_one_study(name, overrides, quick=quick, out=out, resume=resume or force_resume, executor=ex, quiet=quiet,
+                      force_resume=force_resume)
     finally:
         ex.close()
+
+
+def check_study_size(study_: Any, cfg: Any) -> None:
+    """Refuse a study whose store would not fit in memory (it is allocated, then finalized, here)."""
+    coords, variables = study_.layout(cfg)
+    nbytes = 0.0
+    for var in variables.values():
+        n = 1.0
+        for d in var.dims:
+            n *= len(coords[d])
+        nbytes += n * np.dtype(var.dtype).itemsize
+    check_memory(2 * nbytes, f"the {study_.name} store ({len(variables)} variables)", "--set")
 
 
 @app.command()
 @_guard
 def reproduce(
-    quick: bool = typer.Option(False, "--quick", help="coarse grids, few samples (minutes)"),
+    quick: bool = typer.Option(False, "--quick", metavar="", help="coarse grids, few samples (minutes)"),
     out: Annotated[Path, typer.Option("--out")] = Path("results"),
-    resume: bool = typer.Option(False, "--resume"),
-    executor: str = ExecOpt, workers: Optional[int] = WorkersOpt,
+    resume: bool = typer.Option(False, "--resume", metavar="", help="reuse finished studies, continue interrupted ones"),
+    executor: Optional[str] = ExecOpt, workers: Optional[int] = WorkersOpt,
     scheduler: Optional[str] = SchedOpt, dask_local: Optional[int] = DaskLocalOpt,
-    quiet: bool = typer.Option(False, "--quiet"),
+    quiet: bool = typer.Option(False, "--quiet", metavar=""),
+    force_resume: bool = ForceResumeOpt,
 ) -> None:
     """Every study of the paper, then DIR/report.md and DIR/report.html."""
     import time as _t
@@ -383,10 +563,12 @@ def reproduce(
     from .studies import STUDIES
     t0 = _t.perf_counter()
     entries = []
+    check_output_dir(out)
     ex = _executor(executor, workers, scheduler, dask_local)
     try:
         for name in STUDIES:
-            entries.append(run_one_study(name, {}, quick=quick, out=out, resume=resume, executor=ex, quiet=quiet))
+            entries.append(run_one_study(name, {}, quick=quick, out=out, resume=resume or force_resume, executor=ex,
+                                         quiet=quiet, force_resume=force_resume))
     finally:
         ex.close()
     paths = report.write_report(entries, out)
@@ -407,20 +589,44 @@ def continue_(
     method: str = typer.Option("arclength", "--method", help="arclength or natural"),
     max_points: int = typer.Option(2000, "--max-points"),
     terms: str = typer.Option("derived", "--terms"),
-    out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/continue.zarr")] = None,
-    as_json: bool = typer.Option(False, "--json"),
+    out: Annotated[Optional[Path], typer.Option("--out", help="write DIR/continue.zarr and DIR/continue.png")] = None,
+    as_json: bool = typer.Option(False, "--json", metavar="", help="print one JSON object"),
 ) -> None:
     """Trace a branch of steady states (stable and unstable) with folds and Hopf points."""
     import xarray as xr
 
     from .solvers.continuation import continuation
+    bad = [(opt, f"must be a finite number, got {v!r}") for opt, v in (("--from", start), ("--to", stop))
+           if not math.isfinite(v)]
+    if bad:
+        raise ParameterError(bad)
     case = load_case(preset, config, set_)
     chain = _chain(case)
-    if param == "Theta":
-        chain = chain.replace(Theta=start)
-    br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points, terms=terms)
-    specials: list[dict[str, Any]] = [{"kind": str(sp.kind), "param": sp.param, "interval": [min(sp.interval), max(sp.interval)]}
-                for sp in br.special_points]
+    if out is not None:
+        check_output_dir(out)
+    try:
+        if param == "Theta":
+            chain = chain.replace(Theta=start)
+        if as_json or not sys.stderr.isatty():
+            br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points,
+                              terms=terms)
+        else:
+            from rich.console import Console
+            with Console(stderr=True).status(f"continuation in {param}: {start:g} -> {stop:g} "
+                                             f"(at most {max_points} points)"):
+                br = continuation(chain, param, start, stop, model=model, method=method, max_points=max_points,
+                                  terms=terms)
+    except ParameterError as exc:
+        # The start value is the user's --from, not the chain's field of that name.
+        raise ParameterError([("--from" if name == param else name, msg) for name, msg in exc.problems]) from None
+    site = chain.disordered_site
+    specials: list[dict[str, Any]] = []
+    for sp in sorted(br.special_points, key=lambda q: q.param):
+        lo, hi = min(sp.interval), max(sp.interval)
+        A = np.asarray(sp.A)
+        specials.append({"kind": str(sp.kind), "param": sp.param, "interval": [lo, hi], "width": hi - lo,
+                         "max_abs_A": float(np.max(np.abs(A))) if A.size else None,
+                         "abs_A_site": float(abs(A[site])) if A.size else None})
     payload = {"status": str(br.status), "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,
                "param": param, "p": np.asarray(br.p).tolist(), "max_abs_A": np.asarray(br.max_abs_A).tolist(),
                "n_unstable": np.asarray(br.n_unstable).tolist(), "special_points": specials}
@@ -431,21 +637,109 @@ def continue_(
         ds.attrs.update(provenance({"case": case, "param": param, "from": start, "to": stop, "model": model,
                                     "method": method}, special_points=specials, status=str(br.status)))
         payload["store"] = str(write_zarr(ds, out / "continue.zarr"))
+        payload["figure"] = str(_branch_figure(br, specials, param, out / "continue.png"))
     if as_json:
-        typer.echo(json.dumps(payload))
+        _echo_json(payload)
         return
     typer.echo(f"{param}: {start} -> {stop}, {len(br.p)} points, {br.status} ({br.message}), {br.wall_s:.2f} s")
+    if specials:
+        typer.echo(f"  {'kind':6s} {param:>14s} {'max|A|':>10s} {'|A| site ' + str(site):>12s}  bracket")
     for sp in specials:
-        typer.echo(f"  {sp['kind']:13s} {param} = {sp['param']:.10g}  in [{sp['interval'][0]:.10g}, {sp['interval'][1]:.10g}]")
-    if "store" in payload:
-        typer.echo(f"results: {payload['store']}")
+        lo, hi = sp["interval"]
+        bracket = (f"width {sp['width']:.2g}" if not hi > lo else f"[{lo:.10g}, {hi:.10g}] (width {sp['width']:.2g})")
+        amp = (f"{sp['max_abs_A']:10.5g} {sp['abs_A_site']:12.5g}" if sp["max_abs_A"] is not None
+               else f"{'-':>10s} {'-':>12s}")
+        typer.echo(f"  {sp['kind']:6s} {sp['param']:14.10g} {amp}  {bracket}")
+    for key in ("store", "figure"):
+        if key in payload:
+            typer.echo(f"{'results' if key == 'store' else 'figure'}: {payload[key]}")
+
+
+def _branch_figure(br: Any, specials: list[dict[str, Any]], param: str, path: Path) -> Path:
+    """max|A| along the branch, stable solid and unstable dashed, special points marked."""
+    from matplotlib.figure import Figure
+
+    from .atomic import atomic_output
+    p = np.asarray(br.p, dtype=float)
+    a = np.asarray(br.max_abs_A, dtype=float)
+    unstable = np.asarray(br.n_unstable) > 0
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(p, np.where(unstable, np.nan, a), "-", color="C0", label="stable")
+    ax.plot(p, np.where(unstable, a, np.nan), "--", color="C3", label="unstable")
+    for i, kind in enumerate(sorted({sp["kind"] for sp in specials})):
+        pts = [sp for sp in specials if sp["kind"] == kind and sp["max_abs_A"] is not None]
+        ax.plot([sp["param"] for sp in pts], [sp["max_abs_A"] for sp in pts], "o", ms=5, color=f"C{i + 4}",
+                label=kind)
+    ax.set_xlabel(param)
+    ax.set_ylabel("max |A_n|")
+    ax.legend(fontsize="small")
+    with atomic_output(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    return path
+
+
+#: Units of the case keys, in the paper's units (``cases.py``).
+CASE_UNITS = {"N": "sites", "f0": "Hz", "omega0": "rad/s", "zeta": "damping ratio", "beta": "N/(kg m^3)",
+              "sign": "+1 hardening, -1 softening", "eps": "1", "alpha": "neighbours coupled",
+              "C_l1": "% omega0^2", "C_l": "% omega0^2, k = 1..alpha", "C_nl1": "% beta",
+              "C_nl": "% beta, k = 1..alpha", "coupling_law": "", "disorder": "% omega0^2",
+              "disorder_site": "site index", "f": "% omega0^2 per site", "F": "m/s^2", "Theta": "Omega/omega0",
+              "Omega": "rad/s", "boundary": ""}
+PERCENT_KEYS = ("C_l1", "C_l", "C_nl1", "C_nl", "disorder", "f")
+
+
+def _show_value(key: str, value: Any) -> str:
+    if value is None:
+        return "-"
+    if key in PERCENT_KEYS:
+        if isinstance(value, (list, tuple)):
+            return "[" + ", ".join(f"{100 * float(v):g}" for v in value) + "]"
+        return f"{100 * float(value):g}"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
 
 
 @app.command()
-def presets() -> None:
-    """List the named cases."""
-    for name, over in PRESETS.items():
-        typer.echo(f"{name}: {over}")
+def presets(
+    show: Annotated[Optional[str], typer.Option("--show", help="every resolved value of one preset, with units")] = None,
+) -> None:
+    """List the named cases, or show one (--show NAME) resolved, with units and its chain."""
+    if show is None:
+        for name, over in PRESETS.items():
+            typer.echo(f"{name}: {over}")
+        return
+    try:
+        case = preset_case(show)
+        chain = case_to_chain(case)
+    except ParameterError as exc:
+        _fail(str(exc))
+        return
+    site = chain.disordered_site
+    case = dict(case)
+    if case["disorder_site"] is None:
+        case["disorder_site"] = site
+    typer.echo(f"{show}:")
+    for key, value in case.items():
+        unit = CASE_UNITS.get(key, "")
+        typer.echo(f"  {key:14s} {_show_value(key, value):>18s}  {unit}")
+    typer.echo(f"  dimensionless: {chain!r}")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from .provenance import git_revision, version
+        typer.echo(f"duffing-lattice {version()} (git {git_revision()})")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", metavar="", callback=_version, is_eager=True,
+                                 help="print the version and git revision, and exit"),
+) -> None:
+    """Standing solitons in damped, disordered Duffing chains under superharmonic resonance."""
 
 
 def main() -> None:

@@ -24,8 +24,12 @@ from ..params import close_match
 Int = Annotated[int, Strict()]
 Float = Annotated[float, Strict()]
 Str = Annotated[str, Strict()]
-PosInt = Annotated[int, Strict(), Field(ge=1)]
-NonNegInt = Annotated[int, Strict(), Field(ge=0)]
+#: The largest count (``PosInt``) a study setting may ask for (samples, grid points, periods, ...): a store of
+#: more than this many entries along one axis would not fit in memory (``samples = 1e10`` is
+#: refused here, before anything is allocated; the CLI also bounds the whole store's bytes).
+MAX_COUNT = 10_000_000
+PosInt = Annotated[int, Strict(), Field(ge=1, le=MAX_COUNT)]
+NonNegInt = Annotated[int, Strict(), Field(ge=0)]      # seeds too: not capped
 Positive = Annotated[float, Strict(), Field(gt=0)]
 NonNegative = Annotated[float, Strict(), Field(ge=0)]
 
