@@ -10,6 +10,8 @@ every random draw is seeded per sample, not per worker.
 
 from __future__ import annotations
 
+import asyncio
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
@@ -17,6 +19,39 @@ from .errors import ExecutorError, ParameterError
 
 T = TypeVar("T")
 R = TypeVar("R")
+
+
+def _connect(dist: Any, scheduler: str, timeout: float) -> Any:
+    """A Client of the scheduler at ``scheduler``, or :class:`ExecutorError` within about ``timeout``.
+
+    ``Client(timeout=...)`` bounds the TCP connection but not the handshake: a live service that
+    is not a Dask scheduler (the dashboard port 8787, a web server) accepts and then never
+    answers, or answers bytes that Dask reads as a frame length (a MemoryError of exabytes). The
+    connection is therefore made in a daemon thread, given a hard deadline here.
+    """
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = dist.Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError, TypeError, MemoryError, RuntimeError,
+                NameError, asyncio.CancelledError) as exc:
+            # NameError: distributed's sync() when the interpreter exits under a pending connect.
+            box["error"] = exc
+
+    worker = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    worker.start()
+    worker.join(timeout + 1.0)
+    hint = "start one with 'dask scheduler' (port 8786; 8787 is its dashboard) or use --dask-local N"
+    if worker.is_alive():
+        raise ExecutorError(f"--scheduler: {scheduler} accepted the connection but did not answer as a Dask "
+                            f"scheduler within {timeout:g} s; {hint}")
+    if "error" in box:
+        exc = box["error"]
+        what = ("did not answer as a Dask scheduler" if isinstance(exc, (MemoryError, TypeError, RuntimeError))
+                else f"no Dask scheduler answered within {timeout:g} s")
+        raise ExecutorError(f"--scheduler: {what} at {scheduler} ({type(exc).__name__}); {hint}")
+    return box["client"]
 
 
 class DaskExecutor:
@@ -41,12 +76,7 @@ class DaskExecutor:
         if client is not None:
             self.client = client
         elif scheduler:
-            try:
-                self.client = dist.Client(scheduler, timeout=connect_timeout)
-            except (OSError, TimeoutError) as exc:
-                raise ExecutorError(f"--scheduler: no Dask scheduler answered at {scheduler} within "
-                                    f"{connect_timeout:g} s ({type(exc).__name__}); start one with "
-                                    "'dask scheduler' or use --dask-local N") from None
+            self.client = _connect(dist, scheduler, connect_timeout)
         else:
             n = local_workers or workers or 2
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
