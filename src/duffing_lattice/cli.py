@@ -621,10 +621,10 @@ def continue_(
         raise ParameterError([("--from" if name == param else name, msg) for name, msg in exc.problems]) from None
     site = chain.disordered_site
     specials: list[dict[str, Any]] = []
-    for sp in sorted(br.special_points, key=lambda q: q.param):
-        lo, hi = min(sp.interval), max(sp.interval)
-        A = np.asarray(sp.A)
-        specials.append({"kind": str(sp.kind), "param": sp.param, "interval": [lo, hi], "width": hi - lo,
+    for point in sorted(br.special_points, key=lambda q: q.param):
+        lo, hi = min(point.interval), max(point.interval)
+        A = np.asarray(point.A)
+        specials.append({"kind": str(point.kind), "param": point.param, "interval": [lo, hi], "width": hi - lo,
                          "max_abs_A": float(np.max(np.abs(A))) if A.size else None,
                          "abs_A_site": float(abs(A[site])) if A.size else None})
     payload = {"status": str(br.status), "message": br.message, "points": int(len(br.p)), "wall_s": br.wall_s,

@@ -48,9 +48,11 @@ def _connect(dist: Any, scheduler: str, timeout: float) -> Any:
                             f"scheduler within {timeout:g} s; {hint}")
     if "error" in box:
         exc = box["error"]
-        what = ("did not answer as a Dask scheduler" if isinstance(exc, (MemoryError, TypeError, RuntimeError))
-                else f"no Dask scheduler answered within {timeout:g} s")
-        raise ExecutorError(f"--scheduler: {what} at {scheduler} ({type(exc).__name__}); {hint}")
+        if isinstance(exc, (MemoryError, TypeError, RuntimeError)):
+            raise ExecutorError(f"--scheduler: {scheduler} did not answer as a Dask scheduler "
+                                f"({type(exc).__name__}); {hint}")
+        raise ExecutorError(f"--scheduler: no Dask scheduler answered at {scheduler} within {timeout:g} s "
+                            f"({type(exc).__name__}); {hint}")
     return box["client"]
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import time
 import uuid
 from collections.abc import Mapping
 from datetime import datetime, timezone
@@ -17,6 +19,10 @@ import xarray as xr
 
 from . import atomic
 from .provenance import git_revision, version
+
+
+#: Age (s) after which a ``.NAME.tmp-*`` store beside a target is a dead writer's left-over.
+STALE_TMP_S = 3600.0
 
 
 def _jsonable(x: Any) -> Any:
@@ -81,13 +87,25 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     onto ``path``; the old one is then removed. A crash leaves the old store or the new one at
     ``path``, except between the two renames, when the old store is at ``.NAME.old-*`` and
     nothing at ``path``: :func:`recover` (called by :func:`open_zarr`, by this function and by the
-    study runner) puts it back. A crash while writing leaves a ``.NAME.tmp-*`` to delete.
+    study runner) puts it back. An error while writing (a full disk) removes the temporary store;
+    one left by a killed process is removed by a later write once it is :data:`STALE_TMP_S` old
+    (a younger one may be another writer's, still writing).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     recover(path)
+    for stale in path.parent.glob(f".{path.name}.tmp-*"):   # left by a writer killed mid-write
+        with contextlib.suppress(OSError):
+            if time.time() - stale.stat().st_mtime > STALE_TMP_S:
+                shutil.rmtree(stale, ignore_errors=True)
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
-    ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+    try:
+        ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+    except BaseException:
+        # A full disk (or Ctrl-C) while writing: remove the half-written copy, so that a retry
+        # does not find the disk fuller each time; the previous store at path is untouched.
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     old = None
     if path.exists():
         old = path.parent / f".{path.name}.old-{uuid.uuid4().hex[:8]}"
