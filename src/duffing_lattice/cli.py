@@ -646,13 +646,25 @@ def continue_(
         typer.echo(f"  {'kind':6s} {param:>14s} {'max|A|':>10s} {'|A| site ' + str(site):>12s}  bracket")
     for sp in specials:
         lo, hi = sp["interval"]
-        bracket = (f"width {sp['width']:.2g}" if not hi > lo else f"[{lo:.10g}, {hi:.10g}] (width {sp['width']:.2g})")
+        bracket = _bracket(lo, hi)
         amp = (f"{sp['max_abs_A']:10.5g} {sp['abs_A_site']:12.5g}" if sp["max_abs_A"] is not None
                else f"{'-':>10s} {'-':>12s}")
         typer.echo(f"  {sp['kind']:6s} {sp['param']:14.10g} {amp}  {bracket}")
     for key in ("store", "figure"):
         if key in payload:
             typer.echo(f"{'results' if key == 'store' else 'figure'}: {payload[key]}")
+
+
+def _bracket(lo: float, hi: float) -> str:
+    """A special point's bracket: ``[lo, hi]`` with digits enough to tell the ends apart, and its
+    width; a bracket too narrow for that (or empty) is shown by its width alone."""
+    width = hi - lo
+    if hi > lo:
+        for digits in range(10, 18):
+            a, b = f"{lo:.{digits}g}", f"{hi:.{digits}g}"
+            if a != b:
+                return f"[{a}, {b}] (width {width:.2g})"
+    return f"width {width:.2g}"
 
 
 def _branch_figure(br: Any, specials: list[dict[str, Any]], param: str, path: Path) -> Path:

@@ -33,7 +33,7 @@ def _connect(dist: Any, scheduler: str, timeout: float) -> Any:
 
     def connect() -> None:
         try:
-            box["client"] = dist.Client(scheduler, timeout=timeout)
+            box["client"] = dist.Client(scheduler, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError, TypeError, MemoryError, RuntimeError,
                 NameError, asyncio.CancelledError) as exc:
             # NameError: distributed's sync() when the interpreter exits under a pending connect.

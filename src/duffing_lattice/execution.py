@@ -411,7 +411,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             raise StoreError(f"{partial}: {len(missing)} task(s) are not stored intact ({missing[:20]}); "
                              "nothing was finalized; rerun with --resume to recompute them")
         try:
-            ds = xr.open_zarr(partial, consolidated=False).load()
+            ds = xr.open_zarr(partial, consolidated=False, chunks=None).load()   # no dask: never a default Client
         except _READ_ERRORS as exc:
             raise StoreError(f"{partial} cannot be read ({type(exc).__name__}: {str(exc)[:200]}); rerun with "
                              "--resume to recompute damaged tasks") from None

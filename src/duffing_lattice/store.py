@@ -124,7 +124,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 def open_zarr(path: str | Path) -> xr.Dataset:
     """A stored Dataset, loaded into memory (restoring an interrupted :func:`write_zarr` first)."""
     recover(path)
-    ds: xr.Dataset = xr.open_zarr(path, consolidated=False).load()
+    ds: xr.Dataset = xr.open_zarr(path, consolidated=False, chunks=None).load()  # numpy, no dask graph
     return ds
 
 
