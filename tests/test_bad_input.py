@@ -191,7 +191,7 @@ def test_an_os_error_at_the_cli_is_one_line(monkeypatch, tmp_path):
     def full(*a, **k):
         raise OSError(28, "No space left on device", str(tmp_path / "x"))
     monkeypatch.setattr(execution, "run_study", full)
-    one_line_error(run("study", "robustness", "--quick", "--out", tmp_path), "No space left on device")
+    one_line_error(run("study", "robustness", "--quick", "--quiet", "--out", tmp_path), "No space left on device")
 
 
 def test_a_failed_final_write_leaves_no_temporary_store(tmp_path, monkeypatch):
