@@ -58,11 +58,12 @@ def test_batch_groups_say_why():
     def req(ch):
         return Request(ch, "order2", "derived", y, 10.0, 1e-6, 1e-8, "DOP853", 1e2)
 
+    # Theta, eps and the per-site arrays are per trajectory (issue 14): only the shared fields split
     groups = batch_groups([req(c), req(c.replace(K=2.0)), req(c.replace(Theta=0.35)), req(c.replace(eps=0.02)),
-                           req(c.replace(Theta=0.35, K=0.5))])
-    assert [g.indices for g in groups] == [(0, 1), (2, 4), (3,)]
-    assert groups[0].reason == "" and "Theta" in groups[1].reason and "eps" in groups[2].reason
-    assert "K" not in groups[1].reason
+                           req(c.replace(sign=-c.sign)), req(c.replace(Theta=0.35, K=0.5))])
+    assert [g.indices for g in groups] == [(0, 1, 2, 3, 5), (4,)]
+    assert groups[0].reason == "" and "sign" in groups[1].reason
+    assert "K" not in groups[1].reason and "Theta" not in groups[1].reason
     assert fast_path_reason("fast", "order2", "DOP853") == ""
     assert "RK45" in fast_path_reason("fast", "order2", "RK45")
     assert "scipy" in fast_path_reason("scipy", "lattice", "DOP853")

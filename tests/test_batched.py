@@ -246,8 +246,8 @@ def test_diverged_failed_and_max_steps():
 # --- validation ----------------------------------------------------------------------------------
 def test_bad_input_is_reported():
     c = preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
-    with pytest.raises(ParameterError, match="Theta: must be the same"):
-        integrate_batch("lattice", [c, c.replace(Theta=0.3)], "rest", 10.0)
+    with pytest.raises(ParameterError, match="sign: must be the same"):     # Theta and eps may differ now
+        integrate_batch("lattice", [c, c.replace(sign=-1)], "rest", 10.0)
     with pytest.raises(ParameterError, match="boundary: must be the same"):
         integrate_batch("order2", [c, c.replace(boundary="free")], "rest", 10.0)
     with pytest.raises(ParameterError, match="did you mean 'order2'"):

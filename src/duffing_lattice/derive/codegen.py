@@ -403,7 +403,7 @@ Generated from the tables of ``derive/codegen.py``. Lane group of W trajectories
 innermost: ``y`` (2N, W) [Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is
 Lambda_n, the others the real and imaginary parts of the coefficients that depend on the site);
 ``S`` (>= 2 x fields, N, W) scratch for the fields; ``work`` (>= 4, W) scratch; ``out`` (2N, W)
-written with dA/dt = i (eps G1 + eps^2 G2) / 2. Every lane is computed with the same arithmetic
+written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed with the same arithmetic
 whatever W is (no cross-lane operations), so a lane's result does not depend on its batch.
 """
 
@@ -656,22 +656,21 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
             body += [f"{i12}if cnl != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
     body.append(f"{i8}for b in range(W):")
     if two:
-        body += [f"{i12}out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])",
-                 f"{i12}out[N + n, b] = 0.5 * (eps * g1r[b] + eps2 * g2r[b])"]
+        body += [f"{i12}e1 = eps[b]", f"{i12}e2 = e1 * e1",
+                 f"{i12}out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])",
+                 f"{i12}out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])"]
     else:
-        body += [f"{i12}out[n, b] = -0.5 * (eps * g1i[b])", f"{i12}out[N + n, b] = 0.5 * (eps * g1r[b])"]
+        body += [f"{i12}out[n, b] = -0.5 * (eps[b] * g1i[b])", f"{i12}out[N + n, b] = 0.5 * (eps[b] * g1r[b])"]
     head = [
         "", "",
         "@njit(cache=True, fastmath=False, nogil=True)",
-        f"def {kname}_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float, bc: int,",
+        f"def {kname}_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,",
         "        S: Any, work: Any, out: Any) -> None:",
         f'    """dA/dt of the {ts.name} terms at order {order} for a lane group (see the module docstring)."""',
         "    n2, W = y.shape",
         "    N = n2 // 2",
         "    alpha = chi_l.size",
     ]
-    if two:
-        head.append("    eps2 = eps * eps")
     return "\n".join(head + body) + "\n", rows
 
 
@@ -840,17 +839,17 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: float, Theta: float, bc: int,
+def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
                 work: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows
-    zeta_eps, mu, K; work (>= 2, W) scratch; out (2N, W) written."""
+    zeta_eps, mu, K; eps, Theta (W,) per lane; work (>= 2, W) scratch; out (2N, W) written."""
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
     cth = work[0]
     coup = work[1]
     for b in range(W):
-        cth[b] = math.cos(Theta * t[b])
+        cth[b] = math.cos(Theta[b] * t[b])
     for n in range(N):
         for b in range(W):
             coup[b] = 0.0
@@ -868,8 +867,8 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
                     dm = wsm * u - wnm * y[jm, b]
                     coup[b] += cl * ({lin_p} + {lin_m})
             else:
-                ecnl = eps * cnl
                 for b in range(W):
+                    ecnl = eps[b] * cnl
                     u = y[n, b]
                     dp = wsp * u - wnp * y[jp, b]
                     dm = wsm * u - wnm * y[jm, b]
@@ -881,7 +880,7 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
             zeta = P[0, n, b]
             mu = P[1, n, b]
             out[n, b] = v
-            out[N + n, b] = -u - eps * (({site_np}) + coup[b]) - P[2, n, b] * cth[b]
+            out[N + n, b] = -u - eps[b] * (({site_np}) + coup[b]) - P[2, n, b] * cth[b]
 '''
 
 

@@ -5,7 +5,7 @@ Generated from the tables of ``derive/codegen.py``. Lane group of W trajectories
 innermost: ``y`` (2N, W) [Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is
 Lambda_n, the others the real and imaginary parts of the coefficients that depend on the site);
 ``S`` (>= 2 x fields, N, W) scratch for the fields; ``work`` (>= 4, W) scratch; ``out`` (2N, W)
-written with dA/dt = i (eps G1 + eps^2 G2) / 2. Every lane is computed with the same arithmetic
+written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed with the same arithmetic
 whatever W is (no cross-lane operations), so a lane's result does not depend on its batch.
 """
 
@@ -30,7 +30,7 @@ def _site(X: Any, A: Any) -> Any:
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float, bc: int,
+def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 1 for a lane group (see the module docstring)."""
     n2, W = y.shape
@@ -64,8 +64,8 @@ def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, 
                     g1r[b] += cl * (dbrm + dbrp)
                     g1i[b] += cl * (dbim + dbip)
         for b in range(W):
-            out[n, b] = -0.5 * (eps * g1i[b])
-            out[N + n, b] = 0.5 * (eps * g1r[b])
+            out[n, b] = -0.5 * (eps[b] * g1i[b])
+            out[N + n, b] = 0.5 * (eps[b] * g1r[b])
 
 
 def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:
@@ -105,13 +105,12 @@ def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Thet
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float, bc: int,
+def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 2 for a lane group (see the module docstring)."""
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
-    eps2 = eps * eps
     for n in range(N):
         for b in range(W):
             br = y[n, b]
@@ -211,8 +210,10 @@ def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
                     g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
                     g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
         for b in range(W):
-            out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])
-            out[N + n, b] = 0.5 * (eps * g1r[b] + eps2 * g2r[b])
+            e1 = eps[b]
+            e2 = e1 * e1
+            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
+            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
 
 
 def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:
@@ -312,13 +313,12 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float, bc: int,
+def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the derived terms at order 2 for a lane group (see the module docstring)."""
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
-    eps2 = eps * eps
     for n in range(N):
         for b in range(W):
             br = y[n, b]
@@ -401,8 +401,10 @@ def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
                     g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
                     g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
         for b in range(W):
-            out[n, b] = -0.5 * (eps * g1i[b] + eps2 * g2i[b])
-            out[N + n, b] = 0.5 * (eps * g1r[b] + eps2 * g2r[b])
+            e1 = eps[b]
+            e2 = e1 * e1
+            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
+            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
 
 
 def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:

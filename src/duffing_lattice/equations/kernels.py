@@ -19,12 +19,14 @@ A *lane group* of ``W`` trajectories is evaluated at once:
           amplitude models: [Re A; Im A]).
 ``P``   : float64, shape (n_par, N, W)  per-site, per-trajectory parameters packed by
           :func:`pack_parameters` (zeta_eps, mu, K for the lattice; Lambda and the site-dependent
-          coefficients of the generated kernels for the amplitude equations).
+          coefficients of the generated kernels for the amplitude equations -- these carry Theta,
+          sigma and Lambda), then two rows eps and Theta (the same at every site: row
+          ``n_par - 2`` and ``n_par - 1``), so that eps and Theta may differ from lane to lane.
 ``t``   : float64, shape (W,)  the time of each lane (only the lattice is non-autonomous).
 
 The lane index is the innermost (contiguous) axis, so the loops over lanes have no branches and
-vectorize (SIMD). Everything shared by a batch -- ``chi_l``, ``chi_nl``, ``sign``, ``eps``,
-``Theta``, the boundary -- is passed once. The cost is O(N alpha) per lane and evaluation; no
+vectorize (SIMD). Everything shared by a batch -- N, ``chi_l``, ``chi_nl``, ``sign``, the
+boundary -- is passed once. The cost is O(N alpha) per lane and evaluation; no
 N x N matrix is formed.
 
 Lanes never interact: a lane's result does not depend on which other lanes are evaluated with
@@ -55,10 +57,12 @@ MODEL_CODES = {"lattice": MODEL_LATTICE, "order1": MODEL_ORDER1, "order2": MODEL
 ORDER2_DERIVED = MODEL_ORDER2_DERIVED
 #: Coefficient sets of the order-2 equation the kernels implement.
 FAST_TERMS = ("paper", "derived")
-#: Rows of the packed parameters, by model code (the lattice: zeta_eps, mu, K).
-N_PAR = {MODEL_LATTICE: 3, MODEL_ORDER1: compiled.N_ROWS["order1"],
-         MODEL_ORDER2_PAPER: compiled.N_ROWS["order2_printed"],
-         MODEL_ORDER2_DERIVED: compiled.N_ROWS["order2_derived"]}
+#: Trailing rows of the packed parameters: eps and Theta of the lane (constant over the sites).
+N_LANE_ROWS = 2
+#: Rows of the packed parameters, by model code (the lattice: zeta_eps, mu, K), eps and Theta included.
+N_PAR = {MODEL_LATTICE: 3 + N_LANE_ROWS, MODEL_ORDER1: compiled.N_ROWS["order1"] + N_LANE_ROWS,
+         MODEL_ORDER2_PAPER: compiled.N_ROWS["order2_printed"] + N_LANE_ROWS,
+         MODEL_ORDER2_DERIVED: compiled.N_ROWS["order2_derived"] + N_LANE_ROWS}
 #: Rows of the scratch array needed by :func:`eval_rhs` (shape (N_SCRATCH, N, W)).
 N_SCRATCH = 5
 #: Source files of every compiled kernel the integrator inlines (hash them all to key a cache).
@@ -78,10 +82,14 @@ _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_o
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def eval_rhs(model: int, t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: float,
-             Theta: float, bc: int, S: Any, work: Any, out: Any) -> None:
+def eval_rhs(model: int, t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, bc: int,
+             S: Any, work: Any, out: Any) -> None:
     """Dispatch on the model code (:data:`MODEL_LATTICE`, :data:`MODEL_ORDER1`,
-    :data:`MODEL_ORDER2_PAPER`, :data:`MODEL_ORDER2_DERIVED`); shapes as above."""
+    :data:`MODEL_ORDER2_PAPER`, :data:`MODEL_ORDER2_DERIVED`); shapes as above (eps and Theta
+    are the last two rows of ``P``)."""
+    n_par = P.shape[0]
+    eps = P[n_par - 2, 0]
+    Theta = P[n_par - 1, 0]
     if model == MODEL_LATTICE:
         lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out)
     elif model == MODEL_ORDER2_DERIVED:
@@ -93,7 +101,8 @@ def eval_rhs(model: int, t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: 
 
 
 # --- packing (Python) ---------------------------------------------------------------------------
-SHARED_FIELDS = ("N", "alpha", "chi_l", "chi_nl", "sign", "eps", "Theta", "boundary")
+#: What the chains of one batch share; eps, Theta (so sigma, Lambda) and the per-site arrays may differ.
+SHARED_FIELDS = ("N", "alpha", "chi_l", "chi_nl", "sign", "boundary")
 
 
 def check_model(model: str, terms: str = DEFAULT_TERMS) -> int:
@@ -122,7 +131,8 @@ def check_model(model: str, terms: str = DEFAULT_TERMS) -> int:
 def check_batch(chains: Sequence[Chain], model: str) -> Chain:
     """Check that every chain of a batch shares the batch-wide parameters; return the first.
 
-    Only ``zeta_eps``, ``mu`` and ``K`` may differ between the chains of one batch.
+    eps, Theta (with sigma and Lambda) and the per-site ``zeta_eps``, ``mu``, ``K`` may differ
+    between the chains of one batch; :data:`SHARED_FIELDS` may not.
     """
     if isinstance(chains, Chain):
         chains = [chains]
@@ -143,7 +153,8 @@ def check_batch(chains: Sequence[Chain], model: str) -> Chain:
     if problems:
         raise ParameterError(problems)
     if model in ("order1", "order2"):
-        ref.check_amplitude_frequency()
+        for c in chains:
+            c.check_amplitude_frequency()
     return ref
 
 
@@ -151,7 +162,8 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
     """Per-site, per-chain parameters of a batch, shape (B, n_par, N), float64.
 
     lattice: rows zeta_eps, mu, K. Amplitude models: the rows of the generated kernel
-    (``compiled.pack_*``: Lambda, then the site-dependent coefficients of the term table).
+    (``compiled.pack_*``: Lambda, then the site-dependent coefficients of the term table). Then,
+    for every model, the rows eps and Theta (:data:`N_LANE_ROWS`).
     """
     code = check_model(model, terms)
     chains = list(chains)
@@ -161,19 +173,20 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
         if code == MODEL_LATTICE:
             P[i, 0], P[i, 1], P[i, 2] = c.zeta_eps, c.mu, c.K
         else:
-            P[i] = _PACK[code](c.Lambda, c.mu, c.zeta_eps, c.Theta, c.sigma, c.sign)
+            P[i, :-N_LANE_ROWS] = _PACK[code](c.Lambda, c.mu, c.zeta_eps, c.Theta, c.sigma, c.sign)
+        P[i, -2] = c.eps
+        P[i, -1] = c.Theta
     return P
 
 
-def shared_arguments(chain: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float, int]:
-    """``(chi_l, chi_nl, wmix, sign, eps, Theta, bc)`` of a batch, typed for the kernels."""
+def shared_arguments(chain: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    """``(chi_l, chi_nl, wmix, sign, bc)`` of a batch, typed for the kernels."""
     chi_l = np.asarray(chain.chi_l, dtype=np.float64)
     chi_nl = np.asarray(chain.chi_nl, dtype=np.float64)
     if chi_l.size == 0:
         chi_l = np.zeros(0)
         chi_nl = np.zeros(0)
-    return (chi_l, chi_nl, mix_weights(chain.chi_l), float(chain.sign), float(chain.eps),
-            float(chain.Theta), int(BOUNDARY_CODES[chain.boundary]))
+    return (chi_l, chi_nl, mix_weights(chain.chi_l), float(chain.sign), int(BOUNDARY_CODES[chain.boundary]))
 
 
 def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms: str = DEFAULT_TERMS) -> np.ndarray:
@@ -182,7 +195,7 @@ def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms:
     Parameters
     ----------
     model : {"lattice", "order1", "order2"}
-    chains : sequence of Chain, length B (sharing everything but zeta_eps, mu, K)
+    chains : sequence of Chain, length B (sharing :data:`SHARED_FIELDS`)
     t : float or array_like, shape (B,)
     Y : ndarray, shape (B, 2N)
     terms : {"derived", "paper"}
@@ -204,6 +217,6 @@ def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms:
     out = np.empty_like(yl)
     S = np.empty((N_SCRATCH, ref.N, B))
     work = np.empty((4, B))
-    chi_l, chi_nl, wmix, sign, eps, Theta, bc = shared_arguments(ref)
-    eval_rhs(code, tv, yl, P, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, out)
+    chi_l, chi_nl, wmix, sign, bc = shared_arguments(ref)
+    eval_rhs(code, tv, yl, P, chi_l, chi_nl, wmix, sign, bc, S, work, out)
     return np.ascontiguousarray(out.T)

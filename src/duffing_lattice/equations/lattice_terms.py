@@ -43,17 +43,17 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: float, Theta: float, bc: int,
+def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
                 work: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows
-    zeta_eps, mu, K; work (>= 2, W) scratch; out (2N, W) written."""
+    zeta_eps, mu, K; eps, Theta (W,) per lane; work (>= 2, W) scratch; out (2N, W) written."""
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
     cth = work[0]
     coup = work[1]
     for b in range(W):
-        cth[b] = math.cos(Theta * t[b])
+        cth[b] = math.cos(Theta[b] * t[b])
     for n in range(N):
         for b in range(W):
             coup[b] = 0.0
@@ -71,8 +71,8 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
                     dm = wsm * u - wnm * y[jm, b]
                     coup[b] += cl * ((dp) + (dm))
             else:
-                ecnl = eps * cnl
                 for b in range(W):
+                    ecnl = eps[b] * cnl
                     u = y[n, b]
                     dp = wsp * u - wnp * y[jp, b]
                     dm = wsm * u - wnm * y[jm, b]
@@ -84,4 +84,4 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
             zeta = P[0, n, b]
             mu = P[1, n, b]
             out[n, b] = v
-            out[N + n, b] = -u - eps * ((mu*u + sign*(u * u * u) + 2.0*v*zeta) + coup[b]) - P[2, n, b] * cth[b]
+            out[N + n, b] = -u - eps[b] * ((mu*u + sign*(u * u * u) + 2.0*v*zeta) + coup[b]) - P[2, n, b] * cth[b]

@@ -12,7 +12,9 @@ backends take the same request and return the same :class:`Raw` record:
 
 Which requests can share a batch is decided once, by :func:`batch_groups`, from the fields that a
 batch holds in common (:data:`~duffing_lattice.equations.kernels.SHARED_FIELDS`: N, alpha, the
-couplings, sign, eps, Theta, boundary) and the request's own settings; :func:`fast_path_reason`
+couplings, sign, boundary; eps, Theta and the per-site arrays may differ, and so may the end time,
+the windows' start and step and the record time, which follow Theta) and the request's own
+settings; :func:`fast_path_reason`
 says why a request cannot run on the compiled path at all (another method, a model that is not
 compiled, ``backend="scipy"``). No decision reads an error message.
 """
@@ -76,6 +78,10 @@ class Request:
         Also keep the state at this time (lattice periodicity residual).
     store : Grid or None
         Keep the whole state at these times.
+    schedule : tuple of (t_k, mu_k) or None
+        Piecewise-constant disorder: mu = mu_k from t_k on (``integrate_batch``'s ``schedule``).
+    max_wall_s : float or None
+        Wall-time budget of the run (``failed`` when spent).
     """
 
     chain: Chain
@@ -92,11 +98,15 @@ class Request:
     harmonics: tuple[int, ...] = (1, 3)
     t_record: float | None = None
     store: Grid | None = None
+    schedule: tuple[tuple[float, Any], ...] | None = None
+    max_wall_s: float | None = None
 
     def settings_key(self) -> tuple[Any, ...]:
-        """Everything but the per-chain parameters and y0: requests of one batch share it."""
-        return (self.model, self.terms, self.t_end, self.rtol, self.atol, self.method, self.bound, self.criterion,
-                self.window, self.harmonics, self.t_record, self.store)
+        """What requests of one batch share: not the per-chain parameters, y0, the end time, the
+        window's start and step nor the record time (one per trajectory on the compiled path)."""
+        return (self.model, self.terms, self.rtol, self.atol, self.method, self.bound, self.criterion,
+                None if self.window is None else self.window.M, self.harmonics, self.t_record is None, self.store,
+                id(self.schedule) if self.schedule is not None else None, self.max_wall_s)
 
 
 @dataclass
@@ -142,8 +152,8 @@ def batch_groups(requests: Sequence[Request]) -> list[BatchGroup]:
     """Split requests into groups that can each share one compiled batch, in order of first index.
 
     Two requests share a batch when their chains agree in every batch-wide field
-    (:data:`SHARED_FIELDS`: per-site zeta_eps, mu and K may differ) and their settings agree (model,
-    terms, t_end, tolerances, windows, bound). Each group's ``reason`` names the fields in which
+    (:data:`SHARED_FIELDS`: eps, Theta and the per-site zeta_eps, mu and K may differ) and their
+    settings agree (model, terms, tolerances, number of window samples, bound, stored grid). Each group's ``reason`` names the fields in which
     it differs from the first group ("" for the first group and when there is one group).
     """
     keys: dict[tuple[Any, ...], list[int]] = {}
@@ -158,7 +168,7 @@ def batch_groups(requests: Sequence[Request]) -> list[BatchGroup]:
             r = requests[idx[0]]
             differ = [name for name in SHARED_FIELDS if getattr(r.chain, name) != getattr(first.chain, name)]
             if r.settings_key() != first.settings_key():
-                differ.append("settings (t_end, windows: they follow Theta)")
+                differ.append("settings (model, tolerances, bound, window size or stored grid)")
             reason = "differs from group 0 in " + ", ".join(differ)
         out.append(BatchGroup(tuple(idx), reason))
     return out
@@ -180,7 +190,7 @@ def _fast_message(status: Status, t: float, bound: float) -> str:
     text = {Status.CONVERGED: f"steady-state criterion met at t = {t:.6g}",
             Status.COMPLETED: "reached the end time",
             Status.DIVERGED: f"non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g}",
-            Status.FAILED: f"step size underflow or max_steps at t = {t:.6g}"}.get(status, str(status))
+            Status.FAILED: f"step size underflow or the step cap (max_steps) at t = {t:.6g}"}.get(status, str(status))
     return text + " (fast path)"
 
 
@@ -195,12 +205,18 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
     chains = [r.chain for r in requests]
     Y0 = np.stack([r.y0 for r in requests])
     crit = r0.criterion
-    window = None if r0.window is None else (r0.window.t_start, r0.window.dt, r0.window.M)
+    window = None
+    if r0.window is not None:
+        window = (np.array([r.window.t_start for r in requests if r.window is not None]),
+                  np.array([r.window.dt for r in requests if r.window is not None]), r0.window.M)
+    t_record = None if r0.t_record is None else np.array([r.t_record for r in requests], dtype=float)
     t_eval = None if r0.store is None else r0.store.times()
-    res = integrate_batch(r0.model, chains, Y0, r0.t_end, rtol=r0.rtol, atol=r0.atol, steady=crit is not None,
+    res = integrate_batch(r0.model, chains, Y0, np.array([r.t_end for r in requests]), rtol=r0.rtol, atol=r0.atol,
+                          steady=crit is not None,
                           steady_tol=(crit.tol_d1, crit.tol_d2) if crit is not None else (TOL_D1, TOL_D2),
-                          window=window, harmonics=r0.harmonics, t_record=r0.t_record, t_eval=t_eval,
-                          bound=r0.bound, terms=r0.terms, workers=workers)
+                          window=window, harmonics=r0.harmonics, t_record=t_record, t_eval=t_eval,
+                          bound=r0.bound, terms=r0.terms, workers=workers, schedule=r0.schedule,
+                          max_wall_s=r0.max_wall_s)
     lattice = r0.model == "lattice"
     share = res.wall_s / len(requests)
     out = []
@@ -208,7 +224,10 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
         status = _batch_status(res.status_names[b])
         t = float(res.t[b])
         n_window = int(res.n_window[b]) if res.n_window is not None else 0
-        raw = Raw(status=status, message=_fast_message(status, t, r0.bound), t=t, y=np.array(res.y[b]),
+        message = _fast_message(status, t, r0.bound)
+        if res.stopped is not None and res.stopped[b]:
+            message = f"wall-time budget max_wall_s = {r0.max_wall_s:g} s spent at t = {t:.6g} (fast path)"
+        raw = Raw(status=status, message=message, t=t, y=np.array(res.y[b]),
                   nfev=int(res.nfev[b]), n_steps=int(res.n_accepted[b]), wall_s=share, backend="fast",
                   n_window=n_window)
         if window is not None and lattice:
@@ -264,16 +283,36 @@ def run_scipy(req: Request) -> Raw:
     extra = [0]
     stop: Callable[[float, np.ndarray, np.ndarray | None], bool] | None = None
     crit = req.criterion
+    rhs = [eq.rhs]
     if crit is not None:
         def stop(t: float, y: np.ndarray, f: np.ndarray | None) -> bool:
-            ok, n = crit.met(eq.rhs, t, y, f)
+            ok, n = crit.met(rhs[0], t, y, f)
             extra[0] += n
             return ok
 
-    out = integrate(eq.rhs, 0.0, req.y0, req.t_end, method=req.method, rtol=req.rtol, atol=req.atol,
-                    observers=observers, stop=stop, bound=req.bound)
-    raw = Raw(status=out.status, message=out.message, t=out.t, y=out.y, nfev=out.nfev + extra[0],
-              n_steps=out.n_steps, wall_s=out.wall_s, backend="scipy")
+    # one solve per segment of the mu schedule (scipy restarted at each breakpoint)
+    segments = [(req.t_end, req.chain)]
+    if req.schedule:
+        inside = [(float(tk), mu) for tk, mu in req.schedule if float(tk) < req.t_end]
+        ends = [tk for tk, _ in inside] + [req.t_end]
+        chains = [req.chain] + [req.chain.replace(mu=np.broadcast_to(np.asarray(mu, float), (N,)).copy())
+                                for _, mu in inside]
+        segments = list(zip(ends, chains, strict=True))
+    t0, y = 0.0, req.y0
+    nfev = steps = 0
+    wall = 0.0
+    for k, (t1, chain) in enumerate(segments):
+        fun = eq.rhs if k == 0 else make_equation(chain, req.model, req.terms).rhs
+        rhs[0] = fun
+        budget = None if req.max_wall_s is None else max(req.max_wall_s - wall, 1e-9)
+        out = integrate(fun, t0, y, t1, method=req.method, rtol=req.rtol, atol=req.atol, observers=observers,
+                        stop=stop, bound=req.bound, max_wall_s=budget)
+        nfev, steps, wall = nfev + out.nfev, steps + out.n_steps, wall + out.wall_s
+        t0, y = out.t, out.y
+        if out.status is not Status.COMPLETED:
+            break
+    raw = Raw(status=out.status, message=out.message, t=out.t, y=out.y, nfev=nfev + extra[0],
+              n_steps=steps, wall_s=wall, backend="scipy")
     if stats is not None:
         raw.max_abs = stats.max_abs
         raw.harmonics = {h: stats.harmonic(h) for h in req.harmonics}

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -73,7 +74,9 @@ from ..errors import ParameterError
 from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
-from .stepper import Event, Observer, make_integrator
+from .reference import DEFAULT_MAX_STEPS
+from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, Event, Observer, T, make_integrator,
+                      workspace)
 
 __all__ = ["integrate_batch", "BatchResult"]
 
@@ -83,15 +86,19 @@ _LABELS = np.array([Status(code).label for code in range(int(Status.PENDING), in
                    dtype=object)
 #: Rows of scratch per lane that the lane loop keeps for the kernels (``eval_rhs``'s ``work``).
 _WORK_ROWS = 4
+#: Steps of a lane group between two returns of the compiled loop to Python, where Ctrl-C and the
+#: wall-time budget are checked (a few milliseconds of work for the paper's chains).
+SLICE_STEPS = 2000
+
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def kernel_rhs(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
                out: FloatArray) -> None:
     """The stepper's right-hand-side plug-in: :func:`~duffing_lattice.equations.kernels.eval_rhs`."""
-    model, chi_l, chi_nl, wmix, sign, eps, Theta, bc = shared
+    model, chi_l, chi_nl, wmix, sign, bc = shared
     S, work = scratch
-    eval_rhs(model, t, y, P, chi_l, chi_nl, wmix, sign, eps, Theta, bc, S, work, out)
+    eval_rhs(model, t, y, P, chi_l, chi_nl, wmix, sign, bc, S, work, out)
 
 
 def _plugins(code: int) -> tuple[Observer, Event]:
@@ -130,6 +137,8 @@ class BatchResult:
     y_record : ndarray, shape (B, 2N) or None  state at ``t_record`` (NaN if not reached).
     t_eval : ndarray, shape (n_eval,) or None;  samples : ndarray, shape (B, n_eval, 2N) or None
         states at ``t_eval`` (NaN where not reached).
+    stopped : ndarray of bool, shape (B,) or None
+        Trajectories ended ``failed`` because the wall-time budget was spent (``max_wall_s``).
     wall_s : float  wall-clock time of the integration (compilation excluded once cached).
     options : mapping  the options of the call (read-only).
     """
@@ -148,12 +157,13 @@ class BatchResult:
     y_record: FloatArray | None = None
     t_eval: FloatArray | None = None
     samples: FloatArray | None = None
+    stopped: NDArray[np.bool_] | None = None
     wall_s: float = 0.0
     options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "window_power", "n_window",
-                     "y_record", "t_eval", "samples"):
+                     "y_record", "t_eval", "samples", "stopped"):
             _frozen_arrays(getattr(self, name))
         if self.harmonic_sums is not None:
             for v in self.harmonic_sums.values():
@@ -258,31 +268,58 @@ def _positive(problems: list[tuple[str, str]], name: str, v: Any, allow_inf: boo
         problems.append((name, f"must be a {'' if allow_inf else 'finite '}number > 0, got {v!r}"))
 
 
+def _per_trajectory(problems: list[tuple[str, str]], name: str, value: Any, B: int) -> FloatArray:
+    """A number or one number per trajectory, as a float array of shape (B,)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        problems.append((name, f"must be a number or a sequence of B = {B} numbers, got {value!r}"))
+        return np.zeros(B)
+    if arr.ndim == 0:
+        arr = np.full(B, float(arr))
+    if arr.shape != (B,):
+        problems.append((name, f"must be a number or have shape (B,) = ({B},), got shape {arr.shape}"))
+        return np.zeros(B)
+    if not np.all(np.isfinite(arr)):
+        problems.append((name, "must be finite"))
+    return np.ascontiguousarray(arr)
+
+
 @dataclass(frozen=True)
 class _Window:
-    t_start: float = 0.0
-    dt: float = 1.0
+    t_start: FloatArray
+    dt: FloatArray
     M: int = 0
     harmonics: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def _check_window(problems: list[tuple[str, str]], window: Any, harmonics: Sequence[int], t0: float,
-                  t_end: float) -> _Window:
+                  t_end: FloatArray) -> _Window:
+    B = t_end.size
     if window is None:
-        return _Window()
-    t_start, dt, M = 0.0, 1.0, 0
+        return _Window(np.zeros(B), np.ones(B))
+    t_start, dt, M = np.zeros(B), np.ones(B), 0
     try:
-        t_start, dt, M = float(window[0]), float(window[1]), window[2]
-        if not _is_count(M, 1) or not (math.isfinite(t_start) and math.isfinite(dt) and dt > 0):
+        M = window[2]
+        if not _is_count(M, 1):
             raise ValueError
         M = int(M)
+        sub: list[tuple[str, str]] = []
+        t_start = _per_trajectory(sub, "window", window[0], B)
+        dt = _per_trajectory(sub, "window", window[1], B)
+        if sub or not np.all(dt > 0):
+            raise ValueError
     except (TypeError, ValueError, IndexError):
-        problems.append(("window", f"must be (t_start, dt > 0, M >= 1 integer), got {window!r}"))
+        problems.append(("window", f"must be (t_start, dt > 0, M >= 1 integer), t_start and dt numbers or one "
+                                   f"per trajectory, got {window!r}"))
         M = 0
     if M and not problems:
         last = t_start + (M - 1) * dt
-        if t_start < t0 or last > t_end:
-            problems.append(("window", f"samples must lie in [t0, t_end] = [{t0}, {t_end}], got [{t_start}, {last}]"))
+        bad = np.flatnonzero((t_start < t0) | (last > t_end))
+        if bad.size:
+            q = int(bad[0])
+            problems.append(("window", f"samples must lie in [t0, t_end] = [{t0}, {t_end[q]}], got "
+                                       f"[{t_start[q]}, {last[q]}] (trajectory {q})"))
     harm = np.zeros(0, dtype=np.int64)
     try:
         harm = np.array([int(h) for h in harmonics], dtype=np.int64)
@@ -291,6 +328,51 @@ def _check_window(problems: list[tuple[str, str]], window: Any, harmonics: Seque
     except (TypeError, ValueError):
         problems.append(("harmonics", f"must be positive integers, got {harmonics!r}"))
     return _Window(t_start, dt, M, harm)
+
+
+def _segments(problems: list[tuple[str, str]], model: str, chains: list[Chain], schedule: Any, t0: float,
+              t_end: FloatArray, terms: str) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Packed parameters (B, S, n_par, N), segment ends (B, S) and counts (B,) of a mu schedule.
+
+    ``schedule`` = [(t_1, mu_1), ..., (t_k, mu_k)]: from t_k on, mu = mu_k (a number, one value per
+    site (N,), or per trajectory and site (B, N)); before t_1 each chain's own mu. A breakpoint at
+    or after a trajectory's t_end is not reached by it.
+    """
+    B, N = len(chains), chains[0].N
+    P0 = np.ascontiguousarray(pack_parameters(model, chains, terms))
+    if schedule is None or len(schedule) == 0:
+        return P0[:, None], np.ascontiguousarray(t_end[:, None]), np.ones(B, dtype=np.int64)
+    times: list[float] = []
+    mus: list[FloatArray] = []
+    try:
+        for t_k, mu_k in schedule:
+            tk = float(t_k)
+            mu = np.broadcast_to(np.asarray(mu_k, dtype=np.float64), (B, N))
+            if not (math.isfinite(tk) and np.all(np.isfinite(mu))):
+                raise ValueError
+            times.append(tk)
+            mus.append(mu)
+    except (TypeError, ValueError):
+        problems.append(("schedule", f"must be [(t_k, mu_k), ...] with finite t_k and mu_k a number or an array "
+                                     f"of shape (N,) = ({N},) or (B, N) = ({B}, {N}), got {schedule!r}"))
+        return P0[:, None], np.ascontiguousarray(t_end[:, None]), np.ones(B, dtype=np.int64)
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)) or times[0] <= t0:
+        problems.append(("schedule", f"breakpoints must increase and lie after t0 = {t0}, got {times}"))
+        return P0[:, None], np.ascontiguousarray(t_end[:, None]), np.ones(B, dtype=np.int64)
+    S = len(times) + 1
+    P = np.empty((B, S) + P0.shape[1:])
+    P[:, 0] = P0
+    for k, mu in enumerate(mus, start=1):
+        P[:, k] = pack_parameters(model, [c.replace(mu=mu[i]) for i, c in enumerate(chains)], terms)
+    seg_end = np.empty((B, S))
+    n_seg = np.empty(B, dtype=np.int64)
+    tk = np.array(times)
+    for q in range(B):
+        inside = tk[tk < t_end[q]]
+        n_seg[q] = inside.size + 1
+        seg_end[q, : inside.size] = inside
+        seg_end[q, inside.size:] = t_end[q]
+    return np.ascontiguousarray(P), seg_end, n_seg
 
 
 def _chunks(B: int, lanes: int, workers: int) -> list[NDArray[np.int64]]:
@@ -303,13 +385,14 @@ def _chunks(B: int, lanes: int, workers: int) -> list[NDArray[np.int64]]:
     return [np.arange(edges[i], edges[i + 1], dtype=np.int64) for i in range(n_chunks) if edges[i + 1] > edges[i]]
 
 
-def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end: float, *, t0: float = 0.0,
+def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end: Any, *, t0: float = 0.0,
                     rtol: float = defaults.RTOL, atol: float = defaults.ATOL, steady: bool = False,
                     steady_tol: tuple[float, float] = (defaults.TOL_D1, defaults.TOL_D2),
-                    window: tuple[float, float, int] | None = None, harmonics: Sequence[int] = (1, 3),
-                    t_record: float | None = None, t_eval: Any = None, bound: float | None = None,
+                    window: tuple[Any, Any, int] | None = None, harmonics: Sequence[int] = (1, 3),
+                    t_record: Any = None, t_eval: Any = None, bound: float | None = None,
                     workers: int | None = None, terms: str | None = None, lanes: int = 32,
-                    max_steps: int | None = None) -> BatchResult:
+                    max_steps: int | None = None, schedule: Any = None,
+                    max_wall_s: float | None = None) -> BatchResult:
     """Integrate a batch of chains with the compiled DOP853 (scipy's steps, compiled and batched).
 
     Parameters
@@ -317,13 +400,15 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     model : {"lattice", "order1", "order2"}
         Eq. "Eq mec normalizada", or Eq. "soliton" truncated at order 1 / 2.
     chains : sequence of Chain, length B
-        They may differ in ``zeta_eps``, ``mu`` and ``K`` only (ParameterError otherwise).
+        They may differ in eps, Theta (so sigma and Lambda) and the per-site ``zeta_eps``, ``mu``,
+        ``K``; they share N, the couplings, sign and boundary
+        (:data:`~duffing_lattice.equations.kernels.SHARED_FIELDS`; ParameterError otherwise).
     y0 : ndarray, shape (B, 2N) or (2N,), or "rest" / "zero"
         Initial states in the model's layout (lattice [u; u'], amplitude [Re A; Im A]; a complex
         array of shape (B, N) or (N,) is taken as A0); ``"rest"`` is the lattice at rest
         (A = -Lambda for the amplitude equations).
-    t_end : float
-        End time (> t0).
+    t_end : float or array_like, shape (B,)
+        End time (> t0), one for the batch or one per trajectory (e.g. whole periods of each Theta).
     t0 : float
     rtol, atol : float
         As in scipy (scale = atol + max(|y|, |y_new|) rtol).
@@ -332,12 +417,13 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     steady_tol : (float, float)
         Thresholds on max_n |dA_n/dt| and max_n |d2A_n/dt2| (``defaults.TOL_D1``, ``TOL_D2``).
     window : (t_start, dt, M) or None
-        Samples t_j = t_start + j dt, j < M, from the dense output. Lattice: streaming max |u_n|
+        Samples t_j = t_start + j dt, j < M, from the dense output (``t_start`` and ``dt`` a number
+        or one per trajectory, M common). Lattice: streaming max |u_n|
         and harmonic sums (O(B N) memory). Amplitude models: max |A_n| and sum_n |A_n|^2 per
         sample (O(B M)), to label runs that do not converge (:meth:`BatchResult.labels`).
     harmonics : sequence of int
         Harmonics h of Theta for the lattice's window sums.
-    t_record : float or None
+    t_record : float, array_like (B,) or None
         Also return the state at this time (e.g. ``t_end - 2 pi / Theta``), t0 < t_record <= t_end.
     t_eval : array_like, shape (n_eval,), or None
         Common times (increasing, in [t0, t_end]) at which to store the whole state.
@@ -354,7 +440,16 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     lanes : int
         Trajectories integrated side by side (SIMD width of the batch). Results do not depend on it.
     max_steps : int or None
-        Accepted steps after which a trajectory is ``failed`` (None: no limit).
+        Accepted steps after which a trajectory is ``failed`` (None: :data:`DEFAULT_MAX_STEPS`).
+    schedule : sequence of (t_k, mu_k) or None
+        Time-dependent disorder: from t_k on, mu = mu_k (a number, (N,) or (B, N)); before the
+        first breakpoint each chain's own mu. The step is clipped onto each breakpoint and the
+        integration restarts there (a new initial step, the new parameters), exactly as scipy's
+        ``solve_ivp`` called segment by segment.
+    max_wall_s : float or None
+        Wall-time budget of the call: trajectories not finished when it is spent are ``failed``
+        (``BatchResult.stopped`` marks them). Ctrl-C is honoured within a few milliseconds whatever
+        the budget (the compiled loop returns to Python every :data:`SLICE_STEPS` steps).
 
     Returns
     -------
@@ -376,10 +471,15 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     B, N = len(chains), ref.N
     n = 2 * N
     problems: list[tuple[str, str]] = []
-    for name, v in (("t0", t0), ("t_end", t_end)):
-        if not _is_number(v) or not math.isfinite(v):
-            problems.append((name, f"must be a finite number, got {v!r}"))
-    if not problems and not t_end > t0:
+    if not _is_number(t0) or not math.isfinite(t0):
+        problems.append(("t0", f"must be a finite number, got {t0!r}"))
+        t0 = 0.0
+    t0 = float(t0)
+    if isinstance(t_end, bool) or (np.ndim(t_end) == 0 and not _is_number(t_end)):
+        problems.append(("t_end", f"must be a finite number or one per trajectory, got {t_end!r}"))
+        t_end = 1.0 + t0
+    t_ends = _per_trajectory(problems, "t_end", t_end, B)
+    if not problems and not np.all(t_ends > t0):
         problems.append(("t_end", f"must be > t0 = {t0}, got {t_end!r}"))
     _positive(problems, "rtol", rtol)
     _positive(problems, "atol", atol)
@@ -398,18 +498,19 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
             raise ValueError
     except (TypeError, ValueError):
         problems.append(("steady_tol", f"must be two numbers > 0, got {steady_tol!r}"))
-    win = _check_window(problems, window, harmonics, t0, t_end)
-    t_rec = math.nan
+    win = _check_window(problems, window, harmonics, t0, t_ends)
+    t_rec = np.full(B, np.nan)
     if t_record is not None:
-        if not _is_number(t_record) or not (t0 < t_record <= t_end):
+        sub: list[tuple[str, str]] = []
+        t_rec = _per_trajectory(sub, "t_record", t_record, B)
+        if sub or not np.all((t_rec > t0) & (t_rec <= t_ends)):
             problems.append(("t_record", f"must satisfy t0 < t_record <= t_end, got {t_record!r}"))
-        else:
-            t_rec = float(t_record)
     te = np.zeros(0)
     if t_eval is not None:
         te = np.asarray(t_eval, dtype=np.float64).reshape(-1)
-        if te.size and (np.any(np.diff(te) <= 0) or te[0] < t0 or te[-1] > t_end or not np.all(np.isfinite(te))):
-            problems.append(("t_eval", f"must be increasing and lie in [t0, t_end] = [{t0}, {t_end}]"))
+        if te.size and (np.any(np.diff(te) <= 0) or te[0] < t0 or te[-1] > t_ends.max()
+                        or not np.all(np.isfinite(te))):
+            problems.append(("t_eval", f"must be increasing and lie in [t0, t_end] = [{t0}, {t_ends.max()}]"))
     if workers is None:
         workers = os.cpu_count() or 1
     if not _is_count(workers, 1):
@@ -417,19 +518,23 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     if not _is_count(lanes, 1):
         problems.append(("lanes", f"must be an integer >= 1, got {lanes!r}"))
     if max_steps is None:
-        max_steps = int(np.iinfo(np.int64).max)
+        max_steps = DEFAULT_MAX_STEPS
     elif not _is_count(max_steps, 1):
         problems.append(("max_steps", f"must be an integer >= 1 or None, got {max_steps!r}"))
+    if max_wall_s is not None and not (_is_number(max_wall_s) and max_wall_s > 0):
+        problems.append(("max_wall_s", f"must be a number > 0 or None, got {max_wall_s!r}"))
+    P, seg_end, n_seg = _segments(problems, model, chains, schedule, t0, t_ends, terms)
     if problems:
         raise ParameterError(problems)
     Y0 = _initial_states(model, chains, y0, terms)
-    P = np.ascontiguousarray(pack_parameters(model, chains, terms))
-    chi_l, chi_nl, wmix, sign, eps, Theta, bc = shared_arguments(ref)
-    shared = (code, chi_l, chi_nl, wmix, sign, eps, Theta, bc)
+    chi_l, chi_nl, wmix, sign, bc = shared_arguments(ref)
+    shared = (code, chi_l, chi_nl, wmix, sign, bc)
+    Theta_all = np.array([float(c.Theta) for c in chains])
 
     # the batch's outputs, written by the compiled loop at each trajectory's index
-    result = (np.full(B, FAILED, dtype=np.int64), np.full(B, np.nan), np.zeros(B, dtype=np.int64),
-              np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64), np.full((B, n), np.nan))
+    result = (np.full(B, FAILED, dtype=np.int64), np.full(B, t0), np.zeros(B, dtype=np.int64),
+              np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64), Y0.copy())
+    stopped = np.zeros(B, dtype=np.bool_)
     lattice = code == 0
     M = win.M
     harm = win.harmonics if (M and lattice) else np.zeros(0, dtype=np.int64)
@@ -438,33 +543,51 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     sums_im = np.zeros((B, harm.size, N))
     power = np.full((B, M if not lattice else 0), np.nan)
     n_window = np.zeros(B, dtype=np.int64)
-    y_rec = np.full((B, n if not math.isnan(t_rec) else 0), np.nan)
+    recording = t_record is not None
+    y_rec = np.full((B, n if recording else 0), np.nan)
     samples = np.full((B, te.size, n), np.nan)
     observer, event = _plugins(code)
     integrator = make_integrator(kernel_rhs, observer, event)
-    settings = (float(t0), float(t_end), float(rtol), float(atol), float(bound), np.int64(max_steps))
+    settings = (t0, float(rtol), float(atol), float(bound), np.int64(max_steps))
+    segments = (seg_end, n_seg)
+    cancel = threading.Event()
+    deadline = math.inf if max_wall_s is None else time.perf_counter() + float(max_wall_s)
 
     def run(traj: NDArray[np.int64]) -> None:
         W = min(int(lanes), traj.size)
         scratch = (np.zeros((N_SCRATCH, N, W)), np.zeros((_WORK_ROWS, W)))
-        head = (win.t_start, win.dt, np.int64(M), np.zeros(W, dtype=np.int64), n_window, max_abs)
+        head = (win.t_start, win.dt, np.int64(M), np.zeros(W, dtype=np.int64), n_window, max_abs, np.zeros((2, W)))
         if lattice:
-            window_state: tuple[Any, ...] = (*head, float(Theta), harm, np.zeros(harm.size), np.zeros(harm.size),
-                                             sums_re, sums_im)
+            window_state: tuple[Any, ...] = (*head, Theta_all, harm, np.zeros((2, harm.size, W)),
+                                             np.zeros((2, harm.size, W)), sums_re, sums_im)
         else:
             window_state = (*head, power)
-        obs = (window_state, (t_rec, np.zeros(W, dtype=np.bool_), y_rec), (te, np.zeros(W, dtype=np.int64), samples))
+        obs = (window_state, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),
+               (te, np.zeros(W, dtype=np.int64), samples))
         ev = observers.steady_state(steady, tol_d1, tol_d2, defaults.FD_REL, W) if not lattice else (False,)
-        integrator(traj, W, Y0, P, shared, scratch, obs, ev, settings, result)
+        ws = workspace(n, W, P.shape[2], N, int(event.probes(ev)))
+        while not integrator(traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS):
+            if cancel.is_set() or time.perf_counter() > deadline:
+                _stop(traj, ws, result, stopped)
+                return
 
     chunks = _chunks(B, int(lanes), int(workers))
     start = time.perf_counter()
-    if workers == 1 or len(chunks) == 1:
-        for c in chunks:
-            run(c)
-    else:
-        with ThreadPoolExecutor(max_workers=min(int(workers), len(chunks))) as pool:
-            list(pool.map(run, chunks))
+    try:
+        if workers == 1 or len(chunks) == 1:
+            for c in chunks:
+                run(c)
+        else:
+            with ThreadPoolExecutor(max_workers=min(int(workers), len(chunks))) as pool:
+                futures = [pool.submit(run, c) for c in chunks]
+                try:
+                    for fut in futures:
+                        fut.result()
+                except BaseException:      # Ctrl-C in the waiting thread: stop the workers, then re-raise
+                    cancel.set()
+                    raise
+    finally:
+        cancel.set()
     wall = time.perf_counter() - start
 
     status, t_out, nfev, nacc, nrej, y_out = result
@@ -475,8 +598,29 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
         model=model, status=status.astype(np.int8), t=t_out, nfev=nfev, n_accepted=nacc,
         n_rejected=nrej, y=y_out, max_abs=max_abs if M else None, harmonic_sums=sums,
         window_power=power if (M and not lattice) else None,
-        n_window=n_window, y_record=y_rec if not math.isnan(t_rec) else None,
+        n_window=n_window, y_record=y_rec if recording else None,
         t_eval=te if t_eval is not None else None, samples=samples if t_eval is not None else None,
-        wall_s=wall, options=dict(rtol=rtol, atol=atol, steady=steady, steady_tol=(tol_d1, tol_d2),
-                                  window=window, harmonics=tuple(int(h) for h in win.harmonics),
-                                  t_record=t_record, bound=bound, t0=t0, t_end=t_end, terms=terms))
+        stopped=stopped, wall_s=wall,
+        options=dict(rtol=rtol, atol=atol, steady=steady, steady_tol=(tol_d1, tol_d2), window=window,
+                     harmonics=tuple(int(h) for h in win.harmonics), t_record=t_record, bound=bound, t0=t0,
+                     t_end=t_end, terms=terms, max_steps=max_steps, max_wall_s=max_wall_s,
+                     schedule=None if schedule is None else [(float(tk), np.asarray(m)) for tk, m in schedule]))
+
+
+def _stop(traj: NDArray[np.int64], ws: tuple[Any, ...], result: tuple[Any, ...], stopped: NDArray[np.bool_]) -> None:
+    """The budget is spent: the lanes' trajectories end ``failed`` where they are, the queue at t0."""
+    status, t_out, nfev, nacc, nrej, y_out = result
+    y, clock, count = ws[0], ws[11], ws[12]
+    for b in range(y.shape[1]):
+        q = int(count[TRAJ, b])
+        if q >= 0:
+            status[q] = FAILED
+            t_out[q] = clock[T, b]
+            y_out[q] = y[:, b]
+            nfev[q], nacc[q], nrej[q] = count[NFEV, b], count[NACC, b], count[NREJ, b]
+            stopped[q] = True
+            count[TRAJ, b] = -1
+            count[FINISH, b] = -1
+    for q in traj[int(ws[WS_CURSOR][0]):]:
+        status[q] = FAILED
+        stopped[q] = True

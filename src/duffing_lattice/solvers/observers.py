@@ -14,10 +14,16 @@ Observers (state tuples built by :mod:`duffing_lattice.solvers.batched`)
                max_j |A_n(t_j)| and the late-window power sum_n |A_n(t_j)|^2 at each sample;
                plus the record and the samples.
 
-Window state ``(t_start, dt, M, next_j (W,), n_window (B,), max_abs (B, N), ...)``, then for the
-lattice ``(Theta, harm (H,), cos (H,), sin (H,), re (B, H, N), im (B, H, N))`` and for the
-amplitude models ``(power (B, M),)``; record ``(t_record (NaN: off), recorded (W,), y_record (B, n))``;
-samples ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
+Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W))``
+(each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the start and
+step of the lane's trajectory), then for the lattice ``(Theta (B,), harm (H,), phasor (2, H, W),
+rotation (2, H, W), re (B, H, N), im (B, H, N))`` and for the amplitude models ``(power (B, M),)``;
+record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
+``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
+
+The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the previous sample's
+times exp(-i h Theta dt), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays
+at rounding level, ~1e-14), instead of two trig calls per harmonic and sample.
 
 Events
 ------
@@ -43,17 +49,20 @@ from .stepper import Event, FloatArray, Observer, dense_value
 
 __all__ = ["LATTICE", "AMPLITUDE", "STEADY", "NO_EVENT"]
 
+#: Samples between exact evaluations of the lattice window's phasors.
+ANCHOR = 256
+
 
 # --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _window_due(win: tuple[Any, ...], b: int, t_new: float) -> bool:
-    t_start, dt, M, next_j = win[0], win[1], win[2], win[3]
-    return M > 0 and next_j[b] < M and t_start + next_j[b] * dt <= t_new
+    M, next_j, lane = win[2], win[3], win[6]
+    return M > 0 and next_j[b] < M and lane[0, b] + next_j[b] * lane[1, b] <= t_new
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _record_due(rec: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
-    t_rec, recorded = rec[0], rec[1]
+    recorded, t_rec = rec[1], rec[3][b]
     return (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new
 
 
@@ -66,7 +75,7 @@ def _samples_due(smp: tuple[Any, ...], b: int, t_new: float) -> bool:
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                    y: FloatArray) -> None:
-    t_rec, recorded, y_rec = rec
+    recorded, y_rec, t_rec = rec[1], rec[2], rec[3][b]
     if (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new:
         x = (t_rec - t_old) / (t_new - t_old)
         for i in range(y.shape[0]):
@@ -87,11 +96,26 @@ def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _reset(obs: tuple[Any, ...], b: int) -> None:
+def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     win, rec, smp = obs
     win[3][b] = 0
+    lane = win[6]
+    lane[0, b] = win[0][q]
+    lane[1, b] = win[1][q]
     rec[1][b] = False
+    rec[3][b] = rec[0][q]
     smp[1][b] = 0
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def _lattice_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
+    _reset(obs, b, q)
+    win = obs[0]
+    Theta, harm, rot = win[7][q], win[8], win[10]
+    for k in range(harm.size):
+        w = (harm[k] * Theta) * win[1][q]
+        rot[0, k, b] = math.cos(w)
+        rot[1, k, b] = -math.sin(w)
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -110,26 +134,34 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
-    t_start, dt, M, next_j, _n_window, max_abs, Theta, harm, cs, sn, re, im = win
+    _t_start, _dt, M, next_j, _n_window, max_abs, lane, Theta_all, harm, ph, rot, re, im = win
+    Theta = Theta_all[q]
     N = y.shape[0] // 2
     hd = t_new - t_old
     while M > 0 and next_j[b] < M:
-        tj = t_start + next_j[b] * dt
+        j = next_j[b]
+        tj = lane[0, b] + j * lane[1, b]
         if not (tj <= t_new):
             break
         x = (tj - t_old) / hd
         for k in range(harm.size):
-            ang = (harm[k] * Theta) * tj
-            cs[k] = math.cos(ang)
-            sn[k] = math.sin(ang)
+            if j % ANCHOR == 0:
+                ang = (harm[k] * Theta) * tj
+                ph[0, k, b] = math.cos(ang)
+                ph[1, k, b] = -math.sin(ang)
+            else:
+                pr = ph[0, k, b]
+                pi = ph[1, k, b]
+                ph[0, k, b] = pr * rot[0, k, b] - pi * rot[1, k, b]
+                ph[1, k, b] = pr * rot[1, k, b] + pi * rot[0, k, b]
         for i in range(N):
             u = dense_value(F, y, i, b, x)
             au = abs(u)
             if au > max_abs[q, i]:
                 max_abs[q, i] = au
             for k in range(harm.size):
-                re[q, k, i] += u * cs[k]
-                im[q, k, i] -= u * sn[k]
+                re[q, k, i] += u * ph[0, k, b]
+                im[q, k, i] += u * ph[1, k, b]
         next_j[b] += 1
 
 
@@ -146,11 +178,11 @@ def _lattice_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
-    t_start, dt, M, next_j, _n_window, max_abs, power = win
+    _t_start, _dt, M, next_j, _n_window, max_abs, lane, power = win
     N = y.shape[0] // 2
     hd = t_new - t_old
     while M > 0 and next_j[b] < M:
-        tj = t_start + next_j[b] * dt
+        tj = lane[0, b] + next_j[b] * lane[1, b]
         if not (tj <= t_new):
             break
         x = (tj - t_old) / hd
@@ -176,7 +208,7 @@ def _amplitude_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
     _samples_update(smp, b, q, t_old, t_new, F, y)
 
 
-LATTICE = Observer(reset=_reset, due=_due, update=_lattice_update, retire=_retire)
+LATTICE = Observer(reset=_lattice_reset, due=_due, update=_lattice_update, retire=_retire)
 AMPLITUDE = Observer(reset=_reset, due=_due, update=_amplitude_update, retire=_retire)
 
 

@@ -18,6 +18,10 @@ from ..errors import ParameterError
 from ..params import close_match
 from ..status import Status, labels
 
+#: Accepted steps after which a run is ``failed`` (both backends): far beyond any run of the paper's
+#: protocol (~1e4-1e5 steps), short enough that a runaway run ends.
+DEFAULT_MAX_STEPS = 5_000_000
+
 METHODS: dict[str, type[Any]] = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 
 #: The labels of :class:`~duffing_lattice.status.Status` (the one vocabulary; kept for callers).
@@ -69,7 +73,8 @@ def check_tolerances(rtol: float, atol: float) -> None:
 def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, t_end: float, *,
               method: str = "DOP853", rtol: float = 1e-6, atol: float = 1e-8,
               observers: Sequence[Observer] = (), stop: Callable[[float, np.ndarray, np.ndarray | None], bool] | None = None,
-              bound: float = np.inf, max_steps: int | None = None) -> Outcome:
+              bound: float = np.inf, max_steps: int | None = DEFAULT_MAX_STEPS,
+              max_wall_s: float | None = None) -> Outcome:
     """Step ``fun`` from ``t0`` to ``t_end``, feeding observers and testing ``stop`` after each step.
 
     Parameters
@@ -78,12 +83,22 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
     y0 : ndarray, shape (n,)
     observers : objects with ``update(t_old, t_new, sol)``; ``sol(t)`` is the step's dense output.
     stop : callable ``stop(t, y, f) -> bool``; ``f`` is dy/dt at (t, y) when the method keeps it.
-    bound : a state with ``max|y| > bound`` ends the run as diverged.
+    bound : a state with ``max|y| > bound`` ends the run as diverged (the initial state too, at once).
+    max_steps : accepted steps after which the run is ``failed`` (default :data:`DEFAULT_MAX_STEPS`,
+        None: no cap).
+    max_wall_s : wall-time budget in seconds (None: none); the run is ``failed`` when it is spent.
     """
     cls = check_method(method)
     check_tolerances(rtol, atol)
     start = time.perf_counter()
-    solver = cls(fun, t0, np.asarray(y0, dtype=float), t_end, rtol=rtol, atol=atol)
+    y0 = np.asarray(y0, dtype=float)
+    if not np.all(np.isfinite(y0)) or np.max(np.abs(y0), initial=0.0) > bound:
+        return Outcome(status=Status.DIVERGED, message=f"the initial state is beyond the bound {bound:g} (max|y0| = "
+                       f"{np.max(np.abs(y0)):.3g})", t=float(t0), y=np.array(y0), f=None, nfev=0, n_steps=0,
+                       wall_s=time.perf_counter() - start)
+    deadline = np.inf if max_wall_s is None else start + float(max_wall_s)
+    with np.errstate(over="ignore", invalid="ignore"):      # a runaway state ends as diverged below
+        solver = cls(fun, t0, y0, t_end, rtol=rtol, atol=atol)
     steps = 0
     status, message = Status.COMPLETED, "reached the end time"
     while solver.status == "running":
@@ -111,6 +126,9 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
             break
         if max_steps is not None and steps >= max_steps:
             status, message = Status.FAILED, f"max_steps = {max_steps} reached at t = {solver.t:.6g}; increase max_steps"
+            break
+        if time.perf_counter() > deadline:
+            status, message = Status.FAILED, f"wall-time budget max_wall_s = {max_wall_s:g} s spent at t = {solver.t:.6g}"
             break
     return Outcome(status=status, message=message, t=float(solver.t), y=np.array(solver.y),
                    f=getattr(solver, "f", None), nfev=int(solver.nfev), n_steps=steps,

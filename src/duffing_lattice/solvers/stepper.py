@@ -88,12 +88,14 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 # Rows of the per-lane arrays.
-T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1 = range(8)          # clock (float)
-N_CLOCK = 8
-TRAJ, FINISH, NFEV, NACC, NREJ = range(5)                         # count (int)
-N_COUNT = 5
-FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE = range(7)  # flag (bool)
-N_FLAG = 7
+T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END = range(9)   # clock (float)
+N_CLOCK = 9
+TRAJ, FINISH, NFEV, NACC, NREJ, SEG = range(6)                    # count (int)
+N_COUNT = 6
+FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW = range(8)  # flag (bool)
+N_FLAG = 8
+#: Slots of the workspace tuple (:func:`workspace`), kept between calls of a resumable loop.
+WS_CURSOR = 14
 #: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
 INITIAL_EXPONENT = -ERROR_EXPONENT
 
@@ -160,13 +162,43 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
     return v + y_old[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
-def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t0: float, y: FloatArray,
-           P: FloatArray, clock: FloatArray, count: IntArray, flag: BoolArray) -> tuple[int, bool]:
-    """Give every free lane the next trajectory of the queue; flag[INIT] marks the new ones."""
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
+    """A non-finite component, or one beyond ``bound`` in absolute value."""
     n = y.shape[0]
-    n_par, m = P_all.shape[1], P_all.shape[2]
-    any_new = False
+    for i in range(n):
+        if not math.isfinite(y[i, b]):
+            return True
+    for i in range(n):
+        if abs(y[i, b]) > bound:
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray, P: FloatArray,
+                 clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Lane b starts segment s of trajectory q: its parameters, its end, a fresh initial step."""
+    n_par, m = P_all.shape[2], P_all.shape[3]
+    for p in range(n_par):
+        for i in range(m):
+            P[p, i, b] = P_all[q, s, p, i]
+    count[SEG, b] = s
+    clock[T_END, b] = seg_end[q, s]
+    flag[FRESH, b] = True
+    flag[REJECTED, b] = False
+    flag[INIT, b] = True
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, seg_end: FloatArray, t0: float,
+           bound: float, y: FloatArray, y_new: FloatArray, P: FloatArray, clock: FloatArray, count: IntArray,
+           flag: BoolArray) -> int:
+    """Give every free lane the next trajectory of the queue; flag[INIT] and flag[NEW] mark them.
+
+    An initial state that is already out of bounds ends the trajectory ``DIVERGED`` at once.
+    """
+    n = y.shape[0]
     for b in range(y.shape[1]):
         if count[TRAJ, b] < 0 and next_q < traj.size:
             q = traj[next_q]
@@ -174,19 +206,20 @@ def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t
             count[TRAJ, b] = q
             for i in range(n):
                 y[i, b] = y0_all[q, i]
-            for p in range(n_par):
-                for i in range(m):
-                    P[p, i, b] = P_all[q, p, i]
             clock[T, b] = t0
             count[NFEV, b] = 0
             count[NACC, b] = 0
             count[NREJ, b] = 0
             count[FINISH, b] = -1
-            flag[FRESH, b] = True
-            flag[REJECTED, b] = False
-            flag[INIT, b] = True
-            any_new = True
-    return next_q, any_new
+            load_segment(q, 0, b, P_all, seg_end, P, clock, count, flag)
+            flag[NEW, b] = True
+            if out_of_bounds(y, b, bound):
+                count[FINISH, b] = DIVERGED
+                flag[INIT, b] = False
+                clock[T_NEW, b] = t0
+                for i in range(n):
+                    y_new[i, b] = y[i, b]
+    return next_q
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -200,10 +233,10 @@ def n_active(count: IntArray) -> int:
 
 @njit(cache=True, fastmath=False, nogil=True)
 def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
-                       t0: float, interval: float, rtol: float, atol: float, clock: FloatArray, count: IntArray,
-                       flag: BoolArray) -> None:
+                       rtol: float, atol: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """First half of scipy's ``select_initial_step`` for new lanes: h0 from |y0| and |f0|.
 
+    The interval is the lane's segment, [t, clock[T_END]] (scipy restarted at a breakpoint).
     Keeps f = f0, writes the probe state y0 + h0 f0 at t0 + h0 (the other lanes probe their own
     state), h0 in clock[H_ABS] and d1 = |f0| in clock[D1].
     """
@@ -223,13 +256,14 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
                 h0 = INITIAL_DEFAULT_STEP
             else:
                 h0 = INITIAL_FRACTION * d0 / d1
+            interval = abs(clock[T_END, b] - clock[T, b])
             if interval < h0:
                 h0 = interval
             clock[H_ABS, b] = h0
             clock[D1, b] = d1
             for i in range(n):
                 y_probe[i, b] = y[i, b] + h0 * f[i, b]
-            t_probe[b] = t0 + h0
+            t_probe[b] = clock[T, b] + h0
             count[NFEV, b] += 1
         else:
             for i in range(n):
@@ -237,7 +271,7 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: float, rtol: float, atol: float,
+def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: float, atol: float,
                         clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
     n = y.shape[0]
@@ -258,6 +292,7 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: 
             hh = INITIAL_MAX_GROWTH * h0
             if h1 < hh:
                 hh = h1
+            interval = abs(clock[T_END, b] - clock[T, b])
             if interval < hh:
                 hh = interval
             clock[H_ABS, b] = hh
@@ -266,12 +301,13 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: 
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
-    """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto ``t_end``."""
+def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto the end of
+    its segment (a breakpoint of its schedule or its t_end)."""
     for b in range(clock.shape[1]):
         clock[H, b] = 0.0
         flag[ACTIVE, b] = False
-        if count[TRAJ, b] < 0:
+        if count[TRAJ, b] < 0 or count[FINISH, b] >= 0:
             continue
         if flag[FRESH, b]:
             t = clock[T, b]
@@ -284,8 +320,8 @@ def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolA
             count[FINISH, b] = FAILED
             continue
         t_new = clock[T, b] + clock[H_ABS, b]
-        if t_new - t_end > 0:
-            t_new = t_end
+        if t_new - clock[T_END, b] > 0:
+            t_new = clock[T_END, b]
         h = t_new - clock[T, b]
         clock[H_ABS, b] = abs(h)
         clock[H, b] = h
@@ -357,19 +393,6 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
-    """A non-finite component, or one beyond ``bound`` in absolute value."""
-    n = y.shape[0]
-    for i in range(n):
-        if not math.isfinite(y[i, b]):
-            return True
-    for i in range(n):
-        if abs(y[i, b]) > bound:
-            return True
-    return False
-
-
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def dense_coefficients(b: int, h: float, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` for lane b (stages 13..15 already in K)."""
     for i in range(y.shape[0]):
@@ -396,12 +419,19 @@ def accept(b: int, y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArra
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def check_end(t_end: float, max_steps: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
-    """``NOT_CONVERGED`` at t_end, ``FAILED`` after ``max_steps`` accepted steps."""
+def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: IntArray, P: FloatArray,
+              clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """At the end of a segment the next one starts (new parameters, a fresh initial step, as scipy
+    restarted there); ``NOT_CONVERGED`` at the end of the last; ``FAILED`` after ``max_steps``."""
     for b in range(clock.shape[1]):
         if flag[ACCEPTED, b] and count[FINISH, b] < 0:
-            if clock[T, b] - t_end >= 0:
-                count[FINISH, b] = NOT_CONVERGED
+            if clock[T, b] - clock[T_END, b] >= 0:
+                q = count[TRAJ, b]
+                s = count[SEG, b] + 1
+                if s < n_seg[q]:
+                    load_segment(q, s, b, P_all, seg_end, P, clock, count, flag)
+                else:
+                    count[FINISH, b] = NOT_CONVERGED
             elif count[NACC, b] >= max_steps:
                 count[FINISH, b] = FAILED
 
@@ -451,52 +481,68 @@ event_probe: Callable[..., Any] = _unbound
 event_decide: Callable[..., Any] = _unbound
 
 
-def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, shared: tuple[Any, ...],
-               scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...], settings: tuple[Any, ...],
-               result: tuple[Any, ...]) -> None:  # pragma: no cover - runs compiled
-    """Integrate the trajectories ``traj`` (indices into the batch) on ``W`` lanes.
-
-    ``settings`` = (t0, t_end, rtol, atol, bound, max_steps); ``result`` = the batch arrays
-    (status, t, nfev, n_accepted, n_rejected, y), written at the trajectories' indices only.
-    The names ``rhs``, ``observe_*`` and ``event_*`` are the plug-ins bound by :func:`make_integrator`.
-    """
-    t0, t_end, rtol, atol, bound, max_steps = settings
-    n = y0_all.shape[1]
-    interval = abs(t_end - t0)
-    y = np.zeros((n, W))
-    f = np.zeros((n, W))
-    y_new = np.zeros((n, W))
-    y_stage = np.zeros((n, W))
-    f_a = np.zeros((n, W))
-    f_b = np.zeros((n, W))
-    K = np.zeros((N_STAGES_EXTENDED, n, W))
-    F = np.zeros((INTERPOLATOR_POWER, n, W))
-    P = np.zeros((P_all.shape[1], P_all.shape[2], W))
-    probe_values = np.zeros((event_probes(ev), n, W))
-    t_stage = np.zeros(W)
-    clock = np.zeros((N_CLOCK, W))
+def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, ...]:
+    """The lane loop's arrays for a lane group of ``W`` (state n, parameters (n_par, m), the event's
+    probes), kept between the calls of :func:`_run_lanes` so that it can return and resume."""
     count = np.zeros((N_COUNT, W), dtype=np.int64)
     count[TRAJ] = -1
     count[FINISH] = -1
-    flag = np.zeros((N_FLAG, W), dtype=np.bool_)
-    next_q = 0
+    return (np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)),
+            np.zeros((n, W)), np.zeros((N_STAGES_EXTENDED, n, W)), np.zeros((INTERPOLATOR_POWER, n, W)),
+            np.zeros((n_par, m, W)), np.zeros((n_probes, n, W)), np.zeros(W), np.zeros((N_CLOCK, W)), count,
+            np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64))
+
+
+def _run_lanes(traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
+               shared: tuple[Any, ...], scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...],
+               settings: tuple[Any, ...], result: tuple[Any, ...], ws: tuple[Any, ...],
+               budget: int) -> bool:  # pragma: no cover - runs compiled
+    """Integrate the trajectories ``traj`` (indices into the batch) on the lanes of ``ws``.
+
+    ``P_all`` (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
+    (seg_end (B, S), n_seg (B,)): segment s of trajectory q ends at seg_end[q, s], the last one
+    at the trajectory's t_end (one segment without a schedule). ``settings`` = (t0, rtol, atol,
+    bound, max_steps); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
+    written at the trajectories' indices only; ``ws`` = :func:`workspace`, where the loop keeps
+    everything between calls. Returns True when every trajectory has ended, False after
+    ``budget`` steps of the lane group (call again to go on: the caller checks for Ctrl-C and
+    its wall-time budget in between). The names ``rhs``, ``observe_*`` and ``event_*`` are the
+    plug-ins bound by :func:`make_integrator`.
+    """
+    t0, rtol, atol, bound, max_steps = settings
+    seg_end, n_seg = segments
+    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor = ws
+    n = y0_all.shape[1]
+    W = y.shape[1]
+    next_q = cursor[0]
+    steps = 0
 
     while True:
-        next_q, any_new = refill(traj, next_q, y0_all, P_all, t0, y, P, clock, count, flag)
+        if steps >= budget:
+            cursor[0] = next_q
+            return False
+        steps += 1
+        next_q = refill(traj, next_q, y0_all, P_all, seg_end, t0, bound, y, y_new, P, clock, count, flag)
         if n_active(count) == 0:
-            break
-        if any_new:
+            cursor[0] = next_q
+            return True
+        any_init = False
+        for b in range(W):
+            if flag[INIT, b]:
+                any_init = True
+            if flag[NEW, b]:
+                flag[NEW, b] = False
+                observe_reset(obs, b, count[TRAJ, b])
+        if any_init:
             for b in range(W):
-                if flag[INIT, b]:
-                    observe_reset(obs, b)
                 t_stage[b] = clock[T, b]
             rhs(t_stage, y, P, shared, scratch, f_a)
-            initial_step_probe(y, f_a, f, y_stage, t_stage, t0, interval, rtol, atol, clock, count, flag)
+            initial_step_probe(y, f_a, f, y_stage, t_stage, rtol, atol, clock, count, flag)
             rhs(t_stage, y_stage, P, shared, scratch, f_b)
-            initial_step_finish(y, f, f_b, interval, rtol, atol, clock, count, flag)
+            initial_step_finish(y, f, f_b, rtol, atol, clock, count, flag)
 
         # one attempt on every busy lane: 11 stages, y_new, f(t_new, y_new)
-        begin_attempts(t_end, clock, count, flag)
+        begin_attempts(clock, count, flag)
         h = clock[H]
         for i in range(n):
             for b in range(W):
@@ -562,7 +608,7 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
                     if code >= 0:
                         count[FINISH, b] = code
 
-        check_end(t_end, max_steps, clock, count, flag)
+        check_end(max_steps, P_all, seg_end, n_seg, P, clock, count, flag)
         for b in range(W):
             if count[TRAJ, b] >= 0 and count[FINISH, b] >= 0:
                 observe_retire(obs, b, count[TRAJ, b])
@@ -657,8 +703,8 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
 def make_integrator(rhs: Callable[..., Any], observer: Observer, event: Event) -> Any:
     """The compiled lane loop for this right-hand side, observer and event (built once per process).
 
-    Call it as ``integrator(traj, W, y0_all, P_all, shared, scratch, obs, ev, settings, result)``
-    (see :func:`_run_lanes`); it releases the GIL.
+    Call it as ``integrator(traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings, result,
+    ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
     """
     plugins = dict(zip(_PLUGIN_NAMES, (rhs, *observer, *event), strict=True))
     return bind_plugins(_run_lanes, plugins)

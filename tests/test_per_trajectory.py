@@ -1,0 +1,188 @@
+"""Issue 14: per-trajectory Theta / eps / per-site arrays in one compiled batch, mu schedules,
+the step cap, the wall-time budget and Ctrl-C on the compiled path, equal to scipy's."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import duffing_lattice as dl
+from duffing_lattice import preset
+from duffing_lattice.equations.amplitude import make_equation
+from duffing_lattice.equations.lattice import Lattice
+from duffing_lattice.errors import ParameterError
+from duffing_lattice.solvers.batched import integrate_batch
+from duffing_lattice.solvers.reference import integrate
+from duffing_lattice.status import Status
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+@pytest.fixture(scope="module")
+def small():
+    c = preset("paper-hardening")
+    return c.replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+
+
+def _mixed(c):
+    """Chains that differ in Theta (so sigma, Lambda), eps, K, zeta and mu."""
+    return [c, c.replace(Theta=c.Theta + 0.004), c.replace(eps=0.9 * c.eps), c.replace(K=0.8 * c.K, Theta=0.33),
+            c.replace(mu=np.zeros(9)), c.replace(zeta_eps=1.5 * c.zeta_eps, Theta=c.Theta - 0.003)]
+
+
+@pytest.mark.parametrize("model", ["order1", "order2"])
+def test_steady_states_with_per_trajectory_Theta_equal_scipy(small, model):
+    chains = _mixed(small)
+    fast = dl.steady_states(chains, model, t_max=3000.0)
+    assert all(r.settings["backend"] == "fast" for r in fast)
+    for ch, f in zip(chains, fast, strict=True):
+        s = dl.steady_state(ch, model, t_max=3000.0, backend="scipy")
+        assert f.status == s.status, (ch.Theta, f.status, s.status)
+        np.testing.assert_allclose(f.A, s.A, atol=1e-6)
+        assert f.nfev == s.nfev and f.n_steps == s.n_steps          # the same steps, batch or not
+        one = dl.steady_state(ch, model, t_max=3000.0)
+        np.testing.assert_array_equal(one.A, f.A)                   # lanes never exchange numbers
+    assert len({round(r.chain.Theta, 6) for r in fast}) >= 4
+
+
+def test_a_Theta_sweep_is_one_batch(small):
+    from duffing_lattice.solvers import backends
+
+    calls = []
+    real = backends.integrate_batch
+
+    def spy(*a, **k):
+        calls.append(len(a[1]))
+        return real(*a, **k)
+
+    chains = [small.replace(Theta=th) for th in np.linspace(0.33, 0.345, 7)]
+    backends.integrate_batch = spy
+    try:
+        got = dl.steady_states(chains, "order2", t_max=2000.0)
+    finally:
+        backends.integrate_batch = real
+    assert calls == [7]
+    assert [r.chain.Theta for r in got] == [c.Theta for c in chains]
+
+
+def test_lattice_with_per_trajectory_Theta_equals_scipy(small):
+    chains = [small, small.replace(Theta=0.33, eps=0.9 * small.eps), small.replace(K=0.5 * small.K, Theta=0.35)]
+    kw = dict(periods=12, discard=4, samples_per_period=50)
+    fast = dl.ensemble(chains, "lattice", **kw)
+    for b, ch in enumerate(chains):
+        s = dl.simulate(ch, backend="scipy", **kw)
+        assert int(fast.status[b]) == int(s.status)
+        np.testing.assert_allclose(fast.max_abs_u.values[b], s.max_abs_u, atol=1e-6)
+        np.testing.assert_allclose(fast.harmonic_Theta_abs.values[b], np.abs(s.harmonics[1]), atol=1e-6)
+        np.testing.assert_allclose(fast.harmonic_3Theta_abs.values[b], np.abs(s.harmonics[3]), atol=1e-6)
+        assert int(fast.nfev[b]) == s.nfev
+
+
+# --- time-dependent disorder ----------------------------------------------------------------------
+def _scipy_segments(rhs_of, chain, schedule, y0, t_end):
+    """solve_ivp(DOP853) restarted at every breakpoint, as the compiled schedule promises."""
+    ends = [t for t, _ in schedule] + [t_end]
+    chains = [chain] + [chain.replace(mu=np.broadcast_to(mu, (chain.N,)).copy()) for _, mu in schedule]
+    t0, y, nfev = 0.0, np.asarray(y0, float), 0
+    for t1, ch in zip(ends, chains, strict=True):
+        sol = solve_ivp(rhs_of(ch), (t0, t1), y, method="DOP853", rtol=1e-6, atol=1e-8)
+        assert sol.status == 0
+        t0, y, nfev = t1, sol.y[:, -1], nfev + sol.nfev
+    return y, nfev
+
+
+def test_lattice_mu_schedule_equals_restarted_scipy(small):
+    off = small.replace(mu=0.0)
+    T = 2 * np.pi / off.Theta
+    schedule = [(5 * T, small.mu), (11 * T, 0.0)]
+    r = integrate_batch("lattice", [off, off.replace(Theta=0.33)], "rest", [16 * T, 16 * 2 * np.pi / 0.33],
+                        schedule=schedule, workers=1)
+    for b, ch in enumerate([off, off.replace(Theta=0.33)]):
+        y, nfev = _scipy_segments(lambda c: Lattice(c).rhs, ch, schedule, np.zeros(18), float(r.t[b]))
+        assert r.status_names[b] == "not_converged"
+        np.testing.assert_allclose(r.y[b], y, atol=1e-6)
+        assert int(r.nfev[b]) == nfev                      # restarted at each breakpoint, step for step
+    # without the schedule the answer differs (the test can fail)
+    plain = integrate_batch("lattice", [off], "rest", 16 * T, workers=1)
+    assert np.max(np.abs(plain.y[0] - r.y[0])) > 1e-3
+
+
+def test_amplitude_mu_schedule_equals_restarted_scipy(small):
+    off = small.replace(mu=0.0)
+    schedule = [(300.0, small.mu), (900.0, 0.5 * small.mu)]
+    for model in ("order1", "order2"):
+        r = integrate_batch(model, [off], "rest", 1500.0, schedule=schedule, workers=1)
+        eq0 = make_equation(off, model)
+        y, nfev = _scipy_segments(lambda c, m=model: make_equation(c, m).rhs, off, schedule, eq0.initial_state("rest"),
+                                  1500.0)
+        np.testing.assert_allclose(r.y[0], y, atol=1e-6)
+        assert int(r.nfev[0]) == nfev
+
+
+def test_schedule_through_the_scipy_backend_matches(small):
+    from duffing_lattice.solvers.backends import Request, run_fast, run_scipy
+
+    off = small.replace(mu=0.0)
+    T = 2 * np.pi / off.Theta
+    req = Request(off, "lattice", "derived", np.zeros(18), 14 * T, 1e-6, 1e-8, "DOP853", 1e3,
+                  schedule=((4 * T, small.mu), (9 * T, 0.0)))
+    f, s = run_fast([req])[0], run_scipy(req)
+    assert f.status == s.status and f.nfev == s.nfev
+    np.testing.assert_allclose(f.y, s.y, atol=1e-6)
+
+
+def test_bad_schedule_is_a_parameter_error(small):
+    with pytest.raises(ParameterError, match="schedule"):
+        integrate_batch("lattice", [small], "rest", 10.0, schedule=[(5.0, 0.0), (3.0, 0.0)])
+    with pytest.raises(ParameterError, match="schedule"):
+        integrate_batch("lattice", [small], "rest", 10.0, schedule=[(5.0, np.zeros(4))])
+
+
+# --- budgets: a step cap, a wall-time budget, diverged at once, Ctrl-C -----------------------------
+def test_initial_state_beyond_the_bound_is_diverged_at_once_on_both_backends():
+    c = preset("paper-hardening")
+    for backend in ("fast", "scipy"):
+        start = time.perf_counter()
+        r = dl.steady_state(c, A0=np.full(c.N, 1e100), backend=backend)
+        assert r.status == Status.DIVERGED and r.n_steps == 0, (backend, r.status)
+        assert time.perf_counter() - start < 30
+
+
+def test_step_cap_and_wall_budget_fail_with_a_message(small):
+    r = integrate_batch("order2", [small, small], "rest", 1e5, max_steps=50, workers=1)
+    assert list(r.status_names) == ["failed", "failed"] and list(r.n_accepted) == [50, 50]
+    r = integrate_batch("lattice", [small] * 3, "rest", 1e7, max_wall_s=0.2, workers=1)
+    assert list(r.status_names) == ["failed"] * 3 and r.stopped.all()
+    assert r.wall_s < 5
+    out = integrate(Lattice(small).rhs, 0.0, np.zeros(18), 1e7, max_wall_s=0.2)
+    assert out.status == Status.FAILED and "wall-time" in out.message
+
+
+def test_ctrl_c_stops_a_compiled_run():
+    code = ("import numpy as np, duffing_lattice as dl\n"
+            "from duffing_lattice.solvers.batched import integrate_batch\n"
+            "c = dl.preset('paper-hardening')\n"
+            "integrate_batch('lattice', [c], 'rest', 10.0, workers=1)\n"          # compile first
+            "print('ready', flush=True)\n"
+            "integrate_batch('lattice', [c] * 4, 'rest', 1e8, workers=2)\n")
+    env = dict(os.environ, PYTHONPATH=SRC)
+    p = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        assert p.stdout is not None
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=20)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert "KeyboardInterrupt" in err
