@@ -114,9 +114,10 @@ def amplitude_observables(A: np.ndarray, chain: Chain, model: str, terms: str) -
         return np.full(N, np.nan), np.full(N, np.nan)
     if model in RESONANCE_MODELS:
         return _frequency_dict_amplitude(make_equation(chain, model, terms).harmonics(A), N)
-    coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
-    return (np.asarray(reconstruct.amplitude(coeffs, chain.Theta), dtype=float),
-            np.asarray(reconstruct.kinetic_energy(A, chain, terms), dtype=float))
+    with np.errstate(over="ignore", invalid="ignore"):      # a diverged A (e.g. 1e100) gives inf / NaN, not a warning
+        coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
+        return (np.asarray(reconstruct.amplitude(coeffs, chain.Theta), dtype=float),
+                np.asarray(reconstruct.kinetic_energy(A, chain, terms), dtype=float))
 
 
 def _frequency_dict_amplitude(coeffs: Mapping[float, Any], N: int) -> tuple[np.ndarray, np.ndarray]:
