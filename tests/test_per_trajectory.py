@@ -186,3 +186,59 @@ def test_ctrl_c_stops_a_compiled_run():
         if p.poll() is None:
             p.kill()
     assert "KeyboardInterrupt" in err
+
+
+def test_disorder_toggle_compiled_equals_scipy_segments():
+    from duffing_lattice.studies.disorder_toggle import DisorderToggle
+
+    study = DisorderToggle()
+    cfg = study.config({"regimes": ["hardening"], "on_period": 10, "off_period": 25, "periods": 40}, quick=True)
+    assert cfg.method == "DOP853"
+    task = study.tasks(cfg)[0]
+    fast = study.compute(cfg, task)
+    study.compiled = False
+    ref = study.compute(cfg, task)
+    assert int(fast.values["status"][0]) == int(ref.values["status"][0]) == int(Status.COMPLETED)
+    np.testing.assert_allclose(fast.values["envelope"], ref.values["envelope"], atol=1e-6)
+    np.testing.assert_allclose(fast.values["u_probe"], ref.values["u_probe"], atol=1e-6)
+    # the disorder is felt: the envelope at the impurity differs before, during and after
+    env = fast.values["envelope"][0]
+    assert np.max(np.abs(env[24] - env[9])) > 1e-3
+
+
+# --- hangs: every run ends, with a status or one error line --------------------------------------
+def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=SRC)
+    return subprocess.run([sys.executable, "-m", "duffing_lattice", *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("args, status", [
+    (("steady", "--set", "F=1e100"), "diverged"),
+    (("steady", "--model", "order1", "--set", "F=1e300"), "diverged"),
+    (("steady", "--set", "F=1e60"), "diverged"),
+    (("steady", "--set", "C_nl1=1e6"), "failed"),
+])
+def test_runaway_runs_end_with_a_status(args, status):
+    p = _cli(*args, timeout=90)
+    assert p.returncode == 0, p.stderr
+    assert f"status {status}" in p.stdout and "Traceback" not in p.stderr
+
+
+def test_a_window_that_cannot_be_sampled_is_refused_up_front():
+    p = _cli("simulate", "--periods", "10", "--discard", "1", "--samples-per-period", "100000000000", timeout=60)
+    assert p.returncode == 2 and "samples_per_period" in p.stderr and "GiB" in p.stderr
+    with pytest.raises(ParameterError, match="samples_per_period"):
+        dl.simulate(preset("paper-hardening"), periods=10, discard=1, samples_per_period=10**11)
+    with pytest.raises(ParameterError, match="GiB"):
+        dl.simulate(preset("paper-hardening"), periods=10, discard=1, samples_per_period=10**8, store=True)
+
+
+def test_api_budget_options_are_checked_and_applied(small):
+    with pytest.raises(ParameterError, match="max_steps"):
+        dl.steady_state(small, max_steps=0)
+    with pytest.raises(ParameterError, match="max_wall_s"):
+        dl.simulate(small, max_wall_s=-1.0)
+    for backend in ("fast", "scipy"):
+        r = dl.steady_state(small, t_max=1e5, max_steps=20, backend=backend)
+        assert r.status == Status.FAILED and r.n_steps == 20, backend

@@ -32,7 +32,7 @@ from ..equations.kernels import SHARED_FIELDS
 from ..params import Chain
 from ..status import Status
 from .batched import integrate_batch
-from .reference import Recorder, UniformSampler, WindowStats, integrate
+from .reference import DEFAULT_MAX_STEPS, Recorder, UniformSampler, WindowStats, integrate
 from .steady import SteadyCriterion
 
 __all__ = ["BACKENDS", "FAST_MODELS", "Grid", "Request", "Raw", "BatchGroup", "batch_key", "batch_groups",
@@ -82,6 +82,8 @@ class Request:
         Piecewise-constant disorder: mu = mu_k from t_k on (``integrate_batch``'s ``schedule``).
     max_wall_s : float or None
         Wall-time budget of the run (``failed`` when spent).
+    max_steps : int or None
+        Step cap (``failed`` after so many accepted steps; None: no cap).
     """
 
     chain: Chain
@@ -100,13 +102,14 @@ class Request:
     store: Grid | None = None
     schedule: tuple[tuple[float, Any], ...] | None = None
     max_wall_s: float | None = None
+    max_steps: int | None = DEFAULT_MAX_STEPS
 
     def settings_key(self) -> tuple[Any, ...]:
         """What requests of one batch share: not the per-chain parameters, y0, the end time, the
         window's start and step nor the record time (one per trajectory on the compiled path)."""
         return (self.model, self.terms, self.rtol, self.atol, self.method, self.bound, self.criterion,
                 None if self.window is None else self.window.M, self.harmonics, self.t_record is None, self.store,
-                id(self.schedule) if self.schedule is not None else None, self.max_wall_s)
+                id(self.schedule) if self.schedule is not None else None, self.max_wall_s, self.max_steps)
 
 
 @dataclass
@@ -216,7 +219,7 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
                           steady_tol=(crit.tol_d1, crit.tol_d2) if crit is not None else (TOL_D1, TOL_D2),
                           window=window, harmonics=r0.harmonics, t_record=t_record, t_eval=t_eval,
                           bound=r0.bound, terms=r0.terms, workers=workers, schedule=r0.schedule,
-                          max_wall_s=r0.max_wall_s)
+                          max_wall_s=r0.max_wall_s, max_steps=r0.max_steps or np.iinfo(np.int64).max)
     lattice = r0.model == "lattice"
     share = res.wall_s / len(requests)
     out = []
@@ -305,8 +308,9 @@ def run_scipy(req: Request) -> Raw:
         fun = eq.rhs if k == 0 else make_equation(chain, req.model, req.terms).rhs
         rhs[0] = fun
         budget = None if req.max_wall_s is None else max(req.max_wall_s - wall, 1e-9)
+        cap = None if req.max_steps is None else max(1, req.max_steps - steps)
         out = integrate(fun, t0, y, t1, method=req.method, rtol=req.rtol, atol=req.atol, observers=observers,
-                        stop=stop, bound=req.bound, max_wall_s=budget)
+                        stop=stop, bound=req.bound, max_wall_s=budget, max_steps=cap)
         nfev, steps, wall = nfev + out.nfev, steps + out.n_steps, wall + out.wall_s
         t0, y = out.t, out.y
         if out.status is not Status.COMPLETED:

@@ -18,9 +18,9 @@ from ..errors import ParameterError
 from ..params import close_match
 from ..status import Status, labels
 
-#: Accepted steps after which a run is ``failed`` (both backends): far beyond any run of the paper's
-#: protocol (~1e4-1e5 steps), short enough that a runaway run ends.
-DEFAULT_MAX_STEPS = 5_000_000
+#: Accepted steps after which a run is ``failed`` (both backends): 10x a lattice run of the paper's
+#: protocol (500 periods: ~9.4e3 steps; amplitude runs ~1e2-1e3), so that a runaway (stiff) run ends.
+DEFAULT_MAX_STEPS = 100_000
 
 METHODS: dict[str, type[Any]] = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 

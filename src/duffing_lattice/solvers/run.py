@@ -31,7 +31,7 @@ from ..params import Chain, close_match
 from ..status import Status
 from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, fast_path_reason, run_fast,
                        run_scipy)
-from .reference import check_method, check_tolerances
+from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
 from .time_results import SimulationResult, SteadyState, amplitude_observables
 
@@ -88,6 +88,39 @@ def _check_bound(bound: Any) -> None:
         raise ParameterError([("bound", f"must be a number > 0 (may be inf) or None, got {bound!r}")])
 
 
+def _check_budget(max_steps: Any, max_wall_s: Any) -> None:
+    p = []
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))
+                                  or max_steps < 1):
+        p.append(("max_steps", f"must be an integer >= 1 or None, got {max_steps!r}"))
+    if max_wall_s is not None and (isinstance(max_wall_s, bool) or not isinstance(max_wall_s, (int, float))
+                                   or not max_wall_s > 0):
+        p.append(("max_wall_s", f"must be a number > 0 or None, got {max_wall_s!r}"))
+    if p:
+        raise ParameterError(p)
+
+
+#: Window samples x sites beyond which a run is refused up front (~10-30 s of dense output; the paper: 1.2e7).
+MAX_SITE_SAMPLES = 10**10
+#: A stored history larger than this is refused up front (bytes).
+MAX_STORE_BYTES = 16 * 2**30
+
+
+def _check_samples(M: int, N: int, store: bool, n_chains: int) -> None:
+    """Refuse a window that could not be sampled (or stored) before anything runs."""
+    nbytes = M * 2 * N * 8 * max(n_chains, 1)
+    if store and nbytes > MAX_STORE_BYTES:
+        raise ParameterError([("samples_per_period", f"the stored history would need {nbytes / 2**30:.3g} GiB "
+                                                     f"({M} samples x {2 * N} components x 8 bytes); allowed "
+                                                     f"{MAX_STORE_BYTES / 2**30:.0f} GiB: lower samples_per_period "
+                                                     f"or periods")])
+    if M * max(N, 1) > MAX_SITE_SAMPLES:
+        raise ParameterError([("samples_per_period", f"{M} window samples x {N} sites = {M * N:.3g} evaluations "
+                                                     f"of the dense output (a stored history would need "
+                                                     f"{nbytes / 2**30:.3g} GiB); allowed {MAX_SITE_SAMPLES:.0e}: "
+                                                     f"lower samples_per_period or periods")])
+
+
 def _t_max(t_max: Any, chain: Chain) -> float:
     if t_max is None:
         return float(PERIODS * 2.0 * np.pi / chain.Theta)
@@ -128,7 +161,8 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
              atol: float = ATOL, periods: float = PERIODS, discard: float = DISCARD,
              samples_per_period: int = SAMPLES_PER_PERIOD, y0: Any = "rest", store: bool | None = None,
              terms: str = DEFAULT_TERMS, backend: str = "fast", bound: float | None = None,
-             periodic_tol: float = PERIODIC_TOL, throw: bool = False) -> SimulationResult:
+             periodic_tol: float = PERIODIC_TOL, max_steps: int | None = DEFAULT_MAX_STEPS,
+             max_wall_s: float | None = None, throw: bool = False) -> SimulationResult:
     """Integrate a model from its initial state over ``periods`` forcing periods T = 2 pi / Theta.
 
     Parameters
@@ -157,6 +191,10 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
         model is ``converged`` when Eq. "critério de regime permanente" holds at ``t_end``, else
         labelled from the last ``defaults.LATE_FRACTION`` of the run (periodic / irregular /
         not_converged).
+    max_steps, max_wall_s : int or None, float or None
+        The run's budget: ``failed`` (with a message) after ``max_steps`` accepted steps
+        (default ``DEFAULT_MAX_STEPS`` = 1e5, 10x the paper's protocol; None: no cap) or
+        ``max_wall_s`` seconds (default: none).
     throw : bool
         Raise :class:`~duffing_lattice.errors.SolverError` unless the run converged.
 
@@ -168,12 +206,14 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
         raise ParameterError([("chain", f"must be a Chain, got {type(chain).__name__}")])
     return _simulations([chain], model, method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
                         samples_per_period=samples_per_period, y0=y0, store=store, terms=terms, backend=backend,
-                        bound=bound, periodic_tol=periodic_tol, throw=throw, workers=1)[0]
+                        bound=bound, periodic_tol=periodic_tol, max_steps=max_steps, max_wall_s=max_wall_s,
+                        throw=throw, workers=1)[0]
 
 
 def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: float, atol: float, periods: float,
                  discard: float, samples_per_period: int, y0: Any, store: bool | None, terms: str, backend: str,
-                 bound: float | None, periodic_tol: float, throw: bool, workers: int | None) -> list[SimulationResult]:
+                 bound: float | None, periodic_tol: float, throw: bool, workers: int | None,
+                 max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None) -> list[SimulationResult]:
     """:func:`simulate` for many chains (batched where they can share a batch)."""
     chains = _check_chains(chains)
     if model not in MODELS:
@@ -182,10 +222,12 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
     lattice = model == "lattice"
     _check_protocol(periods, discard if lattice else 0.0, samples_per_period)   # amplitude runs discard nothing
     _check_bound(bound)
+    _check_budget(max_steps, max_wall_s)
     if store is None:
         store = not lattice
     b = float(bound if bound is not None else (LATTICE_BOUND if lattice else AMPLITUDE_BOUND))
     M = int(round((periods - discard) * samples_per_period)) if lattice else int(np.floor(periods * samples_per_period)) + 1
+    _check_samples(M, chains[0].N if chains else 0, bool(store), len(chains))
     requests = []
     for chain in chains:
         y_init = np.asarray(make_equation(chain, model, terms).initial_state(y0), dtype=float)
@@ -195,14 +237,16 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
         if lattice:
             window = Grid(discard * T, dt, M)
             requests.append(Request(chain, model, terms, y_init, t_end, rtol, atol, method, b, window=window,
-                                    harmonics=(1, 3), t_record=t_end - T, store=window if store else None))
+                                    harmonics=(1, 3), t_record=t_end - T, store=window if store else None,
+                                    max_wall_s=max_wall_s, max_steps=max_steps))
         else:
             j0 = int((1.0 - LATE_FRACTION) * M)
             late = Grid(j0 * dt, dt, M - j0)
             while late.M > 1 and late.t_start + (late.M - 1) * late.dt > t_end:   # last sample on or before t_end
                 late = Grid(late.t_start, dt, late.M - 1)
             requests.append(Request(chain, model, terms, y_init, t_end, rtol, atol, method, b, window=late,
-                                    store=Grid(0.0, dt, M) if store else None))
+                                    store=Grid(0.0, dt, M) if store else None, max_wall_s=max_wall_s,
+                                    max_steps=max_steps))
     used, why = _backend(backend, model, method)
     raws = _execute(requests, used == "fast", workers=workers)
     settings = dict(method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
@@ -257,7 +301,9 @@ def _amplitude_simulation(req: Request, raw: Raw, settings: dict[str, Any], M: i
 def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max: float | None = None,
                  method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL, terms: str = DEFAULT_TERMS,
                  backend: str = "fast", criterion: SteadyCriterion | None = None,
-                 late_samples: int = LATE_SAMPLES, bound: float | None = None, throw: bool = False) -> SteadyState:
+                 late_samples: int = LATE_SAMPLES, bound: float | None = None,
+                 max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None,
+                 throw: bool = False) -> SteadyState:
     """Integrate an amplitude equation until Eq. "critério de regime permanente" holds.
 
     Parameters
@@ -274,6 +320,8 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
     backend : {"fast", "scipy"}
         ``fast`` (default) runs the compiled DOP853 of ``solvers/batched.py`` (same steps as
         scipy's); ``method`` other than DOP853 or a model that is not compiled runs on scipy.
+    max_steps, max_wall_s : int or None, float or None
+        The run's budget (``failed`` when spent), as :func:`simulate`.
     throw : bool
         Raise :class:`~duffing_lattice.errors.SolverError` unless the run converged.
 
@@ -283,13 +331,14 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
     """
     return steady_states([chain], model, A0s=[A0], t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms,
                          backend=backend, criterion=criterion, late_samples=late_samples, bound=bound,
-                         workers=1, throw=throw)[0]
+                         max_steps=max_steps, max_wall_s=max_wall_s, workers=1, throw=throw)[0]
 
 
 def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequence[Any] | None = None,
                   t_max: float | None = None, method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL,
                   terms: str = DEFAULT_TERMS, backend: str = "fast", criterion: SteadyCriterion | None = None,
                   late_samples: int = LATE_SAMPLES, bound: float | None = None, workers: int | None = 1,
+                  max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None,
                   throw: bool = False) -> list[SteadyState]:
     """Many amplitude-equation runs to the steady-state criterion, one result per chain.
 
@@ -318,6 +367,7 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
                                + close_match(str(model), AMPLITUDE_MODELS))])
     _check_common(backend, method, rtol, atol, terms)
     _check_bound(bound)
+    _check_budget(max_steps, max_wall_s)
     if isinstance(late_samples, bool) or not isinstance(late_samples, int) or late_samples < 1:
         raise ParameterError([("late_samples", f"must be an integer >= 1, got {late_samples!r}")])
     A0_list: list[Any] = ["rest"] * len(chains) if A0s is None else list(A0s)
@@ -332,7 +382,8 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
         t_late = (1.0 - LATE_FRACTION) * tm
         requests.append(Request(c, model, terms, np.asarray(eq.initial_state(a0), dtype=float), tm, rtol, atol,
                                 method, b, criterion=crit, window=Grid(t_late, (tm - t_late) / late_samples,
-                                                                      late_samples)))
+                                                                      late_samples),
+                                max_wall_s=max_wall_s, max_steps=max_steps))
     used, why = _backend(backend, model, method)
     raws = _execute(requests, used == "fast", workers)
     out = []
@@ -382,7 +433,8 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
     if model == "lattice":
         kw: dict[str, Any] = dict(method="DOP853", rtol=RTOL, atol=ATOL, periods=PERIODS, discard=DISCARD,
                                   samples_per_period=SAMPLES_PER_PERIOD, y0="rest", store=None, terms=DEFAULT_TERMS,
-                                  bound=None, periodic_tol=PERIODIC_TOL, throw=False)
+                                  bound=None, periodic_tol=PERIODIC_TOL, throw=False, max_steps=DEFAULT_MAX_STEPS,
+                                  max_wall_s=None)
         unknown = sorted(set(options) - set(kw))
         if unknown:
             raise TypeError(f"ensemble(model='lattice') got unexpected options {unknown}; known: {sorted(kw)}")

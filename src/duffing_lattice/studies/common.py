@@ -93,7 +93,8 @@ def _empty(B: int, N: int) -> dict[str, np.ndarray]:
 
 
 def _batch_key(c: Chain) -> tuple[Any, ...]:
-    return (c.N, c.chi_l, c.chi_nl, c.sign, c.eps, c.Theta, c.boundary)
+    # what a compiled batch shares (equations.kernels.SHARED_FIELDS); eps and Theta are per trajectory
+    return (c.N, c.chi_l, c.chi_nl, c.sign, c.boundary)
 
 
 def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = DEFAULT_TERMS, A0: Any = "rest",
@@ -101,8 +102,8 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
                A0s: Sequence[Any] | None = None) -> Solved:
     """Steady states of many chains of one N.
 
-    On the fast path, chains that share couplings, sign, eps, Theta and boundary are integrated
-    as one batch (the compiled DOP853 of ``solvers/batched.py``). A batch that raises one of
+    On the fast path, chains that share N, couplings, sign and boundary are integrated as one
+    batch (eps, Theta and the per-site arrays may differ: a frequency sweep is one batch) (the compiled DOP853 of ``solvers/batched.py``). A batch that raises one of
     :data:`~.base.NUMERICAL_ERRORS` is run again one chain at a time, so that the failing sample
     is found; a sample that raises one is stored as ``failed`` with the exception's type and
     message. Any other exception is a bug and propagates.

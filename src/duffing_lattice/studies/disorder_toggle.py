@@ -16,6 +16,7 @@ from pydantic import Field, model_validator
 
 from ..defaults import ATOL, LATTICE_BOUND, RTOL
 from ..equations.lattice import Lattice
+from ..solvers.batched import integrate_batch
 from ..solvers.reference import PeriodEnvelope, integrate
 from ..status import Status
 from .base import Study, Task, TaskResult, Var, register, status_var
@@ -59,6 +60,8 @@ class DisorderToggle(Study[DisorderToggleConfig]):
     name = "disorder-toggle"
     title = "Disorder switched on and off: induced localization and delocalization (full lattice)"
     Config = DisorderToggleConfig
+    #: DOP853 runs on the compiled path with a mu schedule (False: scipy, segment by segment).
+    compiled = True
 
     def layout(self, cfg: DisorderToggleConfig) -> tuple[dict[str, np.ndarray], dict[str, Var]]:
         N = regime_chain(cfg.regimes[0], cfg.case).N
@@ -86,6 +89,9 @@ class DisorderToggle(Study[DisorderToggleConfig]):
         env.initial(0.0, y)
         status = Status.COMPLETED
         failures: dict[str, str] = {}
+        if cfg.method == "DOP853" and self.compiled:
+            # the compiled path: one run with the mu schedule (restarted at each switch, as below)
+            return self._compute_compiled(cfg, regime, on, off, T, probe, env)
         t0 = 0.0
         for chain, p_end in ((off, cfg.on_period), (on, cfg.off_period), (off, cfg.periods)):
             t1 = p_end * T
@@ -98,5 +104,29 @@ class DisorderToggle(Study[DisorderToggleConfig]):
                 failures[regime] = f"{status}: {o.message}"
                 break
             y, t0 = o.y, o.t
+        return TaskResult({"status": np.array([int(status)], np.int8), "envelope": env.envelope[None],
+                           "u_probe": env.trace[None], "t_probe": env.t[None]}, failures)
+
+    @staticmethod
+    def _compute_compiled(cfg: DisorderToggleConfig, regime: str, on: Any, off: Any, T: float, probe: int,
+                          env: PeriodEnvelope) -> TaskResult:
+        """The three segments (off, on, off) as one compiled run with a mu schedule; the samples
+        of the uniform grid go through the same :class:`PeriodEnvelope` as the scipy path's."""
+        schedule = [(p * T, mu) for p, mu in ((cfg.on_period, on.mu), (cfg.off_period, np.zeros(on.N)))
+                    if 0 < p < cfg.periods]
+        t_eval = env.t_start + env.dt * np.arange(env.M)
+        t_eval = t_eval[t_eval <= cfg.periods * T]
+        r = integrate_batch("lattice", [off], np.zeros(2 * on.N), cfg.periods * T, t_eval=t_eval, schedule=schedule,
+                            rtol=cfg.rtol, atol=cfg.atol, bound=LATTICE_BOUND, workers=1)
+        status = Status.parse(r.status_names[0])
+        status = Status.COMPLETED if status is Status.NOT_CONVERGED else status
+        assert r.samples is not None
+        Y = r.samples[0]
+        filled = int(np.sum(np.all(np.isfinite(Y), axis=1)))
+        env.j = filled
+        if filled:
+            env.consume(t_eval[:filled], Y[:filled].T)
+        failures = {regime: f"{status}: compiled DOP853 stopped at t = {float(r.t[0]):.6g}"} \
+            if status in (Status.DIVERGED, Status.FAILED) else {}
         return TaskResult({"status": np.array([int(status)], np.int8), "envelope": env.envelope[None],
                            "u_probe": env.trace[None], "t_probe": env.t[None]}, failures)
