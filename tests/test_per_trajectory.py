@@ -242,3 +242,32 @@ def test_api_budget_options_are_checked_and_applied(small):
     for backend in ("fast", "scipy"):
         r = dl.steady_state(small, t_max=1e5, max_steps=20, backend=backend)
         assert r.status == Status.FAILED and r.n_steps == 20, backend
+
+
+# --- batched post-processing ---------------------------------------------------------------------
+def test_batched_max_abs_u_equals_the_one_max_abs_u():
+    from duffing_lattice.equations import reconstruct
+    from duffing_lattice.solvers.time_results import _max_abs_u
+
+    S = 10000
+    for seed, r3 in ((0, 0.1), (1, 1.0), (2, 2.0), (3, 0.0), (4, 0.3), (5, 0.5)):
+        rng = np.random.default_rng(seed)
+        C = np.stack([rng.standard_normal(S) + 1j * rng.standard_normal(S),
+                      r3 * (rng.standard_normal(S) + 1j * rng.standard_normal(S))])
+        ref = reconstruct.amplitude({1: C[0], 3: C[1]}, 0.336)
+        np.testing.assert_allclose(_max_abs_u(C, np.array([1.0, 3.0])), ref, rtol=1e-13, atol=0)
+
+
+def test_batched_observables_equal_the_per_chain_ones(small):
+    from duffing_lattice.solvers.time_results import amplitude_observables, amplitude_observables_batch
+
+    chains = _mixed(small)
+    res = dl.steady_states(chains, "order2", t_max=3000.0)
+    A = np.array([r.A for r in res])
+    A[2] = np.nan
+    u, E = amplitude_observables_batch(A, chains, "order2", "derived")
+    for b, c in enumerate(chains):
+        u1, E1 = amplitude_observables(A[b], c, "order2", "derived")
+        np.testing.assert_allclose(u[b], u1, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(E[b], E1, rtol=1e-12, atol=1e-15)
+    assert np.all(np.isnan(u[2])) and np.all(np.isnan(E[2]))

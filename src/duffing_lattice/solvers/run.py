@@ -33,7 +33,7 @@ from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, 
                        run_scipy)
 from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
-from .time_results import SimulationResult, SteadyState, amplitude_observables
+from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
 
 __all__ = ["simulate", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
            "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS"]
@@ -386,24 +386,30 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
                                 max_wall_s=max_wall_s, max_steps=max_steps))
     used, why = _backend(backend, model, method)
     raws = _execute(requests, used == "fast", workers)
+    # post-processing for the whole batch at once: the states as A, then u amplitude and E_c
+    if model in RESONANCE_MODELS:
+        As = np.array([np.asarray(make_equation(r.chain, model, terms).A(raw.y)) for r, raw in
+                       zip(requests, raws, strict=True)])
+    else:
+        N = chains[0].N
+        As = np.array([raw.y[:N] + 1j * raw.y[N:] for raw in raws])     # AmplitudeEquation.A
+    u_amp, E_c = amplitude_observables_batch(As, chains, model, terms)
     out = []
-    for req, raw, a0 in zip(requests, raws, A0_list, strict=True):
+    for i, (req, raw, a0) in enumerate(zip(requests, raws, A0_list, strict=True)):
         settings = dict(method=method, rtol=rtol, atol=atol, t_max=req.t_end, A0=_label(a0), terms=terms,
                         backend=used, tol_d1=crit.tol_d1, tol_d2=crit.tol_d2, bound=b)
         if why:
             settings["fallback"] = why
-        out.append(_finish(_steady_result(req, raw, settings), throw))
+        out.append(_finish(_steady_result(req, raw, settings, As[i], u_amp[i], E_c[i]), throw))
     return out
 
 
-def _steady_result(req: Request, raw: Raw, settings: dict[str, Any]) -> SteadyState:
+def _steady_result(req: Request, raw: Raw, settings: dict[str, Any], A: np.ndarray, u_amp: np.ndarray,
+                   E_c: np.ndarray) -> SteadyState:
     if raw.status is Status.COMPLETED:
         status = classify_late(raw.power if raw.power is not None else np.empty(0))
     else:
         status = raw.status
-    eq = make_equation(req.chain, req.model, req.terms)
-    A = np.asarray(eq.A(raw.y))
-    u_amp, E_c = amplitude_observables(A, req.chain, req.model, req.terms)
     return SteadyState(model=req.model, chain=req.chain, A=A, n_steps=raw.n_steps, wall_s=raw.wall_s,
                        u_amplitude=u_amp, E_c=E_c, status=status, message=raw.message, nfev=raw.nfev,
                        t_end=raw.t, settings=settings)

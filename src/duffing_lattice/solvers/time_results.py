@@ -19,7 +19,11 @@ from ..equations.amplitude import RESONANCE_MODELS, make_equation
 from ..params import Chain
 from .results import Result
 
-__all__ = ["SimulationResult", "SteadyState", "amplitude_observables"]
+__all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitude_observables_batch"]
+
+#: Samples per period of the batched max|u| and the local maxima refined from (see :func:`_max_abs_u`).
+COARSE_SAMPLES = 128
+COARSE_CANDIDATES = 3
 
 
 def _read_only(a: np.ndarray | None) -> np.ndarray | None:
@@ -118,6 +122,78 @@ def amplitude_observables(A: np.ndarray, chain: Chain, model: str, terms: str) -
         coeffs = reconstruct.harmonics(A, chain, order=1, terms=terms)
         return (np.asarray(reconstruct.amplitude(coeffs, chain.Theta), dtype=float),
                 np.asarray(reconstruct.kinetic_energy(A, chain, terms), dtype=float))
+
+
+def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top: int = COARSE_CANDIDATES) -> np.ndarray:
+    """max over one period of |u(s)|, u(s) = sum_h Re(C[h] e^{i h s}) (s = Theta t), for C (H, S).
+
+    The method of :func:`reconstruct.amplitude` (the one max|u|: uniform samples, then
+    ``reconstruct.NEWTON_STEPS`` Newton steps on u' = 0 kept within one spacing of the start, the
+    larger of the sample and the refined value), in the phase s = Theta t so that sites of chains
+    with different Theta share one real matrix product, on a coarser grid (``samples``) but
+    refined from the ``top`` largest local maxima of the samples rather than from the best one only.
+    On 60 000 random sites with harmonics 1 and 3 it equals ``reconstruct.amplitude`` (2048
+    samples) to 1e-13 (tests/test_per_trajectory.py; 64 samples with 3 candidates missed 1, the
+    best of 256 samples alone missed 6), at a fraction of the cost.
+    """
+    w = hs[:, None, None]
+    ds = 2.0 * np.pi / samples
+    s = np.arange(samples) * ds
+    cos, sin = np.cos(hs[:, None] * s[None, :]), np.sin(hs[:, None] * s[None, :])    # (H, M)
+    u = np.abs(C.real.T @ cos - C.imag.T @ sin)                                      # (S, M)
+    local = (u >= np.roll(u, 1, axis=1)) & (u >= np.roll(u, -1, axis=1))
+    top = min(top, samples)
+    idx = np.argpartition(-np.where(local, u, -1.0), top - 1, axis=1)[:, :top]        # (S, top)
+    best = np.take_along_axis(u, idx, axis=1).max(axis=1)
+    s0 = s[idx]
+    sn = s0.copy()
+    c = C[:, :, None]
+    for _ in range(reconstruct.NEWTON_STEPS):
+        ph = c * np.exp(1j * w * sn[None])
+        d1 = np.sum(np.real(1j * w * ph), axis=0)
+        d2 = np.sum(np.real(-(w**2) * ph), axis=0)
+        step = np.where(d2 != 0.0, -d1 / np.where(d2 != 0.0, d2, 1.0), 0.0)
+        sn = np.clip(sn + step, s0 - ds, s0 + ds)
+    refined = np.abs(np.sum(np.real(c * np.exp(1j * w * sn[None])), axis=0)).max(axis=1)
+    out: np.ndarray = np.maximum(best, refined)
+    return out
+
+
+def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
+                                terms: str) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`amplitude_observables` of B steady amplitudes A (B, N) at once: ``(u_amplitude, E_c)``,
+    each (B, N). The reconstruction of Eq. "solu_1DOF" at order 1 (``reconstruct.harmonics``) and
+    Eq. "E_c" (``reconstruct.kinetic_energy``) from ``reconstruct``'s pieces (``polar``, ``Pi_1``,
+    ``Pi_2``, ``lambda_coupling``) on (B, N) arrays, and one batched max|u| for every site of the
+    batch; rows with a non-finite A are NaN. Resonance models go chain by chain."""
+    A = np.asarray(A, dtype=complex)
+    B, N = A.shape
+    if model in RESONANCE_MODELS:
+        pairs = [amplitude_observables(A[b], chains[b], model, terms) for b in range(B)]
+        return np.array([p[0] for p in pairs]).reshape(B, N), np.array([p[1] for p in pairs]).reshape(B, N)
+    u_amp = np.full((B, N), np.nan)
+    E_c = np.full((B, N), np.nan)
+    ok = np.flatnonzero(np.all(np.isfinite(A), axis=1))
+    if ok.size == 0:
+        return u_amp, E_c
+    cs = [chains[b] for b in ok]
+    Lam = np.array([c.Lambda for c in cs])
+    mu = np.array([np.broadcast_to(c.mu, (N,)) for c in cs])
+    zeta = np.array([np.broadcast_to(c.zeta_eps, (N,)) for c in cs])
+    Th = np.array([c.Theta for c in cs])[:, None]
+    eps = np.array([c.eps for c in cs])[:, None]
+    sgn = np.array([c.sign for c in cs], dtype=float)[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):      # a diverged A gives inf / NaN, not a warning
+        a, g = reconstruct.polar(A[ok])
+        p1 = reconstruct.Pi_1(a, g, Lam, zeta, Th, sgn)
+        p2 = reconstruct.Pi_2(a, g, Lam, mu, Th, sgn)
+        if terms == "derived":
+            p2 = p2 + 2.0 * np.array([reconstruct.lambda_coupling(c) for c in cs])
+        c1 = 2.0 * Lam + eps * (p2 - 1j * p1)                 # reconstruct.harmonics(order=1)
+        c3 = 2.0 * A[ok]
+        u_amp[ok] = _max_abs_u(np.stack([c1.reshape(-1), c3.reshape(-1)]), np.array([1.0, 3.0])).reshape(-1, N)
+        E_c[ok] = np.pi * Th * (p1**2 * eps**2 + p2**2 * eps**2 + 4.0 * p2 * Lam * eps + 9.0 * a**2 + 4.0 * Lam**2)
+    return u_amp, E_c
 
 
 def _frequency_dict_amplitude(coeffs: Mapping[float, Any], N: int) -> tuple[np.ndarray, np.ndarray]:
