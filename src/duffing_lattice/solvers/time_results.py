@@ -138,11 +138,13 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
     """
     w = hs[:, None, None]
     ds = 2.0 * np.pi / samples
-    s = np.arange(samples) * ds
+    # odd harmonics only (1, 3): u(s + pi) = -u(s), so |u| repeats after half a period
+    span = samples // 2 if np.all(np.mod(hs, 2) == 1) and samples % 2 == 0 else samples
+    s = np.arange(span) * ds
     cos, sin = np.cos(hs[:, None] * s[None, :]), np.sin(hs[:, None] * s[None, :])    # (H, M)
     u = np.abs(C.real.T @ cos - C.imag.T @ sin)                                      # (S, M)
     local = (u >= np.roll(u, 1, axis=1)) & (u >= np.roll(u, -1, axis=1))
-    top = min(top, samples)
+    top = min(top, span)
     idx = np.argpartition(-np.where(local, u, -1.0), top - 1, axis=1)[:, :top]        # (S, top)
     best = np.take_along_axis(u, idx, axis=1).max(axis=1)
     s0 = s[idx]
@@ -153,7 +155,11 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
         d1 = np.sum(np.real(1j * w * ph), axis=0)
         d2 = np.sum(np.real(-(w**2) * ph), axis=0)
         step = np.where(d2 != 0.0, -d1 / np.where(d2 != 0.0, d2, 1.0), 0.0)
-        sn = np.clip(sn + step, s0 - ds, s0 + ds)
+        moved = np.clip(sn + step, s0 - ds, s0 + ds)
+        done = float(np.max(np.abs(moved - sn), initial=0.0)) < 1e-13   # u' = 0 to rounding: u is flat there
+        sn = moved
+        if done:
+            break
     refined = np.abs(np.sum(np.real(c * np.exp(1j * w * sn[None])), axis=0)).max(axis=1)
     out: np.ndarray = np.maximum(best, refined)
     return out
