@@ -69,7 +69,10 @@ from numpy.typing import NDArray
 
 from .. import defaults
 from ..equations.amplitude import make_equation
-from ..equations.kernels import N_SCRATCH, check_batch, check_model, eval_rhs, pack_parameters, shared_arguments
+from ..equations import compiled
+from ..equations.kernels import (MODEL_LATTICE, MODEL_ORDER1, MODEL_ORDER2_DERIVED, MODEL_ORDER2_PAPER, N_SCRATCH,
+                                 check_batch, check_model, eval_rhs, pack_parameters, shared_arguments)
+from ..equations.lattice_terms import lattice_rhs
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
@@ -95,10 +98,49 @@ SLICE_STEPS = 2000
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def kernel_rhs(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
                out: FloatArray) -> None:
-    """The stepper's right-hand-side plug-in: :func:`~duffing_lattice.equations.kernels.eval_rhs`."""
+    """A right-hand-side plug-in for any model: :func:`~duffing_lattice.equations.kernels.eval_rhs`
+    (compiles every kernel; the integrators use the one-model plug-ins below)."""
     model, chi_l, chi_nl, wmix, sign, bc = shared
     S, work = scratch
     eval_rhs(model, t, y, P, chi_l, chi_nl, wmix, sign, bc, S, work, out)
+
+
+# One plug-in per model, so that an integrator compiles only its own kernel (a first run compiles
+# what it needs, not the four kernels); eps and Theta are the last two rows of P.
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def lattice_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
+                   out: FloatArray) -> None:
+    _model, chi_l, chi_nl, _wmix, sign, bc = shared
+    n_par = P.shape[0]
+    lattice_rhs(t, y, P, chi_l, chi_nl, sign, P[n_par - 2, 0], P[n_par - 1, 0], bc, scratch[1], out)
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def order1_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
+                  out: FloatArray) -> None:
+    _model, chi_l, chi_nl, wmix, sign, bc = shared
+    compiled.order1_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1], out)
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def order2_paper_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
+                        scratch: tuple[Any, ...], out: FloatArray) -> None:
+    _model, chi_l, chi_nl, wmix, sign, bc = shared
+    compiled.order2_printed_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
+                                out)
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def order2_derived_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
+                          scratch: tuple[Any, ...], out: FloatArray) -> None:
+    _model, chi_l, chi_nl, wmix, sign, bc = shared
+    compiled.order2_derived_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
+                                out)
+
+
+#: The right-hand-side plug-in of each model code (``equations.kernels.MODEL_*``).
+RHS_PLUGINS = {MODEL_LATTICE: lattice_plugin, MODEL_ORDER1: order1_plugin, MODEL_ORDER2_PAPER: order2_paper_plugin,
+               MODEL_ORDER2_DERIVED: order2_derived_plugin}
 
 
 def _plugins(code: int) -> tuple[Observer, Event]:
@@ -366,9 +408,9 @@ def _segments(problems: list[tuple[str, str]], model: str, chains: list[Chain], 
         P[:, k] = pack_parameters(model, [c.replace(mu=mu[i]) for i, c in enumerate(chains)], terms)
     seg_end = np.empty((B, S))
     n_seg = np.empty(B, dtype=np.int64)
-    tk = np.array(times)
+    breaks = np.array(times)
     for q in range(B):
-        inside = tk[tk < t_end[q]]
+        inside = breaks[breaks < t_end[q]]
         n_seg[q] = inside.size + 1
         seg_end[q, : inside.size] = inside
         seg_end[q, inside.size:] = t_end[q]
@@ -547,7 +589,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     y_rec = np.full((B, n if recording else 0), np.nan)
     samples = np.full((B, te.size, n), np.nan)
     observer, event = _plugins(code)
-    integrator = make_integrator(kernel_rhs, observer, event)
+    integrator = make_integrator(RHS_PLUGINS[code], observer, event)
     settings = (t0, float(rtol), float(atol), float(bound), np.int64(max_steps))
     segments = (seg_end, n_seg)
     cancel = threading.Event()

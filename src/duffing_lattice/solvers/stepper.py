@@ -13,9 +13,25 @@ each stage is one call of the right-hand side for the whole lane group. Each lan
 time, step, acceptance and end; a finished lane is retired and the next trajectory of the queue
 takes its place. Lanes never exchange numbers, so a trajectory's result is bitwise independent of
 which others share its group. The per-lane bookkeeping lives in three small arrays, row by row:
-``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1``), ``count`` (int:
-``TRAJ, FINISH, NFEV, NACC, NREJ``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
-ACCEPTED, DENSE, CANDIDATE``).
+``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END``), ``count`` (int:
+``TRAJ, FINISH, NFEV, NACC, NREJ, SEG``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
+ACCEPTED, DENSE, CANDIDATE, NEW``).
+
+Segments
+--------
+A trajectory is a sequence of segments, each with its own packed parameters and end time (one
+segment without a schedule; a piecewise-constant mu(t) gives one per breakpoint). The step is
+clipped onto the end of the segment (``T_END``) exactly as onto ``t_end``; there the next
+segment's parameters are loaded and a fresh initial step is selected from the new right-hand
+side, so the lane takes the steps of scipy's ``solve_ivp`` restarted at the breakpoint. The end
+time of the last segment is the trajectory's own ``t_end``, so trajectories of one batch may end
+at different times (whole periods of their own Theta).
+
+Returning to Python
+-------------------
+The loop keeps all its state in a workspace (:func:`workspace`) and returns after ``budget``
+steps, so the caller can check for Ctrl-C and a wall-time budget between slices and resume; a
+slice of a few thousand steps costs a few milliseconds.
 
 Plug-ins (all ``numba.njit`` functions)
 ---------------------------------------
@@ -24,7 +40,7 @@ Plug-ins (all ``numba.njit`` functions)
     parameters (row ``P_all[q]`` of the trajectory ``q`` in the lane), ``shared`` and ``scratch``
     tuples passed through untouched, ``out`` (n, W) written.
 :class:`Observer` ``(reset, due, update, retire)``
-    ``reset(obs, b)`` when lane ``b`` takes a new trajectory; ``due(obs, b, t_old, t_new)``: does
+    ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``: does
     the accepted step (t_old, t_new] hold a time the observer wants (then the 3 extra dense-output
     stages are evaluated); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense output
     (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``; ``retire(obs, b, q)``
@@ -37,8 +53,8 @@ Plug-ins (all ``numba.njit`` functions)
     -1. Each probe costs one evaluation per candidate lane.
 
 Statuses are :mod:`duffing_lattice.status` codes: ``FAILED`` when the step falls below
-10 ulp(t) or after ``max_steps`` accepted steps, ``DIVERGED`` when a state after an accepted step
-is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at ``t_end``, and what the event decides.
+10 ulp(t) or after ``max_steps`` accepted steps, ``DIVERGED`` when the initial state or a state
+after an accepted step is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at ``t_end``, and what the event decides.
 
 Caching
 -------
@@ -699,12 +715,43 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     return njit(cache=True, fastmath=False, nogil=True)(bound)
 
 
+#: The message printed to stderr before a compilation that the on-disk cache cannot spare.
+COMPILING_MESSAGE = "compiling kernels (first run only)"
+
+
+def cache_exists(dispatcher: Any) -> bool:
+    """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function.
+
+    Looks for the index file that numba names after the function's qualified name (``*.nbi``) in
+    ``NUMBA_CACHE_DIR`` (if set) or the ``__pycache__`` folder beside its source, where numba's
+    cache locators put it; the digest in the name (:func:`bind_plugins`) makes it specific.
+    """
+    import glob
+    import os
+
+    py = dispatcher.py_func
+    name = f"*{py.__qualname__}*.nbi"
+    roots = [os.environ["NUMBA_CACHE_DIR"]] if os.environ.get("NUMBA_CACHE_DIR") else []
+    source = inspect.getsourcefile(py)
+    if source:
+        roots.append(os.path.join(os.path.dirname(source), "__pycache__"))
+    return any(glob.glob(os.path.join(root, "**", name), recursive=True) for root in roots)
+
+
 @functools.cache
 def make_integrator(rhs: Callable[..., Any], observer: Observer, event: Event) -> Any:
     """The compiled lane loop for this right-hand side, observer and event (built once per process).
+
+    When the on-disk cache has no entry for it, prints :data:`COMPILING_MESSAGE` to stderr first
+    (the compilation takes seconds; it happens once per install and kernel version).
 
     Call it as ``integrator(traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings, result,
     ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
     """
     plugins = dict(zip(_PLUGIN_NAMES, (rhs, *observer, *event), strict=True))
-    return bind_plugins(_run_lanes, plugins)
+    integrator = bind_plugins(_run_lanes, plugins)
+    if not cache_exists(integrator):
+        import sys
+
+        print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    return integrator

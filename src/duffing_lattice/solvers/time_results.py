@@ -186,9 +186,9 @@ def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
     Lam = np.array([c.Lambda for c in cs])
     mu = np.array([np.broadcast_to(c.mu, (N,)) for c in cs])
     zeta = np.array([np.broadcast_to(c.zeta_eps, (N,)) for c in cs])
-    Th = np.array([c.Theta for c in cs])[:, None]
+    Th: Any = np.array([c.Theta for c in cs])[:, None]      # reconstruct's formulas are elementwise
     eps = np.array([c.eps for c in cs])[:, None]
-    sgn = np.array([c.sign for c in cs], dtype=float)[:, None]
+    sgn: Any = np.array([c.sign for c in cs], dtype=float)[:, None]
     with np.errstate(over="ignore", invalid="ignore"):      # a diverged A gives inf / NaN, not a warning
         a, g = reconstruct.polar(A[ok])
         p1 = reconstruct.Pi_1(a, g, Lam, zeta, Th, sgn)
