@@ -271,3 +271,17 @@ def test_batched_observables_equal_the_per_chain_ones(small):
         np.testing.assert_allclose(u[b], u1, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(E[b], E1, rtol=1e-12, atol=1e-15)
     assert np.all(np.isnan(u[2])) and np.all(np.isnan(E[2]))
+
+
+def test_time_domain_sweeps_batch_branches_and_equal_one_branch_at_a_time(small):
+    from duffing_lattice.studies.common import time_domain_sweep, time_domain_sweeps
+
+    Th = np.linspace(0.33, 0.345, 4)
+    up = [small.replace(Theta=float(t)) for t in Th]
+    down = up[::-1]
+    other = [small.replace(Theta=float(t), eps=0.9 * small.eps) for t in Th[:3]]
+    got = time_domain_sweeps([up, down, other], t_max=3000.0)
+    for br, g in zip([up, down, other], got, strict=True):
+        one = time_domain_sweep(br, t_max=3000.0)
+        np.testing.assert_array_equal(g["status"], one["status"])
+        np.testing.assert_allclose(g["A"], one["A"], atol=1e-12)

@@ -155,18 +155,34 @@ def time_domain_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: 
     each next one integrated from the previous point's final state (its basin's neighbour); a point
     that did not converge hands on its state all the same, unless it diverged or failed (then the
     next starts from rest). The algebraic continuation of branches is ``solvers.continuation``."""
-    B = len(chains)
-    out = Solved(_empty(B, chains[0].N))
-    A0: Any = "rest"
-    for i, c in enumerate(chains):
-        r = solve_many([c], model=model, terms=terms, A0=A0, t_max=t_max, backend=backend)
-        for k in out.values:
-            out.values[k][i] = r[k][0]
-        if 0 in r.failures:
-            out.failures[i] = r.failures[0]
-        ok = int(r["status"][0]) not in (Status.DIVERGED, Status.FAILED)
-        A0 = r["A"][0] if ok and np.all(np.isfinite(r["A"][0])) else "rest"
-    return out
+    return time_domain_sweeps([chains], model=model, terms=terms, t_max=t_max, backend=backend)[0]
+
+
+def time_domain_sweeps(branches: Sequence[Sequence[Chain]], *, model: str = "order2", terms: str = DEFAULT_TERMS,
+                       t_max: float | None = None, backend: str = "fast") -> list[Solved]:
+    """:func:`time_domain_sweep` of independent branches (up and down, regimes, disorder values) at
+    once: point i of every branch is one batch (the branches' chains may differ in Theta, eps and
+    the per-site arrays), each started from its own branch's point i - 1. Branches of different N
+    run one after the other. Each branch's result equals its own :func:`time_domain_sweep`."""
+    by_N: dict[int, list[int]] = {}
+    for k, br in enumerate(branches):
+        if len(br):
+            by_N.setdefault(br[0].N, []).append(k)
+    outs = [Solved(_empty(len(br), br[0].N if len(br) else 0)) for br in branches]
+    for ks in by_N.values():
+        A0: dict[int, Any] = {k: "rest" for k in ks}
+        for i in range(max(len(branches[k]) for k in ks)):
+            live = [k for k in ks if i < len(branches[k])]
+            r = solve_many([branches[k][i] for k in live], model=model, terms=terms, t_max=t_max, backend=backend,
+                           A0s=[A0[k] for k in live])
+            for j, k in enumerate(live):
+                for key in outs[k].values:
+                    outs[k].values[key][i] = r[key][j]
+                if j in r.failures:
+                    outs[k].failures[i] = r.failures[j]
+                ok = int(r["status"][j]) not in (Status.DIVERGED, Status.FAILED)
+                A0[k] = r["A"][j] if ok and np.all(np.isfinite(r["A"][j])) else "rest"
+    return outs
 
 
 def sample_failures(failures: Mapping[int, str], where: Any) -> dict[str, str]:
