@@ -601,7 +601,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
         head = (win.t_start, win.dt, np.int64(M), np.zeros(W, dtype=np.int64), n_window, max_abs, np.zeros((2, W)))
         if lattice:
             window_state: tuple[Any, ...] = (*head, Theta_all, harm, np.zeros((2, harm.size, W)),
-                                             np.zeros((2, harm.size, W)), sums_re, sums_im)
+                                             np.zeros((2, harm.size, W)), sums_re, sums_im, np.zeros(N))
         else:
             window_state = (*head, power)
         obs = (window_state, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),

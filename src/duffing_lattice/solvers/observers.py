@@ -17,7 +17,7 @@ Observers (state tuples built by :mod:`duffing_lattice.solvers.batched`)
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W))``
 (each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the start and
 step of the lane's trajectory), then for the lattice ``(Theta (B,), harm (H,), phasor (2, H, W),
-rotation (2, H, W), re (B, H, N), im (B, H, N))`` and for the amplitude models ``(power (B, M),)``;
+rotation (2, H, W), re (B, H, N), im (B, H, N), u (N,) scratch)`` and for the amplitude models ``(power (B, M),)``;
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
 ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from ..status import CONVERGED
+from .dop853 import INTERPOLATOR_POWER
 from .stepper import Event, FloatArray, Observer, dense_value
 
 __all__ = ["LATTICE", "AMPLITUDE", "STEADY", "NO_EVENT"]
@@ -134,7 +135,7 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
-    _t_start, _dt, M, next_j, _n_window, max_abs, lane, Theta_all, harm, ph, rot, re, im = win
+    _t_start, _dt, M, next_j, _n_window, max_abs, lane, Theta_all, harm, ph, rot, re, im, u = win
     Theta = Theta_all[q]
     N = y.shape[0] // 2
     hd = t_new - t_old
@@ -154,14 +155,23 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
                 pi = ph[1, k, b]
                 ph[0, k, b] = pr * rot[0, k, b] - pi * rot[1, k, b]
                 ph[1, k, b] = pr * rot[1, k, b] + pi * rot[0, k, b]
+        # u_n(t_j) for every site: dense_value's Horner steps, site innermost (SIMD), same order
         for i in range(N):
-            u = dense_value(F, y, i, b, x)
-            au = abs(u)
-            if au > max_abs[q, i]:
-                max_abs[q, i] = au
-            for k in range(harm.size):
-                re[q, k, i] += u * ph[0, k, b]
-                im[q, k, i] += u * ph[1, k, b]
+            u[i] = 0.0
+        for r in range(INTERPOLATOR_POWER - 1, -1, -1):
+            m = x if (INTERPOLATOR_POWER - 1 - r) % 2 == 0 else 1.0 - x
+            for i in range(N):
+                u[i] = (u[i] + F[r, i, b]) * m
+        for i in range(N):
+            u[i] += y[i, b]
+            au = abs(u[i])
+            max_abs[q, i] = au if au > max_abs[q, i] else max_abs[q, i]
+        for k in range(harm.size):
+            pr = ph[0, k, b]
+            pi = ph[1, k, b]
+            for i in range(N):
+                re[q, k, i] += u[i] * pr
+                im[q, k, i] += u[i] * pi
         next_j[b] += 1
 
 
