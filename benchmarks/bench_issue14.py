@@ -146,11 +146,45 @@ def toggle_table():
     print()
 
 
+def saturation_table():
+    print("## Saturation map at the paper's grid (2 regimes x 3 C_l1 x 12 N x 33 Theta = 2376 steady states, "
+          "72 tasks, serial, 1 worker)\n")
+    row("path", "wall (s)", "per point (ms)", "ratio", "same statuses; max |E_c| difference")
+    row(*["---"] * 5)
+    from duffing_lattice.studies import common
+    from duffing_lattice.studies.saturation import Saturation
+    st = Saturation()
+    cfg = st.config({})
+    tasks = st.tasks(cfg)
+    st.compute(st.config({}, quick=True), st.tasks(st.config({}, quick=True))[0])
+
+    def run_all():
+        return [st.compute(cfg, t) for t in tasks]
+    t0 = time.perf_counter()
+    new = run_all()
+    t_new = time.perf_counter() - t0
+    key = common._batch_key
+    common._batch_key = lambda c: (key(c), c.eps, c.Theta)           # the grouping before issue 14
+    try:
+        t0 = time.perf_counter()
+        old = run_all()
+        t_old = time.perf_counter() - t0
+    finally:
+        common._batch_key = key
+    same = all(np.array_equal(a.values["status"], b.values["status"]) for a, b in zip(new, old, strict=True))
+    dE = max(float(np.nanmax(np.abs(a.values["E_c"] - b.values["E_c"]))) for a, b in zip(new, old, strict=True))
+    n = sum(v.values["status"].size for v in new)
+    row("one batch per Theta (before)", f"{t_old:.1f}", f"{1e3 * t_old / n:.2f}", "1.00", "")
+    row("one batch per task (per-trajectory Theta)", f"{t_new:.1f}", f"{1e3 * t_new / n:.2f}", f"x{t_old / t_new:.1f}",
+        f"{same}; {dE:.1e}")
+    print()
+
+
 def main(argv):
-    which = set(argv) or {"ensemble", "sweep", "lattice", "toggle"}
+    which = set(argv) or {"ensemble", "sweep", "lattice", "toggle", "saturation"}
     print("# Issue 14: per-trajectory parameters, schedules, batched post-processing\n")
     for name, fn in (("ensemble", ensemble_table), ("sweep", sweep_table), ("lattice", lattice_table),
-                     ("toggle", toggle_table)):
+                     ("toggle", toggle_table), ("saturation", saturation_table)):
         if name in which:
             fn()
             sys.stdout.flush()
