@@ -723,18 +723,23 @@ def cache_exists(dispatcher: Any) -> bool:
     """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function.
 
     Looks for the index file that numba names after the function's qualified name (``*.nbi``) in
-    ``NUMBA_CACHE_DIR`` (if set) or the ``__pycache__`` folder beside its source, where numba's
-    cache locators put it; the digest in the name (:func:`bind_plugins`) makes it specific.
+    ``NUMBA_CACHE_DIR`` (if set) or else the ``__pycache__`` folder beside its source, where numba's
+    cache locators put it; the digest in the name (:func:`bind_plugins`) makes it specific. (A
+    source tree that is not writable makes numba fall back to a user-wide folder, not looked at:
+    the message may then be printed although the cache holds the integrator, but never missed.)
     """
     import glob
     import os
 
     py = dispatcher.py_func
     name = f"*{py.__qualname__}*.nbi"
-    roots = [os.environ["NUMBA_CACHE_DIR"]] if os.environ.get("NUMBA_CACHE_DIR") else []
-    source = inspect.getsourcefile(py)
-    if source:
-        roots.append(os.path.join(os.path.dirname(source), "__pycache__"))
+    roots: list[str] = []
+    if os.environ.get("NUMBA_CACHE_DIR"):          # numba then caches there only
+        roots.append(os.environ["NUMBA_CACHE_DIR"])
+    else:
+        source = inspect.getsourcefile(py)
+        if source:
+            roots.append(os.path.join(os.path.dirname(source), "__pycache__"))
     return any(glob.glob(os.path.join(root, "**", name), recursive=True) for root in roots)
 
 
