@@ -305,3 +305,23 @@ def test_the_compile_message_is_printed_only_when_the_cache_lacks_the_integrator
     subprocess.run([sys.executable, "-c", warm], env=env, capture_output=True, text=True, timeout=300)
     p = subprocess.run([sys.executable, "-c", warm], env=env, capture_output=True, text=True, timeout=300)
     assert p.stdout.strip() == "True" and "compiling kernels" not in p.stderr
+
+
+# --- ISSUE16 M3: valid runs accepted, API errors are ParameterError naming the field ---------------
+@pytest.mark.parametrize("periods", [5, 7, 10, 13, 20])
+def test_amplitude_simulate_accepts_any_number_of_periods(periods):
+    r = dl.simulate(preset("paper-hardening"), "order1", periods=periods)
+    assert r.t_end == pytest.approx(periods * 2 * np.pi / 0.336)
+    assert r.status not in (Status.FAILED, Status.DIVERGED)        # the lattice's discard of 200 is not applied
+
+
+@pytest.mark.parametrize("call, field", [
+    (lambda c: dl.steady_state(c, late_samples=0), "late_samples"),
+    (lambda c: dl.ensemble([]), "chains"),
+    (lambda c: dl.ensemble([c, c.replace(N=11, mu=0.0)]), "chains"),
+    (lambda c: dl.simulate("x"), "chain"),
+])
+def test_api_errors_are_parameter_errors_naming_the_field(call, field):
+    with pytest.raises(ParameterError) as e:
+        call(preset("paper-hardening"))
+    assert field in {p[0] for p in e.value.problems}
