@@ -13,9 +13,25 @@ each stage is one call of the right-hand side for the whole lane group. Each lan
 time, step, acceptance and end; a finished lane is retired and the next trajectory of the queue
 takes its place. Lanes never exchange numbers, so a trajectory's result is bitwise independent of
 which others share its group. The per-lane bookkeeping lives in three small arrays, row by row:
-``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1``), ``count`` (int:
-``TRAJ, FINISH, NFEV, NACC, NREJ``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
-ACCEPTED, DENSE, CANDIDATE``).
+``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END``), ``count`` (int:
+``TRAJ, FINISH, NFEV, NACC, NREJ, SEG``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
+ACCEPTED, DENSE, CANDIDATE, NEW``).
+
+Segments
+--------
+A trajectory is a sequence of segments, each with its own packed parameters and end time (one
+segment without a schedule; a piecewise-constant mu(t) gives one per breakpoint). The step is
+clipped onto the end of the segment (``T_END``) exactly as onto ``t_end``; there the next
+segment's parameters are loaded and a fresh initial step is selected from the new right-hand
+side, so the lane takes the steps of scipy's ``solve_ivp`` restarted at the breakpoint. The end
+time of the last segment is the trajectory's own ``t_end``, so trajectories of one batch may end
+at different times (whole periods of their own Theta).
+
+Returning to Python
+-------------------
+The loop keeps all its state in a workspace (:func:`workspace`) and returns after ``budget``
+steps, so the caller can check for Ctrl-C and a wall-time budget between slices and resume; a
+slice of a few thousand steps costs a few milliseconds.
 
 Plug-ins (all ``numba.njit`` functions)
 ---------------------------------------
@@ -24,7 +40,7 @@ Plug-ins (all ``numba.njit`` functions)
     parameters (row ``P_all[q]`` of the trajectory ``q`` in the lane), ``shared`` and ``scratch``
     tuples passed through untouched, ``out`` (n, W) written.
 :class:`Observer` ``(reset, due, update, retire)``
-    ``reset(obs, b)`` when lane ``b`` takes a new trajectory; ``due(obs, b, t_old, t_new)``: does
+    ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``: does
     the accepted step (t_old, t_new] hold a time the observer wants (then the 3 extra dense-output
     stages are evaluated); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense output
     (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``; ``retire(obs, b, q)``
@@ -37,8 +53,8 @@ Plug-ins (all ``numba.njit`` functions)
     -1. Each probe costs one evaluation per candidate lane.
 
 Statuses are :mod:`duffing_lattice.status` codes: ``FAILED`` when the step falls below
-10 ulp(t) or after ``max_steps`` accepted steps, ``DIVERGED`` when a state after an accepted step
-is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at ``t_end``, and what the event decides.
+10 ulp(t) or after ``max_steps`` accepted steps, ``DIVERGED`` when the initial state or a state
+after an accepted step is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at ``t_end``, and what the event decides.
 
 Caching
 -------
@@ -88,12 +104,14 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 # Rows of the per-lane arrays.
-T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1 = range(8)          # clock (float)
-N_CLOCK = 8
-TRAJ, FINISH, NFEV, NACC, NREJ = range(5)                         # count (int)
-N_COUNT = 5
-FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE = range(7)  # flag (bool)
-N_FLAG = 7
+T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END = range(9)   # clock (float)
+N_CLOCK = 9
+TRAJ, FINISH, NFEV, NACC, NREJ, SEG = range(6)                    # count (int)
+N_COUNT = 6
+FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW = range(8)  # flag (bool)
+N_FLAG = 8
+#: Slots of the workspace tuple (:func:`workspace`), kept between calls of a resumable loop.
+WS_CURSOR = 14
 #: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
 INITIAL_EXPONENT = -ERROR_EXPONENT
 
@@ -160,13 +178,43 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
     return v + y_old[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
-def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t0: float, y: FloatArray,
-           P: FloatArray, clock: FloatArray, count: IntArray, flag: BoolArray) -> tuple[int, bool]:
-    """Give every free lane the next trajectory of the queue; flag[INIT] marks the new ones."""
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
+    """A non-finite component, or one beyond ``bound`` in absolute value."""
     n = y.shape[0]
-    n_par, m = P_all.shape[1], P_all.shape[2]
-    any_new = False
+    for i in range(n):
+        if not math.isfinite(y[i, b]):
+            return True
+    for i in range(n):
+        if abs(y[i, b]) > bound:
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
+def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray, P: FloatArray,
+                 clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Lane b starts segment s of trajectory q: its parameters, its end, a fresh initial step."""
+    n_par, m = P_all.shape[2], P_all.shape[3]
+    for p in range(n_par):
+        for i in range(m):
+            P[p, i, b] = P_all[q, s, p, i]
+    count[SEG, b] = s
+    clock[T_END, b] = seg_end[q, s]
+    flag[FRESH, b] = True
+    flag[REJECTED, b] = False
+    flag[INIT, b] = True
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, seg_end: FloatArray, t0: float,
+           bound: float, y: FloatArray, y_new: FloatArray, P: FloatArray, clock: FloatArray, count: IntArray,
+           flag: BoolArray) -> int:
+    """Give every free lane the next trajectory of the queue; flag[INIT] and flag[NEW] mark them.
+
+    An initial state that is already out of bounds ends the trajectory ``DIVERGED`` at once.
+    """
+    n = y.shape[0]
     for b in range(y.shape[1]):
         if count[TRAJ, b] < 0 and next_q < traj.size:
             q = traj[next_q]
@@ -174,19 +222,20 @@ def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, t
             count[TRAJ, b] = q
             for i in range(n):
                 y[i, b] = y0_all[q, i]
-            for p in range(n_par):
-                for i in range(m):
-                    P[p, i, b] = P_all[q, p, i]
             clock[T, b] = t0
             count[NFEV, b] = 0
             count[NACC, b] = 0
             count[NREJ, b] = 0
             count[FINISH, b] = -1
-            flag[FRESH, b] = True
-            flag[REJECTED, b] = False
-            flag[INIT, b] = True
-            any_new = True
-    return next_q, any_new
+            load_segment(q, 0, b, P_all, seg_end, P, clock, count, flag)
+            flag[NEW, b] = True
+            if out_of_bounds(y, b, bound):
+                count[FINISH, b] = DIVERGED
+                flag[INIT, b] = False
+                clock[T_NEW, b] = t0
+                for i in range(n):
+                    y_new[i, b] = y[i, b]
+    return next_q
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -200,10 +249,10 @@ def n_active(count: IntArray) -> int:
 
 @njit(cache=True, fastmath=False, nogil=True)
 def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
-                       t0: float, interval: float, rtol: float, atol: float, clock: FloatArray, count: IntArray,
-                       flag: BoolArray) -> None:
+                       rtol: float, atol: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """First half of scipy's ``select_initial_step`` for new lanes: h0 from |y0| and |f0|.
 
+    The interval is the lane's segment, [t, clock[T_END]] (scipy restarted at a breakpoint).
     Keeps f = f0, writes the probe state y0 + h0 f0 at t0 + h0 (the other lanes probe their own
     state), h0 in clock[H_ABS] and d1 = |f0| in clock[D1].
     """
@@ -223,13 +272,14 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
                 h0 = INITIAL_DEFAULT_STEP
             else:
                 h0 = INITIAL_FRACTION * d0 / d1
+            interval = abs(clock[T_END, b] - clock[T, b])
             if interval < h0:
                 h0 = interval
             clock[H_ABS, b] = h0
             clock[D1, b] = d1
             for i in range(n):
                 y_probe[i, b] = y[i, b] + h0 * f[i, b]
-            t_probe[b] = t0 + h0
+            t_probe[b] = clock[T, b] + h0
             count[NFEV, b] += 1
         else:
             for i in range(n):
@@ -237,7 +287,7 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: float, rtol: float, atol: float,
+def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: float, atol: float,
                         clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
     n = y.shape[0]
@@ -258,6 +308,7 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: 
             hh = INITIAL_MAX_GROWTH * h0
             if h1 < hh:
                 hh = h1
+            interval = abs(clock[T_END, b] - clock[T, b])
             if interval < hh:
                 hh = interval
             clock[H_ABS, b] = hh
@@ -266,12 +317,13 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, interval: 
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
-    """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto ``t_end``."""
+def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto the end of
+    its segment (a breakpoint of its schedule or its t_end)."""
     for b in range(clock.shape[1]):
         clock[H, b] = 0.0
         flag[ACTIVE, b] = False
-        if count[TRAJ, b] < 0:
+        if count[TRAJ, b] < 0 or count[FINISH, b] >= 0:
             continue
         if flag[FRESH, b]:
             t = clock[T, b]
@@ -284,8 +336,8 @@ def begin_attempts(t_end: float, clock: FloatArray, count: IntArray, flag: BoolA
             count[FINISH, b] = FAILED
             continue
         t_new = clock[T, b] + clock[H_ABS, b]
-        if t_new - t_end > 0:
-            t_new = t_end
+        if t_new - clock[T_END, b] > 0:
+            t_new = clock[T_END, b]
         h = t_new - clock[T, b]
         clock[H_ABS, b] = abs(h)
         clock[H, b] = h
@@ -357,19 +409,6 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
-    """A non-finite component, or one beyond ``bound`` in absolute value."""
-    n = y.shape[0]
-    for i in range(n):
-        if not math.isfinite(y[i, b]):
-            return True
-    for i in range(n):
-        if abs(y[i, b]) > bound:
-            return True
-    return False
-
-
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def dense_coefficients(b: int, h: float, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` for lane b (stages 13..15 already in K)."""
     for i in range(y.shape[0]):
@@ -396,12 +435,19 @@ def accept(b: int, y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArra
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def check_end(t_end: float, max_steps: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
-    """``NOT_CONVERGED`` at t_end, ``FAILED`` after ``max_steps`` accepted steps."""
+def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: IntArray, P: FloatArray,
+              clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
+    """At the end of a segment the next one starts (new parameters, a fresh initial step, as scipy
+    restarted there); ``NOT_CONVERGED`` at the end of the last; ``FAILED`` after ``max_steps``."""
     for b in range(clock.shape[1]):
         if flag[ACCEPTED, b] and count[FINISH, b] < 0:
-            if clock[T, b] - t_end >= 0:
-                count[FINISH, b] = NOT_CONVERGED
+            if clock[T, b] - clock[T_END, b] >= 0:
+                q = count[TRAJ, b]
+                s = count[SEG, b] + 1
+                if s < n_seg[q]:
+                    load_segment(q, s, b, P_all, seg_end, P, clock, count, flag)
+                else:
+                    count[FINISH, b] = NOT_CONVERGED
             elif count[NACC, b] >= max_steps:
                 count[FINISH, b] = FAILED
 
@@ -451,52 +497,68 @@ event_probe: Callable[..., Any] = _unbound
 event_decide: Callable[..., Any] = _unbound
 
 
-def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, shared: tuple[Any, ...],
-               scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...], settings: tuple[Any, ...],
-               result: tuple[Any, ...]) -> None:  # pragma: no cover - runs compiled
-    """Integrate the trajectories ``traj`` (indices into the batch) on ``W`` lanes.
-
-    ``settings`` = (t0, t_end, rtol, atol, bound, max_steps); ``result`` = the batch arrays
-    (status, t, nfev, n_accepted, n_rejected, y), written at the trajectories' indices only.
-    The names ``rhs``, ``observe_*`` and ``event_*`` are the plug-ins bound by :func:`make_integrator`.
-    """
-    t0, t_end, rtol, atol, bound, max_steps = settings
-    n = y0_all.shape[1]
-    interval = abs(t_end - t0)
-    y = np.zeros((n, W))
-    f = np.zeros((n, W))
-    y_new = np.zeros((n, W))
-    y_stage = np.zeros((n, W))
-    f_a = np.zeros((n, W))
-    f_b = np.zeros((n, W))
-    K = np.zeros((N_STAGES_EXTENDED, n, W))
-    F = np.zeros((INTERPOLATOR_POWER, n, W))
-    P = np.zeros((P_all.shape[1], P_all.shape[2], W))
-    probe_values = np.zeros((event_probes(ev), n, W))
-    t_stage = np.zeros(W)
-    clock = np.zeros((N_CLOCK, W))
+def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, ...]:
+    """The lane loop's arrays for a lane group of ``W`` (state n, parameters (n_par, m), the event's
+    probes), kept between the calls of :func:`_run_lanes` so that it can return and resume."""
     count = np.zeros((N_COUNT, W), dtype=np.int64)
     count[TRAJ] = -1
     count[FINISH] = -1
-    flag = np.zeros((N_FLAG, W), dtype=np.bool_)
-    next_q = 0
+    return (np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)),
+            np.zeros((n, W)), np.zeros((N_STAGES_EXTENDED, n, W)), np.zeros((INTERPOLATOR_POWER, n, W)),
+            np.zeros((n_par, m, W)), np.zeros((n_probes, n, W)), np.zeros(W), np.zeros((N_CLOCK, W)), count,
+            np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64))
+
+
+def _run_lanes(traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
+               shared: tuple[Any, ...], scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...],
+               settings: tuple[Any, ...], result: tuple[Any, ...], ws: tuple[Any, ...],
+               budget: int) -> bool:  # pragma: no cover - runs compiled
+    """Integrate the trajectories ``traj`` (indices into the batch) on the lanes of ``ws``.
+
+    ``P_all`` (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
+    (seg_end (B, S), n_seg (B,)): segment s of trajectory q ends at seg_end[q, s], the last one
+    at the trajectory's t_end (one segment without a schedule). ``settings`` = (t0, rtol, atol,
+    bound, max_steps); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
+    written at the trajectories' indices only; ``ws`` = :func:`workspace`, where the loop keeps
+    everything between calls. Returns True when every trajectory has ended, False after
+    ``budget`` steps of the lane group (call again to go on: the caller checks for Ctrl-C and
+    its wall-time budget in between). The names ``rhs``, ``observe_*`` and ``event_*`` are the
+    plug-ins bound by :func:`make_integrator`.
+    """
+    t0, rtol, atol, bound, max_steps = settings
+    seg_end, n_seg = segments
+    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor = ws
+    n = y0_all.shape[1]
+    W = y.shape[1]
+    next_q = cursor[0]
+    steps = 0
 
     while True:
-        next_q, any_new = refill(traj, next_q, y0_all, P_all, t0, y, P, clock, count, flag)
+        if steps >= budget:
+            cursor[0] = next_q
+            return False
+        steps += 1
+        next_q = refill(traj, next_q, y0_all, P_all, seg_end, t0, bound, y, y_new, P, clock, count, flag)
         if n_active(count) == 0:
-            break
-        if any_new:
+            cursor[0] = next_q
+            return True
+        any_init = False
+        for b in range(W):
+            if flag[INIT, b]:
+                any_init = True
+            if flag[NEW, b]:
+                flag[NEW, b] = False
+                observe_reset(obs, b, count[TRAJ, b])
+        if any_init:
             for b in range(W):
-                if flag[INIT, b]:
-                    observe_reset(obs, b)
                 t_stage[b] = clock[T, b]
             rhs(t_stage, y, P, shared, scratch, f_a)
-            initial_step_probe(y, f_a, f, y_stage, t_stage, t0, interval, rtol, atol, clock, count, flag)
+            initial_step_probe(y, f_a, f, y_stage, t_stage, rtol, atol, clock, count, flag)
             rhs(t_stage, y_stage, P, shared, scratch, f_b)
-            initial_step_finish(y, f, f_b, interval, rtol, atol, clock, count, flag)
+            initial_step_finish(y, f, f_b, rtol, atol, clock, count, flag)
 
         # one attempt on every busy lane: 11 stages, y_new, f(t_new, y_new)
-        begin_attempts(t_end, clock, count, flag)
+        begin_attempts(clock, count, flag)
         h = clock[H]
         for i in range(n):
             for b in range(W):
@@ -562,7 +624,7 @@ def _run_lanes(traj: IntArray, W: int, y0_all: FloatArray, P_all: FloatArray, sh
                     if code >= 0:
                         count[FINISH, b] = code
 
-        check_end(t_end, max_steps, clock, count, flag)
+        check_end(max_steps, P_all, seg_end, n_seg, P, clock, count, flag)
         for b in range(W):
             if count[TRAJ, b] >= 0 and count[FINISH, b] >= 0:
                 observe_retire(obs, b, count[TRAJ, b])
@@ -653,12 +715,48 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     return njit(cache=True, fastmath=False, nogil=True)(bound)
 
 
+#: The message printed to stderr before a compilation that the on-disk cache cannot spare.
+COMPILING_MESSAGE = "compiling kernels (first run only)"
+
+
+def cache_exists(dispatcher: Any) -> bool:
+    """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function.
+
+    Looks for the index file that numba names after the function's qualified name (``*.nbi``) in
+    ``NUMBA_CACHE_DIR`` (if set) or else the ``__pycache__`` folder beside its source, where numba's
+    cache locators put it; the digest in the name (:func:`bind_plugins`) makes it specific. (A
+    source tree that is not writable makes numba fall back to a user-wide folder, not looked at:
+    the message may then be printed although the cache holds the integrator, but never missed.)
+    """
+    import glob
+    import os
+
+    py = dispatcher.py_func
+    name = f"*{py.__qualname__}*.nbi"
+    roots: list[str] = []
+    if os.environ.get("NUMBA_CACHE_DIR"):          # numba then caches there only
+        roots.append(os.environ["NUMBA_CACHE_DIR"])
+    else:
+        source = inspect.getsourcefile(py)
+        if source:
+            roots.append(os.path.join(os.path.dirname(source), "__pycache__"))
+    return any(glob.glob(os.path.join(root, "**", name), recursive=True) for root in roots)
+
+
 @functools.cache
 def make_integrator(rhs: Callable[..., Any], observer: Observer, event: Event) -> Any:
     """The compiled lane loop for this right-hand side, observer and event (built once per process).
 
-    Call it as ``integrator(traj, W, y0_all, P_all, shared, scratch, obs, ev, settings, result)``
-    (see :func:`_run_lanes`); it releases the GIL.
+    When the on-disk cache has no entry for it, prints :data:`COMPILING_MESSAGE` to stderr first
+    (the compilation takes seconds; it happens once per install and kernel version).
+
+    Call it as ``integrator(traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings, result,
+    ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
     """
     plugins = dict(zip(_PLUGIN_NAMES, (rhs, *observer, *event), strict=True))
-    return bind_plugins(_run_lanes, plugins)
+    integrator = bind_plugins(_run_lanes, plugins)
+    if not cache_exists(integrator):
+        import sys
+
+        print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    return integrator
