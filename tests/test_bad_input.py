@@ -367,8 +367,7 @@ def test_headline_falls_back_to_status_counts(tmp_path):
     assert cli.headline(ds, []).startswith("statuses: ")
 
 
-# --- M3: valid amplitude-model runs (the fix is in solvers/run.py: coordinator) ------------------
-@pytest.mark.xfail(strict=True, reason="needs the solvers/run.py t_end rounding edit (issue 16 M3, coordinator)")
+# --- M3: valid amplitude-model runs ----------------------------------------------------------------
 @pytest.mark.parametrize("periods", ["5", "7", "10", "13", "20"])
 def test_simulate_order1_short_runs(periods):
     r = run("simulate", "--model", "order1", "--periods", periods, "--json")
@@ -381,7 +380,7 @@ def test_api_order1_with_the_default_discard():
     assert str(res.status) in ("converged", "not_converged", "periodic", "irregular")
 
 
-# --- H4: hangs and overflow (the integrator step cap and SIGINT are the integrator helper's) -------
+# --- H4: hangs and overflow: the integrator budget (max_steps, max_wall_s) and the bound on y0 ------
 def _steady(*sets, model="order2", timeout=90):
     args = [sys.executable, "-m", "duffing_lattice", "steady", "--json", "--model", model]
     for s in sets:
@@ -389,13 +388,11 @@ def _steady(*sets, model="order2", timeout=90):
     return subprocess.run(args, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.xfail(strict=True, reason="ZeroDivisionError in solvers/batched.py (issue 16 H4, integrator helper)")
 def test_huge_forcing_F1e60_is_labelled_not_a_traceback():
     r = _steady("F=1e60")
     assert r.returncode in (0, 2) and "Traceback" not in r.stderr, r.stderr
 
 
-@pytest.mark.skip(reason="needs the integrator step cap: issue 16 hangs, coordinator")
 @pytest.mark.parametrize("sets, model", [(["F=1e100"], "order2"), (["F=1e300"], "order1"), (["C_nl1=1e6"], "order2")])
 def test_hanging_inputs_end_within_the_budget(sets, model):
     r = _steady(*sets, model=model, timeout=120)

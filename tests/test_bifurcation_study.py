@@ -26,7 +26,8 @@ def quick(tmp_path_factory):
 
 
 def test_registered_after_continuation():
-    assert STUDIES.index("bifurcation") == STUDIES.index("continuation") + 1
+    # it reads no other study's store, but runs after continuation, whose branches it extends
+    assert STUDIES.index("bifurcation") > STUDIES.index("continuation")
     cfg = get_study("bifurcation").config(quick=True)
     assert cfg.N == 5 and cfg.parts == ("overlay", "fold_curves", "coexistence")
 

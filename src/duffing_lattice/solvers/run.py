@@ -240,6 +240,9 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
                                     harmonics=(1, 3), t_record=t_end - T, store=window if store else None,
                                     max_wall_s=max_wall_s, max_steps=max_steps))
         else:
+            # M - 1 = floor(periods * spp) samples of dt = T / spp: in exact arithmetic the last one is at or
+            # before periods * T; in floating point it can round one ulp past it (periods 5, 7, 10, ...).
+            t_end = max(t_end, (M - 1) * dt)
             j0 = int((1.0 - LATE_FRACTION) * M)
             late = Grid(j0 * dt, dt, M - j0)
             while late.M > 1 and late.t_start + (late.M - 1) * late.dt > t_end:   # last sample on or before t_end
