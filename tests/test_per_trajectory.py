@@ -227,7 +227,8 @@ def test_runaway_runs_end_with_a_status(args, status):
 
 def test_a_window_that_cannot_be_sampled_is_refused_up_front():
     p = _cli("simulate", "--periods", "10", "--discard", "1", "--samples-per-period", "100000000000", timeout=60)
-    assert p.returncode == 2 and "samples_per_period" in p.stderr and "GiB" in p.stderr
+    # refused before any work, naming what the user asked for and the memory it would need
+    assert p.returncode == 2 and "samples per period" in p.stderr and "GiB" in p.stderr, p.stderr
     with pytest.raises(ParameterError, match="samples_per_period"):
         dl.simulate(preset("paper-hardening"), periods=10, discard=1, samples_per_period=10**11)
     with pytest.raises(ParameterError, match="GiB"):

@@ -954,7 +954,6 @@ def bifurcation(ds: xr.Dataset, out: Path) -> list[Path]:
             ax.set_title(f"{regime}{tag}", fontsize=9)
             ax.legend(fontsize=6)
         fig.suptitle(f"{_BEYOND}: branches of the lattice and of the amplitude equations", fontsize=10)
-        fig.tight_layout()
         paths += save(fig, out, "bifurcation-overlay", ds)
     if "curve_p1" in ds and np.any(np.isfinite(ds.curve_p1.values)):
         curves = [str(c) for c in ds.curve.values]
@@ -968,7 +967,6 @@ def bifurcation(ds: xr.Dataset, out: Path) -> list[Path]:
             ax.set_title(f"{regime}: {kind} curve (Θ, {p2}){tag}", fontsize=9)
         fig.suptitle(f"{_BEYOND}: two-parameter fold and Hopf curves (the localized branch exists / is bistable "
                      "on one side)", fontsize=10)
-        fig.tight_layout()
         paths += save(fig, out, "bifurcation-fold-curves", ds)
     if "n_states" in ds and np.all(ds.n_states.values >= 0):
         fig, ax = subplots(figsize=(6.0, 3.8))
@@ -981,6 +979,5 @@ def bifurcation(ds: xr.Dataset, out: Path) -> list[Path]:
         ax.set_ylabel("count")
         ax.legend(fontsize=7)
         fig.suptitle(f"{_BEYOND}: coexisting steady states against Θ{tag}", fontsize=10)
-        fig.tight_layout()
         paths += save(fig, out, "bifurcation-coexistence", ds)
     return paths
