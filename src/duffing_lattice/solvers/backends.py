@@ -32,7 +32,7 @@ from ..equations.kernels import SHARED_FIELDS
 from ..params import Chain
 from ..status import Status
 from .batched import integrate_batch
-from .reference import DEFAULT_MAX_STEPS, Recorder, UniformSampler, WindowStats, integrate
+from .reference import DEFAULT_MAX_STEPS, Recorder, default_max_steps, UniformSampler, WindowStats, integrate
 from .steady import SteadyCriterion
 
 __all__ = ["BACKENDS", "FAST_MODELS", "Grid", "Request", "Raw", "BatchGroup", "batch_key", "batch_groups",
@@ -308,7 +308,8 @@ def run_scipy(req: Request) -> Raw:
         fun = eq.rhs if k == 0 else make_equation(chain, req.model, req.terms).rhs
         rhs[0] = fun
         budget = None if req.max_wall_s is None else max(req.max_wall_s - wall, 1e-9)
-        cap = None if req.max_steps is None else max(1, req.max_steps - steps)
+        limit = default_max_steps(req.method) if req.max_steps == DEFAULT_MAX_STEPS else req.max_steps
+        cap = None if limit is None else max(1, limit - steps)
         out = integrate(fun, t0, y, t1, method=req.method, rtol=req.rtol, atol=req.atol, observers=observers,
                         stop=stop, bound=req.bound, max_wall_s=budget, max_steps=cap)
         nfev, steps, wall = nfev + out.nfev, steps + out.n_steps, wall + out.wall_s

@@ -22,6 +22,16 @@ from ..status import Status, labels
 #: protocol (500 periods: ~9.4e3 steps; amplitude runs ~1e2-1e3), so that a runaway (stiff) run ends.
 DEFAULT_MAX_STEPS = 100_000
 
+#: The lower-order and implicit methods take up to ~10x as many steps as DOP853 on the same run
+#: (LSODA: ~1.1e5 accepted steps for the paper's softening lattice at F = 700), so the default cap
+#: is scaled by this factor for them; an explicit ``max_steps`` is used as given.
+METHOD_STEP_FACTOR: dict[str, int] = {"DOP853": 1, "RK45": 10, "LSODA": 10, "Radau": 10, "BDF": 10}
+
+
+def default_max_steps(method: str) -> int:
+    """The default step cap of ``method`` (:data:`DEFAULT_MAX_STEPS` x :data:`METHOD_STEP_FACTOR`)."""
+    return DEFAULT_MAX_STEPS * METHOD_STEP_FACTOR.get(method, 10)
+
 METHODS: dict[str, type[Any]] = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 
 #: The labels of :class:`~duffing_lattice.status.Status` (the one vocabulary; kept for callers).

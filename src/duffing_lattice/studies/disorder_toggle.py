@@ -17,7 +17,7 @@ from pydantic import Field, model_validator
 from ..defaults import ATOL, LATTICE_BOUND, RTOL
 from ..equations.lattice import Lattice
 from ..solvers.batched import integrate_batch
-from ..solvers.reference import PeriodEnvelope, integrate
+from ..solvers.reference import PeriodEnvelope, default_max_steps, integrate
 from ..status import Status
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import chain_problems, raise_problems, regime_chain
@@ -100,6 +100,7 @@ class DisorderToggle(Study[DisorderToggleConfig]):
             if t1 <= t0:
                 continue
             o = integrate(Lattice(chain).rhs, t0, y, t1, method=cfg.method, rtol=cfg.rtol, atol=cfg.atol,
+                          max_steps=default_max_steps(cfg.method),
                           observers=[env], bound=LATTICE_BOUND)
             if o.status in (Status.DIVERGED, Status.FAILED):
                 status = o.status
