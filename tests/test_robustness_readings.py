@@ -154,3 +154,19 @@ def test_lattice_model_tiny(tmp_path):
 def test_config_errors(over, msg):
     with pytest.raises(ParameterError, match=msg):
         get_study("robustness").config(over)
+
+
+def test_reproduced_cells_counts_the_intervals_that_hold_the_papers_value():
+    import xarray as xr
+
+    from duffing_lattice.studies.robustness import reproduced_cells
+    dims = ("reading", "terms", "regime", "delta")
+    coords = {"reading": ["a", "b"], "terms": ["derived"], "regime": ["hardening"], "delta": [0.01, 0.025]}
+    rate = np.array([[[[97.0, 50.0]]], [[[90.0, 63.0]]]])
+    ds = xr.Dataset({"reading_rate": (dims, rate), "reading_ci_low": (dims, rate - 1.0),
+                     "reading_ci_high": (dims, rate + 1.0)}, coords=coords)
+    lines = reproduced_cells(ds, "derived").splitlines()
+    # 97.1 lies in [96, 98] (reading a) only; 63.1 in [62, 64] (reading b) only
+    assert lines[2] == "| hardening | 1 | 97.1 | 1 of 2 | a: 97.0 |"
+    assert lines[3] == "| hardening | 2.5 | 63.1 | 1 of 2 | b: 63.0 |"
+    assert len(lines) == 4

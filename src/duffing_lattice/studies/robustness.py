@@ -485,8 +485,33 @@ def readings_tables(ds: xr.Dataset, top: int = 10) -> dict[str, str]:
                            ("softening", "closest to the softening column")):
             rows = [paper_row()] + rd.table_rows(scored, top=top, key=key, always=always)
             parts.append(f"\n### {title}\n\n" + rd.markdown(rows))
+        parts.append("\n### cell by cell\n\n" + reproduced_cells(ds, t))
         out[f"robustness-readings{suffix}.md"] = "\n".join(parts) + "\n"
     return out
+
+
+def reproduced_cells(ds: xr.Dataset, terms: str) -> str:
+    """Which cells of the paper's table are reproduced within Monte Carlo error, and by how many
+    readings: a cell counts as reproduced by a reading when the paper's value lies inside that
+    reading's 95 % Clopper-Pearson interval; otherwise the nearest rate is shown (Markdown)."""
+    rate = ds.reading_rate.sel(terms=terms)
+    lo, hi = ds.reading_ci_low.sel(terms=terms), ds.reading_ci_high.sel(terms=terms)
+    labels = [str(x) for x in ds.reading.values]
+    lines = ["| regime | delta (%) | paper (%) | readings whose interval holds it | nearest reading, rate (%) |",
+             "|---|---|---|---|---|"]
+    for regime, by in rd.PAPER_ACCEPTANCE.items():
+        if regime not in [str(r) for r in ds.regime.values]:
+            continue
+        for delta, value in by.items():
+            if not np.any(np.isclose(ds.delta.values, delta)):
+                continue
+            d = float(ds.delta.values[np.argmin(np.abs(ds.delta.values - delta))])
+            r = rate.sel(regime=regime, delta=d).values
+            inside = (lo.sel(regime=regime, delta=d).values <= value) & (value <= hi.sel(regime=regime, delta=d).values)
+            k = int(np.nanargmin(np.abs(r - value)))
+            lines.append(f"| {regime} | {100 * d:g} | {value:g} | {int(inside.sum())} of {len(labels)} | "
+                         f"{labels[k].replace('|', '/')}: {r[k]:.1f} |")
+    return "\n".join(lines)
 
 
 def paper_row() -> dict[str, Any]:
