@@ -187,11 +187,13 @@ def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path
                      "compute_s": 0.0, **_code_version()})
     if path.exists():
         shutil.rmtree(path)
+    written = False
     try:
         ds.to_zarr(path, mode="w", consolidated=False, encoding=encoding, zarr_format=2)
-    except BaseException:
-        shutil.rmtree(path, ignore_errors=True)
-        raise
+        written = True
+    finally:
+        if not written:                 # a full disk or Ctrl-C: no half-made skeleton stays
+            shutil.rmtree(path, ignore_errors=True)
 
 
 def _code_version() -> dict[str, str]:

@@ -99,13 +99,15 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
             if time.time() - stale.stat().st_mtime > STALE_TMP_S:
                 shutil.rmtree(stale, ignore_errors=True)
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
+    written = False
     try:
         ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
-    except BaseException:
-        # A full disk (or Ctrl-C) while writing: remove the half-written copy, so that a retry
-        # does not find the disk fuller each time; the previous store at path is untouched.
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        written = True
+    finally:
+        if not written:
+            # A full disk (or Ctrl-C) while writing: remove the half-written copy, so that a retry
+            # does not find the disk fuller each time; the previous store at path is untouched.
+            shutil.rmtree(tmp, ignore_errors=True)
     old = None
     if path.exists():
         old = path.parent / f".{path.name}.old-{uuid.uuid4().hex[:8]}"

@@ -625,9 +625,10 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
                 try:
                     for fut in futures:
                         fut.result()
-                except BaseException:      # Ctrl-C in the waiting thread: stop the workers, then re-raise
+                finally:
+                    # On Ctrl-C in the waiting thread the workers must stop before the pool's exit
+                    # waits for them (after a normal end they are already done).
                     cancel.set()
-                    raise
     finally:
         cancel.set()
     wall = time.perf_counter() - start
