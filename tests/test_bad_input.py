@@ -107,7 +107,7 @@ def test_bad_config_files(kind, needle, tmp_path):
         p.write_bytes("boundary = 'caf\u00e9'\n".encode("latin-1"))
     elif kind == "devzero":
         if not Path("/dev/zero").exists():
-            pytest.skip("no /dev/zero")
+            pytest.skip("this system has no /dev/zero (an endless file to read); the other config kinds still run")
         p = Path("/dev/zero")
     elif kind == "preset_int":
         p.write_text("preset = 5\n")
@@ -120,7 +120,7 @@ def test_bad_config_files(kind, needle, tmp_path):
 
 def test_load_toml_reads_a_capped_amount():
     if not Path("/dev/zero").exists():
-        pytest.skip("no /dev/zero")
+        pytest.skip("this system has no /dev/zero, the endless file whose read must be capped")
     with pytest.raises(ParameterError, match="larger than"):
         load_toml("/dev/zero")
 

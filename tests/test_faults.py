@@ -253,7 +253,7 @@ def _children(pid):
     try:
         out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
     except OSError:
-        pytest.skip("no ps")
+        pytest.skip("no `ps` here to list the CLI's child processes (Debian's procps provides it)")
     return [int(p) for p in out.split()]
 
 
