@@ -9,6 +9,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+from numba.core import types
 import pytest
 from scipy.integrate import DOP853, solve_ivp
 
@@ -288,7 +289,7 @@ def test_import_compiles_nothing(tmp_path):
     out = _python("""
         import duffing_lattice.solvers.batched as b
         from duffing_lattice.solvers import stepper
-        print(len(b.kernel_rhs.signatures), stepper.make_integrator.cache_info().currsize)
+        print(stepper.make_integrator.cache_info().currsize, stepper._compile_rhs.cache_info().currsize)
         """, tmp_path)
     assert out == ["0", "0"]
 
@@ -332,21 +333,33 @@ def test_edited_callee_never_runs_from_a_stale_cache(tmp_path):
     assert _python(run, tmp_path, [tmp_path]) == ["6.5", "1", "0"]
 
 
-def test_integrator_cache_name_carries_the_kernel_digest():
-    from duffing_lattice.equations import kernels
+def test_one_loop_serves_every_model_and_names_carry_the_digests():
+    """One compiled lane loop for every model (the right-hand side is its first-class argument);
+    the loop's and each kernel's cache names carry the digest of what is compiled into them."""
+    from duffing_lattice.equations import kernels, lattice_terms
     from duffing_lattice.solvers import batched, dop853, observers, stepper
 
-    lattice = stepper.make_integrator(batched.kernel_rhs, observers.LATTICE, observers.NO_EVENT)
-    amplitude = stepper.make_integrator(batched.kernel_rhs, observers.AMPLITUDE, observers.STEADY)
-    assert stepper.make_integrator(batched.kernel_rhs, observers.LATTICE, observers.NO_EVENT) is lattice
-    names = lattice.py_func.__qualname__, amplitude.py_func.__qualname__
-    assert names[0] != names[1] and all(n.startswith("_run_lanes_") for n in names)
-    # what the digest covers: every file compiled into the integrator, the kernels included,
-    # and the tableau's values
-    roots = [stepper._run_lanes, batched.kernel_rhs, *observers.AMPLITUDE, *observers.STEADY]
+    c = preset("paper-hardening").replace(N=5, mu=0.0)
+    for model, terms in (("lattice", "derived"), ("order1", "derived"), ("order2", "paper"), ("order2", "derived")):
+        integrate_batch(model, [c], "rest", 1.0, workers=1, terms=terms)
+    integrator = stepper.make_integrator(observers.WINDOW, observers.STEADY)
+    assert len(integrator._loops) == 1
+    (loop,) = integrator._loops.values()
+    assert loop.py_func.__qualname__.startswith("_run_lanes_") and len(loop.signatures) == 1
+    rhs_type = loop.signatures[0][0]
+    kernels_compiled = [stepper.compile_rhs(p, types.void(*rhs_type.signature.args))
+                        for p in batched.RHS_PLUGINS.values()]
+    names = [f.py_func.__qualname__ for f in kernels_compiled]
+    assert [n.rsplit("_", 1)[0] for n in names] == [p.__name__ for p in batched.RHS_PLUGINS.values()]
+    assert stepper._compile_rhs.cache_info().currsize == 4       # the four runs compiled these
+    # what the digests cover: the loop's files and the tableau's values, but no kernel; a kernel's
+    # digest covers the files of what it calls
+    roots = [stepper._run_lanes, *observers.WINDOW, *observers.STEADY]
     files, constants = stepper.compiled_sources(roots)
-    assert {kernels.__file__, stepper.__file__, observers.__file__, batched.__file__} <= files
+    assert {stepper.__file__, observers.__file__} <= files and kernels.__file__ not in files
     assert dop853.__file__ not in files and any(c.startswith("duffing_lattice.solvers.stepper.E5=") for c in constants)
+    kernel_files, _ = stepper.compiled_sources([batched.lattice_plugin])
+    assert {batched.__file__, lattice_terms.__file__} <= kernel_files
     assert stepper.source_digest(roots) != stepper.source_digest(roots[:1])
 
 

@@ -288,24 +288,18 @@ def test_time_domain_sweeps_batch_branches_and_equal_one_branch_at_a_time(small)
         np.testing.assert_allclose(g["A"], one["A"], atol=1e-12)
 
 
-def test_the_compile_message_is_printed_only_when_the_cache_lacks_the_integrator(tmp_path):
-    code = ("import sys\n"
-            "from duffing_lattice.solvers import batched, observers, stepper\n"
-            "f = stepper.make_integrator(batched.lattice_plugin, observers.LATTICE, observers.NO_EVENT)\n"
-            "print(stepper.cache_exists(f))\n")
+def test_the_compile_message_is_printed_once_and_only_when_the_cache_lacks_the_code(tmp_path):
+    code = ("import duffing_lattice as dl\n"
+            "c = dl.preset('paper-hardening').replace(N=5, mu=0.0)\n"
+            "dl.simulate(c, periods=3, discard=1)\n"
+            "dl.simulate(c, 'order2', periods=3)\n")
     env = dict(os.environ, PYTHONPATH=SRC, NUMBA_CACHE_DIR=str(tmp_path))
-    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
-    assert p.stdout.strip() == "False" and "compiling kernels (first run only)" in p.stderr
-    # a cached one: nothing printed
-    env.pop("NUMBA_CACHE_DIR")
-    warm = ("import duffing_lattice as dl\n"
-            "from duffing_lattice.solvers import batched, observers, stepper\n"
-            "dl.simulate(dl.preset('paper-hardening').replace(N=5, mu=0.0), periods=3, discard=1)\n"
-            "f = stepper.make_integrator(batched.lattice_plugin, observers.LATTICE, observers.NO_EVENT)\n"
-            "print(stepper.cache_exists(f))\n")
-    subprocess.run([sys.executable, "-c", warm], env=env, capture_output=True, text=True, timeout=300)
-    p = subprocess.run([sys.executable, "-c", warm], env=env, capture_output=True, text=True, timeout=300)
-    assert p.stdout.strip() == "True" and "compiling kernels" not in p.stderr
+    cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert cold.returncode == 0, cold.stderr
+    assert cold.stderr.count("compiling kernels (first run only)") == 1      # a loop and two kernels
+    warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert warm.returncode == 0 and "compiling kernels" not in warm.stderr
+    assert any(tmp_path.rglob("*_run_lanes_*.nbi")) and any(tmp_path.rglob("*order2_derived_plugin_*.nbi"))
 
 
 # --- ISSUE16 M3: valid runs accepted, API errors are ParameterError naming the field ---------------

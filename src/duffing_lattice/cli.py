@@ -737,6 +737,16 @@ def _show_value(key: str, value: Any) -> str:
     return str(value)
 
 
+@app.command("compile")
+def compile_() -> None:
+    """Compile the integrator and every model's kernel now (once per install; later runs load them
+    from numba's on-disk cache). `make demo` and `make test` run it when they install."""
+    from .solvers.batched import precompile
+
+    seconds = precompile()
+    typer.echo(f"kernels ready ({seconds:.1f} s); later runs load them from numba's cache")
+
+
 @app.command()
 def presets(
     show: Annotated[Optional[str], typer.Option("--show", help="every resolved value of one preset, with units")] = None,

@@ -46,10 +46,14 @@ forcing periods (as ``solvers.reference.WindowStats``). Optionally the state at 
 
 Caching
 -------
-The integrators are compiled at first use, once per (right-hand side, observer, event), and cached
-on disk under a name that carries a digest of every source file compiled into them
-(:func:`duffing_lattice.solvers.stepper.make_integrator`), so that an edited kernel never runs
-from a stale cache. Importing this module compiles and writes nothing.
+One lane loop (:func:`duffing_lattice.solvers.stepper.make_integrator` with
+:data:`~duffing_lattice.solvers.observers.WINDOW` and
+:data:`~duffing_lattice.solvers.observers.STEADY`) serves every model; each model's right-hand
+side is compiled on its own (:func:`~duffing_lattice.solvers.stepper.compile_rhs`) and passed to it
+as a first-class function, so a first run compiles the loop and its own kernel, and a second model
+its kernel only. Both are compiled at first use and cached on disk under names that carry a digest
+of every source file compiled into them, so that an edited kernel never runs from a stale cache.
+Importing this module compiles and writes nothing.
 """
 
 from __future__ import annotations
@@ -64,22 +68,21 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from .. import defaults
 from ..equations.amplitude import make_equation
 from ..equations import compiled
 from ..equations.kernels import (MODEL_LATTICE, MODEL_ORDER1, MODEL_ORDER2_DERIVED, MODEL_ORDER2_PAPER, N_SCRATCH,
-                                 check_batch, check_model, eval_rhs, pack_parameters, shared_arguments)
+                                 check_batch, check_model, pack_parameters, shared_arguments)
 from ..equations.lattice_terms import lattice_rhs
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
 from .reference import DEFAULT_MAX_STEPS
-from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, Event, Observer, T, make_integrator,
-                      workspace)
+from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, T, arguments_signature, compile_rhs,
+                      make_integrator, workspace)
 
 __all__ = ["integrate_batch", "BatchResult"]
 
@@ -95,44 +98,31 @@ SLICE_STEPS = 2000
 
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def kernel_rhs(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
-               out: FloatArray) -> None:
-    """A right-hand-side plug-in for any model: :func:`~duffing_lattice.equations.kernels.eval_rhs`
-    (compiles every kernel; the integrators use the one-model plug-ins below)."""
-    model, chi_l, chi_nl, wmix, sign, bc = shared
-    S, work = scratch
-    eval_rhs(model, t, y, P, chi_l, chi_nl, wmix, sign, bc, S, work, out)
-
-
-# One plug-in per model, so that an integrator compiles only its own kernel (a first run compiles
-# what it needs, not the four kernels); eps and Theta are the last two rows of P.
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+# One plug-in per model, compiled on its own (stepper.compile_rhs) and passed to the one compiled
+# lane loop as a first-class function: a first run compiles the loop and its own kernel only.
+# eps and Theta are the last two rows of P.
 def lattice_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
-                   out: FloatArray) -> None:
+                   out: FloatArray) -> None:  # pragma: no cover - runs compiled
     _model, chi_l, chi_nl, _wmix, sign, bc = shared
     n_par = P.shape[0]
     lattice_rhs(t, y, P, chi_l, chi_nl, sign, P[n_par - 2, 0], P[n_par - 1, 0], bc, scratch[1], out)
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def order1_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
-                  out: FloatArray) -> None:
+                  out: FloatArray) -> None:  # pragma: no cover - runs compiled
     _model, chi_l, chi_nl, wmix, sign, bc = shared
     compiled.order1_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1], out)
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def order2_paper_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
-                        scratch: tuple[Any, ...], out: FloatArray) -> None:
+                        scratch: tuple[Any, ...], out: FloatArray) -> None:  # pragma: no cover - runs compiled
     _model, chi_l, chi_nl, wmix, sign, bc = shared
     compiled.order2_printed_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
                                 out)
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def order2_derived_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
-                          scratch: tuple[Any, ...], out: FloatArray) -> None:
+                          scratch: tuple[Any, ...], out: FloatArray) -> None:  # pragma: no cover - runs compiled
     _model, chi_l, chi_nl, wmix, sign, bc = shared
     compiled.order2_derived_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
                                 out)
@@ -141,13 +131,6 @@ def order2_derived_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: t
 #: The right-hand-side plug-in of each model code (``equations.kernels.MODEL_*``).
 RHS_PLUGINS = {MODEL_LATTICE: lattice_plugin, MODEL_ORDER1: order1_plugin, MODEL_ORDER2_PAPER: order2_paper_plugin,
                MODEL_ORDER2_DERIVED: order2_derived_plugin}
-
-
-def _plugins(code: int) -> tuple[Observer, Event]:
-    """The observer and the event of a model code (0 the lattice, else an amplitude model)."""
-    if code == 0:
-        return observers.LATTICE, observers.NO_EVENT
-    return observers.AMPLITUDE, observers.STEADY
 
 
 def _frozen_arrays(value: Any) -> None:
@@ -570,7 +553,10 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
         raise ParameterError(problems)
     Y0 = _initial_states(model, chains, y0, terms)
     chi_l, chi_nl, wmix, sign, bc = shared_arguments(ref)
-    shared = (code, chi_l, chi_nl, wmix, sign, bc)
+    # fresh writable arrays and fixed scalar types: every batch has the same argument types, so
+    # one compiled loop serves all
+    shared = (np.int64(code), np.array(chi_l, dtype=np.float64), np.array(chi_nl, dtype=np.float64),
+              np.array(wmix, dtype=np.float64), float(sign), np.int64(bc))
     Theta_all = np.array([float(c.Theta) for c in chains])
 
     # the batch's outputs, written by the compiled loop at each trajectory's index
@@ -588,8 +574,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     recording = t_record is not None
     y_rec = np.full((B, n if recording else 0), np.nan)
     samples = np.full((B, te.size, n), np.nan)
-    observer, event = _plugins(code)
-    integrator = make_integrator(RHS_PLUGINS[code], observer, event)
+    integrator = make_integrator(observers.WINDOW, observers.STEADY)
     settings = (t0, float(rtol), float(atol), float(bound), np.int64(max_steps))
     segments = (seg_end, n_seg)
     cancel = threading.Event()
@@ -598,17 +583,16 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     def run(traj: NDArray[np.int64]) -> None:
         W = min(int(lanes), traj.size)
         scratch = (np.zeros((N_SCRATCH, N, W)), np.zeros((_WORK_ROWS, W)))
-        head = (win.t_start, win.dt, np.int64(M), np.zeros(W, dtype=np.int64), n_window, max_abs, np.zeros((2, W)))
-        if lattice:
-            window_state: tuple[Any, ...] = (*head, Theta_all, harm, np.zeros((2, harm.size, W)),
-                                             np.zeros((2, harm.size, W)), sums_re, sums_im, np.zeros(N))
-        else:
-            window_state = (*head, power)
-        obs = (window_state, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),
+        window = observers.window_state(lattice, win.t_start, win.dt, M, n_window, max_abs, Theta_all, harm,
+                                        sums_re, sums_im, power, N, W)
+        obs = (window, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),
                (te, np.zeros(W, dtype=np.int64), samples))
-        ev = observers.steady_state(steady, tol_d1, tol_d2, defaults.FD_REL, W) if not lattice else (False,)
-        ws = workspace(n, W, P.shape[2], N, int(event.probes(ev)))
-        while not integrator(traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS):
+        ev = observers.steady_state(bool(steady) and not lattice, tol_d1, tol_d2, defaults.FD_REL, W)
+        ws = workspace(n, W, P.shape[2], N, int(observers.STEADY.probes(ev)))
+        rhs = compile_rhs(RHS_PLUGINS[code], arguments_signature(ws[10], ws[0], ws[8], shared, scratch, ws[0]))
+        args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS)
+        loop = integrator.loop(rhs, *args)
+        while not loop(rhs, *args):
             if cancel.is_set() or time.perf_counter() > deadline:
                 _stop(traj, ws, result, stopped)
                 return
@@ -667,3 +651,17 @@ def _stop(traj: NDArray[np.int64], ws: tuple[Any, ...], result: tuple[Any, ...],
     for q in traj[int(ws[WS_CURSOR][0]):]:
         status[q] = FAILED
         stopped[q] = True
+
+
+def precompile() -> float:
+    """Compile (or load from the on-disk cache) the lane loop and every model's kernel, by one
+    tiny run of each; returns the seconds it took. ``duffing-lattice compile`` calls it, and the
+    Makefile's install step runs that, so a first ``simulate`` / ``steady`` finds them cached."""
+    from ..cases import preset
+
+    start = time.perf_counter()
+    chain = preset("paper-hardening", N=5)
+    for model, terms in (("lattice", defaults.DEFAULT_TERMS), ("order1", defaults.DEFAULT_TERMS),
+                         ("order2", "paper"), ("order2", "derived")):
+        integrate_batch(model, [chain], "rest", 1.0, workers=1, terms=terms)
+    return time.perf_counter() - start

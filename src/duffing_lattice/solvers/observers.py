@@ -4,22 +4,22 @@ Plug-ins for :func:`duffing_lattice.solvers.stepper.make_integrator` (protocols 
 docstring). Each observer reads the DOP853 dense output at requested times inside an accepted step;
 the window observables are O(B N) or O(B M) whatever the number of steps.
 
-Observers (state tuples built by :mod:`duffing_lattice.solvers.batched`)
------------------------------------------------------------------------
-``LATTICE``    window t_j = t_start + j dt, j < M, of the lattice (Eq. "Eq mec normalizada"):
-               the running max_j |u_n(t_j)| and the harmonic sums
-               S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j) for the harmonics h of the forcing
-               frequency Theta; plus the record at ``t_record`` and the samples at ``t_eval``.
-``AMPLITUDE``  the same window for an amplitude model (Eq. "soliton", state [Re A; Im A]):
-               max_j |A_n(t_j)| and the late-window power sum_n |A_n(t_j)|^2 at each sample;
-               plus the record and the samples.
+Observer (state tuples built by :func:`window_state`)
+-----------------------------------------------------
+``WINDOW``  samples at t_j = t_start + j dt, j < M, the record at ``t_record`` and the samples at
+            ``t_eval``. On the lattice (Eq. "Eq mec normalizada") the window keeps the running
+            max_j |u_n(t_j)| and the harmonic sums S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j)
+            for the harmonics h of the forcing frequency Theta; on an amplitude model (Eq.
+            "soliton", state [Re A; Im A]) max_j |A_n(t_j)| and the late-window power
+            sum_n |A_n(t_j)|^2 at each sample. One observer for every model, so that one compiled
+            lane loop serves them all (the right-hand side is its argument).
 
-Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W))``
-(each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the start and
-step of the lane's trajectory), then for the lattice ``(Theta (B,), harm (H,), phasor (2, H, W),
-rotation (2, H, W), re (B, H, N), im (B, H, N), u (N,) scratch)`` and for the amplitude models ``(power (B, M),)``;
-record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
-``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
+Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
+Theta (B,), harm (H,), phasor (2, H, W), rotation (2, H, W), re (B, H, N), im (B, H, N), u (N,)
+scratch, power (B, M'), lattice)`` (each trajectory its own window, e.g. whole periods of its own
+Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an amplitude model,
+M' = 0 for the lattice); record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n),
+lane_t (W,))``; samples ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
 The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the previous sample's
 times exp(-i h Theta dt), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays
@@ -32,8 +32,9 @@ Events
               derivative at the end of the step (the FSAL stage, no extra cost); only when it holds
               is d2A/dt2 = J(A) dA/dt estimated by a central difference along f (2 evaluations, step
               ``FD_REL`` max(1, max|y|) / max|f|), as ``solvers.steady.SteadyCriterion`` does.
-              State ``(enabled, tol_d1, tol_d2, fd_rel, delta (W,))``.
-``NO_EVENT``  never fires (state ``(False,)``).
+              State ``(enabled, tol_d1, tol_d2, fd_rel, delta (W,))``; the lattice's runs (and
+              any run without the criterion) pass ``enabled = False``, so that one compiled loop
+              serves every model.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from ..status import CONVERGED
 from .dop853 import INTERPOLATOR_POWER
 from .stepper import Event, FloatArray, Observer, dense_value
 
-__all__ = ["LATTICE", "AMPLITUDE", "STEADY", "NO_EVENT"]
+__all__ = ["WINDOW", "STEADY", "window_state", "steady_state"]
 
 #: Samples between exact evaluations of the lattice window's phasors.
 ANCHOR = 256
@@ -109,7 +110,7 @@ def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _lattice_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
+def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     _reset(obs, b, q)
     win = obs[0]
     Theta, harm, rot = win[7][q], win[8], win[10]
@@ -135,7 +136,9 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
-    _t_start, _dt, M, next_j, _n_window, max_abs, lane, Theta_all, harm, ph, rot, re, im, u = win
+    M, next_j, max_abs, lane, Theta_all, harm, ph, rot, re, im, u = (win[2], win[3], win[5], win[6], win[7],
+                                                                     win[8], win[9], win[10], win[11], win[12],
+                                                                     win[13])
     Theta = Theta_all[q]
     N = y.shape[0] // 2
     hd = t_new - t_old
@@ -175,20 +178,11 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
         next_j[b] += 1
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _lattice_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
-                    y: FloatArray) -> None:
-    win, rec, smp = obs
-    _lattice_window(win, b, q, t_old, t_new, F, y)
-    _record_update(rec, b, q, t_old, t_new, F, y)
-    _samples_update(smp, b, q, t_old, t_new, F, y)
-
-
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
-    _t_start, _dt, M, next_j, _n_window, max_abs, lane, power = win
+    M, next_j, max_abs, lane, power = win[2], win[3], win[5], win[6], win[14]
     N = y.shape[0] // 2
     hd = t_new - t_old
     while M > 0 and next_j[b] < M:
@@ -210,16 +204,18 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _amplitude_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
-                      y: FloatArray) -> None:
+def _window_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
+                   y: FloatArray) -> None:
     win, rec, smp = obs
-    _amplitude_window(win, b, q, t_old, t_new, F, y)
+    if win[15]:
+        _lattice_window(win, b, q, t_old, t_new, F, y)
+    else:
+        _amplitude_window(win, b, q, t_old, t_new, F, y)
     _record_update(rec, b, q, t_old, t_new, F, y)
     _samples_update(smp, b, q, t_old, t_new, F, y)
 
 
-LATTICE = Observer(reset=_lattice_reset, due=_due, update=_lattice_update, retire=_retire)
-AMPLITUDE = Observer(reset=_reset, due=_due, update=_amplitude_update, retire=_retire)
+WINDOW = Observer(reset=_window_reset, due=_due, update=_window_update, retire=_retire)
 
 
 # --- the steady-state criterion (Eq. "critério de regime permanente") ----------------------------
@@ -288,30 +284,19 @@ def _steady_decide(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
 STEADY = Event(probes=_steady_probes, test=_steady_test, probe=_steady_probe, decide=_steady_decide)
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _no_probes(ev: tuple[Any, ...]) -> int:
-    return 0
-
-
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _never(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> bool:
-    return False
-
-
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _no_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: FloatArray, f: FloatArray,
-              out: FloatArray) -> None:
-    return None
-
-
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _no_decision(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
-    return -1
-
-
-NO_EVENT = Event(probes=_no_probes, test=_never, probe=_no_probe, decide=_no_decision)
 
 
 def steady_state(enabled: bool, tol_d1: float, tol_d2: float, fd_rel: float, lanes: int) -> tuple[Any, ...]:
     """The state of :data:`STEADY` for a lane group of ``lanes``."""
     return (bool(enabled), float(tol_d1), float(tol_d2), float(fd_rel), np.zeros(lanes))
+
+
+def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_window: Any, max_abs: FloatArray,
+                 Theta: FloatArray, harm: Any, sums_re: FloatArray, sums_im: FloatArray, power: FloatArray,
+                 N: int, lanes: int) -> tuple[Any, ...]:
+    """The window part of :data:`WINDOW`'s state for a lane group of ``lanes`` (module docstring);
+    the same types for every model, so that one compiled loop serves them all."""
+    H = int(np.asarray(harm).size)
+    return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
+            Theta, harm, np.zeros((2, H, lanes)), np.zeros((2, H, lanes)), sums_re, sums_im, np.zeros(N), power,
+            bool(lattice))

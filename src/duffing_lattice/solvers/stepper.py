@@ -96,7 +96,7 @@ from .dop853 import (A, B, C, D, E3, E3_WEIGHT, E5, ERROR_EXPONENT, INITIAL_DEFA
                      INITIAL_MAX_GROWTH, INITIAL_SHRINK, INITIAL_SMALL_NORM, INITIAL_TINY_NORM, INTERPOLATOR_POWER,
                      MAX_FACTOR, MIN_FACTOR, MIN_STEP_ULPS, N_STAGES, N_STAGES_EXTENDED, SAFETY)
 
-__all__ = ["Observer", "Event", "make_integrator", "bind_plugins", "source_digest", "compiled_sources",
+__all__ = ["Observer", "Event", "Integrator", "make_integrator", "compile_rhs", "bind_plugins", "source_digest", "compiled_sources",
            "dense_value"]
 
 FloatArray = NDArray[np.float64]
@@ -486,7 +486,6 @@ def _unbound(*args: Any) -> Any:
 
 
 # The plug-in names of the template; make_integrator binds them in the compiled copy's globals.
-rhs: Callable[..., Any] = _unbound
 observe_reset: Callable[..., Any] = _unbound
 observe_due: Callable[..., Any] = _unbound
 observe_update: Callable[..., Any] = _unbound
@@ -509,21 +508,21 @@ def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, .
             np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64))
 
 
-def _run_lanes(traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
+def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
                shared: tuple[Any, ...], scratch: tuple[Any, ...], obs: tuple[Any, ...], ev: tuple[Any, ...],
                settings: tuple[Any, ...], result: tuple[Any, ...], ws: tuple[Any, ...],
                budget: int) -> bool:  # pragma: no cover - runs compiled
     """Integrate the trajectories ``traj`` (indices into the batch) on the lanes of ``ws``.
 
-    ``P_all`` (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
+    ``rhs`` is the right-hand side, a first-class function (:func:`compile_rhs`); ``P_all`` (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
     (seg_end (B, S), n_seg (B,)): segment s of trajectory q ends at seg_end[q, s], the last one
     at the trajectory's t_end (one segment without a schedule). ``settings`` = (t0, rtol, atol,
     bound, max_steps); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
     written at the trajectories' indices only; ``ws`` = :func:`workspace`, where the loop keeps
     everything between calls. Returns True when every trajectory has ended, False after
     ``budget`` steps of the lane group (call again to go on: the caller checks for Ctrl-C and
-    its wall-time budget in between). The names ``rhs``, ``observe_*`` and ``event_*`` are the
-    plug-ins bound by :func:`make_integrator`.
+    its wall-time budget in between). The names ``observe_*`` and ``event_*`` are the plug-ins
+    bound by :func:`make_integrator`.
     """
     t0, rtol, atol, bound, max_steps = settings
     seg_end, n_seg = segments
@@ -632,7 +631,7 @@ def _run_lanes(traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: 
 
 
 # --- compiling the template with its plug-ins --------------------------------------------------------
-_PLUGIN_NAMES = ("rhs", "observe_reset", "observe_due", "observe_update", "observe_retire",
+_PLUGIN_NAMES = ("observe_reset", "observe_due", "observe_update", "observe_retire",
                  "event_probes", "event_test", "event_probe", "event_decide")
 
 
@@ -692,12 +691,15 @@ def source_digest(functions: list[Callable[..., Any]]) -> str:
     return digest.hexdigest()
 
 
-def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., Any]]) -> Any:
+def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., Any]],
+                 signature: Any = None) -> Any:
     """``njit(cache=True, nogil=True)`` of a copy of ``template`` whose globals bind ``plugins``.
 
     The copy's ``__qualname__`` is the template's with :func:`source_digest` of the template and
     the plug-ins appended, so its numba cache files change name whenever anything compiled into it
-    changes (see the module docstring).
+    changes (see the module docstring). With a ``signature`` (a numba signature) the copy is
+    compiled (or loaded from the cache) for it now, and :data:`COMPILING_MESSAGE` is printed first
+    when the cache has no entry.
     """
     if not isinstance(template, types.FunctionType):
         raise TypeError(f"the template must be a plain Python function, got {template!r}")
@@ -712,15 +714,28 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
                                template.__closure__)
     bound.__qualname__ = f"{template.__qualname__}_{key.hexdigest()[:20]}"
     bound.__doc__ = template.__doc__
-    return njit(cache=True, fastmath=False, nogil=True)(bound)
+    if signature is None:
+        return njit(cache=True, fastmath=False, nogil=True)(bound)
+    if not cache_exists(bound):
+        _announce_compiling()
+    return njit(signature, cache=True, fastmath=False, nogil=True)(bound)
 
 
 #: The message printed to stderr before a compilation that the on-disk cache cannot spare.
 COMPILING_MESSAGE = "compiling kernels (first run only)"
 
 
-def cache_exists(dispatcher: Any) -> bool:
-    """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function.
+@functools.cache
+def _announce_compiling() -> None:
+    """Print :data:`COMPILING_MESSAGE` once per process (a first run compiles a loop and kernels)."""
+    import sys
+
+    print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+
+
+def cache_exists(function: Any) -> bool:
+    """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function (a
+    dispatcher or the Python function it compiles).
 
     Looks for the index file that numba names after the function's qualified name (``*.nbi``) in
     ``NUMBA_CACHE_DIR`` (if set) or else the ``__pycache__`` folder beside its source, where numba's
@@ -731,7 +746,7 @@ def cache_exists(dispatcher: Any) -> bool:
     import glob
     import os
 
-    py = dispatcher.py_func
+    py = function.py_func if is_jitted(function) else function
     name = f"*{py.__qualname__}*.nbi"
     roots: list[str] = []
     if os.environ.get("NUMBA_CACHE_DIR"):          # numba then caches there only
@@ -743,20 +758,64 @@ def cache_exists(dispatcher: Any) -> bool:
     return any(glob.glob(os.path.join(root, "**", name), recursive=True) for root in roots)
 
 
+def arguments_signature(*args: Any) -> Any:
+    """The numba signature ``void(typeof(arg) ...)`` of a call with these arguments."""
+    from numba import typeof
+    from numba.core import types as nb_types
+
+    typed: Callable[[Any], Any] = typeof      # numba carries no annotations
+    return nb_types.void(*(typed(a) for a in args))
+
+
+def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
+    """The right-hand side ``plugin`` (a plain Python function of ``(t, y, P, shared, scratch,
+    out)``), compiled for ``signature`` under a digest name (:func:`bind_plugins`), as the
+    first-class function that :func:`_run_lanes` takes as its first argument."""
+    return _compile_rhs(plugin, signature)
+
+
 @functools.cache
-def make_integrator(rhs: Callable[..., Any], observer: Observer, event: Event) -> Any:
-    """The compiled lane loop for this right-hand side, observer and event (built once per process).
+def _compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
+    return bind_plugins(plugin, {}, signature)
 
-    When the on-disk cache has no entry for it, prints :data:`COMPILING_MESSAGE` to stderr first
-    (the compilation takes seconds; it happens once per install and kernel version).
 
-    Call it as ``integrator(traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings, result,
-    ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
+class Integrator:
+    """The compiled lane loop of one observer and one event, for any right-hand side.
+
+    Call it as ``integrator(rhs, traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings,
+    result, ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
+    ``rhs`` comes from :func:`compile_rhs`. The loop is compiled (or loaded from the on-disk
+    cache) at the first call with new argument types, for the signature of that call with ``rhs``
+    typed as a first-class function: one compiled loop serves every right-hand side of that
+    signature, so a model costs the compilation of its own kernel only.
     """
-    plugins = dict(zip(_PLUGIN_NAMES, (rhs, *observer, *event), strict=True))
-    integrator = bind_plugins(_run_lanes, plugins)
-    if not cache_exists(integrator):
-        import sys
 
-        print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
-    return integrator
+    def __init__(self, observer: Observer, event: Event) -> None:
+        self.plugins = dict(zip(_PLUGIN_NAMES, (*observer, *event), strict=True))
+        self._loops: dict[Any, Any] = {}
+
+    def loop(self, rhs: Any, *args: Any) -> Any:
+        """The compiled loop for ``rhs`` and these arguments (compiled at the first such call)."""
+        from numba.core import types as nb_types
+
+        (rhs_signature,) = rhs.signatures
+        key = (rhs_signature, arguments_signature(*args).args)
+        fn = self._loops.get(key)
+        if fn is None:
+            rhs_type = nb_types.FunctionType(nb_types.void(*rhs_signature))
+            signature = nb_types.boolean(rhs_type, *key[1])
+            fn = self._loops[key] = bind_plugins(_run_lanes, self.plugins, signature)
+        return fn
+
+    def __call__(self, rhs: Any, *args: Any) -> bool:
+        return bool(self.loop(rhs, *args)(rhs, *args))
+
+
+@functools.cache
+def make_integrator(observer: Observer, event: Event) -> Integrator:
+    """The lane loop for this observer and event (one :class:`Integrator` per process).
+
+    At a call whose compiled form the on-disk cache lacks, :data:`COMPILING_MESSAGE` is printed to
+    stderr first (the compilation takes seconds; it happens once per install and kernel version).
+    """
+    return Integrator(observer, event)

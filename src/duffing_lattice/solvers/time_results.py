@@ -12,6 +12,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
+from numba import njit
 
 from ..defaults import DEFAULT_TERMS
 from ..equations import reconstruct
@@ -130,39 +131,88 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
     The method of :func:`reconstruct.amplitude` (the one max|u|: uniform samples, then
     ``reconstruct.NEWTON_STEPS`` Newton steps on u' = 0 kept within one spacing of the start, the
     larger of the sample and the refined value), in the phase s = Theta t so that sites of chains
-    with different Theta share one real matrix product, on a coarser grid (``samples``) but
-    refined from the ``top`` largest local maxima of the samples rather than from the best one only.
-    On 60 000 random sites with harmonics 1 and 3 it equals ``reconstruct.amplitude`` (2048
-    samples) to 1e-13 (tests/test_per_trajectory.py; 64 samples with 3 candidates missed 1, the
-    best of 256 samples alone missed 6), at a fraction of the cost.
+    with different Theta share one table of cos / sin, on a coarser grid (``samples``) but refined
+    from the ``top`` largest local maxima of the samples rather than from the best one only; one
+    compiled loop over the sites (:func:`_max_abs_u_sites`). On 60 000 random sites with harmonics
+    1 and 3 it equals ``reconstruct.amplitude`` (2048 samples) to 1e-13
+    (tests/test_per_trajectory.py; 64 samples with 3 candidates missed 1, the best of 256 samples
+    alone missed 6), at a fraction of the cost.
     """
-    w = hs[:, None, None]
+    hs = np.ascontiguousarray(hs, dtype=np.float64)
     ds = 2.0 * np.pi / samples
     # odd harmonics only (1, 3): u(s + pi) = -u(s), so |u| repeats after half a period
     span = samples // 2 if np.all(np.mod(hs, 2) == 1) and samples % 2 == 0 else samples
     s = np.arange(span) * ds
     cos, sin = np.cos(hs[:, None] * s[None, :]), np.sin(hs[:, None] * s[None, :])    # (H, M)
-    u = np.abs(C.real.T @ cos - C.imag.T @ sin)                                      # (S, M)
-    local = (u >= np.roll(u, 1, axis=1)) & (u >= np.roll(u, -1, axis=1))
-    top = min(top, span)
-    idx = np.argpartition(-np.where(local, u, -1.0), top - 1, axis=1)[:, :top]        # (S, top)
-    best = np.take_along_axis(u, idx, axis=1).max(axis=1)
-    s0 = s[idx]
-    sn = s0.copy()
-    c = C[:, :, None]
-    for _ in range(reconstruct.NEWTON_STEPS):
-        ph = c * np.exp(1j * w * sn[None])
-        d1 = np.sum(np.real(1j * w * ph), axis=0)
-        d2 = np.sum(np.real(-(w**2) * ph), axis=0)
-        step = np.where(d2 != 0.0, -d1 / np.where(d2 != 0.0, d2, 1.0), 0.0)
-        moved = np.clip(sn + step, s0 - ds, s0 + ds)
-        done = float(np.max(np.abs(moved - sn), initial=0.0)) < 1e-13   # u' = 0 to rounding: u is flat there
-        sn = moved
-        if done:
-            break
-    refined = np.abs(np.sum(np.real(c * np.exp(1j * w * sn[None])), axis=0)).max(axis=1)
-    out: np.ndarray = np.maximum(best, refined)
+    C = np.asarray(C, dtype=np.complex128)
+    out = np.empty(C.shape[1])
+    _max_abs_u_sites(np.ascontiguousarray(C.real), np.ascontiguousarray(C.imag), hs, cos, sin, ds,
+                     min(int(top), span), reconstruct.NEWTON_STEPS, out)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.ndarray, sin: np.ndarray, ds: float,
+                     top: int, steps: int, out: np.ndarray) -> None:  # pragma: no cover - runs compiled
+    """:func:`_max_abs_u` for every site k: ``out[k]`` from the coefficients Cr[:, k] + i Ci[:, k]."""
+    H, M = cos.shape
+    u = np.empty(M)
+    cand = np.empty(top, dtype=np.int64)
+    for k in range(Cr.shape[1]):
+        bad = False
+        for h in range(H):
+            if not (np.isfinite(Cr[h, k]) and np.isfinite(Ci[h, k])):
+                bad = True
+        if bad:
+            out[k] = np.nan
+            continue
+        best = 0.0
+        for m in range(M):
+            v = 0.0
+            for h in range(H):
+                v += Cr[h, k] * cos[h, m] - Ci[h, k] * sin[h, m]
+            u[m] = abs(v)
+            if u[m] > best:
+                best = u[m]
+        # the `top` largest local maxima (periodic neighbours), largest first
+        n_c = 0
+        for m in range(M):
+            if u[m] >= u[m - 1] and u[m] >= u[(m + 1) % M]:
+                if n_c < top:
+                    cand[n_c] = m
+                    n_c += 1
+                elif u[m] > u[cand[n_c - 1]]:
+                    cand[n_c - 1] = m
+                else:
+                    continue
+                j = n_c - 1
+                while j > 0 and u[cand[j]] > u[cand[j - 1]]:
+                    cand[j], cand[j - 1] = cand[j - 1], cand[j]
+                    j -= 1
+        result = best
+        for c in range(n_c):
+            s0 = cand[c] * ds
+            sn = s0
+            for _ in range(steps):
+                d1 = 0.0
+                d2 = 0.0
+                for h in range(H):
+                    w = hs[h]
+                    cs, sn_ = np.cos(w * sn), np.sin(w * sn)
+                    d1 += -w * (Cr[h, k] * sn_ + Ci[h, k] * cs)
+                    d2 += -w * w * (Cr[h, k] * cs - Ci[h, k] * sn_)
+                step = -d1 / d2 if d2 != 0.0 else 0.0
+                moved = min(max(sn + step, s0 - ds), s0 + ds)
+                done = abs(moved - sn) < 1e-13      # u' = 0 to rounding: u is flat there
+                sn = moved
+                if done:
+                    break
+            v = 0.0
+            for h in range(H):
+                v += Cr[h, k] * np.cos(hs[h] * sn) - Ci[h, k] * np.sin(hs[h] * sn)
+            if abs(v) > result:
+                result = abs(v)
+        out[k] = result
 
 
 def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
