@@ -179,11 +179,14 @@ def test_score_many_equals_score_one_at_a_time():
 # ----- statistics and the distance table -----------------------------------------------------
 
 @pytest.mark.parametrize("k, n", [(0, 1000), (3, 1000), (631, 1000), (1000, 1000), (5, 12)])
-def test_clopper_pearson_against_binomtest_and_beta_quantiles(k, n):
-    lo, hi = R.clopper_pearson_ci(k, n)
+def test_clopper_pearson_against_binomtest(k, n):
+    """The readings use the one interval (beta quantiles, vectorised); scipy's binomtest finds the
+    same quantiles by a root search, an independent route."""
+    lo, hi = clopper_pearson(k, n)
     ci = binomtest(k, n).proportion_ci(method="exact")
     assert (lo, hi) == pytest.approx((ci.low, ci.high), abs=1e-12)
-    assert (lo, hi) == pytest.approx(clopper_pearson(k, n), abs=1e-9)   # beta.ppf, an independent route
+    many_lo, many_hi = R.clopper_pearson_many(np.array([k, 0, n]), n)
+    assert (many_lo[0], many_hi[0]) == (lo, hi) and many_lo[1] == 0.0 and many_hi[2] == 1.0
 
 
 def _shifted(h, s):

@@ -23,11 +23,11 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import binomtest
 
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import CONVERGED, IRREGULAR, NOT_CONVERGED, PERIODIC
+from .statistics import clopper_pearson_many
 
 #: Table "tab:acceptance_rates" of the paper: % of 1000 samples per delta that stay solitons.
 PAPER_ACCEPTANCE: dict[str, dict[float, float]] = {
@@ -343,14 +343,6 @@ def enumerate_readings(choices: Mapping[str, Iterable[Any]] | None = None, **fix
     return [Reading(**fixed, **dict(zip(keys, combo, strict=True))) for combo in itertools.product(*(tuple(ch[k]) for k in keys))]
 
 
-def clopper_pearson_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Exact binomial interval of k successes in n trials (scipy's ``binomtest``)."""
-    if n <= 0:
-        return (float("nan"), float("nan"))
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
-    return float(ci.low), float(ci.high)
-
-
 def rms_distance(rates: Mapping[str, Mapping[float, float]], paper: Mapping[str, Mapping[float, float]] = PAPER_ACCEPTANCE,
                  regimes: Sequence[str] | None = None) -> float:
     """RMS difference in percentage points between ``rates`` (%) and the paper's cells."""
@@ -397,11 +389,14 @@ def score_store(data: Mapping[str, Mapping[str, Any]], readings: Sequence[Readin
                             int(d["impurity_site"]), readings)
             acc[regime][float(dl)] = ok.sum(axis=1)
             n[regime][float(dl)] = int(ok.shape[1])
+    # every reading's interval in every cell at once
+    lo_hi = {r: {dl: clopper_pearson_many(v, n[r][dl]) for dl, v in by.items()} for r, by in acc.items()}
     out = []
     for k, rd in enumerate(readings):
         accepted = {r: {dl: int(v[k]) for dl, v in by.items()} for r, by in acc.items()}
         rates = {r: {dl: 100.0 * accepted[r][dl] / n[r][dl] for dl in by} for r, by in acc.items()}
-        ci = {r: {dl: _percent(clopper_pearson_ci(accepted[r][dl], n[r][dl])) for dl in by} for r, by in acc.items()}
+        ci = {r: {dl: _percent((float(lo_hi[r][dl][0][k]), float(lo_hi[r][dl][1][k]))) for dl in by}
+              for r, by in acc.items()}
         regs = [r for r in PAPER_ACCEPTANCE if r in rates and all(dl in rates[r] for dl in PAPER_ACCEPTANCE[r])]
         dist_reg = {r: rms_distance(rates, regimes=[r]) for r in regs}
         # The joint distance needs every regime of the paper's table; one regime alone has only its own.

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import binomtest
+from scipy.stats import beta
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     """Exact (Clopper-Pearson) binomial confidence interval for k successes in n trials.
 
-    ``scipy.stats.binomtest(k, n).proportion_ci(method="exact")``; (nan, nan) when n = 0.
+    The interval of ``scipy.stats.binomtest(k, n).proportion_ci(method="exact")`` (to 5e-13: that
+    one solves for the beta quantiles with brentq), from the beta quantiles directly
+    (:func:`clopper_pearson_many`); (nan, nan) when n = 0.
 
     Examples
     --------
@@ -19,10 +21,23 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     >>> [round(x, 6) for x in clopper_pearson(5, 10)]
     [0.187086, 0.812914]
     """
-    if n <= 0:
-        return (np.nan, np.nan)
-    ci = binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
-    return float(ci.low), float(ci.high)
+    lo, hi = clopper_pearson_many(np.array([k]), np.array([n]), level)
+    return float(lo[0]), float(hi[0])
+
+
+def clopper_pearson_many(k: npt.ArrayLike, n: npt.ArrayLike, level: float = 0.95
+                         ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """:func:`clopper_pearson` of arrays of k and n at once (broadcast): lower = B(a/2; k, n-k+1),
+    upper = B(1-a/2; k+1, n-k) with a = 1 - level, 0 and 1 at k = 0 and k = n; NaN where n <= 0.
+    A Monte Carlo's table scores thousands of cells, one vectorised call instead of a root search
+    each."""
+    kk, nn = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(n, dtype=float))
+    a = 1.0 - float(level)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lo = np.where(kk > 0, beta.ppf(a / 2.0, np.maximum(kk, 1.0), nn - kk + 1.0), 0.0)
+        hi = np.where(kk < nn, beta.ppf(1.0 - a / 2.0, kk + 1.0, np.maximum(nn - kk, 1.0)), 1.0)
+    bad = nn <= 0
+    return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 
 
 def rsd(samples: npt.ArrayLike, axis: int = 0) -> npt.NDArray[np.float64]:

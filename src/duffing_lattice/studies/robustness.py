@@ -41,7 +41,7 @@ from pydantic import Field, Strict, model_validator
 
 from ..analysis import readings as rd
 from ..analysis.localization import SolitonRule, classify_soliton
-from ..analysis.statistics import clopper_pearson, rsd
+from ..analysis.statistics import clopper_pearson, clopper_pearson_many, rsd
 from ..atomic import write_text
 from ..errors import ParameterError
 from ..params import Chain
@@ -319,8 +319,7 @@ class Robustness(Study[RobustnessConfig]):
         ds["peak_ratio"] = (ds["status"].dims, ratio, {"long_name": "second-highest / highest peak of |A_n|"})
         n = ds.sizes["sample"]
         k = soliton.sum(axis=-1)
-        lo = np.vectorize(lambda kk: clopper_pearson(int(kk), n)[0])(k)
-        hi = np.vectorize(lambda kk: clopper_pearson(int(kk), n)[1])(k)
+        lo, hi = clopper_pearson_many(k, n)
         dims = ("rule", "terms", "regime", "delta")
         ds["accepted"] = (dims, k, {"long_name": "samples classified as solitons"})
         ds["acceptance_rate"] = (dims, k / n, {"long_name": "acceptance rate", "units": "1"})
@@ -521,7 +520,7 @@ def paper_row() -> dict[str, Any]:
                            "distance": 0.0, "distance_hardening": 0.0, "distance_softening": 0.0}
     for r, by in rd.PAPER_ACCEPTANCE.items():
         for dl, v in by.items():
-            lo, hi = rd.clopper_pearson_ci(round(v * rd.PAPER_SAMPLES / 100), rd.PAPER_SAMPLES)
+            lo, hi = clopper_pearson(round(v * rd.PAPER_SAMPLES / 100), rd.PAPER_SAMPLES)
             row[f"{r[0]}{100 * dl:g}"] = v
             row[f"{r[0]}{100 * dl:g}_ci"] = f"[{100 * lo:.1f}, {100 * hi:.1f}]"
     return row
