@@ -63,12 +63,26 @@ def lambda_coupling(chain: Chain) -> np.ndarray:
     coupling acting on the forced part Lambda_n e^{i Theta T0}. It vanishes for uniform K_n on a
     periodic chain, not at fixed ends (Lambda = 0 beyond the wall) or with site-dependent K_n.
     """
-    c = chain
-    out = np.zeros(c.N)
-    for k, chi in enumerate(c.chi_l, start=1):
-        if chi != 0.0:
-            out += chi * delta(c.Lambda, k, c.boundary)
-    return out / (c.Theta**2 - 1.0)
+    out: np.ndarray = lambda_coupling_many([chain])[0]
+    return out
+
+
+def lambda_coupling_many(chains: list[Chain]) -> np.ndarray:
+    """:func:`lambda_coupling` of many chains of one N, shape (B, N): chains that share the
+    couplings and the boundary in one array operation (sites first, as ``delta`` takes them)."""
+    out = np.empty((len(chains), chains[0].N if chains else 0))
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for b, c in enumerate(chains):
+        groups.setdefault((tuple(np.asarray(c.chi_l, dtype=float)), c.boundary), []).append(b)
+    for (chi_l, boundary), idx in groups.items():
+        cs = [chains[b] for b in idx]
+        Lam = np.array([c.Lambda for c in cs]).T                     # (N, B)
+        acc = np.zeros_like(Lam)
+        for k, chi in enumerate(chi_l, start=1):
+            if chi != 0.0:
+                acc += chi * delta(Lam, k, boundary)
+        out[idx] = (acc / (np.array([c.Theta for c in cs]) ** 2 - 1.0)).T
+    return out
 
 
 def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False,

@@ -81,8 +81,8 @@ from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
 from .reference import DEFAULT_MAX_STEPS
-from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, T, arguments_signature, compile_rhs,
-                      make_integrator, workspace)
+from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, T, compile_rhs_for, make_integrator,
+                      workspace)
 
 __all__ = ["integrate_batch", "BatchResult"]
 
@@ -589,7 +589,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
                (te, np.zeros(W, dtype=np.int64), samples))
         ev = observers.steady_state(bool(steady) and not lattice, tol_d1, tol_d2, defaults.FD_REL, W)
         ws = workspace(n, W, P.shape[2], N, int(observers.STEADY.probes(ev)))
-        rhs = compile_rhs(RHS_PLUGINS[code], arguments_signature(ws[10], ws[0], ws[8], shared, scratch, ws[0]))
+        rhs = compile_rhs_for(RHS_PLUGINS[code], ws[10], ws[0], ws[8], shared, scratch, ws[0])
         args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS)
         loop = integrator.loop(rhs, *args)
         while not loop(rhs, *args):

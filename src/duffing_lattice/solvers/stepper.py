@@ -96,8 +96,8 @@ from .dop853 import (A, B, C, D, E3, E3_WEIGHT, E5, ERROR_EXPONENT, INITIAL_DEFA
                      INITIAL_MAX_GROWTH, INITIAL_SHRINK, INITIAL_SMALL_NORM, INITIAL_TINY_NORM, INTERPOLATOR_POWER,
                      MAX_FACTOR, MIN_FACTOR, MIN_STEP_ULPS, N_STAGES, N_STAGES_EXTENDED, SAFETY)
 
-__all__ = ["Observer", "Event", "Integrator", "make_integrator", "compile_rhs", "bind_plugins", "source_digest", "compiled_sources",
-           "dense_value"]
+__all__ = ["Observer", "Event", "Integrator", "make_integrator", "compile_rhs", "compile_rhs_for", "type_key",
+           "bind_plugins", "source_digest", "compiled_sources", "dense_value"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -514,7 +514,8 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
                budget: int) -> bool:  # pragma: no cover - runs compiled
     """Integrate the trajectories ``traj`` (indices into the batch) on the lanes of ``ws``.
 
-    ``rhs`` is the right-hand side, a first-class function (:func:`compile_rhs`); ``P_all`` (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
+    ``rhs`` is the right-hand side, a first-class function (:func:`compile_rhs`); ``P_all``
+    (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
     (seg_end (B, S), n_seg (B,)): segment s of trajectory q ends at seg_end[q, s], the last one
     at the trajectory's t_end (one segment without a schedule). ``settings`` = (t0, rtol, atol,
     bound, max_steps); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
@@ -767,6 +768,32 @@ def arguments_signature(*args: Any) -> Any:
     return nb_types.void(*(typed(a) for a in args))
 
 
+def type_key(value: Any) -> Any:
+    """A cheap hashable stand-in for ``numba.typeof(value)`` of the loop's arguments (arrays by
+    dtype, ndim, layout and writeability; tuples element by element; scalars by type), so that a
+    call finds its compiled loop without typing every argument again."""
+    if isinstance(value, np.ndarray):
+        flags = value.flags       # numba's layout rule: C, else F, else A
+        layout = "C" if flags.c_contiguous else ("F" if flags.f_contiguous else "A")
+        return (value.dtype.str, value.ndim, layout, flags.writeable)
+    if isinstance(value, tuple):
+        return tuple(type_key(v) for v in value)
+    return type(value)
+
+
+def compile_rhs_for(plugin: Callable[..., Any], *args: Any) -> Any:
+    """:func:`compile_rhs` for the types of these example arguments ``(t, y, P, shared, scratch,
+    out)`` (the numba signature is built once per combination of types)."""
+    key = (plugin, type_key(args))
+    fn = _RHS_BY_TYPES.get(key)
+    if fn is None:
+        fn = _RHS_BY_TYPES[key] = compile_rhs(plugin, arguments_signature(*args))   # functools-cached
+    return fn
+
+
+_RHS_BY_TYPES: dict[Any, Any] = {}
+
+
 def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
     """The right-hand side ``plugin`` (a plain Python function of ``(t, y, P, shared, scratch,
     out)``), compiled for ``signature`` under a digest name (:func:`bind_plugins`), as the
@@ -792,19 +819,22 @@ class Integrator:
 
     def __init__(self, observer: Observer, event: Event) -> None:
         self.plugins = dict(zip(_PLUGIN_NAMES, (*observer, *event), strict=True))
-        self._loops: dict[Any, Any] = {}
+        self._signatures: dict[Any, Any] = {}     # type_key of a call -> its numba signature
+        self._loops: dict[Any, Any] = {}          # numba signature -> the compiled loop
 
     def loop(self, rhs: Any, *args: Any) -> Any:
         """The compiled loop for ``rhs`` and these arguments (compiled at the first such call)."""
         from numba.core import types as nb_types
 
         (rhs_signature,) = rhs.signatures
-        key = (rhs_signature, arguments_signature(*args).args)
-        fn = self._loops.get(key)
-        if fn is None:
+        key = (rhs_signature, type_key(args))
+        signature = self._signatures.get(key)
+        if signature is None:
             rhs_type = nb_types.FunctionType(nb_types.void(*rhs_signature))
-            signature = nb_types.boolean(rhs_type, *key[1])
-            fn = self._loops[key] = bind_plugins(_run_lanes, self.plugins, signature)
+            signature = self._signatures[key] = nb_types.boolean(rhs_type, *arguments_signature(*args).args)
+        fn = self._loops.get(signature)
+        if fn is None:
+            fn = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature)
         return fn
 
     def __call__(self, rhs: Any, *args: Any) -> bool:

@@ -7,6 +7,7 @@ or a plot cannot change under it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -189,8 +190,17 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
                 while j > 0 and u[cand[j]] > u[cand[j - 1]]:
                     cand[j], cand[j - 1] = cand[j - 1], cand[j]
                     j -= 1
+        # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
+        # max within one spacing is a critical point or a neighbouring sample, which is lower):
+        # candidates below the result by more than that are skipped, the result unchanged.
+        curv = 0.0
+        for h in range(H):
+            curv += hs[h] * hs[h] * math.hypot(Cr[h, k], Ci[h, k])
+        margin = 0.5 * curv * ds * ds
         result = best
         for c in range(n_c):
+            if u[cand[c]] + margin < result:
+                break                   # sorted: the rest are lower still
             s0 = cand[c] * ds
             sn = s0
             for _ in range(steps):
@@ -244,7 +254,7 @@ def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
         p1 = reconstruct.Pi_1(a, g, Lam, zeta, Th, sgn)
         p2 = reconstruct.Pi_2(a, g, Lam, mu, Th, sgn)
         if terms == "derived":
-            p2 = p2 + 2.0 * np.array([reconstruct.lambda_coupling(c) for c in cs])
+            p2 = p2 + 2.0 * reconstruct.lambda_coupling_many(cs)
         c1 = 2.0 * Lam + eps * (p2 - 1j * p1)                 # reconstruct.harmonics(order=1)
         c3 = 2.0 * A[ok]
         u_amp[ok] = _max_abs_u(np.stack([c1.reshape(-1), c3.reshape(-1)]), np.array([1.0, 3.0])).reshape(-1, N)
