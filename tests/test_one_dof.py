@@ -281,3 +281,21 @@ def test_validation_against_full_equation_hardening():
 def test_validate_points_rejects_bad_selector():
     with pytest.raises(ParameterError, match="which"):
         od.validate_points(preset(HARD), [0.336], which="middle")
+
+
+def test_close_real_roots_returned_as_a_complex_pair_are_bracketed():
+    """P(b) = (b - 3)^2 (b s^2 - (b - 1)^2) has the roots 1 -+ s (1 + O(s)); at s = 1e-8 numpy
+    returns them as a complex pair 1 +- 7.6e-8 i, and the bracketing path must find both (its
+    brentq call once asked for rtol below scipy's floor and raised ValueError)."""
+    from numpy.polynomial import Polynomial
+
+    from duffing_lattice.analysis import one_dof as od
+
+    s = 1e-8
+    q, d = Polynomial([-3.0, 1.0]), Polynomial([-1.0, 1.0])
+    pc = od._Pieces(v=Polynomial([-s]), z=Polynomial([0.0]), W=(q + d) / 2, Y=(q - d) / 2, X=0.0)
+    P = Polynomial([0.0, 1.0]) * (pc.S**2 + pc.C**2) - pc.D**2
+    assert any(abs(r.imag) > 1e-9 and abs(r - 1.0) < 1e-6 for r in P.roots())     # the pair is complex
+    exact = 1.0 + s * s / 2 + np.array([-1.0, 1.0]) * s * np.sqrt(1.0 + s * s / 4)
+    got = np.sort(od._real_positive_roots(pc))
+    np.testing.assert_allclose(got[:2], exact, rtol=0, atol=1e-15)

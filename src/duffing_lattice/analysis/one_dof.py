@@ -269,7 +269,7 @@ def _real_positive_roots(pc: _Pieces) -> FloatArray:
         return b
 
     def bracket_root(lo: float, hi: float) -> float:
-        return float(brentq(f, lo, hi, xtol=1e-300, rtol=4e-16, maxiter=200))
+        return float(brentq(f, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200))   # scipy's floor
 
     z = [complex(r) for r in P.roots()]
     found: list[float] = []
