@@ -495,3 +495,24 @@ def test_continuation_special_kinds_match_the_solver(tmp_path, monkeypatch):
     assert json.loads(ds.attrs["failures"]) == {"0:chain-hardening-up": "not_converged: max_points = 5 reached"}
     assert study.branch_status("completed") is Status.COMPLETED
     assert study.branch_status(Status.NOT_CONVERGED) is Status.NOT_CONVERGED
+
+
+def test_time_domain_sweeps_take_one_end_time_per_branch():
+    """Branches of one batch keep their own t_max (the disorder sweep's up and down branches end
+    after periods of their own first point): equal to each branch run alone with its t_max."""
+    from duffing_lattice import preset
+    from duffing_lattice.studies.common import time_domain_sweep, time_domain_sweeps
+
+    c = preset("paper-hardening", N=5)
+    up = [c.replace(Theta=float(t)) for t in (0.334, 0.336, 0.338)]
+    down = up[::-1]
+    t_up, t_down = 800.0, 1500.0
+    both = time_domain_sweeps([up, down], t_max=[t_up, t_down])
+    for br, t_m, got in ((up, t_up, both[0]), (down, t_down, both[1])):
+        one = time_domain_sweep(br, t_max=t_m)
+        np.testing.assert_array_equal(got["status"], one["status"])
+        np.testing.assert_array_equal(got["t_end"], one["t_end"])
+        np.testing.assert_array_equal(got["A"], one["A"])
+    assert np.all(both[0]["t_end"] <= t_up) and np.any(both[1]["t_end"] > t_up)
+    with pytest.raises(ParameterError, match="t_max"):
+        time_domain_sweeps([up, down], t_max=[t_up])

@@ -338,7 +338,7 @@ def steady_state(chain: Chain, model: str = "order2", *, A0: Any = "rest", t_max
 
 
 def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequence[Any] | None = None,
-                  t_max: float | None = None, method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL,
+                  t_max: float | Sequence[float | None] | None = None, method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL,
                   terms: str = DEFAULT_TERMS, backend: str = "fast", criterion: SteadyCriterion | None = None,
                   late_samples: int = LATE_SAMPLES, bound: float | None = None, workers: int | None = 1,
                   max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None,
@@ -355,8 +355,9 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     ----------
     A0s : sequence, optional
         Initial state of each chain ("rest", "zero" or an array); default "rest" for every chain.
-    t_max : float, optional
-        Default: ``defaults.PERIODS`` forcing periods of each chain.
+    t_max : float or sequence, optional
+        One end time for all, or one per chain (trajectories of a batch may end at different
+        times). Default: ``defaults.PERIODS`` forcing periods of each chain.
     workers : int or None
         Threads of the compiled path (None: all cores); results do not depend on it.
     Other parameters as :func:`steady_state`. ``wall_s`` of a batched result is the batch's wall
@@ -376,12 +377,18 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     A0_list: list[Any] = ["rest"] * len(chains) if A0s is None else list(A0s)
     if len(A0_list) != len(chains):
         raise ParameterError([("A0s", f"must have one entry per chain ({len(chains)}), got {len(A0_list)}")])
+    if isinstance(t_max, (list, tuple, np.ndarray)):
+        t_maxs: list[Any] = list(t_max)
+        if len(t_maxs) != len(chains):
+            raise ParameterError([("t_max", f"must be one number or one per chain ({len(chains)}), got {len(t_maxs)}")])
+    else:
+        t_maxs = [t_max] * len(chains)
     crit = criterion or SteadyCriterion()
     b = float(bound if bound is not None else AMPLITUDE_BOUND)
     requests = []
-    for c, a0 in zip(chains, A0_list, strict=True):
+    for c, a0, t_m in zip(chains, A0_list, t_maxs, strict=True):
         eq = make_equation(c, model, terms)
-        tm = _t_max(t_max, c)
+        tm = _t_max(t_m, c)
         t_late = (1.0 - LATE_FRACTION) * tm
         requests.append(Request(c, model, terms, np.asarray(eq.initial_state(a0), dtype=float), tm, rtol, atol,
                                 method, b, criterion=crit, window=Grid(t_late, (tm - t_late) / late_samples,

@@ -97,10 +97,20 @@ def _batch_key(c: Chain) -> tuple[Any, ...]:
     return (c.N, c.chi_l, c.chi_nl, c.sign, c.boundary)
 
 
+def _one_each(t_max: float | Sequence[float | None] | None, n: int, what: str) -> list[float | None]:
+    """``t_max`` as one value per chain or branch (one number, None, or a sequence of n)."""
+    if t_max is None or isinstance(t_max, (int, float)):
+        return [t_max] * n
+    out = list(t_max)
+    if len(out) != n:
+        raise ParameterError([("t_max", f"must be one number or one per {what} ({n}), got {len(out)}")])
+    return out
+
+
 def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = DEFAULT_TERMS, A0: Any = "rest",
-               t_max: float | None = None, backend: str = "fast", rtol: float = RTOL, atol: float = ATOL,
-               A0s: Sequence[Any] | None = None) -> Solved:
-    """Steady states of many chains of one N.
+               t_max: float | Sequence[float | None] | None = None, backend: str = "fast", rtol: float = RTOL,
+               atol: float = ATOL, A0s: Sequence[Any] | None = None) -> Solved:
+    """Steady states of many chains of one N (``t_max`` one value or one per chain).
 
     On the fast path, chains that share N, couplings, sign and boundary are integrated as one
     batch (eps, Theta and the per-site arrays may differ: a frequency sweep is one batch) (the compiled DOP853 of ``solvers/batched.py``). A batch that raises one of
@@ -112,6 +122,7 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
     N = chains[0].N if B else 0
     out = Solved(_empty(B, N))
     a0s = list(A0s) if A0s is not None else [A0] * B
+    t_maxs = _one_each(t_max, B, "chain")
     results: dict[int, Any] = {}
     if backend == "fast" and model in ("order1", "order2") and B:
         groups: dict[tuple[Any, ...], list[int]] = {}
@@ -119,8 +130,8 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
             groups.setdefault(_batch_key(c), []).append(i)
         for idx in groups.values():
             try:
-                res = steady_states([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx], t_max=t_max,
-                                    rtol=rtol, atol=atol, terms=terms)
+                res = steady_states([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx],
+                                    t_max=[t_maxs[i] for i in idx], rtol=rtol, atol=atol, terms=terms)
             except NUMERICAL_ERRORS:
                 continue  # one at a time below, so that one bad sample stays one
             results.update(zip(idx, res, strict=True))
@@ -129,7 +140,8 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
         s = results.get(i)
         if s is None:
             try:
-                s = steady_state(c, model, A0=a0s[i], t_max=t_max, terms=terms, backend=backend, rtol=rtol, atol=atol)
+                s = steady_state(c, model, A0=a0s[i], t_max=t_maxs[i], terms=terms, backend=backend, rtol=rtol,
+                                 atol=atol)
             except NUMERICAL_ERRORS as exc:
                 v["status"][i] = int(Status.FAILED)
                 v["A"][i] = np.nan
@@ -159,11 +171,13 @@ def time_domain_sweep(chains: Sequence[Chain], *, model: str = "order2", terms: 
 
 
 def time_domain_sweeps(branches: Sequence[Sequence[Chain]], *, model: str = "order2", terms: str = DEFAULT_TERMS,
-                       t_max: float | None = None, backend: str = "fast") -> list[Solved]:
+                       t_max: float | Sequence[float | None] | None = None, backend: str = "fast") -> list[Solved]:
     """:func:`time_domain_sweep` of independent branches (up and down, regimes, disorder values) at
     once: point i of every branch is one batch (the branches' chains may differ in Theta, eps and
     the per-site arrays), each started from its own branch's point i - 1. Branches of different N
-    run one after the other. Each branch's result equals its own :func:`time_domain_sweep`."""
+    run one after the other. ``t_max``: one value, or one per branch. Each branch's result equals
+    its own :func:`time_domain_sweep`."""
+    t_branch = _one_each(t_max, len(branches), "branch")
     by_N: dict[int, list[int]] = {}
     for k, br in enumerate(branches):
         if len(br):
@@ -173,8 +187,8 @@ def time_domain_sweeps(branches: Sequence[Sequence[Chain]], *, model: str = "ord
         A0: dict[int, Any] = {k: "rest" for k in ks}
         for i in range(max(len(branches[k]) for k in ks)):
             live = [k for k in ks if i < len(branches[k])]
-            r = solve_many([branches[k][i] for k in live], model=model, terms=terms, t_max=t_max, backend=backend,
-                           A0s=[A0[k] for k in live])
+            r = solve_many([branches[k][i] for k in live], model=model, terms=terms,
+                           t_max=[t_branch[k] for k in live], backend=backend, A0s=[A0[k] for k in live])
             for j, k in enumerate(live):
                 for key in outs[k].values:
                     outs[k].values[key][i] = r[key][j]

@@ -18,7 +18,7 @@ from pydantic import Field, model_validator
 
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import (chain_problems, raise_problems, regime_chain, sample_failures, theta_grid,
-                     time_domain_sweep)
+                     time_domain_sweeps)
 from .fields import (AmplitudeModel, Backend, Distinct, Float, NonEmpty, Positive, Regimes, StudyConfig, Terms,
                      ThetaRange)
 
@@ -95,38 +95,46 @@ class DisorderSweep(Study[DisorderSweepConfig]):
         for ir, _ in enumerate(cfg.regimes):
             for ip, _ in enumerate(cfg.polarities):
                 for panel, idim, n in (("disorder", "i_disorder", cfg.n_disorder), ("Theta", "i_Theta", cfg.n_Theta)):
-                    for idr, _ in enumerate(DIRECTIONS):
-                        out.append(Task(i, {"regime": (ir, ir + 1), "polarity": (ip, ip + 1), "direction": (idr, idr + 1),
-                                            idim: (0, n)}, {"panel": panel},
-                                        tuple(f"{panel}_sweep_{q}" for q in ("status", "A_abs", "u_amplitude", "E_c"))))
-                        i += 1
+                    # both directions in one task: the up and the down sweep are one batch per point
+                    out.append(Task(i, {"regime": (ir, ir + 1), "polarity": (ip, ip + 1),
+                                        "direction": (0, len(DIRECTIONS)), idim: (0, n)}, {"panel": panel},
+                                    tuple(f"{panel}_sweep_{q}" for q in ("status", "A_abs", "u_amplitude", "E_c"))))
+                    i += 1
         return out
 
     def compute(self, cfg: DisorderSweepConfig, task: Task) -> TaskResult:
         regime = cfg.regimes[task.region["regime"][0]]
         polarity = cfg.polarities[task.region["polarity"][0]]
-        direction = DIRECTIONS[task.region["direction"][0]]
         panel = task.payload["panel"]
         vals = self.values(cfg, regime, polarity, panel)
-        order = np.arange(len(vals)) if direction == "up" else np.arange(len(vals))[::-1]
         sgn = -1.0 if polarity == "negative" else 1.0
-        chains = []
-        for j in order:
-            if panel == "disorder":
-                chains.append(regime_chain(regime, cfg.case, Theta=getattr(cfg, f"Theta_{regime}"),
-                                           disorder=float(vals[j])))
-            else:
-                chains.append(regime_chain(regime, cfg.case, Theta=float(vals[j]), disorder=sgn * abs(cfg.disorder)))
-        t_max = cfg.t_max_periods * 2 * np.pi / chains[0].Theta
-        r = time_domain_sweep(chains, model=cfg.model, terms=cfg.terms, t_max=t_max, backend=cfg.backend)
-        inv = np.argsort(order)  # store in grid order
+        orders, branches, t_maxs = [], [], []
+        for direction in DIRECTIONS:
+            order = np.arange(len(vals)) if direction == "up" else np.arange(len(vals))[::-1]
+            chains = []
+            for j in order:
+                if panel == "disorder":
+                    chains.append(regime_chain(regime, cfg.case, Theta=getattr(cfg, f"Theta_{regime}"),
+                                               disorder=float(vals[j])))
+                else:
+                    chains.append(regime_chain(regime, cfg.case, Theta=float(vals[j]),
+                                               disorder=sgn * abs(cfg.disorder)))
+            orders.append(order)
+            branches.append(chains)
+            t_maxs.append(cfg.t_max_periods * 2 * np.pi / chains[0].Theta)   # periods of the sweep's first point
+        runs = time_domain_sweeps(branches, model=cfg.model, terms=cfg.terms, t_max=t_maxs, backend=cfg.backend)
         sh = (1, 1, 1, len(vals))
-        return TaskResult({f"{panel}_sweep_status": r["status"][inv].reshape(sh),
-                           f"{panel}_sweep_A_abs": np.abs(r["A"])[inv].reshape(sh + (-1,)),
-                           f"{panel}_sweep_u_amplitude": r["u_amplitude"][inv].reshape(sh + (-1,)),
-                           f"{panel}_sweep_E_c": r["E_c"][inv].reshape(sh + (-1,))},
-                          sample_failures(r.failures, lambda k: f"{regime}/{polarity}/{panel}/{direction}/"
-                                          f"point={int(order[k])}"))
+        parts: dict[str, list[np.ndarray]] = {q: [] for q in ("status", "A_abs", "u_amplitude", "E_c")}
+        failures: dict[str, str] = {}
+        for direction, order, r in zip(DIRECTIONS, orders, runs, strict=True):
+            inv = np.argsort(order)  # store in grid order
+            parts["status"].append(r["status"][inv].reshape(sh))
+            parts["A_abs"].append(np.abs(r["A"])[inv].reshape(sh + (-1,)))
+            parts["u_amplitude"].append(r["u_amplitude"][inv].reshape(sh + (-1,)))
+            parts["E_c"].append(r["E_c"][inv].reshape(sh + (-1,)))
+            failures.update(sample_failures(r.failures, lambda k, d=direction, o=order:
+                                            f"{regime}/{polarity}/{panel}/{d}/point={int(o[k])}"))
+        return TaskResult({f"{panel}_sweep_{q}": np.concatenate(v, axis=2) for q, v in parts.items()}, failures)
 
     def finalize(self, ds: xr.Dataset, cfg: DisorderSweepConfig) -> xr.Dataset:
         dis = np.array([self.values(cfg, "hardening", p, "disorder") for p in cfg.polarities])
