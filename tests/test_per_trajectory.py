@@ -320,3 +320,20 @@ def test_api_errors_are_parameter_errors_naming_the_field(call, field):
     with pytest.raises(ParameterError) as e:
         call(preset("paper-hardening"))
     assert field in {p[0] for p in e.value.problems}
+
+
+def test_simulations_with_one_start_each_equal_simulate():
+    """``simulations`` runs chains of different Theta from their own initial states in one batch;
+    each result equals its own ``simulate`` (lanes never exchange numbers), settings included."""
+    c = preset("one-dof-hardening")
+    chains = [c.replace(Theta=float(t)) for t in (0.33, 0.336, 0.34)]
+    y0s = ["rest", np.array([0.1, 0.0]), np.array([1.0, 0.2])]
+    many = dl.simulations(chains, y0s=y0s, periods=20, discard=5)
+    for ch, y0, got in zip(chains, y0s, many, strict=True):
+        one = dl.simulate(ch, y0=y0, periods=20, discard=5)
+        assert got.status == one.status and got.settings["y0"] == one.settings["y0"]
+        np.testing.assert_array_equal(got.max_abs_u, one.max_abs_u)
+        np.testing.assert_array_equal(got.y_end, one.y_end)
+    assert many[0].settings["y0"] == "rest" and many[1].settings["y0"] != "rest"
+    with pytest.raises(ParameterError, match="y0s"):
+        dl.simulations(chains, y0s=y0s[:2])

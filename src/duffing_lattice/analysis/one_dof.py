@@ -51,7 +51,7 @@ from ..defaults import ATOL, DISCARD, PERIODS, RTOL, SAMPLES_PER_PERIOD
 from ..equations.amplitude import AmplitudeEquation
 from ..equations.reconstruct import Pi_1, Pi_2, Real, amplitude
 from ..params import Chain, ParameterError, PhysicalParameters, check_amplitude_Theta
-from ..solvers.run import simulate
+from ..solvers.run import simulations
 from ..status import Status
 
 __all__ = [
@@ -687,10 +687,12 @@ def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "
 
     For each Theta and each selected steady state, the analytic solution of Eq. "solu_1DOF" at
     t = 0 is the initial state of u'' + u + eps (2 zeta_eps u' +- u^3) = -K cos(Theta t), integrated
-    by the package's reference path (``solvers.run.simulate`` of the lattice model on the 1-site
-    chain, scipy backend, ``method``) over ``n_cycles`` forcing periods; max |u| over the last
+    as the lattice model on the 1-site chain (``solvers.run.simulations``: every point in one call,
+    one compiled batch with per-trajectory Theta for ``method="DOP853"``, scipy one point at a time
+    for the other methods) over ``n_cycles`` forcing periods; max |u| over the last
     ``n_cycles - n_discard`` periods, sampled at ``points_per_cycle`` points per period, is
-    compared with the analytic max_t |u(t)|. LSODA by default, as in the paper's protocol.
+    compared with the analytic max_t |u(t)|. LSODA by default, as in the paper's protocol; the
+    one-dof study's default is DOP853 (``validation_method``).
 
     Measured (hardening preset, F = 700 m/s^2, eps = 0.01, LSODA, rtol 1e-6, atol 1e-8): relative
     errors 5.3e-4 at Theta = 0.33, 2.7e-3 at 0.336, 1.7e-3 at 0.34, 5.5e-3 at 0.345. Near the folds
@@ -710,19 +712,24 @@ def validate_points(chain: Any, Theta_values: Sequence[float], *, which: Any = "
     base = _one_dof_chain(chain)
     if n_discard >= n_cycles or n_discard < 0:
         raise ParameterError([("n_discard", f"must be in [0, n_cycles), got {n_discard}")])
-    out: list[ValidationPoint] = []
+    starts: list[tuple[float, float, float, bool, float, Chain]] = []
     for Th in np.atleast_1d(np.asarray(Theta_values, dtype=float)):
         fr = frequency_response(base, [Th], a_max=a_max)
         c = base.replace(Theta=float(Th))
         for j in _select(fr, which, float(Th)):
-            a, g = float(fr.a[0, j]), float(fr.gamma[0, j])
-            run = simulate(c, "lattice", method=method, rtol=rtol, atol=atol, periods=n_cycles, discard=n_discard,
-                           samples_per_period=points_per_cycle, y0=analytic_initial_state(c, a, g), backend="scipy")
-            status = Status.parse(run.status)
-            ended = status not in (Status.DIVERGED, Status.FAILED)
-            u_num = float(run.max_abs_u[0]) if ended and run.max_abs_u is not None else float("nan")
-            out.append(ValidationPoint(Theta=float(Th), a=a, gamma=g, stable=bool(fr.stable[0, j]),
-                                       u_analytic=float(fr.u_amplitude[0, j]), u_numeric=u_num,
-                                       success=ended and math.isfinite(u_num), message=str(run.message),
-                                       status=status))
+            starts.append((float(Th), float(fr.a[0, j]), float(fr.gamma[0, j]), bool(fr.stable[0, j]),
+                           float(fr.u_amplitude[0, j]), c))
+    if not starts:
+        return []
+    # every point in one call: one compiled batch (per-trajectory Theta) for DOP853, scipy one by one else
+    runs = simulations([s[5] for s in starts], "lattice", y0s=[analytic_initial_state(s[5], s[1], s[2]) for s in starts],
+                       method=method, rtol=rtol, atol=atol, periods=n_cycles, discard=n_discard,
+                       samples_per_period=points_per_cycle)
+    out: list[ValidationPoint] = []
+    for (Th, a, g, stable, u_an, _c), run in zip(starts, runs, strict=True):
+        status = Status.parse(run.status)
+        ended = status not in (Status.DIVERGED, Status.FAILED)
+        u_num = float(run.max_abs_u[0]) if ended and run.max_abs_u is not None else float("nan")
+        out.append(ValidationPoint(Theta=Th, a=a, gamma=g, stable=stable, u_analytic=u_an, u_numeric=u_num,
+                                   success=ended and math.isfinite(u_num), message=str(run.message), status=status))
     return out

@@ -35,7 +35,7 @@ from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
 from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
 
-__all__ = ["simulate", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
+__all__ = ["simulate", "simulations", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
            "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS"]
 
 MODELS = ("lattice", "order1", "order2") + RESONANCE_MODELS
@@ -210,12 +210,37 @@ def simulate(chain: Chain, model: str = "lattice", *, method: str = "DOP853", rt
                         throw=throw, workers=1)[0]
 
 
+def simulations(chains: Sequence[Chain], model: str = "lattice", *, y0s: Sequence[Any] | None = None,
+                method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL, periods: float = PERIODS,
+                discard: float = DISCARD, samples_per_period: int = SAMPLES_PER_PERIOD, store: bool | None = None,
+                terms: str = DEFAULT_TERMS, backend: str = "fast", bound: float | None = None,
+                periodic_tol: float = PERIODIC_TOL, max_steps: int | None = DEFAULT_MAX_STEPS,
+                max_wall_s: float | None = None, workers: int | None = 1, throw: bool = False) -> list[SimulationResult]:
+    """:func:`simulate` of many chains, one result per chain, integrated in batches on the compiled
+    path (chains that share N, couplings, sign and boundary: Theta, eps and the per-site arrays may
+    differ). ``y0s``: the initial state of each chain ("rest", "zero" or an array; default "rest").
+    Each result equals ``simulate(chain, y0=y0s[i], ...)`` (lanes of a batch never exchange
+    numbers); ``workers`` threads (None: all cores)."""
+    return _simulations(chains, model, method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
+                        samples_per_period=samples_per_period, y0="rest", y0s=y0s, store=store, terms=terms,
+                        backend=backend, bound=bound, periodic_tol=periodic_tol, max_steps=max_steps,
+                        max_wall_s=max_wall_s, throw=throw, workers=workers)
+
+
 def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: float, atol: float, periods: float,
                  discard: float, samples_per_period: int, y0: Any, store: bool | None, terms: str, backend: str,
                  bound: float | None, periodic_tol: float, throw: bool, workers: int | None,
-                 max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None) -> list[SimulationResult]:
-    """:func:`simulate` for many chains (batched where they can share a batch)."""
+                 max_steps: int | None = DEFAULT_MAX_STEPS, max_wall_s: float | None = None,
+                 y0s: Sequence[Any] | None = None) -> list[SimulationResult]:
+    """:func:`simulate` for many chains (batched where they can share a batch); ``y0s`` one initial
+    state per chain instead of the common ``y0``."""
     chains = _check_chains(chains)
+    if y0s is None:
+        starts: list[Any] = [y0] * len(chains)
+    else:
+        starts = list(y0s)
+        if len(starts) != len(chains):
+            raise ParameterError([("y0s", f"must have one entry per chain ({len(chains)}), got {len(starts)}")])
     if model not in MODELS:
         raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(str(model), MODELS))])
     _check_common(backend, method, rtol, atol, terms)
@@ -229,8 +254,8 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
     M = int(round((periods - discard) * samples_per_period)) if lattice else int(np.floor(periods * samples_per_period)) + 1
     _check_samples(M, chains[0].N if chains else 0, bool(store), len(chains))
     requests = []
-    for chain in chains:
-        y_init = np.asarray(make_equation(chain, model, terms).initial_state(y0), dtype=float)
+    for chain, start in zip(chains, starts, strict=True):
+        y_init = np.asarray(make_equation(chain, model, terms).initial_state(start), dtype=float)
         T = 2.0 * np.pi / chain.Theta
         t_end = periods * T
         dt = T / samples_per_period
@@ -254,13 +279,14 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
     raws = _execute(requests, used == "fast", workers=workers)
     settings = dict(method=method, rtol=rtol, atol=atol, periods=periods, discard=discard,
                     samples_per_period=samples_per_period, terms=terms, backend=used, store=bool(store),
-                    bound=b, y0=_label(y0))
+                    bound=b)
     if why:
         settings["fallback"] = why
     if lattice:
-        return [_finish(_lattice_result(r, raw, settings, periodic_tol), throw)
-                for r, raw in zip(requests, raws, strict=True)]
-    return [_finish(_amplitude_simulation(r, raw, settings, M), throw) for r, raw in zip(requests, raws, strict=True)]
+        return [_finish(_lattice_result(r, raw, dict(settings, y0=_label(start)), periodic_tol), throw)
+                for r, raw, start in zip(requests, raws, starts, strict=True)]
+    return [_finish(_amplitude_simulation(r, raw, dict(settings, y0=_label(start)), M), throw)
+            for r, raw, start in zip(requests, raws, starts, strict=True)]
 
 
 def _lattice_result(req: Request, raw: Raw, settings: dict[str, Any], periodic_tol: float) -> SimulationResult:

@@ -17,7 +17,7 @@ from ..params import Chain
 from ..status import Status
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import raise_problems
-from .fields import PosInt, Positive, Regimes, StudyConfig, ThetaRange
+from .fields import Method, PosInt, Positive, Regimes, StudyConfig, ThetaRange
 
 MAX_ROOTS = 5
 #: Folds stored per regime (the figure marks them; the trace grid is refined around them).
@@ -40,6 +40,9 @@ class OneDofConfig(StudyConfig):
     n_cycles: PosInt = 500
     n_discard: PosInt = 200
     points_per_cycle: Annotated[int, Field(strict=True, ge=8)] = 1000
+    #: Integrator of the validation points: DOP853 runs them as one compiled batch; "LSODA" is the
+    #: paper's integrator (scipy, one point at a time). Both at rtol 1e-6, atol 1e-8.
+    validation_method: Method = "DOP853"
 
     #: Grid of the fold search (bisection to 1e-12 from there); see analysis.one_dof.fold_refined_grid.
     n_fold_search: Annotated[int, Field(strict=True, ge=3)] = 601
@@ -138,7 +141,8 @@ class OneDof(Study[OneDofConfig]):
         s, e = task.region["point"]  # a validation task
         Th = self.validation_Thetas(cfg)[s:e]
         pts = validate_points(chain, Th.tolist(), which="stable", a_max=cfg.a_max, n_cycles=cfg.n_cycles,
-                              n_discard=cfg.n_discard, points_per_cycle=cfg.points_per_cycle)
+                              n_discard=cfg.n_discard, points_per_cycle=cfg.points_per_cycle,
+                              method=cfg.validation_method)
         first: dict[float, Any] = {}
         for p in pts:  # one point per Theta: the first stable root
             first.setdefault(round(p.Theta, 12), p)
