@@ -11,7 +11,7 @@ from pathlib import Path
 
 here = Path(__file__).resolve().parent
 SCRIPTS = [("bench_fast.py", []), ("bench_scaling.py", []), ("bench_studies.py", []), ("bench_continuation.py", []),
-           ("bench_peers.py", []), ("bench_issue14.py", [])]
+           ("bench_peers.py", []), ("bench_issue14.py", []), ("bench_shortcut.py", [])]
 
 parts = [f"# Benchmark results\n\nWritten by `make bench` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
          f"{platform.node()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start. "
