@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Iterable
@@ -285,10 +286,13 @@ class Chain:
         """Detuning of Eq. "Theta": Theta = (1 + eps sigma) / 3."""
         return (3.0 * self.Theta - 1.0) / self.eps
 
-    @property
+    @functools.cached_property
     def Lambda(self) -> np.ndarray:
-        """Forced amplitude Lambda_n = K_n / (2 (Theta^2 - 1)) of Eq. "Lambda", shape (N,)."""
-        return self.K / (2.0 * (self.Theta**2 - 1.0))
+        """Forced amplitude Lambda_n = K_n / (2 (Theta^2 - 1)) of Eq. "Lambda", shape (N,), read-only
+        (computed once per chain: every amplitude model, packing and reconstruction reads it)."""
+        out = self.K / (2.0 * (self.Theta**2 - 1.0))
+        out.setflags(write=False)
+        return out
 
     @property
     def zeta(self) -> np.ndarray:

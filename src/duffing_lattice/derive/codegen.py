@@ -761,10 +761,11 @@ def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows) -> str:
 
 def _pack_source(kname: str, rows: _Rows) -> str:
     lines = ["", "",
-             f"def pack_{kname}(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:",
-             f'    """Rows of ``{kname}_rhs``: shape ({len(rows.exprs)}, N), float64."""',
+             f"def pack_{kname}(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:",
+             f'    """Rows of ``{kname}_rhs``: shape ({len(rows.exprs)}, N), float64; for arrays of B chains (Lam,'
+             f' mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape ({len(rows.exprs)}, B, N)."""',
              "    Lam = np.asarray(Lam, dtype=float)",
-             f"    out = np.empty(({len(rows.exprs)}, Lam.size))"]
+             f"    out = np.empty(({len(rows.exprs)},) + Lam.shape)"]
     for i, (e, p) in enumerate(zip(rows.exprs, rows.parts, strict=True)):
         lines.append(f"    out[{i}] = {en._py(e)}  # {p}")
     lines.append("    return out")

@@ -68,10 +68,10 @@ def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, 
             out[N + n, b] = 0.5 * (eps[b] * g1r[b])
 
 
-def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:
-    """Rows of ``order1_rhs``: shape (4, N), float64."""
+def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
+    """Rows of ``order1_rhs``: shape (4, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (4, B, N)."""
     Lam = np.asarray(Lam, dtype=float)
-    out = np.empty((4, Lam.size))
+    out = np.empty((4,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = Lam**3*sign  # re
     out[2] = 6*Lam**2*sign + mu - 2*sigma  # re
@@ -216,10 +216,10 @@ def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
 
 
-def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:
-    """Rows of ``order2_printed_rhs``: shape (13, N), float64."""
+def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
+    """Rows of ``order2_printed_rhs``: shape (13, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (13, B, N)."""
     Lam = np.asarray(Lam, dtype=float)
-    out = np.empty((13, Lam.size))
+    out = np.empty((13,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = mu  # re
     out[2] = Lam**3*sign  # re
@@ -407,10 +407,10 @@ def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign:
             out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
 
 
-def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: float, sigma: float, sign: float) -> Any:
-    """Rows of ``order2_derived_rhs``: shape (16, N), float64."""
+def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
+    """Rows of ``order2_derived_rhs``: shape (16, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (16, B, N)."""
     Lam = np.asarray(Lam, dtype=float)
-    out = np.empty((16, Lam.size))
+    out = np.empty((16,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = Lam**3*sign  # re
     out[2] = 6*Lam**2*sign + mu  # re

@@ -169,13 +169,20 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
     chains = list(chains)
     B, N = len(chains), chains[0].N
     P = np.empty((B, N_PAR[code], N))
-    for i, c in enumerate(chains):
-        if code == MODEL_LATTICE:
+    if code == MODEL_LATTICE:
+        for i, c in enumerate(chains):
             P[i, 0], P[i, 1], P[i, 2] = c.zeta_eps, c.mu, c.K
-        else:
-            P[i, :-N_LANE_ROWS] = _PACK[code](c.Lambda, c.mu, c.zeta_eps, c.Theta, c.sigma, c.sign)
-        P[i, -2] = c.eps
-        P[i, -1] = c.Theta
+    else:
+        # the generated pack is elementwise: all chains in one call (B, N) / (B, 1)
+        def column(name: str) -> np.ndarray:
+            return np.array([getattr(c, name) for c in chains], dtype=float)[:, None]
+        site = np.empty((3, B, N))
+        for i, c in enumerate(chains):
+            site[0, i], site[1, i], site[2, i] = c.Lambda, c.mu, c.zeta_eps
+        P[:, :-N_LANE_ROWS] = _PACK[code](site[0], site[1], site[2], column("Theta"), column("sigma"),
+                                          column("sign")).transpose(1, 0, 2)
+    P[:, -2] = np.array([c.eps for c in chains])[:, None]
+    P[:, -1] = np.array([c.Theta for c in chains])[:, None]
     return P
 
 

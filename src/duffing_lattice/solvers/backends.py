@@ -222,9 +222,10 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
                           max_wall_s=r0.max_wall_s, max_steps=r0.max_steps or np.iinfo(np.int64).max)
     lattice = r0.model == "lattice"
     share = res.wall_s / len(requests)
+    names = res.status_names
     out = []
     for b in range(len(requests)):
-        status = _batch_status(res.status_names[b])
+        status = _batch_status(names[b])
         t = float(res.t[b])
         n_window = int(res.n_window[b]) if res.n_window is not None else 0
         message = _fast_message(status, t, r0.bound)

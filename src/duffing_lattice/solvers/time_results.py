@@ -244,8 +244,8 @@ def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
         return u_amp, E_c
     cs = [chains[b] for b in ok]
     Lam = np.array([c.Lambda for c in cs])
-    mu = np.array([np.broadcast_to(c.mu, (N,)) for c in cs])
-    zeta = np.array([np.broadcast_to(c.zeta_eps, (N,)) for c in cs])
+    mu = np.array([c.mu for c in cs])                        # Chain keeps per-site arrays as (N,)
+    zeta = np.array([c.zeta_eps for c in cs])
     Th: Any = np.array([c.Theta for c in cs])[:, None]      # reconstruct's formulas are elementwise
     eps = np.array([c.eps for c in cs])[:, None]
     sgn: Any = np.array([c.sign for c in cs], dtype=float)[:, None]
