@@ -428,7 +428,8 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
                        zip(requests, raws, strict=True)])
     else:
         N = chains[0].N
-        As = np.array([raw.y[:N] + 1j * raw.y[N:] for raw in raws])     # AmplitudeEquation.A
+        Y = np.array([raw.y for raw in raws])
+        As = Y[:, :N] + 1j * Y[:, N:]                                   # AmplitudeEquation.A
     u_amp, E_c = amplitude_observables_batch(As, chains, model, terms)
     out = []
     for i, (req, raw, a0) in enumerate(zip(requests, raws, A0_list, strict=True)):
@@ -489,8 +490,9 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
     else:
         ss = steady_states(chains, model, backend=backend, workers=workers, **options)
         res = ss
-        data = {"A_abs": (("sample", "site"), np.stack([r.A_abs for r in ss])),
-                "A_phase": (("sample", "site"), np.stack([np.angle(r.A) for r in ss])),
+        A = np.stack([r.A for r in ss])
+        data = {"A_abs": (("sample", "site"), np.abs(A)),
+                "A_phase": (("sample", "site"), np.angle(A)),
                 "u_amplitude": (("sample", "site"), np.stack([r.u_amplitude for r in ss])),
                 "E_c": (("sample", "site"), np.stack([r.E_c for r in ss]))}
     data["status"] = (("sample",), np.array([int(r.status) for r in res], dtype=np.int8), Status.cf_attrs())

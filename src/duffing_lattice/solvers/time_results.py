@@ -167,18 +167,24 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         if bad:
             out[k] = np.nan
             continue
+        # samples, harmonic by harmonic (unit stride: SIMD), then |u|
+        a, c = Cr[0, k], Ci[0, k]
+        for m in range(M):
+            u[m] = a * cos[0, m] - c * sin[0, m]
+        for h in range(1, H):
+            a, c = Cr[h, k], Ci[h, k]
+            for m in range(M):
+                u[m] += a * cos[h, m] - c * sin[h, m]
         best = 0.0
         for m in range(M):
-            v = 0.0
-            for h in range(H):
-                v += Cr[h, k] * cos[h, m] - Ci[h, k] * sin[h, m]
-            u[m] = abs(v)
-            if u[m] > best:
-                best = u[m]
+            u[m] = abs(u[m])
+            best = max(best, u[m])
         # the `top` largest local maxima (periodic neighbours), largest first
         n_c = 0
         for m in range(M):
-            if u[m] >= u[m - 1] and u[m] >= u[(m + 1) % M]:
+            after = u[m + 1] if m + 1 < M else u[0]
+            before = u[m - 1] if m > 0 else u[M - 1]
+            if u[m] >= before and u[m] >= after:
                 if n_c < top:
                     cand[n_c] = m
                     n_c += 1
