@@ -157,3 +157,19 @@ def test_store_and_executor_errors_are_one_line(monkeypatch, error):
     assert r.exit_code == 2
     assert message in r.stderr and "Traceback" not in r.output
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_compile_command_leaves_every_kernel_cached(monkeypatch):
+    """`duffing-lattice compile` (run by make's install step) compiles the lane loop and every
+    model's kernel; afterwards a run of each model compiles nothing new."""
+    from duffing_lattice.solvers import batched, stepper
+
+    r = runner.invoke(app, ["compile"])
+    assert r.exit_code == 0, r.output
+    assert "kernels ready" in r.output
+    loops = dict(stepper.make_integrator(batched.observers.WINDOW, batched.observers.STEADY)._loops)
+    kernels = stepper._compile_rhs.cache_info().currsize
+    assert len(loops) == 1 and kernels >= len(batched.RHS_PLUGINS)
+    batched.precompile()
+    assert stepper._compile_rhs.cache_info().currsize == kernels
+    assert dict(stepper.make_integrator(batched.observers.WINDOW, batched.observers.STEADY)._loops) == loops
