@@ -159,7 +159,7 @@ def test_store_and_executor_errors_are_one_line(monkeypatch, error):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_compile_command_leaves_every_kernel_cached(monkeypatch):
+def test_compile_command_leaves_every_kernel_cached():
     """`duffing-lattice compile` (run by make's install step) compiles the lane loop and every
     model's kernel; afterwards a run of each model compiles nothing new."""
     from duffing_lattice.solvers import batched, stepper
