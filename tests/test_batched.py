@@ -289,13 +289,13 @@ def test_import_compiles_nothing(tmp_path):
     out = _python("""
         import duffing_lattice.solvers.batched as b
         from duffing_lattice.solvers import stepper
-        print(stepper.make_integrator.cache_info().currsize, stepper._compile_rhs.cache_info().currsize)
+        print(stepper.make_integrator.cache_info().currsize, stepper.compile_rhs.cache_info().currsize)
         """, tmp_path)
     assert out == ["0", "0"]
 
 
 def test_edited_callee_never_runs_from_a_stale_cache(tmp_path):
-    """A plug-in bound into a template (as kernel_rhs into the lane loop) that calls a kernel in a
+    """A plug-in bound into a template (as an observer into the lane loop) that calls a kernel in a
     third file: editing the kernel recompiles; an unchanged tree loads the cache."""
     (tmp_path / "toykern.py").write_text(textwrap.dedent("""
         from numba import njit
@@ -351,7 +351,7 @@ def test_one_loop_serves_every_model_and_names_carry_the_digests():
                         for p in batched.RHS_PLUGINS.values()]
     names = [f.py_func.__qualname__ for f in kernels_compiled]
     assert [n.rsplit("_", 1)[0] for n in names] == [p.__name__ for p in batched.RHS_PLUGINS.values()]
-    assert stepper._compile_rhs.cache_info().currsize == 4       # the four runs compiled these
+    assert stepper.compile_rhs.cache_info().currsize == 4       # the four runs compiled these
     # what the digests cover: the loop's files and the tableau's values, but no kernel; a kernel's
     # digest covers the files of what it calls
     roots = [stepper._run_lanes, *observers.WINDOW, *observers.STEADY]

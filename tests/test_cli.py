@@ -168,8 +168,8 @@ def test_compile_command_leaves_every_kernel_cached():
     assert r.exit_code == 0, r.output
     assert "kernels ready" in r.output
     loops = dict(stepper.make_integrator(batched.observers.WINDOW, batched.observers.STEADY)._loops)
-    kernels = stepper._compile_rhs.cache_info().currsize
+    kernels = stepper.compile_rhs.cache_info().currsize
     assert len(loops) == 1 and kernels >= len(batched.RHS_PLUGINS)
     batched.precompile()
-    assert stepper._compile_rhs.cache_info().currsize == kernels
+    assert stepper.compile_rhs.cache_info().currsize == kernels
     assert dict(stepper.make_integrator(batched.observers.WINDOW, batched.observers.STEADY)._loops) == loops

@@ -1,7 +1,8 @@
 """A compiled DOP853 lane scheduler that knows no physics.
 
-:func:`make_integrator` builds the compiled integrator for one right-hand side, one observer and
-one event, given as numba-jitted plug-ins; the stepper itself only knows the method of
+:func:`make_integrator` builds the compiled integrator for one observer and one event, given as
+numba-jitted plug-ins, and any right-hand side, passed to it as a first-class function
+(:func:`compile_rhs`); the stepper itself only knows the method of
 :mod:`duffing_lattice.solvers.dop853` and scipy's step-size rules, so that it takes
 ``solve_ivp(method="DOP853")``'s steps exactly (same initial step, error norm, step control, minimum
 step, clipping onto ``t_end`` and 7th-degree dense output).
@@ -38,7 +39,8 @@ Plug-ins (all ``numba.njit`` functions)
 ``rhs(t, y, P, shared, scratch, out)``
     dy/dt for a lane group: ``t`` (W,), ``y`` (n, W), ``P`` (n_par, m, W) the lanes' own
     parameters (row ``P_all[q]`` of the trajectory ``q`` in the lane), ``shared`` and ``scratch``
-    tuples passed through untouched, ``out`` (n, W) written.
+    tuples passed through untouched, ``out`` (n, W) written. The first argument of the loop, not
+    bound into it: one compiled loop serves every right-hand side of the same argument types.
 :class:`Observer` ``(reset, due, update, retire)``
     ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``: does
     the accepted step (t_old, t_new] hold a time the observer wants (then the 3 extra dense-output
@@ -59,22 +61,24 @@ after an accepted step is non-finite or exceeds ``bound``, ``NOT_CONVERGED`` at 
 Caching
 -------
 Numba's on-disk cache (``cache=True``) is invalidated only when the file of the cached function
-changes, not when a callee compiled into it (the kernels of ``equations/kernels.py``, an observer)
-does. :func:`make_integrator` therefore compiles, at first use, a copy of the template
-:func:`_run_lanes` whose globals bind the plug-ins and whose ``__qualname__`` carries
-:func:`source_digest` of everything compiled into it: the source files of every jitted function
-reachable from the template and the plug-ins (followed through their globals and module
-attributes) and the values of the global constants they read. Numba names its cache files after
-the qualified name, so a changed kernel gives a new name and a fresh compilation; a stale cache
-entry can never be found, while an unchanged tree loads from the cache (tests/test_batched.py
-edits a kernel two files away and checks both). Only public numba (``njit(cache=True)``,
-``is_jitted``, ``py_func``) is used, and nothing happens at import.
+changes, not when a callee compiled into it (a kernel of ``equations/compiled.py``, an observer)
+does. The loop and each right-hand side are therefore compiled, at first use, as copies
+(:func:`bind_plugins`) whose ``__qualname__`` carries :func:`source_digest` of everything compiled
+into them: the source files of every jitted function reachable from the template and its
+plug-ins (followed through their globals and module attributes) and the values of the global
+constants they read. Numba names its cache files after the qualified name, so a changed kernel
+gives a new name and a fresh compilation; a stale cache entry can never be found, while an
+unchanged tree loads from the cache (tests/test_batched.py edits a kernel two files away and
+checks both). Only public numba (``njit(signature, cache=True)``, ``is_jitted``, ``py_func``,
+``typeof``, ``types.FunctionType``) is used, and nothing happens at import.
 
-Why globals and not arguments: a jitted function passed as an argument (alone or in a tuple) is a
-runtime object to numba -- a "dynamic global" that cannot be cached, called indirectly -- and a
-closure over dispatchers gets a new cache key in every process (their pickles carry a random id).
-Bound as globals, the plug-ins are compile-time constants: direct calls, inlined by numba
-(``inline="always"``) or LLVM exactly as the kernels were inside the old monolithic loop.
+Why the observer and the event are globals and the right-hand side an argument: bound as
+globals, the plug-ins are compile-time constants, direct calls inlined into the loop. A jitted
+function passed as a plain argument is a "dynamic global" to numba that cannot be cached; typed
+as a first-class function (``types.FunctionType`` in an explicit signature) it can, and the loop
+is compiled once for every kernel of that signature: a first run compiles the loop and its own
+kernel (8.3-10 s here), a second model its kernel only (1.8-2 s), where one loop per model took
+7-9 s each. The price is an indirect call per stage (a lane group's whole evaluation).
 """
 
 from __future__ import annotations
@@ -787,22 +791,18 @@ def compile_rhs_for(plugin: Callable[..., Any], *args: Any) -> Any:
     key = (plugin, type_key(args))
     fn = _RHS_BY_TYPES.get(key)
     if fn is None:
-        fn = _RHS_BY_TYPES[key] = compile_rhs(plugin, arguments_signature(*args))   # functools-cached
+        fn = _RHS_BY_TYPES[key] = compile_rhs(plugin, arguments_signature(*args))
     return fn
 
 
 _RHS_BY_TYPES: dict[Any, Any] = {}
 
 
+@functools.cache
 def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
     """The right-hand side ``plugin`` (a plain Python function of ``(t, y, P, shared, scratch,
     out)``), compiled for ``signature`` under a digest name (:func:`bind_plugins`), as the
-    first-class function that :func:`_run_lanes` takes as its first argument."""
-    return _compile_rhs(plugin, signature)
-
-
-@functools.cache
-def _compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
+    first-class function that :func:`_run_lanes` takes as its first argument (once per process)."""
     return bind_plugins(plugin, {}, signature)
 
 
