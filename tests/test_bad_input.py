@@ -92,6 +92,24 @@ def test_deep_merge_and_inline_tables():
 
 
 # --- M6: config files ----------------------------------------------------------------------------
+def _endless_file(tmp_path: Path) -> Path:
+    """A named pipe fed with zeros for as long as anyone reads it (what /dev/zero is, made here so
+    that the test needs no device): its size is 0, so only a capped read can refuse it."""
+    fifo = tmp_path / "endless.toml"
+    os.mkfifo(fifo)
+
+    def feed() -> None:
+        try:
+            with open(fifo, "wb") as fh:
+                while True:
+                    fh.write(bytes(65536))
+        except OSError:                  # BrokenPipeError: the reader stopped reading, done
+            pass
+
+    threading.Thread(target=feed, daemon=True).start()
+    return fifo
+
+
 @pytest.mark.parametrize("kind, needle", [
     ("dir", "is a directory"), ("binary", "is not UTF-8 text"), ("latin1", "is not UTF-8 text (byte 0xe9"),
     ("devzero", "larger than 1024 KiB"), ("preset_int", "preset: must be a preset name (a string), got 5"),
@@ -106,9 +124,7 @@ def test_bad_config_files(kind, needle, tmp_path):
     elif kind == "latin1":
         p.write_bytes("boundary = 'caf\u00e9'\n".encode("latin-1"))
     elif kind == "devzero":
-        if not Path("/dev/zero").exists():
-            pytest.skip("this system has no /dev/zero (an endless file to read); the other config kinds still run")
-        p = Path("/dev/zero")
+        p = _endless_file(tmp_path)
     elif kind == "preset_int":
         p.write_text("preset = 5\n")
     else:
@@ -118,11 +134,9 @@ def test_bad_config_files(kind, needle, tmp_path):
     assert time.perf_counter() - t0 < 10
 
 
-def test_load_toml_reads_a_capped_amount():
-    if not Path("/dev/zero").exists():
-        pytest.skip("this system has no /dev/zero, the endless file whose read must be capped")
+def test_load_toml_reads_a_capped_amount(tmp_path):
     with pytest.raises(ParameterError, match="larger than"):
-        load_toml("/dev/zero")
+        load_toml(_endless_file(tmp_path))
 
 
 # --- M11: huge sizes, refused up front with the memory they need ----------------------------------

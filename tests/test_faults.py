@@ -250,11 +250,16 @@ def test_resume_refuses_another_code_version_unless_forced(tmp_path):
 
 # --- M8: pool workers exit with their parent ---------------------------------------------------
 def _children(pid):
-    try:
-        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
-    except OSError:
-        pytest.skip("no `ps` here to list the CLI's child processes (Debian's procps provides it)")
-    return [int(p) for p in out.split()]
+    """The pids whose parent is ``pid``, from /proc/*/stat (field 4, after the command in parentheses)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue                     # the process ended while we looked
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
 
 
 def _alive(pid):
@@ -268,7 +273,8 @@ def _alive(pid):
         return False
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ps --ppid, /proc")
+@pytest.mark.skipif(not sys.platform.startswith("linux"),
+                    reason="reads the process tree from /proc, which only Linux has")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_pool_workers_exit_when_the_cli_is_killed(tmp_path, sig):
     code = (f"import sys; sys.path.insert(0, {SRC!r}); sys.path.insert(0, {str(Path(__file__).parent)!r}); "

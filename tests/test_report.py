@@ -109,15 +109,14 @@ def test_acceptance_table_of_a_quick_run_states_its_sample_count():
 
 # --- the browser test --------------------------------------------------------------------------------
 def _browser_or_skip() -> object:
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        reason = "report browser test skipped: the Python package 'playwright' is not installed"
-        print(reason)
-        pytest.skip(reason)
+    # playwright is in the test extra (make test installs it): a missing package is a broken
+    # install and fails here. The browser is a system program: .ci/run installs Debian's chromium,
+    # so CI always runs this test; a machine without one skips it, saying how to get it.
+    from playwright.sync_api import sync_playwright
+
     if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
-        reason = (f"report browser test skipped: no chromium at {CHROMIUM} "
-                  "(apt-get install chromium, or set DUFFING_CHROMIUM)")
+        reason = (f"the report is rendered in a real browser and this machine has none at {CHROMIUM}; "
+                  "CI installs it (.ci/run), here: apt-get install chromium, or set DUFFING_CHROMIUM")
         print(reason)
         pytest.skip(reason)
     return sync_playwright
