@@ -195,16 +195,6 @@ import numpy as np
 from .coupling import {imports}
 '''
 
-_SITE = '''
-
-def _site(X: Any, A: Any) -> Any:
-    X = np.asarray(X, dtype=float)
-    if X.ndim == 0:
-        X = np.full(A.shape[0], float(X))
-    if A.ndim == 2 and X.ndim == 1:
-        X = X[:, None]
-    return X
-'''
 
 _ARGS = ("A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Theta: float, sigma: float, "
          "sign: float, boundary: str")
@@ -290,7 +280,7 @@ def numpy_source(ts: TermSet, g1_name: str, g2_name: str, title: str, parts: boo
     text = _NUMPY_HEAD.format(first=first_line("codegen"), title=title, source="derive/codegen.py", doc=ts.doc,
                               imports=", ".join(imports))
     text += f"\nALPHA_DERIVED = {alpha}  # coupling order of the symbolic chain the bond forms were checked on\n"
-    text += _SITE
+    text += en.SITE_HELPER
     for f in ts.fields:
         if f.lin == 0:
             continue

@@ -292,15 +292,6 @@ import numpy as np
 from .coupling import neighbour_difference
 
 ALPHA_DERIVED = {alpha}  # coupling order of the derivation this file was generated from
-
-
-def _site(X: Any, A: Any) -> Any:
-    X = np.asarray(X, dtype=float)
-    if X.ndim == 0:
-        X = np.full(A.shape[0], float(X))
-    if A.ndim == 2 and X.ndim == 1:
-        X = X[:, None]
-    return X
 '''
 
 _TEMPLATE = '''
@@ -325,7 +316,7 @@ def G2_{kind}(A: Any, Lam: Any, kap: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl
 
 def generated_source(alpha: int = 2) -> str:
     """The text of ``equations/resonances_generated.py`` as derived now."""
-    text = _HEADER.replace("{alpha}", str(alpha)).replace("{first}", en.first_line("resonances"))
+    text = _HEADER.replace("{alpha}", str(alpha)).replace("{first}", en.first_line("resonances")) + en.SITE_HELPER
     for kind in GENERATED_KINDS:
         d = resonance_derivation(kind, alpha, 2)
         kap = {site("kap"): _KAP}

@@ -713,13 +713,23 @@ def fold_curve(chain: Chain, point: SpecialPoint | tuple[float, np.ndarray], par
     H, Hx = _fold_system(sys, c)
     t0 = np.zeros(X0.size)
     t0[-1] = direction
-    n = 2 * chain.N
+    return _curve("fold", params, chain.N, H, Hx, X0, t0, bounds2, ds=ds, ds_max=ds_max, max_points=max_points,
+                  tol=tol)
+
+
+def _curve(kind: str, params: tuple[str, str], N: int, H: Any, Hx: Any, X0: np.ndarray, t0: np.ndarray,
+           bounds2: tuple[float, float], *, ds: float, ds_max: float, max_points: int, tol: float) -> TwoParameterCurve:
+    """PALC of an extended system X = [Re A; Im A; ...; p1, p2] until p2 leaves ``bounds2``, as a
+    curve (a Hopf system carries omega right after its two eigenvector halves)."""
+    n = 2 * N
     path = palc(H, Hx, X0, t0, ds=ds, ds_max=ds_max, max_points=max_points, tol=tol, step_tol=1e-8,
                 max_iter=10, bounds=(X0.size - 1, bounds2[0], bounds2[1]))
-    states = np.array([join_complex(r[:n]) for r in path.x]) if len(path) else np.zeros((0, chain.N), complex)
-    return TwoParameterCurve(kind="fold", params=params, p1=path.x[:, -2].copy() if len(path) else np.zeros(0),
-                             p2=path.x[:, -1].copy() if len(path) else np.zeros(0), states=states,
-                             max_abs_A=np.max(np.abs(states), axis=1) if len(path) else np.zeros(0), omega=None,
+    ok = len(path) > 0
+    states = np.array([join_complex(r[:n]) for r in path.x]) if ok else np.zeros((0, N), complex)
+    omega = (path.x[:, 3 * n].copy() if ok else None) if kind == "hopf" else None
+    return TwoParameterCurve(kind=kind, params=params, p1=path.x[:, -2].copy() if ok else np.zeros(0),
+                             p2=path.x[:, -1].copy() if ok else np.zeros(0), states=states,
+                             max_abs_A=np.max(np.abs(states), axis=1) if ok else np.zeros(0), omega=omega,
                              residual=path.residual, path=path, status=path.status, message=path.message)
 
 
@@ -745,16 +755,8 @@ def hopf_curve(chain: Chain, point: SpecialPoint | tuple[float, np.ndarray], par
     H, Hx = _hopf_system(sys, c)
     t0 = np.zeros(X0.size)
     t0[-1] = direction
-    n = 2 * chain.N
-    path = palc(H, Hx, X0, t0, ds=ds, ds_max=ds_max, max_points=max_points, tol=tol, step_tol=1e-8,
-                max_iter=10, bounds=(X0.size - 1, bounds2[0], bounds2[1]))
-    ok = len(path) > 0
-    states = np.array([join_complex(r[:n]) for r in path.x]) if ok else np.zeros((0, chain.N), complex)
-    return TwoParameterCurve(kind="hopf", params=params, p1=path.x[:, -2].copy() if ok else np.zeros(0),
-                             p2=path.x[:, -1].copy() if ok else np.zeros(0), states=states,
-                             max_abs_A=np.max(np.abs(states), axis=1) if ok else np.zeros(0),
-                             omega=path.x[:, 3 * n].copy() if ok else None, residual=path.residual, path=path,
-                             status=path.status, message=path.message)
+    return _curve("hopf", params, chain.N, H, Hx, X0, t0, bounds2, ds=ds, ds_max=ds_max, max_points=max_points,
+                  tol=tol)
 
 
 def two_parameter_curves(chain: Chain, param: str, param2: str, start: float, stop: float, *,

@@ -164,6 +164,14 @@ def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-
                         residual=np.array(res), status=status, message=msg,
                         wall_s=time.perf_counter() - t_wall)
 
+    def keep(x: Vector, t: Vector, J: np.ndarray, it: int, r: float) -> None:
+        xs.append(x)
+        ts.append(t)
+        its.append(it)
+        res.append(r)
+        if on_point is not None:
+            on_point(x, t, J)
+
     try:
         x, it0, r0 = correct(H, Hx, np.asarray(x0, dtype=float), t0, 0.0, tol=tol, step_tol=step_tol,
                              max_iter=max(max_iter, 20))
@@ -171,12 +179,7 @@ def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-
         t = tangent(J, t0)
     except CorrectorFailed as exc:
         return done(Status.FAILED, f"no start: {exc}")
-    xs.append(x)
-    ts.append(t)
-    its.append(it0)
-    res.append(r0)
-    if on_point is not None:
-        on_point(x, t, J)
+    keep(x, t, J, it0, r0)
     h = ds
     while len(xs) < max_points:
         try:
@@ -193,12 +196,7 @@ def palc(H: Residual, Hx: JacobianFn, x0: Vector, t0: Vector, *, ds: float = 1e-
             h = max(0.5 * h, ds_min)
             continue
         x, t, J = xn, tn, Jn
-        xs.append(x)
-        ts.append(t)
-        its.append(it)
-        res.append(rn)
-        if on_point is not None:
-            on_point(x, t, J)
+        keep(x, t, J, it, rn)
         if bounds is not None and not (bounds[1] <= x[bounds[0]] <= bounds[2]):
             return done(Status.COMPLETED, f"x[{bounds[0]}] = {x[bounds[0]]:.12g} left [{bounds[1]}, {bounds[2]}]")
         if stop is not None and stop(x):

@@ -121,6 +121,17 @@ def _check_samples(M: int, N: int, store: bool, n_chains: int) -> None:
                                                      f"lower samples_per_period or periods")])
 
 
+def t_max_each(t_max: float | Sequence[float | None] | None, n: int, what: str) -> list[float | None]:
+    """``t_max`` as one value per chain (or branch): one number or None for all, or a sequence of
+    ``n`` (each checked later by the run that uses it)."""
+    if t_max is None or isinstance(t_max, (int, float)):
+        return [t_max] * n
+    out = list(t_max)
+    if len(out) != n:
+        raise ParameterError([("t_max", f"must be one number or one per {what} ({n}), got {len(out)}")])
+    return out
+
+
 def _t_max(t_max: Any, chain: Chain) -> float:
     if t_max is None:
         return float(PERIODS * 2.0 * np.pi / chain.Theta)
@@ -403,12 +414,7 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     A0_list: list[Any] = ["rest"] * len(chains) if A0s is None else list(A0s)
     if len(A0_list) != len(chains):
         raise ParameterError([("A0s", f"must have one entry per chain ({len(chains)}), got {len(A0_list)}")])
-    if isinstance(t_max, (list, tuple, np.ndarray)):
-        t_maxs: list[Any] = list(t_max)
-        if len(t_maxs) != len(chains):
-            raise ParameterError([("t_max", f"must be one number or one per chain ({len(chains)}), got {len(t_maxs)}")])
-    else:
-        t_maxs = [t_max] * len(chains)
+    t_maxs = t_max_each(t_max, len(chains), "chain")
     crit = criterion or SteadyCriterion()
     b = float(bound if bound is not None else AMPLITUDE_BOUND)
     requests = []

@@ -809,9 +809,10 @@ def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
 class Integrator:
     """The compiled lane loop of one observer and one event, for any right-hand side.
 
-    Call it as ``integrator(rhs, traj, y0_all, P_all, segments, shared, scratch, obs, ev, settings,
-    result, ws, budget)`` (see :func:`_run_lanes`) until it returns True; it releases the GIL.
-    ``rhs`` comes from :func:`compile_rhs`. The loop is compiled (or loaded from the on-disk
+    ``integrator.loop(rhs, *args)`` gives the compiled loop; call it as ``loop(rhs, traj, y0_all,
+    P_all, segments, shared, scratch, obs, ev, settings, result, ws, budget)`` (see
+    :func:`_run_lanes`) until it returns True; it releases the GIL. ``rhs`` comes from
+    :func:`compile_rhs`. The loop is compiled (or loaded from the on-disk
     cache) at the first call with new argument types, for the signature of that call with ``rhs``
     typed as a first-class function: one compiled loop serves every right-hand side of that
     signature, so a model costs the compilation of its own kernel only.
@@ -836,9 +837,6 @@ class Integrator:
         if fn is None:
             fn = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature)
         return fn
-
-    def __call__(self, rhs: Any, *args: Any) -> bool:
-        return bool(self.loop(rhs, *args)(rhs, *args))
 
 
 @functools.cache

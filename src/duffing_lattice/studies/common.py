@@ -13,7 +13,7 @@ from ..cases import case_to_chain, merge_case, preset_case
 from ..defaults import ATOL, DEFAULT_TERMS, RTOL
 from ..errors import NUMERICAL_ERRORS, ParameterError
 from ..params import Chain
-from ..solvers.run import steady_state, steady_states
+from ..solvers.run import steady_state, steady_states, t_max_each
 from ..status import Status
 from .base import describe
 
@@ -97,16 +97,6 @@ def _batch_key(c: Chain) -> tuple[Any, ...]:
     return (c.N, c.chi_l, c.chi_nl, c.sign, c.boundary)
 
 
-def _one_each(t_max: float | Sequence[float | None] | None, n: int, what: str) -> list[float | None]:
-    """``t_max`` as one value per chain or branch (one number, None, or a sequence of n)."""
-    if t_max is None or isinstance(t_max, (int, float)):
-        return [t_max] * n
-    out = list(t_max)
-    if len(out) != n:
-        raise ParameterError([("t_max", f"must be one number or one per {what} ({n}), got {len(out)}")])
-    return out
-
-
 def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = DEFAULT_TERMS, A0: Any = "rest",
                t_max: float | Sequence[float | None] | None = None, backend: str = "fast", rtol: float = RTOL,
                atol: float = ATOL, A0s: Sequence[Any] | None = None) -> Solved:
@@ -122,7 +112,7 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
     N = chains[0].N if B else 0
     out = Solved(_empty(B, N))
     a0s = list(A0s) if A0s is not None else [A0] * B
-    t_maxs = _one_each(t_max, B, "chain")
+    t_maxs = t_max_each(t_max, B, "chain")
     results: dict[int, Any] = {}
     if backend == "fast" and model in ("order1", "order2") and B:
         groups: dict[tuple[Any, ...], list[int]] = {}
@@ -177,7 +167,7 @@ def time_domain_sweeps(branches: Sequence[Sequence[Chain]], *, model: str = "ord
     the per-site arrays), each started from its own branch's point i - 1. Branches of different N
     run one after the other. ``t_max``: one value, or one per branch. Each branch's result equals
     its own :func:`time_domain_sweep`."""
-    t_branch = _one_each(t_max, len(branches), "branch")
+    t_branch = t_max_each(t_max, len(branches), "branch")
     by_N: dict[int, list[int]] = {}
     for k, br in enumerate(branches):
         if len(br):
