@@ -176,7 +176,7 @@ def test_unusable_out_is_refused_before_computing(command, where, tmp_path, monk
     one_line_error(r, "--out:", "is not a directory" if where == "file" else "which is a file")
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="makes a folder read-only (chmod 0o500), which does not stop root: run as a normal user")
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="makes a folder read-only (chmod 0o555), which does not stop root: run as a normal user")
 def test_read_only_out_is_refused(tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()
