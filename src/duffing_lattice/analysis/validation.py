@@ -44,12 +44,13 @@ class ChainValidation:
         return rmse(self.order2.u_amplitude, self.lattice_profile)
 
 
-def validate_chain(chain: Chain, *, lattice_method: str = "LSODA", amplitude_method: str = "DOP853",
+def validate_chain(chain: Chain, *, lattice_method: str = "DOP853", amplitude_method: str = "DOP853",
                    rtol: float = RTOL, atol: float = ATOL, periods: float = PERIODS, discard: float = DISCARD,
                    samples_per_period: int = SAMPLES_PER_PERIOD, terms: str = DEFAULT_TERMS) -> ChainValidation:
-    """The paper's protocol: lattice by LSODA over 500 cycles (200 discarded, 1000 points per
-    cycle), amplitude equations by DOP853 from the lattice-at-rest state, both at rtol 1e-6,
-    atol 1e-8. ``terms`` reaches both amplitude runs: the order-2 equation and the order-1
+    """The paper's protocol: the lattice over 500 cycles (200 discarded, 1000 points per cycle),
+    amplitude equations by DOP853 from the lattice-at-rest state, both at rtol 1e-6, atol 1e-8.
+    The lattice runs on the compiled DOP853 unless ``lattice_method`` names another (the paper's
+    is ``"LSODA"``, on scipy: as accurate here, about 12x slower). ``terms`` reaches both amplitude runs: the order-2 equation and the order-1
     reconstruction (whose lambda-coupling term follows it, Eq. "solu_1DOF")."""
     lat = simulate(chain, "lattice", method=lattice_method, rtol=rtol, atol=atol, periods=periods,
                    discard=discard, samples_per_period=samples_per_period)

@@ -27,7 +27,10 @@ class ValidationConfig(StudyConfig):
     regimes: Regimes = ("hardening", "softening")
     #: Base acceleration amplitudes, m/s^2.
     F: Annotated[tuple[Positive, ...], NonEmpty, Distinct] = (350.0, 700.0, 1050.0)
-    lattice_method: Method = "LSODA"
+    #: Integrator of the lattice runs: DOP853 on the compiled path (80.6 s -> 6.6 s for the whole
+    #: study here); "LSODA" is the paper's, on scipy. At rtol 1e-6 both are within 1.5e-5 to 6.3e-5
+    #: of DOP853 at rtol 1e-11 (max|u_n|, three profiles) and the RMSE table agrees to 3e-5.
+    lattice_method: Method = "DOP853"
     periods: PosInt = PERIODS
     discard: NonNegInt = DISCARD
     samples_per_period: Annotated[int, Field(strict=True, ge=4)] = SAMPLES_PER_PERIOD
@@ -38,7 +41,7 @@ class ValidationConfig(StudyConfig):
     surface_lattice_every: PosInt = 4
     case: dict[str, Any] = Field(default_factory=dict)
 
-    QUICK = MappingProxyType({"F": [350.0, 700.0], "lattice_method": "DOP853", "periods": 300, "discard": 150,
+    QUICK = MappingProxyType({"F": [350.0, 700.0], "periods": 300, "discard": 150,
                               "samples_per_period": 200, "surface_n_Theta": 5, "surface_lattice_every": 4,
                               "regimes": ["hardening", "softening"]})
 
