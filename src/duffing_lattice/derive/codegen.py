@@ -700,7 +700,7 @@ def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows) -> str:
             "    A = np.asarray(A, dtype=complex)",
             "    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)",
             "    alpha = len(chi_l)",
-            "    p = [" + ", ".join(en._py(e) for e in rows.exprs) + "]",
+            "    p = [" + ", ".join(_kpy(e) for e in rows.exprs) + "]",
             "    br, bi = A.real, A.imag",
             "    a2 = br * br + bi * bi"]
     if ts.mix and two:
@@ -757,7 +757,7 @@ def _pack_source(kname: str, rows: _Rows) -> str:
              "    Lam = np.asarray(Lam, dtype=float)",
              f"    out = np.empty(({len(rows.exprs)},) + Lam.shape)"]
     for i, (e, p) in enumerate(zip(rows.exprs, rows.parts, strict=True)):
-        lines.append(f"    out[{i}] = {en._py(e)}  # {p}")
+        lines.append(f"    out[{i}] = {_kpy(e)}  # {p}")
     lines.append("    return out")
     return "\n".join(lines) + "\n"
 

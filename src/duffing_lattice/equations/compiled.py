@@ -73,9 +73,9 @@ def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any)
     Lam = np.asarray(Lam, dtype=float)
     out = np.empty((4,) + Lam.shape)
     out[0] = Lam  # re
-    out[1] = Lam**3*sign  # re
-    out[2] = 6*Lam**2*sign + mu - 2*sigma  # re
-    out[3] = 2*zeta  # im
+    out[1] = (Lam * Lam * Lam)*sign  # re
+    out[2] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
+    out[3] = 2.0*zeta  # im
     return out
 
 
@@ -85,7 +85,7 @@ def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Thet
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, Lam**3*sign, 6*Lam**2*sign + mu - 2*sigma, 2*zeta]
+    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
     g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
@@ -222,17 +222,17 @@ def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, si
     out = np.empty((13,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = mu  # re
-    out[2] = Lam**3*sign  # re
-    out[3] = 6*Lam**2*sign + mu - 2*sigma  # re
-    out[4] = 2*zeta  # im
-    out[5] = -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1))  # re
-    out[6] = ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1))  # im
-    out[7] = -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1))  # re
-    out[8] = ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3))  # re
-    out[9] = -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1))  # re
-    out[10] = -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3))  # re
-    out[11] = -3*sign*zeta  # im
-    out[12] = -(1/4)*(12*Lam**2*sign + mu)  # re
+    out[2] = (Lam * Lam * Lam)*sign  # re
+    out[3] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
+    out[4] = 2.0*zeta  # im
+    out[5] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[6] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
+    out[7] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[8] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
+    out[9] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[10] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
+    out[11] = -3.0*sign*zeta  # im
+    out[12] = -0.25*(12.0*(Lam * Lam)*sign + mu)  # re
     return out
 
 
@@ -242,7 +242,7 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, mu, Lam**3*sign, 6*Lam**2*sign + mu - 2*sigma, 2*zeta, -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1)), ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1)), -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1)), ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3)), -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1)), -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3)), -3*sign*zeta, -(1/4)*(12*Lam**2*sign + mu)]
+    p = [Lam, mu, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, -0.25*(12.0*(Lam * Lam)*sign + mu)]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
     wmix = mix_weights(chi_l)
@@ -412,21 +412,21 @@ def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, si
     Lam = np.asarray(Lam, dtype=float)
     out = np.empty((16,) + Lam.shape)
     out[0] = Lam  # re
-    out[1] = Lam**3*sign  # re
-    out[2] = 6*Lam**2*sign + mu  # re
-    out[3] = 2*zeta  # im
-    out[4] = 6*Lam**2*sign + mu - 2*sigma  # re
-    out[5] = -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1))  # re
-    out[6] = ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1))  # im
-    out[7] = -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1))  # re
-    out[8] = ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3))  # re
-    out[9] = -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1))  # re
-    out[10] = -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3))  # re
-    out[11] = -3*sign*zeta  # im
-    out[12] = -(1/4)*(6*Lam**2*sign + mu)  # re
-    out[13] = ((1/2))*zeta  # im
-    out[14] = 3*Lam**2*sign/((Theta - 1)*(Theta + 1))  # re
-    out[15] = 12*Lam*sign/((Theta - 1)*(Theta + 1))  # re
+    out[1] = (Lam * Lam * Lam)*sign  # re
+    out[2] = 6.0*(Lam * Lam)*sign + mu  # re
+    out[3] = 2.0*zeta  # im
+    out[4] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
+    out[5] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[6] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
+    out[7] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[8] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
+    out[9] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[10] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
+    out[11] = -3.0*sign*zeta  # im
+    out[12] = -0.25*(6.0*(Lam * Lam)*sign + mu)  # re
+    out[13] = (0.5)*zeta  # im
+    out[14] = 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[15] = 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))  # re
     return out
 
 
@@ -436,7 +436,7 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, Lam**3*sign, 6*Lam**2*sign + mu, 2*zeta, 6*Lam**2*sign + mu - 2*sigma, -(1/4)*Lam**3*(6*Lam**2*Theta**2 - 42*Lam**2 + Theta**2*mu*sign + 2*Theta**2*sigma*sign - 13*mu*sign - 2*sigma*sign)/((Theta - 1)*(Theta + 1)), ((1/2))*Lam**3*sign*zeta*(Theta**2 + 12*Theta - 1)/((Theta - 1)*(Theta + 1)), -(1/4)*(36*Lam**4*Theta**2 - 198*Lam**4 + 12*Lam**2*Theta**2*mu*sign - 60*Lam**2*mu*sign + Theta**2*mu**2 + 4*Theta**2*zeta**2 - mu**2 - 4*zeta**2)/((Theta - 1)*(Theta + 1)), ((3/4))*Lam**3*(Theta**2 - 3*Theta + 18)/(Theta*(Theta - 3)), -(3/2)*Lam**3*(Theta**2 - 19)/((Theta - 1)*(Theta + 1)), -(3/2)*(6*Lam**2*Theta**4 - 132*Lam**2*Theta**2 + 414*Lam**2 + Theta**4*mu*sign - 10*Theta**2*mu*sign + 9*mu*sign)/((Theta - 3)*(Theta - 1)*(Theta + 1)*(Theta + 3)), -3*sign*zeta, -(1/4)*(6*Lam**2*sign + mu), ((1/2))*zeta, 3*Lam**2*sign/((Theta - 1)*(Theta + 1)), 12*Lam*sign/((Theta - 1)*(Theta + 1))]
+    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu, 2.0*zeta, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, -0.25*(6.0*(Lam * Lam)*sign + mu), (0.5)*zeta, 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0)), 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
     s0 = np.zeros(A.shape)

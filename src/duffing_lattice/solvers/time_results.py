@@ -26,6 +26,8 @@ __all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitud
 #: Samples per period of the batched max|u| and the local maxima refined from (see :func:`_max_abs_u`).
 COARSE_SAMPLES = 128
 COARSE_CANDIDATES = 3
+#: A Newton step of :func:`_max_abs_u_sites` below this (in the phase s) ends the iteration.
+TAYLOR_STEP = 1e-7
 
 
 def _read_only(a: np.ndarray | None) -> np.ndarray | None:
@@ -137,9 +139,13 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
     compiled loop over the sites (:func:`_max_abs_u_sites`). On 60 000 random sites with harmonics
     1 and 3 it equals ``reconstruct.amplitude`` (2048 samples) to 1e-13
     (tests/test_per_trajectory.py; 64 samples with 3 candidates missed 1, the best of 256 samples
-    alone missed 6), at a fraction of the cost.
+    alone missed 6), at a fraction of the cost. The harmonics are whole numbers, so the Newton
+    steps take cos / sin of h s from those of s by the Chebyshev recurrence (two trig calls a step,
+    not two per harmonic).
     """
     hs = np.ascontiguousarray(hs, dtype=np.float64)
+    if hs.size == 0 or np.any(hs < 1) or np.any(hs != np.round(hs)):
+        raise ValueError(f"harmonics must be whole numbers >= 1, got {hs}")
     ds = 2.0 * np.pi / samples
     # odd harmonics only (1, 3): u(s + pi) = -u(s), so |u| repeats after half a period
     span = samples // 2 if np.all(np.mod(hs, 2) == 1) and samples % 2 == 0 else samples
@@ -158,6 +164,11 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
     """:func:`_max_abs_u` for every site k: ``out[k]`` from the coefficients Cr[:, k] + i Ci[:, k]."""
     H, M = cos.shape
     u = np.empty(M)
+    h_max = 0
+    for h in range(H):
+        h_max = max(h_max, int(hs[h]))
+    ch = np.empty(h_max + 1)          # cos(j s), sin(j s), j <= h_max, at the Newton iterate
+    sh = np.empty(h_max + 1)
     cand = np.empty(top, dtype=np.int64)
     for k in range(Cr.shape[1]):
         bad = False
@@ -179,9 +190,19 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         for m in range(M):
             u[m] = abs(u[m])
             best = max(best, u[m])
-        # the `top` largest local maxima (periodic neighbours), largest first
+        # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
+        # max within one spacing is a critical point or a neighbouring sample, which is lower):
+        # samples below the best by more than that are never refined, the result unchanged.
+        curv = 0.0
+        for h in range(H):
+            curv += hs[h] * hs[h] * math.hypot(Cr[h, k], Ci[h, k])
+        margin = 0.5 * curv * ds * ds
+        floor = best - margin
+        # the `top` largest local maxima (periodic neighbours) above the floor, largest first
         n_c = 0
         for m in range(M):
+            if u[m] < floor:
+                continue
             after = u[m + 1] if m + 1 < M else u[0]
             before = u[m - 1] if m > 0 else u[M - 1]
             if u[m] >= before and u[m] >= after:
@@ -196,36 +217,50 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
                 while j > 0 and u[cand[j]] > u[cand[j - 1]]:
                     cand[j], cand[j - 1] = cand[j - 1], cand[j]
                     j -= 1
-        # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
-        # max within one spacing is a critical point or a neighbouring sample, which is lower):
-        # candidates below the result by more than that are skipped, the result unchanged.
-        curv = 0.0
-        for h in range(H):
-            curv += hs[h] * hs[h] * math.hypot(Cr[h, k], Ci[h, k])
-        margin = 0.5 * curv * ds * ds
         result = best
         for c in range(n_c):
             if u[cand[c]] + margin < result:
                 break                   # sorted: the rest are lower still
             s0 = cand[c] * ds
-            sn = s0
-            for _ in range(steps):
+            # start at the vertex of the parabola through the candidate and its two neighbours
+            # (within half a spacing of it; Newton then needs two evaluations, not four)
+            m0 = cand[c]
+            u_l = u[m0 - 1] if m0 > 0 else u[M - 1]
+            u_r = u[m0 + 1] if m0 + 1 < M else u[0]
+            den = u_l - 2.0 * u[m0] + u_r
+            sn = s0 + (0.5 * ds * (u_l - u_r) / den if den < 0.0 else 0.0)
+            v = 0.0
+            for it in range(steps + 1):
+                # cos / sin of j sn by cos((j+1)s) = 2 cos(s) cos(js) - cos((j-1)s) (and sin alike)
+                c1, s1 = math.cos(sn), math.sin(sn)
+                ch[0], sh[0] = 1.0, 0.0
+                for j in range(1, h_max + 1):
+                    if j == 1:
+                        ch[1], sh[1] = c1, s1
+                    else:
+                        ch[j] = 2.0 * c1 * ch[j - 1] - ch[j - 2]
+                        sh[j] = 2.0 * c1 * sh[j - 1] - sh[j - 2]
+                v = 0.0
                 d1 = 0.0
                 d2 = 0.0
                 for h in range(H):
                     w = hs[h]
-                    cs, sn_ = np.cos(w * sn), np.sin(w * sn)
+                    j = int(w)
+                    cs, sn_ = ch[j], sh[j]
+                    v += Cr[h, k] * cs - Ci[h, k] * sn_
                     d1 += -w * (Cr[h, k] * sn_ + Ci[h, k] * cs)
                     d2 += -w * w * (Cr[h, k] * cs - Ci[h, k] * sn_)
+                if it == steps:
+                    break                       # v is u at the last iterate
                 step = -d1 / d2 if d2 != 0.0 else 0.0
                 moved = min(max(sn + step, s0 - ds), s0 + ds)
-                done = abs(moved - sn) < 1e-13      # u' = 0 to rounding: u is flat there
-                sn = moved
-                if done:
+                if abs(moved - sn) < TAYLOR_STEP:
+                    # u at the Newton point from its Taylor series at sn: the neglected term,
+                    # |u'''| step^3 / 6, is below 1e-20 |u|
+                    step = moved - sn
+                    v += d1 * step + 0.5 * d2 * step * step
                     break
-            v = 0.0
-            for h in range(H):
-                v += Cr[h, k] * np.cos(hs[h] * sn) - Ci[h, k] * np.sin(hs[h] * sn)
+                sn = moved
             if abs(v) > result:
                 result = abs(v)
         out[k] = result
