@@ -73,7 +73,7 @@ def lambda_coupling_many(chains: list[Chain]) -> np.ndarray:
     out = np.empty((len(chains), chains[0].N if chains else 0))
     groups: dict[tuple[Any, ...], list[int]] = {}
     for b, c in enumerate(chains):
-        groups.setdefault((tuple(np.asarray(c.chi_l, dtype=float)), c.boundary), []).append(b)
+        groups.setdefault((c.chi_l, c.boundary), []).append(b)          # Chain keeps chi_l a tuple of float
     for (chi_l, boundary), idx in groups.items():
         cs = [chains[b] for b in idx]
         Lam = np.array([c.Lambda for c in cs]).T                     # (N, B)

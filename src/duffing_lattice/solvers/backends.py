@@ -189,12 +189,15 @@ def fast_path_reason(backend: str, model: str, method: str) -> str:
 
 
 # --- the compiled backend --------------------------------------------------------------------------
+_FAST_MESSAGES = {Status.CONVERGED: "steady-state criterion met at t = {t:.6g}",
+                  Status.COMPLETED: "reached the end time",
+                  Status.DIVERGED: "non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g}",
+                  Status.FAILED: "step size underflow or the step cap (max_steps) at t = {t:.6g}"}
+
+
 def _fast_message(status: Status, t: float, bound: float) -> str:
-    text = {Status.CONVERGED: f"steady-state criterion met at t = {t:.6g}",
-            Status.COMPLETED: "reached the end time",
-            Status.DIVERGED: f"non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g}",
-            Status.FAILED: f"step size underflow or the step cap (max_steps) at t = {t:.6g}"}.get(status, str(status))
-    return text + " (fast path)"
+    text = _FAST_MESSAGES.get(status)
+    return (str(status) if text is None else text.format(t=t, bound=bound)) + " (fast path)"
 
 
 def _batch_status(name: Any) -> Status:

@@ -8,6 +8,7 @@ from :class:`Result`, so a caller reads ``status``, ``message``, ``nfev``, ``t_e
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -19,6 +20,12 @@ from ..status import Status
 
 def _frozen(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(mapping or {}))
+
+
+@functools.cache
+def _process_provenance() -> Mapping[str, str]:
+    """This process's provenance, frozen once: every result made here shares the one mapping."""
+    return _frozen(provenance())
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -46,12 +53,13 @@ class Result:
     nfev: int = 0
     t_end: float = float("nan")
     settings: Mapping[str, Any] = field(default_factory=dict)
-    provenance: Mapping[str, str] = field(default_factory=provenance)
+    provenance: Mapping[str, str] = field(default_factory=_process_provenance)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "settings", _frozen(self.settings))
-        object.__setattr__(self, "provenance", _frozen(self.provenance))
+        if self.provenance is not _process_provenance():
+            object.__setattr__(self, "provenance", _frozen(self.provenance))
 
     # mappingproxy does not pickle: send plain dicts, freeze again on arrival (process pools).
     def __getstate__(self) -> dict[str, Any]:

@@ -19,13 +19,15 @@ exception of the integrators is caught here.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Sequence
 
 import numpy as np
 
 from ..defaults import (AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, DISCARD, LATE_FRACTION, LATTICE_BOUND, PERIODS, RTOL,
                         SAMPLES_PER_PERIOD, TERMS)
-from ..equations.amplitude import RESONANCE_MODELS, make_equation
+from ..equations.amplitude import RESONANCE_MODELS, make_equation, rest_amplitude
+from ..equations.state import amplitude_state
 from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
@@ -419,10 +421,14 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     b = float(bound if bound is not None else AMPLITUDE_BOUND)
     requests = []
     for c, a0, t_m in zip(chains, A0_list, t_maxs, strict=True):
-        eq = make_equation(c, model, terms)
+        if model in RESONANCE_MODELS:
+            y0 = make_equation(c, model, terms).initial_state(a0)
+        else:       # AmplitudeEquation's check and initial_state, without building one per chain
+            c.check_amplitude_frequency()
+            y0 = amplitude_state(a0, c.N, functools.partial(rest_amplitude, c))
         tm = _t_max(t_m, c)
         t_late = (1.0 - LATE_FRACTION) * tm
-        requests.append(Request(c, model, terms, np.asarray(eq.initial_state(a0), dtype=float), tm, rtol, atol,
+        requests.append(Request(c, model, terms, np.asarray(y0, dtype=float), tm, rtol, atol,
                                 method, b, criterion=crit, window=Grid(t_late, (tm - t_late) / late_samples,
                                                                       late_samples),
                                 max_wall_s=max_wall_s, max_steps=max_steps))
