@@ -391,3 +391,26 @@ def test_generated_code_has_no_unused_variables():
             loaded = {n.id for n in ast.walk(fn) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
             unused = stored - loaded - {"_"}
             assert not unused, f"{name}.{fn.name} assigns {sorted(unused)} and never reads them"
+
+
+def test_packed_rows_equal_their_symbolic_coefficients():
+    # The generated packs (and the numpy twins, printed the same way) write small integer powers
+    # as products; each row must equal its SymPy coefficient evaluated by SymPy's own printer
+    # (lambdify, powers as **) on chains with negative Lambda (hardening and softening).
+    from duffing_lattice.derive import codegen
+    from duffing_lattice.equations import compiled
+
+    tables = {"derived": codegen.derived_terms(ALPHA), "printed": codegen.printed_terms()}
+    rng = np.random.default_rng(7)
+    B, N = 5, 6
+    Lam = -0.5 - rng.random((B, N))
+    mu, zeta = rng.standard_normal((B, N)), 0.1 + rng.random((B, N))
+    Theta = 0.3 + 0.05 * rng.random((B, 1))
+    sigma, sign = rng.standard_normal((B, 1)), rng.choice([-1.0, 1.0], (B, 1))
+    for kname, tname, order in codegen.KERNELS:
+        _, rows = codegen.kernel_source_one(kname, tables[tname], order)
+        packed = getattr(compiled, f"pack_{kname}")(Lam, mu, zeta, Theta, sigma, sign)
+        assert packed.shape == (len(rows.exprs), B, N)
+        for i, e in enumerate(rows.exprs):
+            ref = np.broadcast_to(sp.lambdify(codegen.PARAMS, e, "numpy")(Lam, mu, zeta, Theta, sigma, sign), (B, N))
+            np.testing.assert_allclose(packed[i], ref, rtol=1e-13, atol=1e-13, err_msg=f"{kname} row {i}: {e}")

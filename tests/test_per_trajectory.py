@@ -257,6 +257,16 @@ def test_batched_max_abs_u_equals_the_one_max_abs_u():
                       r3 * (rng.standard_normal(S) + 1j * rng.standard_normal(S))])
         ref = reconstruct.amplitude({1: C[0], 3: C[1]}, 0.336)
         np.testing.assert_allclose(_max_abs_u(C, np.array([1.0, 3.0])), ref, rtol=1e-13, atol=0)
+    # an even harmonic (no half-period symmetry) and a higher one go through the same recurrence
+    rng = np.random.default_rng(6)
+    C = rng.standard_normal((2, 2000)) + 1j * rng.standard_normal((2, 2000))
+    for hs in ((1, 2), (1, 5)):
+        ref = reconstruct.amplitude({hs[0]: C[0], hs[1]: C[1]}, 0.336)
+        np.testing.assert_allclose(_max_abs_u(C, np.array(hs, float)), ref, rtol=1e-13, atol=0)
+    # the refinement builds cos / sin of h s by the Chebyshev recurrence: whole harmonics only
+    for hs in ([1.0, 2.5], [0.0, 1.0], []):
+        with pytest.raises(ValueError, match="whole numbers"):
+            _max_abs_u(np.ones((len(hs), 3), complex), np.array(hs))
 
 
 def test_batched_observables_equal_the_per_chain_ones(small):
