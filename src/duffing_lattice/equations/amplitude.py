@@ -97,6 +97,13 @@ def rest_amplitude(chain: Chain) -> np.ndarray:
     return -chain.Lambda.astype(complex)
 
 
+def initial_amplitude_state(chain: Chain, kind: Any = "rest") -> np.ndarray:
+    """:meth:`AmplitudeEquation.initial_state` without building the equation (many chains at once):
+    the chain's frequency checked, then ``"rest"``, ``"zero"`` or an explicit A as [Re A; Im A]."""
+    chain.check_amplitude_frequency()
+    return amplitude_state(kind, chain.N, lambda: rest_amplitude(chain))
+
+
 @dataclass(frozen=True, eq=False)
 class AmplitudeEquation:
     """Eq. "soliton" truncated at ``order`` 1 or 2: 2 i dA/dt + eps G1 + eps^2 G2 = 0.
@@ -168,7 +175,7 @@ class AmplitudeEquation:
 
         An explicit value may be complex of length N or real of length 2N ([Re A; Im A]).
         """
-        return amplitude_state(kind, self.chain.N, lambda: rest_amplitude(self.chain))
+        return initial_amplitude_state(self.chain, kind)
 
     def A(self, y: np.ndarray) -> np.ndarray:
         return join_complex(y)

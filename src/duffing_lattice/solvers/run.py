@@ -19,15 +19,13 @@ exception of the integrators is caught here.
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Sequence
 
 import numpy as np
 
 from ..defaults import (AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, DISCARD, LATE_FRACTION, LATTICE_BOUND, PERIODS, RTOL,
                         SAMPLES_PER_PERIOD, TERMS)
-from ..equations.amplitude import RESONANCE_MODELS, make_equation, rest_amplitude
-from ..equations.state import amplitude_state
+from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_state, make_equation
 from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
@@ -423,9 +421,8 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     for c, a0, t_m in zip(chains, A0_list, t_maxs, strict=True):
         if model in RESONANCE_MODELS:
             y0 = make_equation(c, model, terms).initial_state(a0)
-        else:       # AmplitudeEquation's check and initial_state, without building one per chain
-            c.check_amplitude_frequency()
-            y0 = amplitude_state(a0, c.N, functools.partial(rest_amplitude, c))
+        else:
+            y0 = initial_amplitude_state(c, a0)
         tm = _t_max(t_m, c)
         t_late = (1.0 - LATE_FRACTION) * tm
         requests.append(Request(c, model, terms, np.asarray(y0, dtype=float), tm, rtol, atol,

@@ -256,7 +256,7 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
                 moved = min(max(sn + step, s0 - ds), s0 + ds)
                 if abs(moved - sn) < TAYLOR_STEP:
                     # u at the Newton point from its Taylor series at sn: the neglected term,
-                    # |u'''| step^3 / 6, is below 1e-20 |u|
+                    # |u'''| |step|^3 / 6 < h_max^3 max|u| 1e-21 / 6, is below rounding
                     step = moved - sn
                     v += d1 * step + 0.5 * d2 * step * step
                     break
