@@ -115,10 +115,9 @@ def _browser_or_skip() -> object:
     from playwright.sync_api import sync_playwright
 
     if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
-        reason = (f"the report is rendered in a real browser and this machine has none at {CHROMIUM}; "
-                  "CI installs it (.ci/run), here: apt-get install chromium, or set DUFFING_CHROMIUM")
-        print(reason)
-        pytest.skip(reason)
+        pytest.skip(f"no browser at {CHROMIUM} to render the report in (a system program, not a Python "
+                    "package): CI installs Debian's chromium (.ci/run); here apt-get install chromium, "
+                    "or point DUFFING_CHROMIUM at one")
     return sync_playwright
 
 

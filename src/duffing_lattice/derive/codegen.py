@@ -401,15 +401,6 @@ from numba import njit
 
 from .coupling import mix_weights, neighbour_difference
 from .lanes import neighbour
-
-
-def _site(X: Any, A: Any) -> Any:
-    X = np.asarray(X, dtype=float)
-    if X.ndim == 0:
-        X = np.full(A.shape[0], float(X))
-    if A.ndim == 2 and X.ndim == 1:
-        X = X[:, None]
-    return X
 '''
 
 
@@ -766,7 +757,7 @@ KERNELS = (("order1", "printed", 1), ("order2_printed", "printed", 2), ("order2_
 
 
 def kernel_source(tables: dict[str, TermSet]) -> str:
-    text = _KERNEL_HEAD.format(first=first_line("codegen"))
+    text = _KERNEL_HEAD.format(first=first_line("codegen")) + en.SITE_HELPER
     nrows = {}
     for kname, tname, order in KERNELS:
         src, rows = kernel_source_one(kname, tables[tname], order)

@@ -232,14 +232,12 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
             v = 0.0
             for it in range(steps + 1):
                 # cos / sin of j sn by cos((j+1)s) = 2 cos(s) cos(js) - cos((j-1)s) (and sin alike)
-                c1, s1 = math.cos(sn), math.sin(sn)
+                c1 = math.cos(sn)
                 ch[0], sh[0] = 1.0, 0.0
-                for j in range(1, h_max + 1):
-                    if j == 1:
-                        ch[1], sh[1] = c1, s1
-                    else:
-                        ch[j] = 2.0 * c1 * ch[j - 1] - ch[j - 2]
-                        sh[j] = 2.0 * c1 * sh[j - 1] - sh[j - 2]
+                ch[1], sh[1] = c1, math.sin(sn)           # h_max >= 1 (checked by _max_abs_u)
+                for j in range(2, h_max + 1):
+                    ch[j] = 2.0 * c1 * ch[j - 1] - ch[j - 2]
+                    sh[j] = 2.0 * c1 * sh[j - 1] - sh[j - 2]
                 v = 0.0
                 d1 = 0.0
                 d2 = 0.0
