@@ -15,15 +15,22 @@ Observer (state tuples built by :func:`window_state`)
             lane loop serves them all (the right-hand side is its argument).
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
-Theta (B,), harm (H,), phasor (2, H, W), rotation (2, H, W), re (B, H, N), im (B, H, N), u (N,)
-scratch, power (B, M'), lattice)`` (each trajectory its own window, e.g. whole periods of its own
-Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an amplitude model,
+Theta (B,), harm (H,), phasor (2, H, W), rotation (2, H, W), re (B, H, N), im (B, H, N), x (CHUNK,)
+a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's basis sums, |u| (CHUNK,) scratch)``
+(each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an amplitude model,
 M' = 0 for the lattice); record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n),
 lane_t (W,))``; samples ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
 The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the previous sample's
 times exp(-i h Theta dt), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays
-at rounding level, ~1e-14), instead of two trig calls per harmonic and sample.
+at rounding level, ~1e-14), instead of two trig calls per harmonic and sample. The dense output
+is u_n(t_old + x h) = y_n + sum_r F_rn phi_r(x) with basis products phi_r that do not depend on the
+site, so a step adds sum_r F_rn Z_r + y_n Z_y to S_h[n], where Z_r = sum_j phi_r(x_j) exp(-i h Theta
+t_j) is summed once per sample for all sites: the per-sample cost does not grow with N. The
+maximum evaluates u_n at the samples only on the sites where the step's polynomial can beat the
+running maximum (its Bernstein coefficients bound it: :data:`BERNSTEIN`), so that it is the
+same value, bitwise, as evaluating every sample; in a steady window about a third of the sites
+of a step are evaluated.
 
 Events
 ------
@@ -53,6 +60,26 @@ __all__ = ["WINDOW", "STEADY", "window_state", "steady_state"]
 
 #: Samples between exact evaluations of the lattice window's phasors.
 ANCHOR = 256
+#: Samples of one step buffered for the lattice window's maximum pass.
+CHUNK = 64
+#: Relative margin of the bound that lets the maximum pass skip a site (rounding of both sides).
+BOUND_MARGIN = 1e-12
+
+
+def _bernstein_matrix(power: int) -> FloatArray:
+    """Row k: the Bernstein coefficient b_k (degree ``power``) of each basis product phi_r of the
+    dense output, phi_r(x) = x^(r // 2 + 1) (1 - x)^((r + 1) // 2) (x and 1 - x alternate, x first)."""
+    d = power
+    M = np.zeros((d + 1, power))
+    for r in range(power):
+        a, c = r // 2 + 1, (r + 1) // 2
+        for j in range(d - a - c + 1):
+            M[a + j, r] = math.comb(d - a - c, j) / math.comb(d, a + j)
+    return M
+
+
+#: u(x) = sum_k (y + BERNSTEIN[k] . F) B_k(x) on [0, 1], so |u| <= max_k |y + BERNSTEIN[k] . F| there.
+BERNSTEIN = _bernstein_matrix(INTERPOLATOR_POWER)
 
 
 # --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
@@ -133,49 +160,169 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
 
 
 # --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(cache=True, fastmath=False, nogil=True)
+def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, y: FloatArray) -> None:
+    """max_j |u_n(t_j)| over the buffered samples x_j of the step, site by site.
+
+    A site is skipped when no sample can beat its running maximum: on [0, 1], |u_n| is at most
+    the largest |Bernstein coefficient| of the step's polynomial (:data:`BERNSTEIN`; a margin of
+    :data:`BOUND_MARGIN` times the coefficients' size covers the rounding of both sides). The
+    other sites are evaluated by dense_value's Horner steps, unrolled for DOP853's 7 coefficients
+    (tests/test_observers.py checks both against dense_value), so that the maximum is the one of
+    every sample, bitwise.
+    """
+    max_abs, xs, ub = win[5], win[13], win[17]
+    N = y.shape[0] // 2
+    for i in range(N):
+        yi = y[i, b]
+        f0 = F[0, i, b]
+        f1 = F[1, i, b]
+        f2 = F[2, i, b]
+        f3 = F[3, i, b]
+        f4 = F[4, i, b]
+        f5 = F[5, i, b]
+        f6 = F[6, i, b]
+        size = abs(yi) + abs(f0) + abs(f1) + abs(f2) + abs(f3) + abs(f4) + abs(f5) + abs(f6)
+        bound = 0.0
+        for k in range(INTERPOLATOR_POWER + 1):
+            acc = yi
+            for r in range(INTERPOLATOR_POWER):
+                acc += BERNSTEIN[k, r] * F[r, i, b]
+            beta = abs(acc)
+            bound = beta if beta > bound else bound
+        if bound + BOUND_MARGIN * size <= max_abs[q, i]:
+            continue
+        for c in range(n_x):
+            x = xs[c]
+            mx = 1.0 - x
+            u = f6 * x
+            u = (u + f5) * mx
+            u = (u + f4) * x
+            u = (u + f3) * mx
+            u = (u + f2) * x
+            u = (u + f1) * mx
+            u = (u + f0) * x
+            ub[c] = abs(u + yi)
+        # four running maxima (independent chains; the maximum does not depend on the order)
+        m0 = m1 = m2 = m3 = max_abs[q, i]
+        c = 0
+        while c + 4 <= n_x:
+            m0 = ub[c] if ub[c] > m0 else m0
+            m1 = ub[c + 1] if ub[c + 1] > m1 else m1
+            m2 = ub[c + 2] if ub[c + 2] > m2 else m2
+            m3 = ub[c + 3] if ub[c + 3] > m3 else m3
+            c += 4
+        while c < n_x:
+            m0 = ub[c] if ub[c] > m0 else m0
+            c += 1
+        m0 = m1 if m1 > m0 else m0
+        m2 = m3 if m3 > m2 else m2
+        max_abs[q, i] = m2 if m2 > m0 else m0
+
+
+@njit(cache=True, fastmath=False, nogil=True)
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
-    M, next_j, max_abs, lane, Theta_all, harm, ph, rot, re, im, u = (win[2], win[3], win[5], win[6], win[7],
-                                                                     win[8], win[9], win[10], win[11], win[12],
-                                                                     win[13])
+    M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
+                                                                 win[10], win[11], win[12], win[13], win[16])
     Theta = Theta_all[q]
-    N = y.shape[0] // 2
+    H = harm.size
     hd = t_new - t_old
-    while M > 0 and next_j[b] < M:
-        j = next_j[b]
-        tj = lane[0, b] + j * lane[1, b]
-        if not (tj <= t_new):
+    for k in range(H):
+        for r in range(INTERPOLATOR_POWER + 1):
+            Z[0, k, r] = 0.0
+            Z[1, k, r] = 0.0
+    any_sample = False
+    while True:
+        # the next samples of the step, at most CHUNK of them
+        j0 = next_j[b]
+        n_x = 0
+        while n_x < xs.size and next_j[b] < M:
+            tj = lane[0, b] + next_j[b] * lane[1, b]
+            if not (tj <= t_new):
+                break
+            xs[n_x] = (tj - t_old) / hd
+            n_x += 1
+            next_j[b] += 1
+        if n_x == 0:
             break
-        x = (tj - t_old) / hd
-        for k in range(harm.size):
-            if j % ANCHOR == 0:
-                ang = (harm[k] * Theta) * tj
-                ph[0, k, b] = math.cos(ang)
-                ph[1, k, b] = -math.sin(ang)
-            else:
-                pr = ph[0, k, b]
-                pi = ph[1, k, b]
-                ph[0, k, b] = pr * rot[0, k, b] - pi * rot[1, k, b]
-                ph[1, k, b] = pr * rot[1, k, b] + pi * rot[0, k, b]
-        # u_n(t_j) for every site: dense_value's Horner steps, site innermost (SIMD), same order
-        for i in range(N):
-            u[i] = 0.0
-        for r in range(INTERPOLATOR_POWER - 1, -1, -1):
-            m = x if (INTERPOLATOR_POWER - 1 - r) % 2 == 0 else 1.0 - x
-            for i in range(N):
-                u[i] = (u[i] + F[r, i, b]) * m
-        for i in range(N):
-            u[i] += y[i, b]
-            au = abs(u[i])
-            max_abs[q, i] = au if au > max_abs[q, i] else max_abs[q, i]
-        for k in range(harm.size):
+        any_sample = True
+        # u_n(t_j) = y_n + sum_r F_rn phi_r(x_j) with site-free basis products phi_r, so the
+        # harmonic sums need only Z_r = sum_j phi_r(x_j) exp(-i h Theta t_j), once for all sites
+        for k in range(H):
+            w = harm[k] * Theta
             pr = ph[0, k, b]
             pi = ph[1, k, b]
-            for i in range(N):
-                re[q, k, i] += u[i] * pr
-                im[q, k, i] += u[i] * pi
-        next_j[b] += 1
+            rr = rot[0, k, b]
+            ri = rot[1, k, b]
+            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+            b0 = b1 = b2 = b3 = b4 = b5 = b6 = b7 = 0.0
+            for c in range(n_x):
+                j = j0 + c
+                if j % ANCHOR == 0:
+                    ang = w * (lane[0, b] + j * lane[1, b])
+                    pr = math.cos(ang)
+                    pi = -math.sin(ang)
+                else:
+                    pr, pi = pr * rr - pi * ri, pr * ri + pi * rr
+                x = xs[c]
+                mx = 1.0 - x
+                p0 = x
+                p1 = p0 * mx
+                p2 = p1 * x
+                p3 = p2 * mx
+                p4 = p3 * x
+                p5 = p4 * mx
+                p6 = p5 * x
+                a0 += p0 * pr
+                a1 += p1 * pr
+                a2 += p2 * pr
+                a3 += p3 * pr
+                a4 += p4 * pr
+                a5 += p5 * pr
+                a6 += p6 * pr
+                a7 += pr
+                b0 += p0 * pi
+                b1 += p1 * pi
+                b2 += p2 * pi
+                b3 += p3 * pi
+                b4 += p4 * pi
+                b5 += p5 * pi
+                b6 += p6 * pi
+                b7 += pi
+            ph[0, k, b] = pr
+            ph[1, k, b] = pi
+            Z[0, k, 0] += a0
+            Z[0, k, 1] += a1
+            Z[0, k, 2] += a2
+            Z[0, k, 3] += a3
+            Z[0, k, 4] += a4
+            Z[0, k, 5] += a5
+            Z[0, k, 6] += a6
+            Z[0, k, 7] += a7
+            Z[1, k, 0] += b0
+            Z[1, k, 1] += b1
+            Z[1, k, 2] += b2
+            Z[1, k, 3] += b3
+            Z[1, k, 4] += b4
+            Z[1, k, 5] += b5
+            Z[1, k, 6] += b6
+            Z[1, k, 7] += b7
+        _lattice_max(win, b, q, n_x, F, y)
+        if n_x < xs.size:
+            break
+    if not any_sample:
+        return
+    N = y.shape[0] // 2
+    for k in range(H):
+        for i in range(N):
+            sr = y[i, b] * Z[0, k, INTERPOLATOR_POWER]
+            si = y[i, b] * Z[1, k, INTERPOLATOR_POWER]
+            for r in range(INTERPOLATOR_POWER):
+                sr += F[r, i, b] * Z[0, k, r]
+                si += F[r, i, b] * Z[1, k, r]
+            re[q, k, i] += sr
+            im[q, k, i] += si
 
 
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
@@ -298,5 +445,5 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     the same types for every model, so that one compiled loop serves them all."""
     H = int(np.asarray(harm).size)
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
-            Theta, harm, np.zeros((2, H, lanes)), np.zeros((2, H, lanes)), sums_re, sums_im, np.zeros(N), power,
-            bool(lattice))
+            Theta, harm, np.zeros((2, H, lanes)), np.zeros((2, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
+            bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK))

@@ -1,0 +1,87 @@
+"""The lattice window observer against a brute-force evaluation of the DOP853 dense output."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from duffing_lattice.solvers import observers as ob
+from duffing_lattice.solvers.dop853 import INTERPOLATOR_POWER
+from duffing_lattice.solvers.stepper import dense_value
+
+
+def test_bernstein_table_reproduces_the_dense_output():
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 1.0, 17)
+    basis = np.array([[math.comb(INTERPOLATOR_POWER, k) * t ** k * (1 - t) ** (INTERPOLATOR_POWER - k)
+                       for k in range(INTERPOLATOR_POWER + 1)] for t in x])
+    for _ in range(20):
+        F = rng.standard_normal((INTERPOLATOR_POWER, 1, 1)) * rng.uniform(0.01, 10.0)
+        y = rng.standard_normal((1, 1))
+        beta = y[0, 0] + ob.BERNSTEIN @ F[:, 0, 0]
+        u = np.array([dense_value(F, y, 0, 0, t) for t in x])
+        np.testing.assert_allclose(basis @ beta, u, rtol=0, atol=1e-14 * (1 + np.abs(F).sum()))
+        # the bound the maximum pass relies on
+        assert np.max(np.abs(u)) <= np.max(np.abs(beta)) * (1 + 1e-15)
+
+
+@njit
+def _feed(win, obs, t_old, t_new, FS, YS):
+    ob._window_reset(obs, 0, 0)
+    for s in range(t_old.size):
+        ob._lattice_window(win, 0, 0, t_old[s], t_new[s], FS[s], YS[s])
+
+
+def test_lattice_window_equals_every_sample_evaluated():
+    """max_j |u_n(t_j)| bitwise and S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j) to rounding, for
+    steps holding 0, 1, a few, exactly CHUNK, CHUNK + 1 and several chunks of samples, with the
+    amplitude growing and shrinking (so that the bound both skips sites and lets them through)
+    and more samples than ANCHOR (the phasors re-anchored)."""
+    rng = np.random.default_rng(7)
+    N, W, Theta = 5, 1, 0.336
+    n = 2 * N
+    dt = 0.01
+    counts = [3, 0, 1, ob.CHUNK, ob.CHUNK + 1, 2, 150, 7, 0, 40, 3 * ob.CHUNK + 5, 12, 1, 90] * 3
+    t_start = 1.0
+    t_old, t_new, FS, YS = [], [], [], []
+    t = t_start - 0.3 * dt
+    for s, k in enumerate(counts):
+        h = (k + 0.5) * dt if k else 0.4 * dt
+        t_old.append(t)
+        t_new.append(t + h)
+        amp = 1.0 + 0.8 * math.sin(0.7 * s)
+        F = np.zeros((INTERPOLATOR_POWER, n, W))
+        F[:, :N, 0] = amp * rng.standard_normal((INTERPOLATOR_POWER, N)) * (0.5 ** np.arange(INTERPOLATOR_POWER))[:, None]
+        y = np.zeros((n, W))
+        y[:N, 0] = amp * rng.standard_normal(N)
+        FS.append(F)
+        YS.append(y)
+        t += h
+    t_old, t_new, FS, YS = map(np.array, (t_old, t_new, FS, YS))
+    tj = t_start + np.arange(100000) * dt
+    M = int(np.searchsorted(tj, t_new[-1], side="right"))
+    tj = tj[:M]
+    assert M > 2 * ob.ANCHOR
+
+    harm = np.array([1, 3])
+    max_abs = np.zeros((1, N))
+    re = np.zeros((1, harm.size, N))
+    im = np.zeros((1, harm.size, N))
+    win = ob.window_state(True, np.array([t_start]), np.array([dt]), M, np.zeros(1, dtype=np.int64), max_abs,
+                          np.array([Theta]), harm, re, im, np.zeros((1, 0)), N, W)
+    obs = (win, (np.array([np.nan]), np.zeros(W, dtype=np.bool_), np.zeros((1, 0)), np.zeros(W)),
+           (np.zeros(0), np.zeros(W, dtype=np.int64), np.zeros((1, 0, n))))
+    _feed(win, obs, t_old, t_new, FS, YS)
+
+    # brute force: every sample through dense_value, in its step
+    step = np.searchsorted(t_new, tj, side="left")
+    u = np.array([[dense_value(FS[s], YS[s], i, 0, (t - t_old[s]) / (t_new[s] - t_old[s])) for i in range(N)]
+                  for t, s in zip(tj, step, strict=True)])
+    assert int(win[3][0]) == M
+    np.testing.assert_array_equal(max_abs[0], np.max(np.abs(u), axis=0))
+    scale = np.max(np.abs(u))
+    for k, hh in enumerate(harm):
+        S = u.T @ np.exp(-1j * hh * Theta * tj)
+        assert np.max(np.abs(re[0, k] + 1j * im[0, k] - S)) <= 1e-13 * M * scale
