@@ -85,3 +85,40 @@ def test_lattice_window_equals_every_sample_evaluated():
     for k, hh in enumerate(harm):
         S = u.T @ np.exp(-1j * hh * Theta * tj)
         assert np.max(np.abs(re[0, k] + 1j * im[0, k] - S)) <= 1e-13 * M * scale
+
+
+def test_event_probe_count_from_python_equals_the_jitted_one():
+    ev = ob.steady_state(True, 1e-7, 1e-7, 1e-6, 4)
+    assert ob.STEADY.n_probes(ev) == ob.STEADY.probes(ev) == 2
+
+
+def test_due_names_the_components_each_observer_reads():
+    """The lattice window alone reads u_n (first half of the state); the record, the samples and an
+    amplitude window read all of it; nothing due reads nothing (no dense output)."""
+    N, W = 3, 1
+
+    def obs(lattice, M, t_rec, t_eval):
+        win = ob.window_state(lattice, np.array([1.0]), np.array([0.1]), M, np.zeros(1, dtype=np.int64),
+                              np.zeros((1, N)), np.array([0.336]), np.array([1, 3]) if lattice else np.zeros(0, np.int64),
+                              np.zeros((1, 2 if lattice else 0, N)), np.zeros((1, 2 if lattice else 0, N)),
+                              np.zeros((1, 0 if lattice else M)), N, W)
+        o = (win, (np.array([t_rec]), np.zeros(W, dtype=np.bool_), np.zeros((1, 2 * N)), np.zeros(W)),
+             (np.array(t_eval, dtype=float), np.zeros(W, dtype=np.int64), np.zeros((1, len(t_eval), 2 * N))))
+        _reset(o)
+        return o
+
+    assert _due(obs(True, 10, np.nan, []), 0.9, 1.05) == N
+    assert _due(obs(True, 10, np.nan, []), 0.5, 0.9) == 0
+    assert _due(obs(True, 10, 0.95, []), 0.9, 1.05) == 2 * N
+    assert _due(obs(True, 0, np.nan, [0.7]), 0.5, 0.9) == 2 * N
+    assert _due(obs(False, 10, np.nan, []), 0.9, 1.05) == 2 * N
+
+
+@njit
+def _reset(o):
+    ob._window_reset(o, 0, 0)
+
+
+@njit
+def _due(o, t_old, t_new):
+    return ob._due(o, 0, t_old, t_new)

@@ -588,7 +588,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
         obs = (window, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),
                (te, np.zeros(W, dtype=np.int64), samples))
         ev = observers.steady_state(bool(steady) and not lattice, tol_d1, tol_d2, defaults.FD_REL, W)
-        ws = workspace(n, W, P.shape[2], N, int(observers.STEADY.probes(ev)))
+        ws = workspace(n, W, P.shape[2], N, observers.STEADY.n_probes(ev))
         rhs = compile_rhs_for(RHS_PLUGINS[code], ws[10], ws[0], ws[8], shared, scratch, ws[0])
         args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS)
         loop = integrator.loop(rhs, *args)

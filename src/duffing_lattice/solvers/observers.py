@@ -16,10 +16,11 @@ Observer (state tuples built by :func:`window_state`)
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
 Theta (B,), harm (H,), phasor (2, H, W), rotation (2, H, W), re (B, H, N), im (B, H, N), x (CHUNK,)
-a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's basis sums, |u| (CHUNK,) scratch)``
-(each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an amplitude model,
-M' = 0 for the lattice); record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n),
-lane_t (W,))``; samples ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
+a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's basis sums, |u| (CHUNK,) and room (N,)
+scratch)`` (each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the
+start and step of the lane's trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
+record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
+``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
 The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the previous sample's
 times exp(-i h Theta dt), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays
@@ -148,9 +149,16 @@ def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
-def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
+def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
+    """The state components read in this step: the whole state for the record, the samples and
+    an amplitude window, the displacements u_n (the first half) for the lattice window alone."""
     win, rec, smp = obs
-    return _window_due(win, b, t_new) or _record_due(rec, b, t_old, t_new) or _samples_due(smp, b, t_new)
+    n = 2 * win[18].shape[0]
+    if _record_due(rec, b, t_old, t_new) or _samples_due(smp, b, t_new):
+        return n
+    if _window_due(win, b, t_new):
+        return n // 2 if win[15] else n
+    return 0
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -171,9 +179,25 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
     (tests/test_observers.py checks both against dense_value), so that the maximum is the one of
     every sample, bitwise.
     """
-    max_abs, xs, ub = win[5], win[13], win[17]
+    max_abs, xs, ub, room = win[5], win[13], win[17], win[18]
     N = y.shape[0] // 2
+    # pass 1, site innermost (vectorises): how far each site's bound lies above its maximum
     for i in range(N):
+        yi = y[i, b]
+        size = abs(yi)
+        for r in range(INTERPOLATOR_POWER):
+            size += abs(F[r, i, b])
+        bound = 0.0
+        for k in range(INTERPOLATOR_POWER + 1):
+            acc = yi
+            for r in range(INTERPOLATOR_POWER):
+                acc += BERNSTEIN[k, r] * F[r, i, b]
+            beta = abs(acc)
+            bound = beta if beta > bound else bound
+        room[i] = bound + BOUND_MARGIN * size - max_abs[q, i]
+    for i in range(N):
+        if room[i] <= 0.0:
+            continue
         yi = y[i, b]
         f0 = F[0, i, b]
         f1 = F[1, i, b]
@@ -182,16 +206,6 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
         f4 = F[4, i, b]
         f5 = F[5, i, b]
         f6 = F[6, i, b]
-        size = abs(yi) + abs(f0) + abs(f1) + abs(f2) + abs(f3) + abs(f4) + abs(f5) + abs(f6)
-        bound = 0.0
-        for k in range(INTERPOLATOR_POWER + 1):
-            acc = yi
-            for r in range(INTERPOLATOR_POWER):
-                acc += BERNSTEIN[k, r] * F[r, i, b]
-            beta = abs(acc)
-            bound = beta if beta > bound else bound
-        if bound + BOUND_MARGIN * size <= max_abs[q, i]:
-            continue
         for c in range(n_x):
             x = xs[c]
             mx = 1.0 - x
@@ -446,4 +460,4 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     H = int(np.asarray(harm).size)
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
             Theta, harm, np.zeros((2, H, lanes)), np.zeros((2, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
-            bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK))
+            bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N))

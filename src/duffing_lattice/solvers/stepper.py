@@ -42,11 +42,12 @@ Plug-ins (all ``numba.njit`` functions)
     tuples passed through untouched, ``out`` (n, W) written. The first argument of the loop, not
     bound into it: one compiled loop serves every right-hand side of the same argument types.
 :class:`Observer` ``(reset, due, update, retire)``
-    ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``: does
-    the accepted step (t_old, t_new] hold a time the observer wants (then the 3 extra dense-output
-    stages are evaluated); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense output
-    (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``; ``retire(obs, b, q)``
-    when the lane's trajectory ends.
+    ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``:
+    0 unless the accepted step (t_old, t_new] holds a time the observer wants, else how many leading
+    state components it reads there (the 3 extra dense-output stages are then evaluated, and the
+    coefficients of those components); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense
+    output (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``;
+    ``retire(obs, b, q)`` when the lane's trajectory ends.
 :class:`Event` ``(probes, test, probe, decide)``
     After an accepted step, ``test(ev, b, y, f)`` (cheap, from the state and the FSAL derivative);
     where it holds, the stepper evaluates the right-hand side at ``probes(ev)`` states written by
@@ -136,6 +137,12 @@ class Event(NamedTuple):
     test: Callable[..., Any]
     probe: Callable[..., Any]
     decide: Callable[..., Any]
+
+    def n_probes(self, ev: tuple[Any, ...]) -> int:
+        """``probes(ev)`` from Python, through the plug-in's Python function: calling the jitted
+        one from Python would load (or compile) a function of its own, a large part of a start
+        from the on-disk cache (~0.1 s)."""
+        return int(getattr(self.probes, "py_func", self.probes)(ev))
 
 
 # --- physics-free pieces of the step -------------------------------------------------------------
@@ -445,22 +452,23 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray) -> None:
-    """Coefficients of ``Dop853DenseOutput`` for every lane (stages 13..15 already in K), lane
-    innermost; F_3+r = h sum_j D[r, j] K_j with the sum in order and zero coefficients skipped,
-    as scipy's ``h * np.dot(K.T, D.T)`` for finite stages. Lanes without a step get values
-    nobody reads."""
-    n, W = y.shape
-    nW = n * W
+def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
+                       n: int) -> None:
+    """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
+    (stages 13..15 already in K), lane innermost; F_3+r = h sum_j D[r, j] K_j with the sum in
+    order and zero coefficients skipped, as scipy's ``h * np.dot(K.T, D.T)`` for finite stages.
+    Lanes without a step, and the components past ``n``, get values nobody reads."""
+    W = y.shape[1]
+    nW = n * W               # the first n rows: the first n W entries of the flat (C-order) arrays
     for i in range(n):
         for b in range(W):
             dy = y_new[i, b] - y[i, b]
             F[0, i, b] = dy
             F[1, i, b] = h[b] * K[0, i, b] - dy
             F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
-    Kf = K.reshape((K.shape[0], nW))
+    Kf = K.reshape((K.shape[0], K.shape[1] * W))
     for r in range(INTERPOLATOR_POWER - 3):
-        Fr = F[3 + r].reshape(nW)      # flat, so that the loops vectorize whatever W is
+        Fr = F[3 + r].reshape(F.shape[1] * W)      # flat, so that the loops vectorize whatever W is
         for q in range(nW):
             Fr[q] = 0.0
         for j in range(N_STAGES_EXTENDED):
@@ -624,7 +632,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
         error_sums(y, y_new, K, rtol, atol, clock, f_a, f_b)     # f_a, f_b: free until the next start
 
-        any_dense = False
+        n_dense = 0          # leading state components whose dense output an observer reads
         for b in range(W):
             flag[ACCEPTED, b] = False
             flag[DENSE, b] = False
@@ -636,17 +644,18 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             if out_of_bounds(y_new, b, bound):
                 count[FINISH, b] = DIVERGED
                 continue
-            if observe_due(obs, b, clock[T, b], clock[T_NEW, b]):
+            need = observe_due(obs, b, clock[T, b], clock[T_NEW, b])
+            if need > 0:
                 flag[DENSE, b] = True
-                any_dense = True
+                n_dense = max(n_dense, need)
 
         # dense output where an observer wants a time inside the step
-        if any_dense:
+        if n_dense > 0:
             for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
                 combine(A[s], s, y, K, h, y_stage)
                 stage_times(s, clock, t_stage)
                 rhs(t_stage, y_stage, P, shared, scratch, K[s])
-            dense_coefficients(h, y, y_new, K, F)
+            dense_coefficients(h, y, y_new, K, F, min(n_dense, n))
             for b in range(W):
                 if flag[DENSE, b]:
                     count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - 1
