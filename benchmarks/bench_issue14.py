@@ -107,7 +107,7 @@ def sweep_table(n=200):
     print()
 
 
-def lattice_table(repeats=3):
+def lattice_table(repeats=9):
     print("## One lattice run, paper protocol (500 periods, window of 300 periods x 1000 samples, max|u| and "
           "the Theta / 3 Theta harmonics)\n")
     row("run", "wall (s)", "ratio to bare", "target", "met")
@@ -116,12 +116,21 @@ def lattice_table(repeats=3):
     T = 2 * np.pi / c.Theta
     dl.simulate(c.replace(N=5, mu=0.0), periods=4, discard=1)
     integrate_batch("lattice", [c], "rest", 10.0, workers=1)
-    bare = med(lambda: integrate_batch("lattice", [c], "rest", 500 * T, workers=1), repeats)
-    full = med(lambda: dl.simulate(c), repeats)
+    # alternating pairs: a busy spell of this shared machine slows both runs of a pair alike
+    bares, fulls = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        integrate_batch("lattice", [c], "rest", 500 * T, workers=1)
+        bares.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        dl.simulate(c)
+        fulls.append(time.perf_counter() - t)
+    bare, full = statistics.median(bares), statistics.median(fulls)
+    ratio = statistics.median(f / b for f, b in zip(fulls, bares, strict=True))
     row("bare integration (no window)", f"{bare:.3f}", "1.00", "", "")
-    row("simulate (window observer, public API)", f"{full:.3f}", f"{full / bare:.2f}", "<= 1.2",
-        "yes" if full / bare <= 1.2 else "no")
-    print()
+    row("simulate (window observer, public API)", f"{full:.3f}", f"{ratio:.2f}", "<= 1.2",
+        "yes" if ratio <= 1.2 else "no")
+    print(f"\n(medians of {repeats} alternating pairs; the ratio is the median of the pairs' ratios)\n")
 
 
 def toggle_table():

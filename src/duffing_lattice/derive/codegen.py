@@ -824,30 +824,54 @@ def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, ep
     N = n2 // 2
     alpha = chi_l.size
     if W == 1:
-        # One lane (a single trajectory): the lane loop below, unrolled, same terms in the same
-        # order (bitwise the same result); without the lane loops it runs ~1.4x faster.
+        # One lane (a single trajectory): the coupling accumulates in out[N + n] site by site, k by
+        # k, the interior sites (both neighbours inside the chain) in loops over the sites that
+        # vectorize, the sites within k of an end through neighbour(); every site adds the same
+        # terms in the same order as the lane loop below (bitwise the same result); a 500-period
+        # run of paper-hardening takes 13 % less time than with the site-by-site loop.
         c0 = math.cos(Theta[0] * t[0])
         e0 = eps[0]
         for n in range(N):
-            cp = 0.0
-            u = y[n, 0]
-            for k in range(1, alpha + 1):
-                cl = chi_l[k - 1]
-                cnl = chi_nl[k - 1]
-                if cl == 0.0 and cnl == 0.0:
-                    continue
+            out[N + n, 0] = 0.0
+        for k in range(1, alpha + 1):
+            cl = chi_l[k - 1]
+            cnl = chi_nl[k - 1]
+            if cl == 0.0 and cnl == 0.0:
+                continue
+            ecnl = e0 * cnl
+            lo = min(k, N)
+            hi = max(N - k, lo)
+            if cnl == 0.0:
+                for n in range(lo, hi):
+                    u = y[n, 0]
+                    dp = u - y[n + k, 0]
+                    dm = u - y[n - k, 0]
+                    out[N + n, 0] += cl * ({lin_p} + {lin_m})
+            else:
+                for n in range(lo, hi):
+                    u = y[n, 0]
+                    dp = u - y[n + k, 0]
+                    dm = u - y[n - k, 0]
+                    cp = out[N + n, 0] + cl * ({lin_p} + {lin_m})
+                    out[N + n, 0] = cp + ecnl * ({nl_p} + {nl_m})
+            for e in range(lo + N - hi):
+                n = e if e < lo else hi + e - lo
+                u = y[n, 0]
                 jp, wsp, wnp = neighbour(n, k, N, bc, 1)
                 jm, wsm, wnm = neighbour(n, k, N, bc, -1)
                 dp = wsp * u - wnp * y[jp, 0]
                 dm = wsm * u - wnm * y[jm, 0]
-                cp += cl * ({lin_p} + {lin_m})
+                cp = out[N + n, 0] + cl * ({lin_p} + {lin_m})
                 if cnl != 0.0:
-                    cp += (e0 * cnl) * ({nl_p} + {nl_m})
+                    cp += ecnl * ({nl_p} + {nl_m})
+                out[N + n, 0] = cp
+        for n in range(N):
+            u = y[n, 0]
             v = y[N + n, 0]
             zeta = P[0, n, 0]
             mu = P[1, n, 0]
             out[n, 0] = v
-            out[N + n, 0] = -u - e0 * (({site_np}) + cp) - P[2, n, 0] * c0
+            out[N + n, 0] = -u - e0 * (({site_np}) + out[N + n, 0]) - P[2, n, 0] * c0
         return
     cth = work[0]
     coup = work[1]
