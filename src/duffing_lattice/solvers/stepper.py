@@ -140,8 +140,7 @@ class Event(NamedTuple):
 
     def n_probes(self, ev: tuple[Any, ...]) -> int:
         """``probes(ev)`` from Python, through the plug-in's Python function: calling the jitted
-        one from Python would load (or compile) a function of its own, a large part of a start
-        from the on-disk cache (~0.1 s)."""
+        one from Python would load (or compile) one more function of its own at every start."""
         return int(getattr(self.probes, "py_func", self.probes)(ev))
 
 
