@@ -16,7 +16,9 @@ takes its place. Lanes never exchange numbers, so a trajectory's result is bitwi
 which others share its group. The per-lane bookkeeping lives in three small arrays, row by row:
 ``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END``), ``count`` (int:
 ``TRAJ, FINISH, NFEV, NACC, NREJ, SEG``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
-ACCEPTED, DENSE, CANDIDATE, NEW``).
+ACCEPTED, DENSE, CANDIDATE, NEW, BAD``). What every lane of a step needs (the bounds test, the
+acceptance's copies) runs over the whole group, lane innermost, rather than lane by lane down
+strided columns.
 
 Segments
 --------
@@ -113,8 +115,8 @@ T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END = range(9)   # clock (float)
 N_CLOCK = 9
 TRAJ, FINISH, NFEV, NACC, NREJ, SEG = range(6)                    # count (int)
 N_COUNT = 6
-FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW = range(8)  # flag (bool)
-N_FLAG = 8
+FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW, BAD = range(9)  # flag (bool)
+N_FLAG = 9
 #: Slots of the workspace tuple (:func:`workspace`), kept between calls of a resumable loop.
 WS_CURSOR = 14
 #: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
@@ -216,6 +218,18 @@ def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
         if abs(y[i, b]) > bound:
             return True
     return False
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def mark_out_of_bounds(y: FloatArray, bound: float, flag: BoolArray) -> None:
+    """flag[BAD, b]: :func:`out_of_bounds` of every lane at once, lane innermost."""
+    n, W = y.shape
+    for b in range(W):
+        flag[BAD, b] = False
+    for i in range(n):
+        for b in range(W):
+            a = abs(y[i, b])
+            flag[BAD, b] |= not ((a <= bound) & (a < math.inf))     # NaN fails both
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -481,15 +495,21 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
                 F[3 + r, i, b] = h[b] * F[3 + r, i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
-def accept(b: int, y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock: FloatArray,
+@njit(cache=True, fastmath=False, nogil=True)
+def accept(y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock: FloatArray,
            flag: BoolArray) -> None:
-    """y <- y_new, f <- f(t_new, y_new) (first same as last), t <- t_new."""
-    for i in range(y.shape[0]):
-        y[i, b] = y_new[i, b]
-        f[i, b] = K[N_STAGES, i, b]
-    clock[T, b] = clock[T_NEW, b]
-    flag[FRESH, b] = True
+    """On every lane flag[ACCEPTED]: y <- y_new, f <- f(t_new, y_new) (first same as last),
+    t <- t_new; lane innermost, the other lanes written with their own values."""
+    n, W = y.shape
+    for i in range(n):
+        for b in range(W):
+            take = flag[ACCEPTED, b]
+            y[i, b] = y_new[i, b] if take else y[i, b]
+            f[i, b] = K[N_STAGES, i, b] if take else f[i, b]
+    for b in range(W):
+        if flag[ACCEPTED, b]:
+            clock[T, b] = clock[T_NEW, b]
+            flag[FRESH, b] = True
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -632,6 +652,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         error_sums(y, y_new, K, rtol, atol, clock, f_a, f_b)     # f_a, f_b: free until the next start
 
         n_dense = 0          # leading state components whose dense output an observer reads
+        mark_out_of_bounds(y_new, bound, flag)
         for b in range(W):
             flag[ACCEPTED, b] = False
             flag[DENSE, b] = False
@@ -640,7 +661,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             if not control_step(b, n, clock, count, flag):
                 continue
             flag[ACCEPTED, b] = True
-            if out_of_bounds(y_new, b, bound):
+            if flag[BAD, b]:
                 count[FINISH, b] = DIVERGED
                 continue
             need = observe_due(obs, b, clock[T, b], clock[T_NEW, b])
@@ -660,14 +681,13 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
                     count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - 1
                     observe_update(obs, b, count[TRAJ, b], clock[T, b], clock[T_NEW, b], F, y)
 
+        accept(y, f, y_new, K, clock, flag)
         any_candidate = False
         for b in range(W):
             flag[CANDIDATE, b] = False
-            if flag[ACCEPTED, b]:
-                accept(b, y, f, y_new, K, clock, flag)
-                if count[FINISH, b] < 0 and event_test(ev, b, y, f):
-                    flag[CANDIDATE, b] = True
-                    any_candidate = True
+            if flag[ACCEPTED, b] and count[FINISH, b] < 0 and event_test(ev, b, y, f):
+                flag[CANDIDATE, b] = True
+                any_candidate = True
 
         # the event's extra evaluations, at the accepted time
         if any_candidate:
