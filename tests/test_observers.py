@@ -122,3 +122,12 @@ def _reset(o):
 @njit
 def _due(o, t_old, t_new):
     return ob._due(o, 0, t_old, t_new)
+
+
+def test_loop_arrays_are_aligned():
+    from duffing_lattice.solvers.stepper import ALIGN, aligned_zeros, workspace
+    for shape in ((82, 32), (3, 7, 5), (1,), (2, 1)):
+        a = aligned_zeros(shape)
+        assert a.shape == shape and a.ctypes.data % ALIGN == 0 and not a.any() and a.flags.c_contiguous
+    ws = workspace(82, 32, 5, 41, 2)
+    assert all(w.ctypes.data % ALIGN == 0 for w in ws[:10] if w.size)

@@ -81,7 +81,7 @@ from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
 from .reference import DEFAULT_MAX_STEPS
-from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, T, compile_rhs_for, make_integrator,
+from .stepper import (FINISH, NACC, NFEV, NREJ, TRAJ, WS_CURSOR, T, aligned_zeros, compile_rhs_for, make_integrator,
                       workspace)
 
 __all__ = ["integrate_batch", "BatchResult"]
@@ -582,7 +582,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
 
     def run(traj: NDArray[np.int64]) -> None:
         W = min(int(lanes), traj.size)
-        scratch = (np.zeros((N_SCRATCH, N, W)), np.zeros((_WORK_ROWS, W)))
+        scratch = (aligned_zeros((N_SCRATCH, N, W)), aligned_zeros((_WORK_ROWS, W)))
         window = observers.window_state(lattice, win.t_start, win.dt, M, n_window, max_abs, Theta_all, harm,
                                         sums_re, sums_im, power, N, W)
         obs = (window, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),

@@ -119,6 +119,8 @@ FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW, BAD = range(9)  
 N_FLAG = 9
 #: Slots of the workspace tuple (:func:`workspace`), kept between calls of a resumable loop.
 WS_CURSOR = 14
+#: Byte alignment of the loop's float arrays (:func:`aligned_zeros`): a cache line.
+ALIGN = 64
 #: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
 INITIAL_EXPONENT = -ERROR_EXPONENT
 
@@ -574,15 +576,26 @@ event_probe: Callable[..., Any] = _unbound
 event_decide: Callable[..., Any] = _unbound
 
 
+def aligned_zeros(shape: tuple[int, ...], align: int = ALIGN) -> FloatArray:
+    """``np.zeros(shape)`` whose data starts on an ``align``-byte boundary. numpy's allocator
+    guarantees 16 bytes only, and a lane group read with 32-byte vector loads from an array that
+    happens to start off a 32-byte boundary runs ~10 % slower (seen as two speeds from process
+    to process); the loop's arrays are therefore aligned."""
+    size = int(np.prod(shape))
+    block = np.zeros(size + align // 8)
+    skip = (-block.ctypes.data % align) // 8
+    return block[skip:skip + size].reshape(shape)
+
+
 def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, ...]:
     """The lane loop's arrays for a lane group of ``W`` (state n, parameters (n_par, m), the event's
     probes), kept between the calls of :func:`_run_lanes` so that it can return and resume."""
     count = np.zeros((N_COUNT, W), dtype=np.int64)
     count[TRAJ] = -1
     count[FINISH] = -1
-    return (np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)), np.zeros((n, W)),
-            np.zeros((n, W)), np.zeros((N_STAGES_EXTENDED, n, W)), np.zeros((INTERPOLATOR_POWER, n, W)),
-            np.zeros((n_par, m, W)), np.zeros((n_probes, n, W)), np.zeros(W), np.zeros((N_CLOCK, W)), count,
+    z = aligned_zeros
+    return (z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((N_STAGES_EXTENDED, n, W)),
+            z((INTERPOLATOR_POWER, n, W)), z((n_par, m, W)), z((n_probes, n, W)), np.zeros(W), np.zeros((N_CLOCK, W)), count,
             np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64))
 
 
