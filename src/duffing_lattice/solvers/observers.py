@@ -153,7 +153,7 @@ def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
     """The state components read in this step: the whole state for the record, the samples and
     an amplitude window, the displacements u_n (the first half) for the lattice window alone."""
     win, rec, smp = obs
-    n = 2 * win[18].shape[0]
+    n = 2 * win[18].shape[0]          # the room scratch has one entry per site, whatever M is
     if _record_due(rec, b, t_old, t_new) or _samples_due(smp, b, t_new):
         return n
     if _window_due(win, b, t_new):
