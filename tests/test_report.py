@@ -110,14 +110,18 @@ def test_acceptance_table_of_a_quick_run_states_its_sample_count():
 # --- the browser test --------------------------------------------------------------------------------
 def _browser_or_skip() -> object:
     # playwright is in the test extra (make test installs it): a missing package is a broken
-    # install and fails here. The browser is a system program: .ci/run installs Debian's chromium,
-    # so CI always runs this test; a machine without one skips it, saying how to get it.
+    # install and fails here. The browser is a system program that pip cannot install: .ci/run
+    # installs Debian's chromium and then sets DUFFING_REQUIRE_BROWSER=1, so that wherever a
+    # browser is there the test runs or fails, never skips; only a machine without one skips it
+    # (the report's content is checked without a browser by the tests above).
     from playwright.sync_api import sync_playwright
 
     if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
-        pytest.skip(f"no browser at {CHROMIUM} to render the report in (a system program, not a Python "
-                    "package): CI installs Debian's chromium (.ci/run); here apt-get install chromium, "
-                    "or point DUFFING_CHROMIUM at one")
+        where = (f"no browser at {CHROMIUM} to render the report in (a system program, not a Python package; "
+                 "apt-get install chromium, or point DUFFING_CHROMIUM at one)")
+        if os.environ.get("DUFFING_REQUIRE_BROWSER") == "1":
+            pytest.fail(where + ", although DUFFING_REQUIRE_BROWSER=1 says this machine has one")
+        pytest.skip(where + ": this machine cannot render the page; .ci/run installs one and requires it")
     return sync_playwright
 
 

@@ -124,8 +124,9 @@ def _check_samples(M: int, N: int, store: bool, n_chains: int) -> None:
 def t_max_each(t_max: float | Sequence[float | None] | None, n: int, what: str) -> list[float | None]:
     """``t_max`` as one value per chain (or branch): one number or None for all, or a sequence of
     ``n`` (each checked later by the run that uses it)."""
-    if t_max is None or isinstance(t_max, (int, float)):
-        return [t_max] * n
+    if not isinstance(t_max, (list, tuple, np.ndarray)):     # one value (numpy scalars too)
+        one: Any = t_max
+        return [one] * n
     out = list(t_max)
     if len(out) != n:
         raise ParameterError([("t_max", f"must be one number or one per {what} ({n}), got {len(out)}")])
