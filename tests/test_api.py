@@ -136,7 +136,11 @@ def _same(a, b, name):
         return
     assert a.status == b.status, (name, a.status, b.status, a.message, b.message)
     assert a.t_end == pytest.approx(b.t_end, rel=1e-9), name
-    assert abs(a.nfev - b.nfev) <= 0.01 * b.nfev + 4, name
+    assert abs(a.n_steps - b.n_steps) <= 0.01 * b.n_steps + 1, name
+    # the compiled lattice window spares one of the three dense-output evaluations in a step that
+    # samples u alone (stepper n_q), scipy's dense output evaluates all three
+    spared = b.n_steps if a.model == "lattice" else 0
+    assert -spared - 0.01 * b.nfev - 4 <= a.nfev - b.nfev <= 0.01 * b.nfev + 4, name
     if isinstance(a, dl.SteadyState):
         np.testing.assert_allclose(a.A_abs, b.A_abs, rtol=1e-6, atol=1e-12, err_msg=name)
         np.testing.assert_allclose(a.u_amplitude, b.u_amplitude, rtol=1e-6, atol=1e-12, err_msg=name)

@@ -29,7 +29,9 @@ def test_lattice_fast_equals_scipy(name):
     np.testing.assert_allclose(b.max_abs_u, a.max_abs_u, rtol=1e-6)
     for h in (1, 3):
         np.testing.assert_allclose(np.abs(b.harmonics[h]), np.abs(a.harmonics[h]), rtol=1e-6)
-    assert abs(b.nfev - a.nfev) <= 0.01 * a.nfev
+    # the same steps; the compiled window evaluates 2 dense-output stages where scipy's takes 3
+    assert abs(b.n_steps - a.n_steps) <= 0.01 * a.n_steps
+    assert 0 < a.nfev - b.nfev <= a.n_steps + 0.01 * a.nfev
 
 
 def test_random_chains_and_labels_agree(rng):

@@ -104,8 +104,17 @@ def test_window_record_and_samples_match_scipy_dense_output():
     tj = t_start + np.arange(M) * dt
     times = np.union1d(np.union1d(tj, [t_rec]), t_eval)
     s = scipy_run("lattice", c, np.zeros(2 * c.N), t_end, t_eval=times)
-    # same evaluations: 12 per step + 3 in each step holding a requested time
-    assert r.nfev[0] == s.nfev
+    # same evaluations: 12 per step + 3 in each step holding a requested time, but 2 in a step
+    # holding window samples alone (it reads u only: see the next test)
+    edges = scipy_run("lattice", c, np.zeros(2 * c.N), t_end).t       # the steps, t_eval aside
+    full = np.union1d([t_rec], t_eval)
+
+    def holds(ts):
+        return np.isin(np.arange(edges.size - 1), np.searchsorted(edges, ts, side="left") - 1)
+
+    window_only = holds(tj) & ~holds(full)
+    assert 0 < window_only.sum() < holds(tj).sum()
+    assert r.nfev[0] == s.nfev - window_only.sum()
     assert r.n_window[0] == M
     u = s.y[: c.N, np.searchsorted(times, tj)]
     scale = np.max(np.abs(u))
@@ -123,6 +132,29 @@ def test_window_record_and_samples_match_scipy_dense_output():
     # the harmonic at Theta is the forced response 2 Lambda (Eq. "solu_u0"), to O(eps)
     for n in (0, 5, 20):
         assert abs(abs(r.harmonic(1)[0][n]) - 2 * abs(c.Lambda[n])) < 0.1 * 2 * abs(c.Lambda[n])
+
+
+def test_window_of_u_alone_spares_the_last_dense_stage_exactly(monkeypatch):
+    """A lattice window reads u only: the last dense-output stage's du/dt is u' of its stage state
+    (no evaluation). Same numbers, bitwise, as with the evaluation (positions() = 0), two
+    evaluations per window step instead of three; the amplitude models have no such structure."""
+    from duffing_lattice.solvers import batched
+
+    c = preset("paper-hardening").replace(N=21, mu=np.where(np.arange(21) == 10, -5.0, 0.0))
+    T = 2 * np.pi / c.Theta
+    t_end = 12 * T
+    M, dt = 4 * 40, T / 40
+    kw = dict(window=(t_end - (M - 1) * dt - 0.3 * dt, dt, M), harmonics=(1, 3), workers=1)
+    r = integrate_batch("lattice", [c], "rest", t_end, **kw)
+    monkeypatch.setattr(batched, "positions", lambda code, N: 0)
+    s = integrate_batch("lattice", [c], "rest", t_end, **kw)
+    assert np.array_equal(r.max_abs, s.max_abs) and np.array_equal(r.y, s.y)
+    assert all(np.array_equal(r.harmonic_sums[h], s.harmonic_sums[h]) for h in (1, 3))
+    assert np.array_equal(r.n_accepted, s.n_accepted) and np.array_equal(r.n_rejected, s.n_rejected)
+    plain = 2 + 12 * (r.n_accepted[0] + r.n_rejected[0])
+    dense_steps = s.nfev[0] - r.nfev[0]
+    assert dense_steps > 0 and r.nfev[0] == plain + 2 * dense_steps and s.nfev[0] == plain + 3 * dense_steps
+    assert batched.positions(batched.MODEL_ORDER2_DERIVED, 21) == 0
 
 
 # --- steady state (Eq. "critério de regime permanente") ----------------------------------------

@@ -149,3 +149,30 @@ def test_dense_output_reproduces_polynomials(degree):
         for r in range(6, -1, -1):
             v = (v + F[r]) * (x if (6 - r) % 2 == 0 else 1 - x)
         assert v + y0 == pytest.approx((t0 + x * h) ** (degree + 1), rel=1e-13, abs=1e-15)
+
+
+@pytest.mark.parametrize("W,n", [(1, 41), (1, 82), (3, 5), (32, 82)])
+def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
+    """stepper.dense_coefficients against F_3+r = h (sum_j D[r, j] K_j, in order, zeros skipped),
+    bitwise, for the first n of 82 components; its one pass for the four rows relies on D having
+    the same zeros in every row."""
+    from duffing_lattice.solvers import stepper
+
+    D = DOP853.D
+    assert D.shape == (DOP853.INTERPOLATOR_POWER - 3, DOP853.N_STAGES_EXTENDED)
+    assert all(np.array_equal(D[r] != 0, D[0] != 0) for r in range(D.shape[0]))
+    rng = np.random.default_rng(W * 100 + n)
+    y, y_new = rng.normal(size=(82, W)), rng.normal(size=(82, W))
+    K = rng.normal(size=(DOP853.N_STAGES_EXTENDED, 82, W))
+    h = rng.uniform(0.1, 1.0, size=W)
+    F = np.full((DOP853.INTERPOLATOR_POWER, 82, W), np.nan)
+    stepper.dense_coefficients(h, y, y_new, K, F, n)
+    dy = y_new[:n] - y[:n]
+    assert np.array_equal(F[0, :n], dy)
+    assert np.array_equal(F[1, :n], h * K[0, :n] - dy)
+    assert np.array_equal(F[2, :n], 2.0 * dy - h * (K[NS, :n] + K[0, :n]))
+    for r in range(D.shape[0]):
+        s = np.zeros((n, W))
+        for j in np.flatnonzero(D[r]):
+            s = s + D[r, j] * K[j, :n]
+        assert np.array_equal(F[3 + r, :n], h * s), r

@@ -77,13 +77,17 @@ def test_lattice_with_per_trajectory_Theta_equals_scipy(small):
     chains = [small, small.replace(Theta=0.33, eps=0.9 * small.eps), small.replace(K=0.5 * small.K, Theta=0.35)]
     kw = dict(periods=12, discard=4, samples_per_period=50)
     fast = dl.ensemble(chains, "lattice", **kw)
+    sims = dl.simulations(chains, **kw)
     for b, ch in enumerate(chains):
         s = dl.simulate(ch, backend="scipy", **kw)
         assert int(fast.status[b]) == int(s.status)
         np.testing.assert_allclose(fast.max_abs_u.values[b], s.max_abs_u, atol=1e-6)
         np.testing.assert_allclose(fast.harmonic_Theta_abs.values[b], np.abs(s.harmonics[1]), atol=1e-6)
         np.testing.assert_allclose(fast.harmonic_3Theta_abs.values[b], np.abs(s.harmonics[3]), atol=1e-6)
-        assert int(fast.nfev[b]) == s.nfev
+        # the same steps; the compiled window spares one dense-output evaluation in a step that
+        # samples u alone (tests/test_batched.py counts them exactly), scipy's evaluates three
+        assert int(fast.nfev[b]) == sims[b].nfev and sims[b].n_steps == s.n_steps
+        assert 0 < s.nfev - sims[b].nfev <= s.n_steps
 
 
 # --- time-dependent disorder ----------------------------------------------------------------------

@@ -128,6 +128,13 @@ def order2_derived_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: t
                                 out)
 
 
+def positions(code: int, N: int) -> int:
+    """The stepper's ``n_q``: the lattice's state is [u; u'] and its kernel returns u' as du/dt
+    unchanged, so that a step whose dense output is read for u only spares one evaluation; the
+    amplitude models' [Re A; Im A] have no such structure (0)."""
+    return N if code == MODEL_LATTICE else 0
+
+
 #: The right-hand-side plug-in of each model code (``equations.kernels.MODEL_*``).
 RHS_PLUGINS = {MODEL_LATTICE: lattice_plugin, MODEL_ORDER1: order1_plugin, MODEL_ORDER2_PAPER: order2_paper_plugin,
                MODEL_ORDER2_DERIVED: order2_derived_plugin}
@@ -575,7 +582,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     y_rec = np.full((B, n if recording else 0), np.nan)
     samples = np.full((B, te.size, n), np.nan)
     integrator = make_integrator(observers.WINDOW, observers.STEADY)
-    settings = (t0, float(rtol), float(atol), float(bound), np.int64(max_steps))
+    settings = (t0, float(rtol), float(atol), float(bound), np.int64(max_steps), np.int64(positions(code, N)))
     segments = (seg_end, n_seg)
     cancel = threading.Event()
     deadline = math.inf if max_wall_s is None else time.perf_counter() + float(max_wall_s)

@@ -16,7 +16,7 @@ takes its place. Lanes never exchange numbers, so a trajectory's result is bitwi
 which others share its group. The per-lane bookkeeping lives in three small arrays, row by row:
 ``clock`` (float: ``T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END``), ``count`` (int:
 ``TRAJ, FINISH, NFEV, NACC, NREJ, SEG``) and ``flag`` (bool: ``FRESH, REJECTED, INIT, ACTIVE,
-ACCEPTED, DENSE, CANDIDATE, NEW, BAD``). What every lane of a step needs (the bounds test, the
+ACCEPTED, DENSE, CANDIDATE, NEW, BAD, WIDE``). What every lane of a step needs (the bounds test, the
 acceptance's copies) runs over the whole group, lane innermost, rather than lane by lane down
 strided columns.
 
@@ -47,7 +47,9 @@ Plug-ins (all ``numba.njit`` functions)
     ``reset(obs, b, q)`` when lane ``b`` takes the new trajectory ``q``; ``due(obs, b, t_old, t_new)``:
     0 unless the accepted step (t_old, t_new] holds a time the observer wants, else how many leading
     state components it reads there (the 3 extra dense-output stages are then evaluated, and the
-    coefficients of those components); ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense
+    coefficients of those components; 2 stages where the state is [q; q'] and only q is read:
+    the last one's derivative of q is q' of its stage state, see ``n_q`` in :func:`_run_lanes`);
+    ``update(obs, b, q, t_old, t_new, F, y)`` reads the dense
     output (:func:`dense_value` with the coefficients ``F``) for trajectory ``q``;
     ``retire(obs, b, q)`` when the lane's trajectory ends.
 :class:`Event` ``(probes, test, probe, decide)``
@@ -115,8 +117,8 @@ T, T_NEW, H, H_ABS, MIN_STEP, ERR5, ERR3, D1, T_END = range(9)   # clock (float)
 N_CLOCK = 9
 TRAJ, FINISH, NFEV, NACC, NREJ, SEG = range(6)                    # count (int)
 N_COUNT = 6
-FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW, BAD = range(9)  # flag (bool)
-N_FLAG = 9
+FRESH, REJECTED, INIT, ACTIVE, ACCEPTED, DENSE, CANDIDATE, NEW, BAD, WIDE = range(10)  # flag (bool)
+N_FLAG = 10
 #: Slots of the workspace tuple (:func:`workspace`), kept between calls of a resumable loop.
 WS_CURSOR = 14
 #: Byte alignment of the loop's float arrays (:func:`aligned_zeros`): a cache line.
@@ -150,8 +152,10 @@ class Event(NamedTuple):
 
 # --- physics-free pieces of the step -------------------------------------------------------------
 @njit(cache=True, fastmath=False, nogil=True)
-def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray) -> None:
-    """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane.
+def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
+            lo: int) -> None:
+    """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane, for the components from ``lo`` on
+    (the rows before it are left as they are).
 
     The stages of scipy's ``rk_step`` (``y + np.dot(K[:s].T, a[:s]) * h``) and the new state
     (``y + h * np.dot(K[:-1].T, B)``); the sum runs over j in order, zero coefficients skipped.
@@ -161,6 +165,7 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     """
     n, W = y.shape
     nW = n * W
+    q0 = lo * W
     yf = y.reshape(nW)
     of = out.reshape(nW)
     Kf = K.reshape((K.shape[0], nW))
@@ -172,26 +177,26 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
                 first = j
             last = j
     if first == last:
-        for q in range(nW):
+        for q in range(q0, nW):
             of[q] = 0.0
     else:
         a = coef[first]
-        for q in range(nW):
+        for q in range(q0, nW):
             of[q] = a * Kf[first, q]
         for j in range(first + 1, last):
             a = coef[j]
             if a == 0.0:
                 continue
-            for q in range(nW):
+            for q in range(q0, nW):
                 of[q] += a * Kf[j, q]
     a = coef[last] if last >= 0 else 0.0
     jl = last if last >= 0 else 0
     if W == 1:
         h0 = h[0]
-        for q in range(nW):
+        for q in range(q0, nW):
             of[q] = yf[q] + (of[q] + a * Kf[jl, q]) * h0
     else:
-        for i in range(n):
+        for i in range(lo, n):
             for b in range(W):
                 out[i, b] = y[i, b] + (out[i, b] + a * K[jl, i, b]) * h[b]
 
@@ -482,19 +487,48 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
             F[1, i, b] = h[b] * K[0, i, b] - dy
             F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
     Kf = K.reshape((K.shape[0], K.shape[1] * W))
-    for r in range(INTERPOLATOR_POWER - 3):
-        Fr = F[3 + r].reshape(F.shape[1] * W)      # flat, so that the loops vectorize whatever W is
+    # the four rows F_3..F_6 in one pass per stage (flat, so that the loops vectorize whatever W
+    # is); a stage with zero coefficients in all four is skipped (DOP853's D has one pattern of
+    # zeros for every row, so each row sums the same terms as it would alone)
+    F3 = F[3].reshape(F.shape[1] * W)
+    F4 = F[4].reshape(F.shape[1] * W)
+    F5 = F[5].reshape(F.shape[1] * W)
+    F6 = F[6].reshape(F.shape[1] * W)
+    for q in range(nW):
+        F3[q] = 0.0
+        F4[q] = 0.0
+        F5[q] = 0.0
+        F6[q] = 0.0
+    for j in range(N_STAGES_EXTENDED):
+        d0 = D[0, j]
+        d1 = D[1, j]
+        d2 = D[2, j]
+        d3 = D[3, j]
+        if d0 == 0.0 and d1 == 0.0 and d2 == 0.0 and d3 == 0.0:
+            continue
         for q in range(nW):
-            Fr[q] = 0.0
-        for j in range(N_STAGES_EXTENDED):
-            d = D[r, j]
-            if d == 0.0:
-                continue
-            for q in range(nW):
-                Fr[q] += d * Kf[j, q]
-        for i in range(n):
-            for b in range(W):
-                F[3 + r, i, b] = h[b] * F[3 + r, i, b]
+            k = Kf[j, q]
+            F3[q] += d0 * k
+            F4[q] += d1 * k
+            F5[q] += d2 * k
+            F6[q] += d3 * k
+    for i in range(n):
+        for b in range(W):
+            hb = h[b]
+            F[3, i, b] = hb * F[3, i, b]
+            F[4, i, b] = hb * F[4, i, b]
+            F[5, i, b] = hb * F[5, i, b]
+            F[6, i, b] = hb * F[6, i, b]
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
+    """The stage derivative of q in y = [q; q'] (first ``n_q`` rows): q' of the stage state, as the
+    right-hand side would return it (it copies q'); the rows of q' are left as they are."""
+    W = y_stage.shape[1]
+    for i in range(n_q):
+        for b in range(W):
+            k[i, b] = y_stage[n_q + i, b]
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -609,14 +643,15 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
     (B, S, n_par, m): the parameters of each trajectory's segments; ``segments`` =
     (seg_end (B, S), n_seg (B,)): segment s of trajectory q ends at seg_end[q, s], the last one
     at the trajectory's t_end (one segment without a schedule). ``settings`` = (t0, rtol, atol,
-    bound, max_steps); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
+    bound, max_steps, n_q), ``n_q`` > 0 where the state is [q; q'] with q of ``n_q`` components and
+    the right-hand side returns q' as the derivative of q unchanged (0 otherwise); ``result`` = the batch arrays (status, t, nfev, n_accepted, n_rejected, y),
     written at the trajectories' indices only; ``ws`` = :func:`workspace`, where the loop keeps
     everything between calls. Returns True when every trajectory has ended, False after
     ``budget`` steps of the lane group (call again to go on: the caller checks for Ctrl-C and
     its wall-time budget in between). The names ``observe_*`` and ``event_*`` are the plug-ins
     bound by :func:`make_integrator`.
     """
-    t0, rtol, atol, bound, max_steps = settings
+    t0, rtol, atol, bound, max_steps, n_q = settings
     seg_end, n_seg = segments
     y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor = ws
     n = y0_all.shape[1]
@@ -655,10 +690,10 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             for b in range(W):
                 K[0, i, b] = f[i, b]
         for s in range(1, N_STAGES):
-            combine(A[s], s, y, K, h, y_stage)
+            combine(A[s], s, y, K, h, y_stage, 0)
             stage_times(s, clock, t_stage)
             rhs(t_stage, y_stage, P, shared, scratch, K[s])
-        combine(B, N_STAGES, y, K, h, y_new)
+        combine(B, N_STAGES, y, K, h, y_new, 0)
         for b in range(W):
             t_stage[b] = clock[T, b] + clock[H, b]
         rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
@@ -680,18 +715,29 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             need = observe_due(obs, b, clock[T, b], clock[T_NEW, b])
             if need > 0:
                 flag[DENSE, b] = True
+                flag[WIDE, b] = need > n_q        # reads past q: all three stages evaluated
                 n_dense = max(n_dense, need)
 
         # dense output where an observer wants a time inside the step
         if n_dense > 0:
+            n_dense = min(n_dense, n)
+            # y = [q; q'] with only q read: the last stage enters the dense output of q only
+            # through q' of its stage state, so it needs no evaluation
+            free_last = n_dense <= n_q
             for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-                combine(A[s], s, y, K, h, y_stage)
-                stage_times(s, clock, t_stage)
-                rhs(t_stage, y_stage, P, shared, scratch, K[s])
-            dense_coefficients(h, y, y_new, K, F, min(n_dense, n))
+                if free_last and s == N_STAGES_EXTENDED - 1:
+                    combine(A[s], s, y, K, h, y_stage, n_q)       # its q' only
+                    velocity_stage(n_q, y_stage, K[s])
+                else:
+                    combine(A[s], s, y, K, h, y_stage, 0)
+                    stage_times(s, clock, t_stage)
+                    rhs(t_stage, y_stage, P, shared, scratch, K[s])
+            dense_coefficients(h, y, y_new, K, F, n_dense)
             for b in range(W):
                 if flag[DENSE, b]:
-                    count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - 1
+                    # what the lane's own observers need, whatever its group evaluated, so that
+                    # the count does not depend on the batching
+                    count[NFEV, b] += N_STAGES_EXTENDED - N_STAGES - (1 if flag[WIDE, b] else 2)
                     observe_update(obs, b, count[TRAJ, b], clock[T, b], clock[T_NEW, b], F, y)
 
         accept(y, f, y_new, K, clock, flag)
