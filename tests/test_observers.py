@@ -49,6 +49,11 @@ def test_lattice_window_equals_every_sample_evaluated():
     t = t_start - 0.3 * dt
     for s, k in enumerate(counts):
         h = (k + 0.5) * dt if k else 0.4 * dt
+        if s % 5 == 4 and k:
+            # a step that ends on a sample: t_j <= t_new puts it in this step
+            jj = math.floor((t + h - t_start) / dt)
+            if t_start + jj * dt > t:
+                h = t_start + jj * dt - t
         t_old.append(t)
         t_new.append(t + h)
         amp = 1.0 + 0.8 * math.sin(0.7 * s)
@@ -64,6 +69,7 @@ def test_lattice_window_equals_every_sample_evaluated():
     M = int(np.searchsorted(tj, t_new[-1], side="right"))
     tj = tj[:M]
     assert M > 2 * ob.ANCHOR
+    assert np.isin(t_new, tj).sum() >= 5
 
     harm = np.array([1, 3])
     max_abs = np.zeros((1, N))

@@ -15,19 +15,22 @@ Observer (state tuples built by :func:`window_state`)
             lane loop serves them all (the right-hand side is its argument).
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
-Theta (B,), harm (H,), phasor (2, H, W), rotation (2, H, W), re (B, H, N), im (B, H, N), x (CHUNK,)
-a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's basis sums, |u| (CHUNK,) and room (N,)
-scratch)`` (each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the
+Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
+re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's
+basis sums, |u| (CHUNK,), room (N,) and basis (9, CHUNK) scratch)`` (each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the
 start and step of the lane's trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
 ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
-The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the previous sample's
-times exp(-i h Theta dt), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays
-at rounding level, ~1e-14), instead of two trig calls per harmonic and sample. The dense output
+The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the one four samples
+earlier times exp(-4 i h Theta dt) (four independent chains; the first samples of a step from the
+previous one), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays at rounding
+level, ~1e-14), instead of two trig calls per harmonic and sample. The dense output
 is u_n(t_old + x h) = y_n + sum_r F_rn phi_r(x) with basis products phi_r that do not depend on the
 site, so a step adds sum_r F_rn Z_r + y_n Z_y to S_h[n], where Z_r = sum_j phi_r(x_j) exp(-i h Theta
-t_j) is summed once per sample for all sites: the per-sample cost does not grow with N. The
+t_j) is summed once per sample for all sites (in a reassociated, vectorized loop: the sums'
+rounding differs from a sum in sample order by ~1e-16 relative): the per-sample cost does not grow
+with N. The
 maximum evaluates u_n at the samples only on the sites where the step's polynomial can beat the
 running maximum (its Bernstein coefficients bound it: :data:`BERNSTEIN`), so that it is the
 same value, bitwise, as evaluating every sample; in a steady oscillation about a third of the
@@ -146,6 +149,8 @@ def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
         w = (harm[k] * Theta) * win[1][q]
         rot[0, k, b] = math.cos(w)
         rot[1, k, b] = -math.sin(w)
+        rot[2, k, b] = math.cos(4.0 * w)
+        rot[3, k, b] = -math.sin(4.0 * w)
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
@@ -192,7 +197,8 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
         for k in range(INTERPOLATOR_POWER + 1):
             acc = yi
             for r in range(INTERPOLATOR_POWER):
-                acc += BERNSTEIN[k, r] * F[r, i, b]
+                if BERNSTEIN[k, r] != 0.0:        # half the table: a constant, folded away
+                    acc += BERNSTEIN[k, r] * F[r, i, b]
             beta = abs(acc)
             bound = beta if beta > bound else bound
         room[i] = bound + BOUND_MARGIN * size - max_abs[q, i]
@@ -235,11 +241,34 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
         max_abs[q, i] = m2 if m2 > m0 else m0
 
 
+@njit(cache=True, fastmath={"reassoc", "nsz"}, nogil=True)
+def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
+    """Z[:, k, r] += sum_c phi_r(x_c) z_c over the buffered samples (rows 0 .. 6 of ``basis`` the
+    basis products, rows 7, 8 the phasor z_c), and Z[:, k, 7] += sum_c z_c. Reassociated, so that
+    the sums vectorize: a harmonic sum's rounding, not the maximum's (which stays exact)."""
+    for r in range(INTERPOLATOR_POWER):
+        sr = 0.0
+        si = 0.0
+        for c in range(n_x):
+            sr += basis[r, c] * basis[INTERPOLATOR_POWER, c]
+            si += basis[r, c] * basis[INTERPOLATOR_POWER + 1, c]
+        Z[0, k, r] += sr
+        Z[1, k, r] += si
+    sr = 0.0
+    si = 0.0
+    for c in range(n_x):
+        sr += basis[INTERPOLATOR_POWER, c]
+        si += basis[INTERPOLATOR_POWER + 1, c]
+    Z[0, k, INTERPOLATOR_POWER] += sr
+    Z[1, k, INTERPOLATOR_POWER] += si
+
+
 @njit(cache=True, fastmath=False, nogil=True)
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
     M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
                                                                  win[10], win[11], win[12], win[13], win[16])
+    basis = win[19]
     Theta = Theta_all[q]
     H = harm.size
     hd = t_new - t_old
@@ -249,80 +278,61 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
             Z[1, k, r] = 0.0
     any_sample = False
     while True:
-        # the next samples of the step, at most CHUNK of them
+        # the next samples of the step, at most CHUNK of them: j0 <= j < j1 with t_j <= t_new (t_j
+        # grows with j, so j1 is found from an estimate and the same test as _window_due)
         j0 = next_j[b]
-        n_x = 0
-        while n_x < xs.size and next_j[b] < M:
-            tj = lane[0, b] + next_j[b] * lane[1, b]
-            if not (tj <= t_new):
-                break
-            xs[n_x] = (tj - t_old) / hd
-            n_x += 1
-            next_j[b] += 1
+        t_s = lane[0, b]
+        d_s = lane[1, b]
+        lim = min(M, j0 + xs.size)
+        est = (t_new - t_s) / d_s           # compared as a float first: no overflow in int()
+        j1 = lim if est >= lim else (min(lim, int(est) + 1) if est >= j0 else j0)
+        while j1 > j0 and not (t_s + (j1 - 1) * d_s <= t_new):
+            j1 -= 1
+        while j1 < lim and t_s + j1 * d_s <= t_new:
+            j1 += 1
+        n_x = j1 - j0
         if n_x == 0:
             break
+        for c in range(n_x):
+            xs[c] = (t_s + (j0 + c) * d_s - t_old) / hd
+        next_j[b] = j1
         any_sample = True
         # u_n(t_j) = y_n + sum_r F_rn phi_r(x_j) with site-free basis products phi_r, so the
         # harmonic sums need only Z_r = sum_j phi_r(x_j) exp(-i h Theta t_j), once for all sites
+        for c in range(n_x):
+            x = xs[c]
+            mx = 1.0 - x
+            p = x
+            basis[0, c] = p
+            for r in range(1, INTERPOLATOR_POWER):
+                p *= mx if r % 2 == 1 else x
+                basis[r, c] = p
         for k in range(H):
             w = harm[k] * Theta
             pr = ph[0, k, b]
             pi = ph[1, k, b]
             rr = rot[0, k, b]
             ri = rot[1, k, b]
-            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
-            b0 = b1 = b2 = b3 = b4 = b5 = b6 = b7 = 0.0
+            r4r = rot[2, k, b]
+            r4i = rot[3, k, b]
             for c in range(n_x):
                 j = j0 + c
                 if j % ANCHOR == 0:
                     ang = w * (lane[0, b] + j * lane[1, b])
                     pr = math.cos(ang)
                     pi = -math.sin(ang)
+                elif c >= 4 and j % ANCHOR >= 4:
+                    # four interleaved recurrences (z_j from z_(j-4)): independent chains
+                    qr = basis[INTERPOLATOR_POWER, c - 4]
+                    qi = basis[INTERPOLATOR_POWER + 1, c - 4]
+                    pr, pi = qr * r4r - qi * r4i, qr * r4i + qi * r4r
                 else:
                     pr, pi = pr * rr - pi * ri, pr * ri + pi * rr
-                x = xs[c]
-                mx = 1.0 - x
-                p0 = x
-                p1 = p0 * mx
-                p2 = p1 * x
-                p3 = p2 * mx
-                p4 = p3 * x
-                p5 = p4 * mx
-                p6 = p5 * x
-                a0 += p0 * pr
-                a1 += p1 * pr
-                a2 += p2 * pr
-                a3 += p3 * pr
-                a4 += p4 * pr
-                a5 += p5 * pr
-                a6 += p6 * pr
-                a7 += pr
-                b0 += p0 * pi
-                b1 += p1 * pi
-                b2 += p2 * pi
-                b3 += p3 * pi
-                b4 += p4 * pi
-                b5 += p5 * pi
-                b6 += p6 * pi
-                b7 += pi
+                basis[INTERPOLATOR_POWER, c] = pr
+                basis[INTERPOLATOR_POWER + 1, c] = pi
             ph[0, k, b] = pr
             ph[1, k, b] = pi
-            Z[0, k, 0] += a0
-            Z[0, k, 1] += a1
-            Z[0, k, 2] += a2
-            Z[0, k, 3] += a3
-            Z[0, k, 4] += a4
-            Z[0, k, 5] += a5
-            Z[0, k, 6] += a6
-            Z[0, k, 7] += a7
-            Z[1, k, 0] += b0
-            Z[1, k, 1] += b1
-            Z[1, k, 2] += b2
-            Z[1, k, 3] += b3
-            Z[1, k, 4] += b4
-            Z[1, k, 5] += b5
-            Z[1, k, 6] += b6
-            Z[1, k, 7] += b7
+            _basis_sums(basis, n_x, Z, k)
         _lattice_max(win, b, q, n_x, F, y)
         if n_x < xs.size:
             break
@@ -460,5 +470,6 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     the same types for every model, so that one compiled loop serves them all."""
     H = int(np.asarray(harm).size)
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
-            Theta, harm, np.zeros((2, H, lanes)), np.zeros((2, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
-            bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N))
+            Theta, harm, np.zeros((2, H, lanes)), np.zeros((4, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
+            bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N),
+            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)))
