@@ -8,8 +8,10 @@ derived order-2 terms) -- with the numba-compiled right-hand side of
 step for step (tableau in :mod:`duffing_lattice.solvers.dop853`): the same initial step, error
 estimate, step-size control, minimum step (10 ulp(t)), clipping onto ``t_end`` and 7th-degree
 dense output (3 extra evaluations in a step that holds a requested time, as ``solve_ivp`` with
-``t_eval``). So on the same problem it takes the same steps and makes the same number of
-evaluations as scipy, up to rounding (the sums are done in another order than numpy/BLAS).
+``t_eval``; 2 in a lattice step where only the displacements are sampled, the window of max|u| and
+the harmonics: :func:`positions`). So on the same problem it takes the same steps and makes the
+same number of evaluations as scipy but for those, up to rounding (the sums are done in another
+order than numpy/BLAS).
 
 This module is the wiring: it validates the call, packs the parameters, chooses the plug-ins
 (the kernel right-hand side, the observer and the event of :mod:`duffing_lattice.solvers.observers`
