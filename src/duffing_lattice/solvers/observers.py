@@ -58,7 +58,7 @@ from numba import njit
 
 from ..status import CONVERGED
 from .dop853 import INTERPOLATOR_POWER
-from .stepper import Event, FloatArray, Observer, dense_value
+from .stepper import Event, FloatArray, Observer, dense_value, running_max
 
 __all__ = ["WINDOW", "STEADY", "window_state", "steady_state"]
 
@@ -224,21 +224,7 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
             u = (u + f1) * mx
             u = (u + f0) * x
             ub[c] = abs(u + yi)
-        # four running maxima (independent chains; the maximum does not depend on the order)
-        m0 = m1 = m2 = m3 = max_abs[q, i]
-        c = 0
-        while c + 4 <= n_x:
-            m0 = ub[c] if ub[c] > m0 else m0
-            m1 = ub[c + 1] if ub[c + 1] > m1 else m1
-            m2 = ub[c + 2] if ub[c + 2] > m2 else m2
-            m3 = ub[c + 3] if ub[c + 3] > m3 else m3
-            c += 4
-        while c < n_x:
-            m0 = ub[c] if ub[c] > m0 else m0
-            c += 1
-        m0 = m1 if m1 > m0 else m0
-        m2 = m3 if m3 > m2 else m2
-        max_abs[q, i] = m2 if m2 > m0 else m0
+        max_abs[q, i] = running_max(ub, n_x, max_abs[q, i])
 
 
 @njit(cache=True, fastmath={"reassoc", "nsz"}, nogil=True)

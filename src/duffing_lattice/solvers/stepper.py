@@ -215,6 +215,26 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
 
 
 @njit(cache=True, fastmath=False, nogil=True, inline="always")
+def running_max(u: FloatArray, n: int, start: float) -> float:
+    """max(start, u[0], ..., u[n - 1]) in four independent running maxima (one chain would wait on
+    each comparison; the maximum does not depend on the order)."""
+    m0 = m1 = m2 = m3 = start
+    c = 0
+    while c + 4 <= n:
+        m0 = u[c] if u[c] > m0 else m0
+        m1 = u[c + 1] if u[c + 1] > m1 else m1
+        m2 = u[c + 2] if u[c + 2] > m2 else m2
+        m3 = u[c + 3] if u[c + 3] > m3 else m3
+        c += 4
+    while c < n:
+        m0 = u[c] if u[c] > m0 else m0
+        c += 1
+    m0 = m1 if m1 > m0 else m0
+    m2 = m3 if m3 > m2 else m2
+    return m2 if m2 > m0 else m0
+
+
+@njit(cache=True, fastmath=False, nogil=True, inline="always")
 def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
     """A non-finite component, or one beyond ``bound`` in absolute value."""
     n = y.shape[0]

@@ -20,6 +20,7 @@ from ..equations import reconstruct
 from ..equations.amplitude import RESONANCE_MODELS, make_equation
 from ..params import Chain
 from .results import Result
+from .stepper import running_max
 
 __all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitude_observables_batch"]
 
@@ -188,21 +189,7 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
                 u[m] += a * cos[h, m] - c * sin[h, m]
         for m in range(M):
             u[m] = abs(u[m])
-        # four running maxima (independent chains: a single one waits on each comparison)
-        b0 = b1 = b2 = b3 = 0.0
-        m = 0
-        while m + 4 <= M:
-            b0 = u[m] if u[m] > b0 else b0
-            b1 = u[m + 1] if u[m + 1] > b1 else b1
-            b2 = u[m + 2] if u[m + 2] > b2 else b2
-            b3 = u[m + 3] if u[m + 3] > b3 else b3
-            m += 4
-        while m < M:
-            b0 = u[m] if u[m] > b0 else b0
-            m += 1
-        b0 = b1 if b1 > b0 else b0
-        b2 = b3 if b3 > b2 else b2
-        best = b2 if b2 > b0 else b0
+        best = running_max(u, M, 0.0)
         # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
         # max within one spacing is a critical point or a neighbouring sample, which is lower):
         # samples below the best by more than that are never refined, the result unchanged.
