@@ -16,9 +16,10 @@ Observer (state tuples built by :func:`window_state`)
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
 Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
-re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's
-basis sums, |u| (CHUNK,), room (N,) and basis (9, CHUNK) scratch)`` (each trajectory its own window, e.g. whole periods of its own Theta; ``lane`` holds the
-start and step of the lane's trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
+re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a
+step's basis sums, |u| (CHUNK,), room (N,) and basis (9, CHUNK) scratch)`` (each trajectory its
+own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's
+trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
 ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
@@ -30,9 +31,8 @@ is u_n(t_old + x h) = y_n + sum_r F_rn phi_r(x) with basis products phi_r that d
 site, so a step adds sum_r F_rn Z_r + y_n Z_y to S_h[n], where Z_r = sum_j phi_r(x_j) exp(-i h Theta
 t_j) is summed once per sample for all sites (in a reassociated, vectorized loop: the sums'
 rounding differs from a sum in sample order by ~1e-16 relative): the per-sample cost does not grow
-with N. The
-maximum evaluates u_n at the samples only on the sites where the step's polynomial can beat the
-running maximum (its Bernstein coefficients bound it: :data:`BERNSTEIN`), so that it is the
+with N. The maximum evaluates u_n at the samples only on the sites where the step's polynomial can
+beat the running maximum (its Bernstein coefficients bound it: :data:`BERNSTEIN`), so that it is the
 same value, bitwise, as evaluating every sample; in a steady oscillation about a third of the
 sites of a step are evaluated.
 
