@@ -351,3 +351,19 @@ def test_simulations_with_one_start_each_equal_simulate():
     assert many[0].settings["y0"] == "rest" and many[1].settings["y0"] != "rest"
     with pytest.raises(ParameterError, match="y0s"):
         dl.simulations(chains, y0s=y0s[:2])
+
+
+def test_initial_amplitude_states_equal_the_per_chain_ones(small):
+    """The batched initial states (the "rest" rows from one array, each frequency checked once)
+    equal initial_amplitude_state chain by chain, signed zeros included; a singular Theta in the
+    batch is refused by name."""
+    from duffing_lattice.equations.amplitude import initial_amplitude_state, initial_amplitude_states
+    from duffing_lattice.errors import ParameterError
+
+    chains = [small.replace(Theta=th) for th in (0.33, 0.34, 0.33, 0.35)]
+    kinds = ["rest", "zero", np.full(small.N, 0.1 + 0.2j), "rest"]
+    for got, c, k in zip(initial_amplitude_states(chains, kinds), chains, kinds, strict=True):
+        want = initial_amplitude_state(c, k)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    with pytest.raises(ParameterError, match="Theta"):
+        initial_amplitude_states(chains + [small.replace(Theta=1.0)], kinds + ["rest"])

@@ -104,6 +104,21 @@ def initial_amplitude_state(chain: Chain, kind: Any = "rest") -> np.ndarray:
     return amplitude_state(kind, chain.N, lambda: rest_amplitude(chain))
 
 
+def initial_amplitude_states(chains: list[Chain], kinds: list[Any]) -> list[np.ndarray]:
+    """:func:`initial_amplitude_state` of many chains of one N: each frequency checked once, the
+    ``"rest"`` states (-Lambda) as rows of one array; the same values."""
+    for c in {c.Theta: c for c in chains}.values():
+        c.check_amplitude_frequency()
+    rest = [i for i, k in enumerate(kinds) if isinstance(k, str) and k == "rest"]
+    out: list[np.ndarray | None] = [None] * len(chains)
+    if rest:
+        A = -np.array([chains[i].Lambda for i in rest]).astype(complex)   # rest_amplitude, row by row
+        Y = np.concatenate([A.real, A.imag], axis=1)                      # split_complex, row by row
+        for r, i in enumerate(rest):
+            out[i] = Y[r]
+    return [y if y is not None else initial_amplitude_state(chains[i], kinds[i]) for i, y in enumerate(out)]
+
+
 @dataclass(frozen=True, eq=False)
 class AmplitudeEquation:
     """Eq. "soliton" truncated at ``order`` 1 or 2: 2 i dA/dt + eps G1 + eps^2 G2 = 0.

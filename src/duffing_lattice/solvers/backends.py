@@ -225,25 +225,38 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
                           max_wall_s=r0.max_wall_s, max_steps=r0.max_steps or np.iinfo(np.int64).max)
     lattice = r0.model == "lattice"
     share = res.wall_s / len(requests)
+    # per-trajectory values as Python lists and rows of single copies, read once for the batch
     names = res.status_names
+    status_of: dict[int, Status] = {}
+    codes = res.status.tolist()
+    for b, code in enumerate(codes):
+        if code not in status_of:
+            status_of[code] = _batch_status(names[b])
+    ts, nfevs, steps = res.t.tolist(), res.nfev.tolist(), res.n_accepted.tolist()
+    n_windows = res.n_window.tolist() if res.n_window is not None else [0] * len(requests)
+    stopped = res.stopped.tolist() if res.stopped is not None else [False] * len(requests)
+    ys = np.array(res.y)
+    harmonics = {h: res.harmonic(h) for h in r0.harmonics} if window is not None and lattice else {}
+    max_abs = np.array(res.max_abs) if window is not None and lattice and res.max_abs is not None else None
+    power = res.window_power if window is not None and not lattice else None
+    y_record = np.array(res.y_record) if res.y_record is not None else None
     out = []
     for b in range(len(requests)):
-        status = _batch_status(names[b])
-        t = float(res.t[b])
-        n_window = int(res.n_window[b]) if res.n_window is not None else 0
+        status = status_of[codes[b]]
+        t = ts[b]
+        n_window = n_windows[b]
         message = _fast_message(status, t, r0.bound)
-        if res.stopped is not None and res.stopped[b]:
+        if stopped[b]:
             message = f"wall-time budget max_wall_s = {r0.max_wall_s:g} s spent at t = {t:.6g} (fast path)"
-        raw = Raw(status=status, message=message, t=t, y=np.array(res.y[b]),
-                  nfev=int(res.nfev[b]), n_steps=int(res.n_accepted[b]), wall_s=share, backend="fast",
-                  n_window=n_window)
+        raw = Raw(status=status, message=message, t=t, y=ys[b], nfev=nfevs[b], n_steps=steps[b], wall_s=share,
+                  backend="fast", n_window=n_window)
         if window is not None and lattice:
-            raw.max_abs = np.array(res.max_abs[b]) if res.max_abs is not None else None
-            raw.harmonics = {h: np.array(res.harmonic(h)[b]) for h in r0.harmonics}
-        elif window is not None and res.window_power is not None:
-            raw.power = np.array(res.window_power[b, :n_window])
-        if res.y_record is not None:
-            raw.y_record = np.array(res.y_record[b])
+            raw.max_abs = max_abs[b] if max_abs is not None else None
+            raw.harmonics = {h: harmonics[h][b] for h in r0.harmonics}
+        elif power is not None:
+            raw.power = np.array(power[b, :n_window]) if n_window else np.empty(0)
+        if y_record is not None:
+            raw.y_record = y_record[b]
         if t_eval is not None and res.samples is not None:
             Y = np.array(res.samples[b])
             filled = int(np.sum(np.all(np.isfinite(Y), axis=1)))

@@ -19,13 +19,14 @@ exception of the integrators is caught here.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
 from ..defaults import (AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, DISCARD, LATE_FRACTION, LATTICE_BOUND, PERIODS, RTOL,
                         SAMPLES_PER_PERIOD, TERMS)
-from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_state, make_equation
+from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_states, make_equation
 from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
@@ -404,6 +405,40 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     chains = _check_chains(chains)
     if not chains:
         return []
+    run = _steady_runs(chains, model, A0s=A0s, t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms,
+                       backend=backend, criterion=criterion, late_samples=late_samples, bound=bound,
+                       workers=workers, max_steps=max_steps, max_wall_s=max_wall_s)
+    out = []
+    for i, (req, raw, a0) in enumerate(zip(run.requests, run.raws, run.A0s, strict=True)):
+        settings = dict(run.settings, t_max=req.t_end, A0=_label(a0))
+        out.append(_finish(SteadyState(model=req.model, chain=req.chain, A=run.A[i], n_steps=raw.n_steps,
+                                       wall_s=raw.wall_s, u_amplitude=run.u_amplitude[i], E_c=run.E_c[i],
+                                       status=run.status[i], message=raw.message, nfev=raw.nfev, t_end=raw.t,
+                                       settings=settings), throw))
+    return out
+
+
+@dataclass(frozen=True)
+class _SteadyRuns:
+    """What :func:`steady_states` computes for a batch, before the per-chain result objects."""
+
+    requests: list[Request]
+    raws: list[Raw]
+    A0s: list[Any]
+    status: list[Status]
+    A: np.ndarray
+    u_amplitude: np.ndarray
+    E_c: np.ndarray
+    settings: dict[str, Any]
+
+
+def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None = None, t_max: Any = None,
+                 method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL, terms: str = DEFAULT_TERMS,
+                 backend: str = "fast", criterion: SteadyCriterion | None = None, late_samples: int = LATE_SAMPLES,
+                 bound: float | None = None, workers: int | None = 1, max_steps: int | None = DEFAULT_MAX_STEPS,
+                 max_wall_s: float | None = None) -> _SteadyRuns:
+    """Validate, integrate and post-process a batch of steady-state runs: :func:`steady_states`
+    without the per-chain result objects (its defaults; :func:`ensemble` stores these arrays)."""
     if model not in AMPLITUDE_MODELS:
         raise ParameterError([("model", f"steady_state needs an amplitude model {AMPLITUDE_MODELS}, got {model!r}"
                                + close_match(str(model), AMPLITUDE_MODELS))])
@@ -418,12 +453,12 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     t_maxs = t_max_each(t_max, len(chains), "chain")
     crit = criterion or SteadyCriterion()
     b = float(bound if bound is not None else AMPLITUDE_BOUND)
+    if model in RESONANCE_MODELS:
+        y0s = [make_equation(c, model, terms).initial_state(a0) for c, a0 in zip(chains, A0_list, strict=True)]
+    else:
+        y0s = initial_amplitude_states(chains, A0_list)
     requests = []
-    for c, a0, t_m in zip(chains, A0_list, t_maxs, strict=True):
-        if model in RESONANCE_MODELS:
-            y0 = make_equation(c, model, terms).initial_state(a0)
-        else:
-            y0 = initial_amplitude_state(c, a0)
+    for c, y0, t_m in zip(chains, y0s, t_maxs, strict=True):
         tm = _t_max(t_m, c)
         t_late = (1.0 - LATE_FRACTION) * tm
         requests.append(Request(c, model, terms, np.asarray(y0, dtype=float), tm, rtol, atol,
@@ -441,25 +476,18 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
         Y = np.array([raw.y for raw in raws])
         As = Y[:, :N] + 1j * Y[:, N:]                                   # AmplitudeEquation.A
     u_amp, E_c = amplitude_observables_batch(As, chains, model, terms)
-    out = []
-    for i, (req, raw, a0) in enumerate(zip(requests, raws, A0_list, strict=True)):
-        settings = dict(method=method, rtol=rtol, atol=atol, t_max=req.t_end, A0=_label(a0), terms=terms,
-                        backend=used, tol_d1=crit.tol_d1, tol_d2=crit.tol_d2, bound=b)
-        if why:
-            settings["fallback"] = why
-        out.append(_finish(_steady_result(req, raw, settings, As[i], u_amp[i], E_c[i]), throw))
-    return out
+    settings = dict(method=method, rtol=rtol, atol=atol, terms=terms, backend=used, tol_d1=crit.tol_d1,
+                    tol_d2=crit.tol_d2, bound=b)
+    if why:
+        settings["fallback"] = why
+    return _SteadyRuns(requests, raws, A0_list, [_steady_status(raw) for raw in raws], As, u_amp, E_c, settings)
 
 
-def _steady_result(req: Request, raw: Raw, settings: dict[str, Any], A: np.ndarray, u_amp: np.ndarray,
-                   E_c: np.ndarray) -> SteadyState:
+def _steady_status(raw: Raw) -> Status:
+    """A run that reached t_end without meeting the criterion is labelled from its late window."""
     if raw.status is Status.COMPLETED:
-        status = classify_late(raw.power if raw.power is not None else np.empty(0))
-    else:
-        status = raw.status
-    return SteadyState(model=req.model, chain=req.chain, A=A, n_steps=raw.n_steps, wall_s=raw.wall_s,
-                       u_amplitude=u_amp, E_c=E_c, status=status, message=raw.message, nfev=raw.nfev,
-                       t_end=raw.t, settings=settings)
+        return classify_late(raw.power if raw.power is not None else np.empty(0))
+    return raw.status
 
 
 # --- ensembles -------------------------------------------------------------------------------------
@@ -473,8 +501,6 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
     compiled batch are integrated in separate batches, with every option. ``status`` holds the
     integer codes of :class:`~duffing_lattice.status.Status` (CF flag attributes).
     """
-    import xarray as xr
-
     chains = _check_chains(chains)
     if not chains:
         raise ParameterError([("chains", "must contain at least one Chain")])
@@ -497,17 +523,33 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
         data = {"max_abs_u": (("sample", "site"), np.stack([np.asarray(r.max_abs_u) for r in lat])),
                 "harmonic_Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[1]) for r in lat])),
                 "harmonic_3Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[3]) for r in lat]))}
+    elif options.get("throw"):
+        res = steady_states(chains, model, backend=backend, workers=workers, **options)
+        data = _amplitude_data(np.stack([r.A for r in res]), np.stack([r.u_amplitude for r in res]),
+                               np.stack([r.E_c for r in res]))
     else:
-        ss = steady_states(chains, model, backend=backend, workers=workers, **options)
-        res = ss
-        A = np.stack([r.A for r in ss])
-        data = {"A_abs": (("sample", "site"), np.abs(A)),
-                "A_phase": (("sample", "site"), np.angle(A)),
-                "u_amplitude": (("sample", "site"), np.stack([r.u_amplitude for r in ss])),
-                "E_c": (("sample", "site"), np.stack([r.E_c for r in ss]))}
-    data["status"] = (("sample",), np.array([int(r.status) for r in res], dtype=np.int8), Status.cf_attrs())
-    data["t_end"] = (("sample",), np.array([r.t_end for r in res]))
-    data["nfev"] = (("sample",), np.array([r.nfev for r in res]))
+        # the batch's arrays as they are: no per-chain result objects to build and stack again
+        options.pop("throw", None)
+        run = _steady_runs(chains, model, backend=backend, workers=workers, **options)
+        data = _amplitude_data(run.A, run.u_amplitude, run.E_c)
+        return _ensemble_dataset(data, chains, model, str(run.settings["backend"]), run.status,
+                                 [raw.t for raw in run.raws], [raw.nfev for raw in run.raws])
+    return _ensemble_dataset(data, chains, model, str(res[0].settings.get("backend", backend)),
+                             [r.status for r in res], [r.t_end for r in res], [r.nfev for r in res])
+
+
+def _amplitude_data(A: np.ndarray, u_amplitude: np.ndarray, E_c: np.ndarray) -> dict[str, Any]:
+    return {"A_abs": (("sample", "site"), np.abs(A)), "A_phase": (("sample", "site"), np.angle(A)),
+            "u_amplitude": (("sample", "site"), u_amplitude), "E_c": (("sample", "site"), E_c)}
+
+
+def _ensemble_dataset(data: dict[str, Any], chains: list[Chain], model: str, backend: str, status: list[Status],
+                      t_end: list[float], nfev: list[int]) -> Any:
+    import xarray as xr
+
+    data["status"] = (("sample",), np.array([int(s) for s in status], dtype=np.int8), Status.cf_attrs())
+    data["t_end"] = (("sample",), np.array(t_end))
+    data["nfev"] = (("sample",), np.array(nfev))
     ds = xr.Dataset(data, coords={"sample": np.arange(len(chains)), "site": np.arange(chains[0].N)})
-    ds.attrs.update(model=model, backend=str(res[0].settings.get("backend", backend)))
+    ds.attrs.update(model=model, backend=backend)
     return ds
