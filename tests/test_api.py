@@ -40,6 +40,29 @@ def test_ensemble_honours_A0s_when_chains_cannot_share_a_batch(softening):
     assert rest.A_abs[20] == pytest.approx(1.3121, abs=1e-4)   # the other branch: the test can fail
 
 
+def test_ensemble_arrays_equal_the_per_chain_results(hardening):
+    """ensemble builds its Dataset from the batch's arrays; the same numbers as steady_states'
+    per-chain results (and as the throw=True path, which goes through them), options checked."""
+    chains = [hardening.replace(Theta=th) for th in (0.33, 0.335, 0.34)]
+    ds = dl.ensemble(chains, "order1")
+    ss = steady_states(chains, "order1")
+    assert all(r.status is Status.CONVERGED for r in ss)
+    thrown = dl.ensemble(chains, "order1", throw=True)
+    np.testing.assert_array_equal(ds.status.values, [int(r.status) for r in ss])
+    np.testing.assert_array_equal(ds.A_abs.values, np.abs([r.A for r in ss]))
+    np.testing.assert_array_equal(ds.u_amplitude.values, [r.u_amplitude for r in ss])
+    np.testing.assert_array_equal(ds.E_c.values, [r.E_c for r in ss])
+    np.testing.assert_array_equal(ds.t_end.values, [r.t_end for r in ss])
+    np.testing.assert_array_equal(ds.nfev.values, [r.nfev for r in ss])
+    for v in ds.data_vars:
+        np.testing.assert_array_equal(ds[v].values, thrown[v].values)
+    assert ds.attrs == thrown.attrs and ds.status.attrs == thrown.status.attrs
+    with pytest.raises(TypeError, match="unexpected options \\['tmax'\\]"):
+        dl.ensemble(chains, "order1", tmax=3000.0)
+    with pytest.raises(dl.SolverError):
+        dl.ensemble(chains, "order1", t_max=10.0, throw=True)
+
+
 def test_steady_states_groups_batches_and_keeps_every_option(hardening):
     c = hardening.replace(N=11, mu=np.where(np.arange(11) == 5, -5.0, 0.0))
     chains = [c, c.replace(K=0.9 * c.K), c.replace(Theta=c.Theta + 1e-3)]

@@ -19,6 +19,7 @@ exception of the integrators is caught here.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -530,6 +531,10 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
     else:
         # the batch's arrays as they are: no per-chain result objects to build and stack again
         options.pop("throw", None)
+        known = set(inspect.signature(_steady_runs).parameters) - {"chains", "model", "backend", "workers"}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise TypeError(f"ensemble(model={model!r}) got unexpected options {unknown}; known: {sorted(known | {'throw'})}")
         run = _steady_runs(chains, model, backend=backend, workers=workers, **options)
         data = _amplitude_data(run.A, run.u_amplitude, run.E_c)
         return _ensemble_dataset(data, chains, model, str(run.settings["backend"]), run.status,
