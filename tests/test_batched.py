@@ -410,3 +410,18 @@ def test_result_is_read_only_and_pickles():
     back = pickle.loads(pickle.dumps(r))
     assert dict(back.options) == dict(r.options) and np.array_equal(back.harmonic(1), r.harmonic(1))
     assert not back.y.flags.writeable and isinstance(back.options, type(r.options))
+
+
+def test_window_power_is_nan_past_the_samples_taken_and_samples_are_views():
+    """The late-window buffer is written up to n_window only (np.empty: an early stop touches none
+    of its row); window_power fills the rest with NaN, window_samples reads the taken part."""
+    rng = np.random.default_rng(5)
+    chains = random_chains(rng, 6, 9, 2, "fixed", 1, nonlinear=False)
+    y0 = np.array([make_equation(c, "order2").initial_state("rest") for c in chains])
+    r = integrate_batch("order2", chains, y0, 2e5, steady=True, window=(0.0, 50.0, 400), workers=1)
+    assert np.any(r.n_window < 400)
+    for b in range(6):
+        k = int(r.n_window[b])
+        np.testing.assert_array_equal(r.window_samples(b), r.window_power[b, :k])
+        assert np.all(np.isfinite(r.window_samples(b))) and np.all(np.isnan(r.window_power[b, k:]))
+    assert not r.window_power.flags.writeable and r.window_power is r.window_power

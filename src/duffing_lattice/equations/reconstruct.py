@@ -67,21 +67,23 @@ def lambda_coupling(chain: Chain) -> np.ndarray:
     return out
 
 
-def lambda_coupling_many(chains: list[Chain]) -> np.ndarray:
+def lambda_coupling_many(chains: list[Chain], Lambda: np.ndarray | None = None) -> np.ndarray:
     """:func:`lambda_coupling` of many chains of one N, shape (B, N): chains that share the
-    couplings and the boundary in one array operation (sites first, as ``delta`` takes them)."""
+    couplings and the boundary in one array operation (sites first, as ``delta`` takes them).
+    ``Lambda`` (B, N): the chains' Lambda rows where the caller has them already."""
     out = np.empty((len(chains), chains[0].N if chains else 0))
+    Lam_all = np.array([c.Lambda for c in chains]) if Lambda is None else np.asarray(Lambda)
+    Theta = np.array([c.Theta for c in chains])
     groups: dict[tuple[Any, ...], list[int]] = {}
     for b, c in enumerate(chains):
         groups.setdefault((c.chi_l, c.boundary), []).append(b)          # Chain keeps chi_l a tuple of float
     for (chi_l, boundary), idx in groups.items():
-        cs = [chains[b] for b in idx]
-        Lam = np.array([c.Lambda for c in cs]).T                     # (N, B)
+        Lam = Lam_all[idx].T                                             # (N, B)
         acc = np.zeros_like(Lam)
         for k, chi in enumerate(chi_l, start=1):
             if chi != 0.0:
                 acc += chi * delta(Lam, k, boundary)
-        out[idx] = (acc / (np.array([c.Theta for c in cs]) ** 2 - 1.0)).T
+        out[idx] = (acc / (Theta[idx] ** 2 - 1.0)).T
     return out
 
 

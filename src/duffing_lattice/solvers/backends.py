@@ -238,7 +238,7 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
     ys = np.array(res.y)
     harmonics = {h: res.harmonic(h) for h in r0.harmonics} if window is not None and lattice else {}
     max_abs = np.array(res.max_abs) if window is not None and lattice and res.max_abs is not None else None
-    power = res.window_power if window is not None and not lattice else None
+    power = window is not None and not lattice and res.window_buffer is not None
     y_record = np.array(res.y_record) if res.y_record is not None else None
     out = []
     for b in range(len(requests)):
@@ -253,8 +253,8 @@ def run_fast(requests: Sequence[Request], workers: int | None = 1) -> list[Raw]:
         if window is not None and lattice:
             raw.max_abs = max_abs[b] if max_abs is not None else None
             raw.harmonics = {h: harmonics[h][b] for h in r0.harmonics}
-        elif power is not None:
-            raw.power = np.array(power[b, :n_window]) if n_window else np.empty(0)
+        elif power:
+            raw.power = np.array(res.window_samples(b))
         if y_record is not None:
             raw.y_record = y_record[b]
         if t_eval is not None and res.samples is not None:

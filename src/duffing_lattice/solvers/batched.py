@@ -60,6 +60,7 @@ Importing this module compiles and writes nothing.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import threading
@@ -164,9 +165,11 @@ class BatchResult:
         max over the window samples of |u_n(t_j)| (lattice) or |A_n(t_j)| (amplitude models).
     harmonic_sums : mapping h -> complex ndarray, shape (B, N), or None
         Lattice: sum_j u_n(t_j) exp(-i h Theta t_j) over the window.
-    window_power : ndarray, shape (B, M) or None
-        Amplitude models: sum_n |A_n(t_j)|^2 at each window sample (NaN after an early stop),
-        the late observable that :func:`duffing_lattice.solvers.steady.classify_late` labels.
+    window_buffer : ndarray, shape (B, M) or None
+        Amplitude models: sum_n |A_n(t_j)|^2 at the window samples j < ``n_window[b]`` (the late
+        observable that :func:`duffing_lattice.solvers.steady.classify_late` labels); the entries
+        past them are never written (not even filled: a run that stops early touches none of its
+        row's memory). Read :attr:`window_power` (NaN there) or :meth:`window_samples`.
     n_window : ndarray of int64, shape (B,)  window samples taken (M unless stopped early).
     y_record : ndarray, shape (B, 2N) or None  state at ``t_record`` (NaN if not reached).
     t_eval : ndarray, shape (n_eval,) or None;  samples : ndarray, shape (B, n_eval, 2N) or None
@@ -186,7 +189,7 @@ class BatchResult:
     y: FloatArray
     max_abs: FloatArray | None = None
     harmonic_sums: Mapping[int, NDArray[np.complex128]] | None = None
-    window_power: FloatArray | None = None
+    window_buffer: FloatArray | None = None
     n_window: NDArray[np.int64] | None = None
     y_record: FloatArray | None = None
     t_eval: FloatArray | None = None
@@ -196,7 +199,7 @@ class BatchResult:
     options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "window_power", "n_window",
+        for name in ("status", "t", "nfev", "n_accepted", "n_rejected", "y", "max_abs", "window_buffer", "n_window",
                      "y_record", "t_eval", "samples", "stopped"):
             _frozen_arrays(getattr(self, name))
         if self.harmonic_sums is not None:
@@ -242,13 +245,29 @@ class BatchResult:
         window (or for the lattice) this is :attr:`status_names`.
         """
         names = self.status_names.copy()
-        if self.window_power is None or self.n_window is None:
+        if self.window_buffer is None or self.n_window is None:
             return names
         from .steady import classify_late
 
         for b in np.flatnonzero(self.status == NOT_CONVERGED):
-            names[b] = classify_late(self.window_power[b, : self.n_window[b]])
+            names[b] = classify_late(self.window_samples(int(b)))
         return names
+
+    @functools.cached_property
+    def window_power(self) -> FloatArray | None:
+        """sum_n |A_n(t_j)|^2 at each window sample, shape (B, M), NaN after an early stop (read-only)."""
+        if self.window_buffer is None or self.n_window is None:
+            return None
+        out = np.array(self.window_buffer)
+        out[np.arange(out.shape[1])[None, :] >= self.n_window[:, None]] = np.nan
+        out.setflags(write=False)
+        return out
+
+    def window_samples(self, b: int) -> FloatArray:
+        """The window samples trajectory ``b`` took: ``window_power[b, :n_window[b]]`` (a read-only view)."""
+        if self.window_buffer is None or self.n_window is None:
+            raise ParameterError([("window", "no amplitude-model window was sampled in this batch")])
+        return self.window_buffer[b, : int(self.n_window[b])]
 
     def harmonic(self, h: int) -> NDArray[np.complex128]:
         """Complex amplitude 2 S_h / M of u_n at h Theta over the window, shape (B, N)."""
@@ -578,7 +597,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     max_abs = np.zeros((B, N if M else 0))
     sums_re = np.zeros((B, harm.size, N))
     sums_im = np.zeros((B, harm.size, N))
-    power = np.full((B, M if not lattice else 0), np.nan)
+    power = np.empty((B, M if not lattice else 0))          # written up to n_window only
     n_window = np.zeros(B, dtype=np.int64)
     recording = t_record is not None
     y_rec = np.full((B, n if recording else 0), np.nan)
@@ -633,7 +652,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     return BatchResult(
         model=model, status=status.astype(np.int8), t=t_out, nfev=nfev, n_accepted=nacc,
         n_rejected=nrej, y=y_out, max_abs=max_abs if M else None, harmonic_sums=sums,
-        window_power=power if (M and not lattice) else None,
+        window_buffer=power if (M and not lattice) else None,
         n_window=n_window, y_record=y_rec if recording else None,
         t_eval=te if t_eval is not None else None, samples=samples if t_eval is not None else None,
         stopped=stopped, wall_s=wall,

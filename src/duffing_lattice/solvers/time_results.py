@@ -293,7 +293,7 @@ def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
         p1 = reconstruct.Pi_1(a, g, Lam, zeta, Th, sgn)
         p2 = reconstruct.Pi_2(a, g, Lam, mu, Th, sgn)
         if terms == "derived":
-            p2 = p2 + 2.0 * reconstruct.lambda_coupling_many(cs)
+            p2 = p2 + 2.0 * reconstruct.lambda_coupling_many(cs, Lam)
         c1 = 2.0 * Lam + eps * (p2 - 1j * p1)                 # reconstruct.harmonics(order=1)
         c3 = 2.0 * A[ok]
         u_amp[ok] = _max_abs_u(np.stack([c1.reshape(-1), c3.reshape(-1)]), np.array([1.0, 3.0])).reshape(-1, N)
