@@ -433,13 +433,13 @@ class _SteadyRuns:
     settings: dict[str, Any]
 
 
-def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None = None, t_max: Any = None,
-                 method: str = "DOP853", rtol: float = RTOL, atol: float = ATOL, terms: str = DEFAULT_TERMS,
-                 backend: str = "fast", criterion: SteadyCriterion | None = None, late_samples: int = LATE_SAMPLES,
-                 bound: float | None = None, workers: int | None = 1, max_steps: int | None = DEFAULT_MAX_STEPS,
-                 max_wall_s: float | None = None) -> _SteadyRuns:
+def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, t_max: Any, method: str,
+                 rtol: float, atol: float, terms: str, backend: str, criterion: SteadyCriterion | None,
+                 late_samples: int, bound: float | None, workers: int | None, max_steps: int | None,
+                 max_wall_s: float | None) -> _SteadyRuns:
     """Validate, integrate and post-process a batch of steady-state runs: :func:`steady_states`
-    without the per-chain result objects (its defaults; :func:`ensemble` stores these arrays)."""
+    without the per-chain result objects (:func:`ensemble` stores these arrays); every option
+    given, the defaults being steady_states' own."""
     if model not in AMPLITUDE_MODELS:
         raise ParameterError([("model", f"steady_state needs an amplitude model {AMPLITUDE_MODELS}, got {model!r}"
                                + close_match(str(model), AMPLITUDE_MODELS))])
@@ -524,21 +524,24 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
         data = {"max_abs_u": (("sample", "site"), np.stack([np.asarray(r.max_abs_u) for r in lat])),
                 "harmonic_Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[1]) for r in lat])),
                 "harmonic_3Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[3]) for r in lat]))}
-    elif options.get("throw"):
-        res = steady_states(chains, model, backend=backend, workers=workers, **options)
-        data = _amplitude_data(np.stack([r.A for r in res]), np.stack([r.u_amplitude for r in res]),
-                               np.stack([r.E_c for r in res]))
     else:
-        # the batch's arrays as they are: no per-chain result objects to build and stack again
-        options.pop("throw", None)
-        known = set(inspect.signature(_steady_runs).parameters) - {"chains", "model", "backend", "workers"}
+        sig = inspect.signature(steady_states)
+        known = set(sig.parameters) - {"chains", "model", "backend", "workers"}
         unknown = sorted(set(options) - known)
         if unknown:
-            raise TypeError(f"ensemble(model={model!r}) got unexpected options {unknown}; known: {sorted(known | {'throw'})}")
-        run = _steady_runs(chains, model, backend=backend, workers=workers, **options)
-        data = _amplitude_data(run.A, run.u_amplitude, run.E_c)
-        return _ensemble_dataset(data, chains, model, str(run.settings["backend"]), run.status,
-                                 [raw.t for raw in run.raws], [raw.nfev for raw in run.raws])
+            raise TypeError(f"ensemble(model={model!r}) got unexpected options {unknown}; known: {sorted(known)}")
+        call = sig.bind(chains, model, backend=backend, workers=workers, **options)
+        call.apply_defaults()                  # steady_states' defaults, written there only
+        kw = dict(call.arguments)
+        if not kw.pop("throw"):
+            # the batch's arrays as they are: no per-chain result objects to build and stack again
+            run = _steady_runs(**kw)
+            return _ensemble_dataset(_amplitude_data(run.A, run.u_amplitude, run.E_c), chains, model,
+                                     str(run.settings["backend"]), run.status, [raw.t for raw in run.raws],
+                                     [raw.nfev for raw in run.raws])
+        res = steady_states(**kw, throw=True)
+        data = _amplitude_data(np.stack([r.A for r in res]), np.stack([r.u_amplitude for r in res]),
+                               np.stack([r.E_c for r in res]))
     return _ensemble_dataset(data, chains, model, str(res[0].settings.get("backend", backend)),
                              [r.status for r in res], [r.t_end for r in res], [r.nfev for r in res])
 
