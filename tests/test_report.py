@@ -117,11 +117,13 @@ def _browser_or_skip() -> object:
     from playwright.sync_api import sync_playwright
 
     if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
-        where = (f"no browser at {CHROMIUM} to render the report in (a system program, not a Python package; "
-                 "apt-get install chromium, or point DUFFING_CHROMIUM at one)")
+        where = f"no Chromium at {CHROMIUM} (DUFFING_CHROMIUM)"
         if os.environ.get("DUFFING_REQUIRE_BROWSER") == "1":
             pytest.fail(where + ", although DUFFING_REQUIRE_BROWSER=1 says this machine has one")
-        pytest.skip(where + ": this machine cannot render the page; .ci/run installs one and requires it")
+        pytest.skip(where + ": rendering the page needs a browser, a system program that pip cannot install "
+                    "(apt-get install chromium); the report's content is checked without one by the tests "
+                    "above, and .ci/run installs Chromium and sets DUFFING_REQUIRE_BROWSER=1, which turns "
+                    "this skip into a failure")
     return sync_playwright
 
 
