@@ -365,6 +365,29 @@ def test_edited_callee_never_runs_from_a_stale_cache(tmp_path):
     assert _python(run, tmp_path, [tmp_path]) == ["6.5", "1", "0"]
 
 
+def test_package_njit_leaves_out_the_c_wrapper_but_keeps_python_and_first_class_calls():
+    """duffing_lattice.jit.njit: this numba accepts ``no_cfunc_wrapper``; a function compiled
+    without the wrapper is still called from Python and from compiled code, and one compiled
+    ``first_class`` is passed to compiled code as a function value."""
+    from numba import types as nbtypes
+
+    from duffing_lattice import jit
+
+    @jit.njit(cache=False)          # (nothing written to the tests' folder)
+    def inner(x):
+        return 2.0 * x
+
+    @jit.njit(cache=False)
+    def outer(f, x):
+        return f(x) + inner(x)
+
+    plugin = jit.njit(nbtypes.float64(nbtypes.float64), first_class=True, cache=False)(lambda x: x + 1.0)
+    assert inner.targetoptions["no_cfunc_wrapper"] is True and plugin.targetoptions["no_cfunc_wrapper"] is False
+    assert inner.targetoptions["nogil"] is True and inner.targetoptions["fastmath"] is False
+    assert inner(1.5) == 3.0 and outer(plugin, 1.5) == 5.5
+    assert jit.OPTIONS["cache"] is True
+
+
 def test_one_loop_serves_every_model_and_names_carry_the_digests():
     """One compiled lane loop for every model (the right-hand side is its first-class argument);
     the loop's and each kernel's cache names carry the digest of what is compiled into them."""

@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 ROOT = "duffing_lattice"
 
 LAYERS = [
-    {"errors", "status", "defaults", "provenance", "atomic"},
+    {"errors", "status", "defaults", "provenance", "atomic", "jit"},
     {"params"},
     {"cases", "config"},
     {"equations"},

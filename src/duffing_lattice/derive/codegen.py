@@ -397,8 +397,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from .coupling import mix_weights, neighbour_difference
 from .lanes import neighbour
 '''
@@ -639,7 +639,7 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
         body += [f"{i12}out[n, b] = -0.5 * (eps[b] * g1i[b])", f"{i12}out[N + n, b] = 0.5 * (eps[b] * g1r[b])"]
     head = [
         "", "",
-        "@njit(cache=True, fastmath=False, nogil=True)",
+        "@njit",
         f"def {kname}_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,",
         "        S: Any, work: Any, out: Any) -> None:",
         f'    """dA/dt of the {ts.name} terms at order {order} for a lane group (see the module docstring)."""',
@@ -789,8 +789,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from .coupling import neighbour_difference
 from .lanes import neighbour
 
@@ -815,7 +815,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
     return out
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
                 work: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows

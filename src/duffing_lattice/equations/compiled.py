@@ -14,8 +14,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from .coupling import mix_weights, neighbour_difference
 from .lanes import neighbour
 
@@ -29,7 +29,7 @@ def _site(X: Any, A: Any) -> Any:
     return X
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def order1_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 1 for a lane group (see the module docstring)."""
@@ -104,7 +104,7 @@ def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Thet
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def order2_printed_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 2 for a lane group (see the module docstring)."""
@@ -312,7 +312,7 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def order2_derived_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,
         S: Any, work: Any, out: Any) -> None:
     """dA/dt of the derived terms at order 2 for a lane group (see the module docstring)."""

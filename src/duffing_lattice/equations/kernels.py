@@ -41,10 +41,10 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from numba import njit
 
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
+from ..jit import njit
 from ..params import Chain, close_match
 from . import compiled, lanes, lattice_terms
 from .coupling import mix_weights
@@ -81,7 +81,7 @@ _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_o
          MODEL_ORDER2_DERIVED: compiled.pack_order2_derived}
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def eval_rhs(model: int, t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, bc: int,
              S: Any, work: Any, out: Any) -> None:
     """Dispatch on the model code (:data:`MODEL_LATTICE`, :data:`MODEL_ORDER1`,

@@ -6,7 +6,7 @@ the only place their values are written.
 
 from __future__ import annotations
 
-from numba import njit
+from ..jit import njit
 
 from ..params import BOUNDARIES
 
@@ -15,7 +15,7 @@ BC_FIXED, BC_FREE, BC_PERIODIC = (BOUNDARIES.index(b) for b in ("fixed", "free",
 BOUNDARY_CODES = {name: i for i, name in enumerate(BOUNDARIES)}
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def neighbour(n: int, m: int, N: int, bc: int, side: int) -> tuple[int, float, float]:
     """Index and weights of the m-th neighbour on ``side`` (+1/-1) of site n.
 

@@ -16,8 +16,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from .coupling import neighbour_difference
 from .lanes import neighbour
 
@@ -42,7 +42,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
     return out
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
                 work: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows

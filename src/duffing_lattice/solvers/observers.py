@@ -54,7 +54,7 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+from ..jit import njit
 
 from ..status import CONVERGED
 from .dop853 import INTERPOLATOR_POWER
@@ -87,25 +87,25 @@ BERNSTEIN = _bernstein_matrix(INTERPOLATOR_POWER)
 
 
 # --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _window_due(win: tuple[Any, ...], b: int, t_new: float) -> bool:
     M, next_j, lane = win[2], win[3], win[6]
     return M > 0 and next_j[b] < M and lane[0, b] + next_j[b] * lane[1, b] <= t_new
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _record_due(rec: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
     recorded, t_rec = rec[1], rec[3][b]
     return (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _samples_due(smp: tuple[Any, ...], b: int, t_new: float) -> bool:
     t_eval, next_e = smp[0], smp[1]
     return next_e[b] < t_eval.size and t_eval[next_e[b]] <= t_new
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                    y: FloatArray) -> None:
     recorded, y_rec, t_rec = rec[1], rec[2], rec[3][b]
@@ -116,7 +116,7 @@ def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: fl
         recorded[b] = True
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
     t_eval, next_e, samples = smp
@@ -128,7 +128,7 @@ def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
         next_e[b] += 1
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     win, rec, smp = obs
     win[3][b] = 0
@@ -140,7 +140,7 @@ def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     smp[1][b] = 0
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     _reset(obs, b, q)
     win = obs[0]
@@ -153,7 +153,7 @@ def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
         rot[3, k, b] = -math.sin(4.0 * w)
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
     """The state components read in this step: the whole state for the record, the samples and
     an amplitude window, the displacements u_n (the first half) for the lattice window alone."""
@@ -166,14 +166,14 @@ def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
     return 0
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
     win = obs[0]
     win[4][q] = win[3][b]
 
 
 # --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, y: FloatArray) -> None:
     """max_j |u_n(t_j)| over the buffered samples x_j of the step, site by site.
 
@@ -227,7 +227,7 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
         max_abs[q, i] = running_max(ub, n_x, max_abs[q, i])
 
 
-@njit(cache=True, fastmath={"reassoc", "nsz"}, nogil=True)
+@njit(fastmath={"reassoc", "nsz"})
 def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
     """Z[:, k, r] += sum_c phi_r(x_c) z_c over the buffered samples (rows 0 .. 6 of ``basis`` the
     basis products, rows 7, 8 the phasor z_c), and Z[:, k, 7] += sum_c z_c. Reassociated, so that
@@ -249,7 +249,7 @@ def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
     Z[1, k, INTERPOLATOR_POWER] += si
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
     M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
@@ -337,7 +337,7 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 
 
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
     M, next_j, max_abs, lane, power = win[2], win[3], win[5], win[6], win[14]
@@ -361,7 +361,7 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
         next_j[b] += 1
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _window_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                    y: FloatArray) -> None:
     win, rec, smp = obs
@@ -377,12 +377,12 @@ WINDOW = Observer(reset=_window_reset, due=_due, update=_window_update, retire=_
 
 
 # --- the steady-state criterion (Eq. "critério de regime permanente") ----------------------------
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _steady_probes(ev: tuple[Any, ...]) -> int:
     return 2
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> bool:
     """max_n |dA_n/dt| < tol_d1 (from the FSAL derivative); sets the difference step if so."""
     enabled, tol_d1, _tol_d2, fd_rel, delta = ev
@@ -408,7 +408,7 @@ def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> b
     return True
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _steady_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: FloatArray, f: FloatArray,
                   out: FloatArray) -> None:
     """y + delta f (k = 0) and y - delta f (k = 1); delta = 0 on other lanes."""
@@ -422,7 +422,7 @@ def _steady_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: Float
             out[i, b] = y[i, b] - d * f[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def _steady_decide(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
     """max_n |d2A_n/dt2| < tol_d2, with d2A/dt2 = (f(y + d f) - f(y - d f)) / (2 d)."""
     _enabled, _tol_d1, tol_d2, _fd_rel, delta = ev

@@ -74,8 +74,9 @@ plug-ins (followed through their globals and module attributes) and the values o
 constants they read. Numba names its cache files after the qualified name, so a changed kernel
 gives a new name and a fresh compilation; a stale cache entry can never be found, while an
 unchanged tree loads from the cache (tests/test_batched.py edits a kernel two files away and
-checks both). Only public numba (``njit(signature, cache=True)``, ``is_jitted``, ``py_func``,
-``typeof``, ``types.FunctionType``) is used, and nothing happens at import.
+checks both). Only public numba (``njit(signature, cache=True)`` and its ``no_cfunc_wrapper``
+target option, through :func:`duffing_lattice.jit.njit`; ``is_jitted``, ``py_func``, ``typeof``,
+``types.FunctionType``) is used, and nothing happens at import.
 
 Why the observer and the event are globals and the right-hand side an argument: bound as
 globals, the plug-ins are compile-time constants, direct calls inlined into the loop. A jitted
@@ -96,7 +97,7 @@ import types
 from typing import Any, Callable, Iterator, NamedTuple
 
 import numpy as np
-from numba import njit
+from ..jit import njit
 from numba.extending import is_jitted
 from numpy.typing import NDArray
 
@@ -151,7 +152,7 @@ class Event(NamedTuple):
 
 
 # --- physics-free pieces of the step -------------------------------------------------------------
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
             lo: int) -> None:
     """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane, for the components from ``lo`` on
@@ -165,7 +166,11 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     """
     n, W = y.shape
     nW = n * W
-    q0 = lo * W
+    # the flat index runs unsigned: numba wraps a signed index that may be negative, which costs
+    # a select per element and the vectorization of these loops (2.2x slower with a first row
+    # known only at run time, so that the one compiled combine now serves every call)
+    q0 = np.uint64(lo * W)
+    m = np.uint64(nW) - q0
     yf = y.reshape(nW)
     of = out.reshape(nW)
     Kf = K.reshape((K.shape[0], nW))
@@ -177,31 +182,31 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
                 first = j
             last = j
     if first == last:
-        for q in range(q0, nW):
-            of[q] = 0.0
+        for q in range(m):
+            of[q0 + q] = 0.0
     else:
         a = coef[first]
-        for q in range(q0, nW):
-            of[q] = a * Kf[first, q]
+        for q in range(m):
+            of[q0 + q] = a * Kf[first, q0 + q]
         for j in range(first + 1, last):
             a = coef[j]
             if a == 0.0:
                 continue
-            for q in range(q0, nW):
-                of[q] += a * Kf[j, q]
+            for q in range(m):
+                of[q0 + q] += a * Kf[j, q0 + q]
     a = coef[last] if last >= 0 else 0.0
     jl = last if last >= 0 else 0
     if W == 1:
         h0 = h[0]
-        for q in range(q0, nW):
-            of[q] = yf[q] + (of[q] + a * Kf[jl, q]) * h0
+        for q in range(m):
+            of[q0 + q] = yf[q0 + q] + (of[q0 + q] + a * Kf[jl, q0 + q]) * h0
     else:
         for i in range(lo, n):
             for b in range(W):
                 out[i, b] = y[i, b] + (out[i, b] + a * K[jl, i, b]) * h[b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> float:
     """``Dop853DenseOutput`` at x = (t - t_old) / h for component i of lane b."""
     v = 0.0
@@ -214,7 +219,7 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
     return v + y_old[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def running_max(u: FloatArray, n: int, start: float) -> float:
     """max(start, u[0], ..., u[n - 1]) in four independent running maxima (one chain would wait on
     each comparison; the maximum does not depend on the order)."""
@@ -234,7 +239,7 @@ def running_max(u: FloatArray, n: int, start: float) -> float:
     return m2 if m2 > m0 else m0
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
     """A non-finite component, or one beyond ``bound`` in absolute value."""
     n = y.shape[0]
@@ -247,7 +252,7 @@ def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
     return False
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def mark_out_of_bounds(y: FloatArray, bound: float, flag: BoolArray) -> None:
     """flag[BAD, b]: :func:`out_of_bounds` of every lane at once, lane innermost."""
     n, W = y.shape
@@ -259,7 +264,7 @@ def mark_out_of_bounds(y: FloatArray, bound: float, flag: BoolArray) -> None:
             flag[BAD, b] |= not ((a <= bound) & (a < math.inf))     # NaN fails both
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray, P: FloatArray,
                  clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Lane b starts segment s of trajectory q: its parameters, its end, a fresh initial step."""
@@ -274,7 +279,7 @@ def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray,
     flag[INIT, b] = True
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, seg_end: FloatArray, t0: float,
            bound: float, y: FloatArray, y_new: FloatArray, P: FloatArray, clock: FloatArray, count: IntArray,
            flag: BoolArray) -> int:
@@ -306,7 +311,7 @@ def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, s
     return next_q
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def n_active(count: IntArray) -> int:
     busy = 0
     for b in range(count.shape[1]):
@@ -315,7 +320,7 @@ def n_active(count: IntArray) -> int:
     return busy
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
                        rtol: float, atol: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """First half of scipy's ``select_initial_step`` for new lanes: h0 from |y0| and |f0|.
@@ -354,7 +359,7 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
                 y_probe[i, b] = y[i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: float, atol: float,
                         clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
@@ -384,7 +389,7 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: floa
             flag[INIT, b] = False
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto the end of
     its segment (a breakpoint of its schedule or its t_end)."""
@@ -413,13 +418,13 @@ def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
         flag[ACTIVE, b] = True
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def stage_times(s: int, clock: FloatArray, t_stage: FloatArray) -> None:
     for b in range(clock.shape[1]):
         t_stage[b] = clock[T, b] + C[s] * clock[H, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, atol: float,
                clock: FloatArray, e5: FloatArray, e3: FloatArray) -> None:
     """Squared scaled norms of the 5th- and 3rd-order error estimates (``_estimate_error_norm``).
@@ -458,7 +463,7 @@ def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, ato
             clock[ERR3, b] += r3 * r3
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> bool:
     """Accept or reject lane b's attempt and scale its step (scipy's ``DOP853._step_impl``)."""
     count[NFEV, b] += N_STAGES
@@ -491,7 +496,7 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
     return False
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
                        n: int) -> None:
     """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
@@ -541,7 +546,7 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
             F[6, i, b] = hb * F[6, i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
     """The stage derivative of q in y = [q; q'] (first ``n_q`` rows): q' of the stage state, as the
     right-hand side would return it (it copies q'); the rows of q' are left as they are."""
@@ -551,7 +556,7 @@ def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
             k[i, b] = y_stage[n_q + i, b]
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def accept(y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock: FloatArray,
            flag: BoolArray) -> None:
     """On every lane flag[ACCEPTED]: y <- y_new, f <- f(t_new, y_new) (first same as last),
@@ -568,7 +573,7 @@ def accept(y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock
             flag[FRESH, b] = True
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+@njit
 def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: IntArray, P: FloatArray,
               clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """At the end of a segment the next one starts (new parameters, a fresh initial step, as scipy
@@ -586,7 +591,7 @@ def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: Int
                 count[FINISH, b] = FAILED
 
 
-@njit(cache=True, fastmath=False, nogil=True, inline="always")
+@njit(inline="always")
 def retire(b: int, t0: float, y: FloatArray, f: FloatArray, y_new: FloatArray, clock: FloatArray,
            count: IntArray, result: tuple[Any, ...]) -> None:
     """Write lane b's trajectory into the batch arrays and free the lane."""
@@ -709,11 +714,13 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         for i in range(n):
             for b in range(W):
                 K[0, i, b] = f[i, b]
+        # combine's integer arguments as int64, never as constants: numba compiles a function
+        # once for each constant it is called with (three combines where one serves)
         for s in range(1, N_STAGES):
-            combine(A[s], s, y, K, h, y_stage, 0)
+            combine(A[s], s, y, K, h, y_stage, np.int64(0))
             stage_times(s, clock, t_stage)
             rhs(t_stage, y_stage, P, shared, scratch, K[s])
-        combine(B, N_STAGES, y, K, h, y_new, 0)
+        combine(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0))
         for b in range(W):
             t_stage[b] = clock[T, b] + clock[H, b]
         rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
@@ -749,7 +756,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
                     combine(A[s], s, y, K, h, y_stage, n_q)       # its q' only
                     velocity_stage(n_q, y_stage, K[s])
                 else:
-                    combine(A[s], s, y, K, h, y_stage, 0)
+                    combine(A[s], s, y, K, h, y_stage, np.int64(0))
                     stage_times(s, clock, t_stage)
                     rhs(t_stage, y_stage, P, shared, scratch, K[s])
             dense_coefficients(h, y, y_new, K, F, n_dense)
@@ -851,8 +858,9 @@ def source_digest(functions: list[Callable[..., Any]]) -> str:
 
 
 def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., Any]],
-                 signature: Any = None) -> Any:
-    """``njit(cache=True, nogil=True)`` of a copy of ``template`` whose globals bind ``plugins``.
+                 signature: Any = None, first_class: bool = False) -> Any:
+    """:func:`duffing_lattice.jit.njit` of a copy of ``template`` whose globals bind ``plugins``
+    (with the C-callable wrapper of a first-class function if ``first_class``).
 
     The copy's ``__qualname__`` is the template's with :func:`source_digest` of the template and
     the plug-ins appended, so its numba cache files change name whenever anything compiled into it
@@ -874,10 +882,10 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     bound.__qualname__ = f"{template.__qualname__}_{key.hexdigest()[:20]}"
     bound.__doc__ = template.__doc__
     if signature is None:
-        return njit(cache=True, fastmath=False, nogil=True)(bound)
+        return njit(first_class=first_class)(bound)
     if not cache_exists(bound):
         _announce_compiling()
-    return njit(signature, cache=True, fastmath=False, nogil=True)(bound)
+    return njit(signature, first_class=first_class)(bound)
 
 
 #: The message printed to stderr before a compilation that the on-disk cache cannot spare.
@@ -957,7 +965,7 @@ def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
     """The right-hand side ``plugin`` (a plain Python function of ``(t, y, P, shared, scratch,
     out)``), compiled for ``signature`` under a digest name (:func:`bind_plugins`), as the
     first-class function that :func:`_run_lanes` takes as its first argument (once per process)."""
-    return bind_plugins(plugin, {}, signature)
+    return bind_plugins(plugin, {}, signature, first_class=True)
 
 
 class Integrator:

@@ -13,7 +13,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
-from numba import njit
+from ..jit import njit
 
 from ..defaults import DEFAULT_TERMS
 from ..equations import reconstruct
@@ -159,7 +159,7 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit
 def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.ndarray, sin: np.ndarray, ds: float,
                      top: int, steps: int, out: np.ndarray) -> None:  # pragma: no cover - runs compiled
     """:func:`_max_abs_u` for every site k: ``out[k]`` from the coefficients Cr[:, k] + i Ci[:, k]."""

@@ -1,0 +1,29 @@
+"""How the package's functions are compiled: ``numba.njit`` with the package's options, once.
+
+Every compiled function is cached on disk, keeps IEEE arithmetic (``fastmath=False`` unless the
+function says otherwise, as the window's sums do), releases the GIL, and is built without numba's
+C-callable wrapper. Numba makes that wrapper for every function in case it is passed to compiled
+code as a first-class function value; here only the lane loop's right-hand sides are
+(:func:`duffing_lattice.solvers.stepper.compile_rhs` asks for it with ``first_class=True``).
+The Python entry point stays, so every function can still be called, and tested, from Python.
+Leaving the wrapper out of the others saves about a tenth of a first compilation (README,
+"Speed"). ``no_cfunc_wrapper`` is one of the target options ``numba.njit`` takes;
+tests/test_batched.py checks that this numba accepts it, and the Python and first-class calls.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+
+#: The options of every compiled function of the package (a function may add or override one).
+OPTIONS: dict[str, Any] = {"cache": True, "fastmath": False, "nogil": True}
+
+
+def njit(*args: Any, first_class: bool = False, **options: Any) -> Any:
+    """``numba.njit`` with :data:`OPTIONS` and, unless ``first_class``, no C-callable wrapper.
+
+    Used as ``@njit``, ``@njit(inline="always")`` or ``njit(signature, first_class=True)(f)``,
+    as numba's own."""
+    return numba.njit(*args, **{**OPTIONS, "no_cfunc_wrapper": not first_class, **options})
