@@ -15,6 +15,7 @@ from scipy.integrate import DOP853, solve_ivp
 
 from duffing_lattice import Chain, ParameterError, preset
 from duffing_lattice.equations.amplitude import make_equation
+from duffing_lattice.equations import kernels
 from duffing_lattice.equations.kernels import rhs_batch
 from duffing_lattice.solvers.batched import integrate_batch
 from duffing_lattice.solvers.reference import STATUSES
@@ -154,7 +155,7 @@ def test_window_of_u_alone_spares_the_last_dense_stage_exactly(monkeypatch):
     plain = 2 + 12 * (r.n_accepted[0] + r.n_rejected[0])
     dense_steps = s.nfev[0] - r.nfev[0]
     assert dense_steps > 0 and r.nfev[0] == plain + 2 * dense_steps and s.nfev[0] == plain + 3 * dense_steps
-    assert batched.positions(batched.MODEL_ORDER2_DERIVED, 21) == 0
+    assert batched.positions(kernels.MODEL_ORDER2_DERIVED, 21) == 0
 
 
 # --- steady state (Eq. "critério de regime permanente") ----------------------------------------
@@ -413,8 +414,8 @@ def test_one_loop_serves_every_model_and_names_carry_the_digests():
     files, constants = stepper.compiled_sources(roots)
     assert {stepper.__file__, observers.__file__} <= files and kernels.__file__ not in files
     assert dop853.__file__ not in files and any(c.startswith("duffing_lattice.solvers.stepper.E5=") for c in constants)
-    kernel_files, _ = stepper.compiled_sources([batched.lattice_plugin])
-    assert {batched.__file__, lattice_terms.__file__} <= kernel_files
+    kernel_files, _ = stepper.compiled_sources([batched.RHS_PLUGINS[kernels.MODEL_LATTICE]])
+    assert {lattice_terms.__file__} <= kernel_files and stepper.__file__ not in kernel_files
     assert stepper.source_digest(roots) != stepper.source_digest(roots[:1])
 
 

@@ -389,7 +389,7 @@ def test_generated_code_has_no_unused_variables():
         for fn in (n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)):
             stored = {n.id for n in ast.walk(fn) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
             loaded = {n.id for n in ast.walk(fn) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
-            unused = stored - loaded - {"_"}
+            unused = {n for n in stored - loaded if not n.startswith("_")}     # _x: unused on purpose
             assert not unused, f"{name}.{fn.name} assigns {sorted(unused)} and never reads them"
 
 

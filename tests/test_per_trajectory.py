@@ -313,7 +313,7 @@ def test_the_compile_message_is_printed_once_and_only_when_the_cache_lacks_the_c
     assert cold.stderr.count("compiling kernels (first run only)") == 1      # a loop and two kernels
     warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert warm.returncode == 0 and "compiling kernels" not in warm.stderr
-    assert any(tmp_path.rglob("*_run_lanes_*.nbi")) and any(tmp_path.rglob("*order2_derived_plugin_*.nbi"))
+    assert any(tmp_path.rglob("*_run_lanes_*.nbi")) and any(tmp_path.rglob("*order2_derived_rhs_*.nbi"))
 
 
 # --- ISSUE16 M3: valid runs accepted, API errors are ParameterError naming the field ---------------

@@ -384,12 +384,15 @@ def jacobian_source(tables: list[TermSet]) -> str:
 # --- numba kernels ---------------------------------------------------------------------------
 _KERNEL_HEAD = '''{first}"""Compiled (numba) right-hand sides of the amplitude equations, one per term table.
 
-Generated from the tables of ``derive/codegen.py``. Lane group of W trajectories, the lane
-innermost: ``y`` (2N, W) [Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is
-Lambda_n, the others the real and imaginary parts of the coefficients that depend on the site);
-``S`` (>= 2 x fields, N, W) scratch for the fields; ``work`` (>= 4, W) scratch; ``out`` (2N, W)
-written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed with the same arithmetic
-whatever W is (no cross-lane operations), so a lane's result does not depend on its batch.
+Generated from the tables of ``derive/codegen.py``. Each ``<kernel>_rhs(t, y, P, shared, scratch,
+out)`` has the calling convention of ``equations/kernels.py`` (it is the lane loop's right-hand
+side as it stands). Lane group of W trajectories, the lane innermost: ``y`` (2N, W)
+[Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is Lambda_n, the others the
+real and imaginary parts of the coefficients that depend on the site), then eps and Theta;
+``scratch`` = (``S`` (>= 2 x fields, N, W) for the fields, ``work`` (>= 4, W)); ``out`` (2N, W)
+written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed
+with the same arithmetic whatever W is (no cross-lane operations), so a lane's result does not
+depend on its batch.
 """
 
 from __future__ import annotations
@@ -640,14 +643,22 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
     head = [
         "", "",
         "@njit",
-        f"def {kname}_rhs(y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, eps: Any, bc: int,",
-        "        S: Any, work: Any, out: Any) -> None:",
+        f"def {kname}_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:",
         f'    """dA/dt of the {ts.name} terms at order {order} for a lane group (see the module docstring)."""',
+        f"    _model, chi_l, {_used('chi_nl', body)}, {_used('wmix', body)}, {_used('sign', body)}, "
+        f"{_used('bc', body)} = shared",
+        f"    {_used('S', body)}, {_used('work', body)} = scratch",
+        "    eps = P[P.shape[0] - 2, 0]",
         "    n2, W = y.shape",
         "    N = n2 // 2",
         "    alpha = chi_l.size",
     ]
     return "\n".join(head + body) + "\n", rows
+
+
+def _used(name: str, body: list[str]) -> str:
+    """``name``, or ``_name`` where the kernel body never reads it (an unpacked, unused field)."""
+    return name if re.search(rf"\b{name}\b", "\n".join(body)) else f"_{name}"
 
 
 def _np_lines(lines: list[str], indent: str) -> list[str]:
@@ -816,10 +827,15 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 
 
 @njit
-def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
-                work: Any, out: Any) -> None:
-    """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows
-    zeta_eps, mu, K; eps, Theta (W,) per lane; work (>= 2, W) scratch; out (2N, W) written."""
+def lattice_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (5, N, W) rows
+    zeta_eps, mu, K, eps, Theta; ``shared`` and ``scratch`` as ``equations/kernels.py`` says
+    (its ``work`` (>= 2, W) is used); out (2N, W) written."""
+    _model, chi_l, chi_nl, _wmix, sign, bc = shared
+    work = scratch[1]
+    n_par = P.shape[0]
+    eps = P[n_par - 2, 0]
+    Theta = P[n_par - 1, 0]
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size

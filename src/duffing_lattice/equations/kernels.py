@@ -24,6 +24,12 @@ A *lane group* of ``W`` trajectories is evaluated at once:
           ``n_par - 2`` and ``n_par - 1``), so that eps and Theta may differ from lane to lane.
 ``t``   : float64, shape (W,)  the time of each lane (only the lattice is non-autonomous).
 
+Every kernel is called as ``f(t, y, P, shared, scratch, out)``, with ``shared`` = (model code,
+chi_l, chi_nl, wmix, sign, bc) of :func:`shared_arguments` and ``scratch`` = (S of shape
+(:data:`N_SCRATCH`, N, W), work of shape (>= 4, W)), and writes dy/dt into ``out`` (2N, W). That
+is the right-hand side the lane loop of :mod:`duffing_lattice.solvers.stepper` takes, so the
+kernel itself is compiled as the loop's plug-in, with nothing around it.
+
 The lane index is the innermost (contiguous) axis, so the loops over lanes have no branches and
 vectorize (SIMD). Everything shared by a batch -- N, ``chi_l``, ``chi_nl``, ``sign``, the
 boundary -- is passed once. The cost is O(N alpha) per lane and evaluation; no
@@ -81,23 +87,24 @@ _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_o
          MODEL_ORDER2_DERIVED: compiled.pack_order2_derived}
 
 
+#: The kernel of each model code, all of the calling convention above.
+KERNELS = {MODEL_LATTICE: lattice_rhs, MODEL_ORDER1: compiled.order1_rhs, MODEL_ORDER2_PAPER: compiled.order2_printed_rhs,
+           MODEL_ORDER2_DERIVED: compiled.order2_derived_rhs}
+
+
 @njit
-def eval_rhs(model: int, t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, wmix: Any, sign: float, bc: int,
-             S: Any, work: Any, out: Any) -> None:
-    """Dispatch on the model code (:data:`MODEL_LATTICE`, :data:`MODEL_ORDER1`,
-    :data:`MODEL_ORDER2_PAPER`, :data:`MODEL_ORDER2_DERIVED`); shapes as above (eps and Theta
-    are the last two rows of ``P``)."""
-    n_par = P.shape[0]
-    eps = P[n_par - 2, 0]
-    Theta = P[n_par - 1, 0]
+def eval_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """The kernel of the model code ``shared[0]`` (:data:`MODEL_LATTICE`, :data:`MODEL_ORDER1`,
+    :data:`MODEL_ORDER2_PAPER`, :data:`MODEL_ORDER2_DERIVED`), called as above."""
+    model = shared[0]
     if model == MODEL_LATTICE:
-        lattice_rhs(t, y, P, chi_l, chi_nl, sign, eps, Theta, bc, work, out)
+        lattice_rhs(t, y, P, shared, scratch, out)
     elif model == MODEL_ORDER2_DERIVED:
-        compiled.order2_derived_rhs(y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
+        compiled.order2_derived_rhs(t, y, P, shared, scratch, out)
     elif model == MODEL_ORDER2_PAPER:
-        compiled.order2_printed_rhs(y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
+        compiled.order2_printed_rhs(t, y, P, shared, scratch, out)
     else:
-        compiled.order1_rhs(y, P, chi_l, chi_nl, wmix, sign, eps, bc, S, work, out)
+        compiled.order1_rhs(t, y, P, shared, scratch, out)
 
 
 # --- packing (Python) ---------------------------------------------------------------------------
@@ -186,14 +193,14 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
     return P
 
 
-def shared_arguments(chain: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
-    """``(chi_l, chi_nl, wmix, sign, bc)`` of a batch, typed for the kernels."""
-    chi_l = np.asarray(chain.chi_l, dtype=np.float64)
-    chi_nl = np.asarray(chain.chi_nl, dtype=np.float64)
-    if chi_l.size == 0:
-        chi_l = np.zeros(0)
-        chi_nl = np.zeros(0)
-    return (chi_l, chi_nl, mix_weights(chain.chi_l), float(chain.sign), int(BOUNDARY_CODES[chain.boundary]))
+def shared_arguments(chain: Chain, code: int) -> tuple[Any, ...]:
+    """The kernels' ``shared`` = ``(code, chi_l, chi_nl, wmix, sign, bc)`` of a batch of model
+    ``code``: fresh writable arrays and fixed scalar types, so that every batch has the same
+    argument types and one compiled loop serves all."""
+    chi_l = np.array(chain.chi_l, dtype=np.float64).reshape(-1)
+    chi_nl = np.array(chain.chi_nl, dtype=np.float64).reshape(-1)
+    return (np.int64(code), chi_l, chi_nl, np.array(mix_weights(chain.chi_l), dtype=np.float64), float(chain.sign),
+            np.int64(BOUNDARY_CODES[chain.boundary]))
 
 
 def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms: str = DEFAULT_TERMS) -> np.ndarray:
@@ -224,6 +231,5 @@ def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms:
     out = np.empty_like(yl)
     S = np.empty((N_SCRATCH, ref.N, B))
     work = np.empty((4, B))
-    chi_l, chi_nl, wmix, sign, bc = shared_arguments(ref)
-    eval_rhs(code, tv, yl, P, chi_l, chi_nl, wmix, sign, bc, S, work, out)
+    eval_rhs(tv, yl, P, shared_arguments(ref, code), (S, work), out)
     return np.ascontiguousarray(out.T)

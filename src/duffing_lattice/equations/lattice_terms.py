@@ -43,10 +43,15 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 
 
 @njit
-def lattice_rhs(t: Any, y: Any, P: Any, chi_l: Any, chi_nl: Any, sign: float, eps: Any, Theta: Any, bc: int,
-                work: Any, out: Any) -> None:
-    """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (3, N, W) rows
-    zeta_eps, mu, K; eps, Theta (W,) per lane; work (>= 2, W) scratch; out (2N, W) written."""
+def lattice_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (5, N, W) rows
+    zeta_eps, mu, K, eps, Theta; ``shared`` and ``scratch`` as ``equations/kernels.py`` says
+    (its ``work`` (>= 2, W) is used); out (2N, W) written."""
+    _model, chi_l, chi_nl, _wmix, sign, bc = shared
+    work = scratch[1]
+    n_par = P.shape[0]
+    eps = P[n_par - 2, 0]
+    Theta = P[n_par - 1, 0]
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size

@@ -75,10 +75,8 @@ from numpy.typing import NDArray
 
 from .. import defaults
 from ..equations.amplitude import make_equation
-from ..equations import compiled
-from ..equations.kernels import (MODEL_LATTICE, MODEL_ORDER1, MODEL_ORDER2_DERIVED, MODEL_ORDER2_PAPER, N_SCRATCH,
-                                 check_batch, check_model, pack_parameters, shared_arguments)
-from ..equations.lattice_terms import lattice_rhs
+from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, check_batch, check_model, pack_parameters,
+                                 shared_arguments)
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
@@ -101,36 +99,6 @@ SLICE_STEPS = 2000
 
 
 
-# One plug-in per model, compiled on its own (stepper.compile_rhs) and passed to the one compiled
-# lane loop as a first-class function: a first run compiles the loop and its own kernel only.
-# eps and Theta are the last two rows of P.
-def lattice_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
-                   out: FloatArray) -> None:  # pragma: no cover - runs compiled
-    _model, chi_l, chi_nl, _wmix, sign, bc = shared
-    n_par = P.shape[0]
-    lattice_rhs(t, y, P, chi_l, chi_nl, sign, P[n_par - 2, 0], P[n_par - 1, 0], bc, scratch[1], out)
-
-
-def order1_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...], scratch: tuple[Any, ...],
-                  out: FloatArray) -> None:  # pragma: no cover - runs compiled
-    _model, chi_l, chi_nl, wmix, sign, bc = shared
-    compiled.order1_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1], out)
-
-
-def order2_paper_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
-                        scratch: tuple[Any, ...], out: FloatArray) -> None:  # pragma: no cover - runs compiled
-    _model, chi_l, chi_nl, wmix, sign, bc = shared
-    compiled.order2_printed_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
-                                out)
-
-
-def order2_derived_plugin(t: FloatArray, y: FloatArray, P: FloatArray, shared: tuple[Any, ...],
-                          scratch: tuple[Any, ...], out: FloatArray) -> None:  # pragma: no cover - runs compiled
-    _model, chi_l, chi_nl, wmix, sign, bc = shared
-    compiled.order2_derived_rhs(y, P, chi_l, chi_nl, wmix, sign, P[P.shape[0] - 2, 0], bc, scratch[0], scratch[1],
-                                out)
-
-
 def positions(code: int, N: int) -> int:
     """The stepper's ``n_q``: the lattice's state is [u; u'] and its kernel returns u' as du/dt
     unchanged, so that a step whose dense output is read for u only spares one evaluation; the
@@ -138,9 +106,11 @@ def positions(code: int, N: int) -> int:
     return N if code == MODEL_LATTICE else 0
 
 
-#: The right-hand-side plug-in of each model code (``equations.kernels.MODEL_*``).
-RHS_PLUGINS = {MODEL_LATTICE: lattice_plugin, MODEL_ORDER1: order1_plugin, MODEL_ORDER2_PAPER: order2_paper_plugin,
-               MODEL_ORDER2_DERIVED: order2_derived_plugin}
+#: The right-hand-side plug-in of each model code: its kernel itself (``equations.kernels.KERNELS``,
+#: which have the loop's calling convention), compiled on its own (stepper.compile_rhs) and passed
+#: to the one compiled lane loop as a first-class function, so that a first run compiles the loop
+#: and its own kernel only.
+RHS_PLUGINS = {code: kernel.py_func for code, kernel in KERNELS.items()}
 
 
 def _frozen_arrays(value: Any) -> None:
@@ -580,11 +550,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     if problems:
         raise ParameterError(problems)
     Y0 = _initial_states(model, chains, y0, terms)
-    chi_l, chi_nl, wmix, sign, bc = shared_arguments(ref)
-    # fresh writable arrays and fixed scalar types: every batch has the same argument types, so
-    # one compiled loop serves all
-    shared = (np.int64(code), np.array(chi_l, dtype=np.float64), np.array(chi_nl, dtype=np.float64),
-              np.array(wmix, dtype=np.float64), float(sign), np.int64(bc))
+    shared = shared_arguments(ref, code)
     Theta_all = np.array([float(c.Theta) for c in chains])
 
     # the batch's outputs, written by the compiled loop at each trajectory's index
