@@ -176,7 +176,9 @@ def test_ctrl_c_stops_a_compiled_run():
             "c = dl.preset('paper-hardening')\n"
             "integrate_batch('lattice', [c], 'rest', 10.0, workers=1)\n"          # compile first
             "print('ready', flush=True)\n"
-            "integrate_batch('lattice', [c] * 4, 'rest', 1e8, workers=2)\n")
+            # a run that cannot end by itself before the signal (1e5 accepted steps, the default
+            # cap, took ~1 s once the kernels got faster)
+            "integrate_batch('lattice', [c] * 4, 'rest', 1e8, workers=2, max_steps=10**9)\n")
     env = dict(os.environ, PYTHONPATH=SRC)
     p = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
