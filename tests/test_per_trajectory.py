@@ -170,6 +170,36 @@ def test_step_cap_and_wall_budget_fail_with_a_message(small):
     assert out.status == Status.FAILED and "wall-time" in out.message
 
 
+def test_ctrl_c_that_lands_on_a_worker_thread_stops_a_compiled_run():
+    """A process-directed SIGINT (Ctrl-C) may be delivered to any thread; Python raises it in the
+    main thread only when that thread next runs Python, so a main thread asleep in an untimed wait
+    on the workers would sleep through it until every trajectory had ended. Here the signal is
+    sent to a worker thread itself: the run must still stop within seconds."""
+    code = ("import signal, threading, time\n"
+            "import duffing_lattice as dl\n"
+            "from duffing_lattice.solvers.batched import integrate_batch\n"
+            "c = dl.preset('paper-hardening')\n"
+            "integrate_batch('lattice', [c], 'rest', 10.0, workers=1)\n"
+            "def hit_a_worker():\n"
+            "    time.sleep(1.0)\n"
+            "    w = [t for t in threading.enumerate() if t.name.startswith('ThreadPoolExecutor')]\n"
+            "    signal.pthread_kill(w[0].ident, signal.SIGINT)\n"
+            "threading.Thread(target=hit_a_worker, daemon=True).start()\n"
+            "t = time.perf_counter()\n"
+            "try:\n"
+            "    integrate_batch('lattice', [c] * 64, 'rest', 1e8, workers=2, max_steps=10**9)\n"
+            "except KeyboardInterrupt:\n"
+            "    print('interrupted after', round(time.perf_counter() - t, 1))\n")
+    env = dict(os.environ, PYTHONPATH=SRC)
+    try:
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("a Ctrl-C delivered to a worker thread did not stop the run within 60 s")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("interrupted after"), out.stdout
+    assert float(out.stdout.split()[-1]) < 5.0
+
+
 def test_ctrl_c_stops_a_compiled_run():
     code = ("import numpy as np, duffing_lattice as dl\n"
             "from duffing_lattice.solvers.batched import integrate_batch\n"
@@ -177,8 +207,8 @@ def test_ctrl_c_stops_a_compiled_run():
             "integrate_batch('lattice', [c], 'rest', 10.0, workers=1)\n"          # compile first
             "print('ready', flush=True)\n"
             # a run that cannot end by itself before the signal (1e5 accepted steps, the default
-            # cap, took ~1 s once the kernels got faster)
-            "integrate_batch('lattice', [c] * 4, 'rest', 1e8, workers=2, max_steps=10**9)\n")
+            # cap, took ~1 s once the kernels got faster), on two worker threads
+            "integrate_batch('lattice', [c] * 64, 'rest', 1e8, workers=2, max_steps=10**9)\n")
     env = dict(os.environ, PYTHONPATH=SRC)
     p = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)

@@ -142,7 +142,9 @@ class ProcessExecutor:
         fill()
         try:
             while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                # timed: a Ctrl-C delivered to the pool's own thread is raised in the main thread
+                # only when it next runs Python
+                done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 broken = False
                 for fut in done:
                     item = pending.pop(fut)

@@ -65,7 +65,7 @@ import math
 import os
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
@@ -602,6 +602,11 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
                 futures = [pool.submit(run, c) for c in chunks]
                 try:
                     for fut in futures:
+                        # waits of 0.1 s: Ctrl-C may be delivered to a worker thread, and the main
+                        # thread raises it only when it next runs Python (an untimed wait would
+                        # sleep through it until every trajectory had ended)
+                        while not fut.done():
+                            wait([fut], timeout=0.1)
                         fut.result()
                 finally:
                     # On Ctrl-C in the waiting thread the workers must stop before the pool's exit

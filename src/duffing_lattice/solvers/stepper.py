@@ -83,8 +83,10 @@ globals, the plug-ins are compile-time constants, direct calls inlined into the 
 function passed as a plain argument is a "dynamic global" to numba that cannot be cached; typed
 as a first-class function (``types.FunctionType`` in an explicit signature) it can, and the loop
 is compiled once for every kernel of that signature: a first run compiles the loop and its own
-kernel (8.3-10 s here), a second model its kernel only (1.8-2 s), where one loop per model took
-7-9 s each. The price is an indirect call per stage (a lane group's whole evaluation).
+kernel (about 12 s here), a second model its kernel only (1.1-1.6 s), where one loop per model
+took 7-9 s each. The price is an indirect call per stage (a lane group's whole evaluation). The
+kernel is the plug-in itself (``equations/kernels.py``'s calling convention): a wrapper around it
+cost a compilation per model and, at one lane, 14 % of a lattice run.
 """
 
 from __future__ import annotations
