@@ -170,12 +170,20 @@ def test_step_cap_and_wall_budget_fail_with_a_message(small):
     assert out.status == Status.FAILED and "wall-time" in out.message
 
 
+#: Ctrl-C as an interactive Python has it: a child inherits an ignored or blocked SIGINT from the
+#: process that starts it (in the whole suite the child ignored it), and Python then installs no
+#: KeyboardInterrupt handler.
+_INTERACTIVE_SIGINT = ("import signal\n"
+                       "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+                       "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})\n")
+
+
 def test_ctrl_c_that_lands_on_a_worker_thread_stops_a_compiled_run():
     """A process-directed SIGINT (Ctrl-C) may be delivered to any thread; Python raises it in the
     main thread only when that thread next runs Python, so a main thread asleep in an untimed wait
     on the workers would sleep through it until every trajectory had ended. Here the signal is
     sent to a worker thread itself: the run must still stop within seconds."""
-    code = ("import signal, threading, time\n"
+    code = ("import signal, threading, time\n" + _INTERACTIVE_SIGINT +
             "import duffing_lattice as dl\n"
             "from duffing_lattice.solvers.batched import integrate_batch\n"
             "c = dl.preset('paper-hardening')\n"
@@ -201,7 +209,7 @@ def test_ctrl_c_that_lands_on_a_worker_thread_stops_a_compiled_run():
 
 
 def test_ctrl_c_stops_a_compiled_run():
-    code = ("import numpy as np, duffing_lattice as dl\n"
+    code = (_INTERACTIVE_SIGINT + "import numpy as np, duffing_lattice as dl\n"
             "from duffing_lattice.solvers.batched import integrate_batch\n"
             "c = dl.preset('paper-hardening')\n"
             "integrate_batch('lattice', [c], 'rest', 10.0, workers=1)\n"          # compile first
