@@ -170,9 +170,9 @@ def test_step_cap_and_wall_budget_fail_with_a_message(small):
     assert out.status == Status.FAILED and "wall-time" in out.message
 
 
-#: Ctrl-C as an interactive Python has it: a child inherits an ignored or blocked SIGINT from the
-#: process that starts it (in the whole suite the child ignored it), and Python then installs no
-#: KeyboardInterrupt handler.
+#: Ctrl-C as an interactive Python has it, whatever the suite was started from: a job a
+#: non-interactive shell starts with ``&`` (``make test &``) has SIGINT ignored, every child
+#: inherits that, and Python then installs no KeyboardInterrupt handler.
 _INTERACTIVE_SIGINT = ("import signal\n"
                        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
                        "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})\n")
