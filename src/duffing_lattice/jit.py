@@ -7,8 +7,9 @@ code as a first-class function value; here only the lane loop's right-hand sides
 (:func:`duffing_lattice.solvers.stepper.compile_rhs` asks for it with ``first_class=True``).
 The Python entry point stays, so every function can still be called, and tested, from Python.
 Leaving the wrapper out of the others saves about a tenth of a first compilation (README,
-"Speed"). ``no_cfunc_wrapper`` is one of the target options ``numba.njit`` takes;
-tests/test_batched.py checks that this numba accepts it, and the Python and first-class calls.
+"Speed"). ``no_cfunc_wrapper`` is one of the target options ``numba.njit`` takes, though numba's
+documentation does not list it; tests/test_batched.py checks that this numba accepts it, and the
+Python and first-class calls.
 """
 
 from __future__ import annotations

@@ -98,7 +98,6 @@ _WORK_ROWS = 4
 SLICE_STEPS = 2000
 
 
-
 def positions(code: int, N: int) -> int:
     """The stepper's ``n_q``: the lattice's state is [u; u'] and its kernel returns u' as du/dt
     unchanged, so that a step whose dense output is read for u only spares one evaluation; the

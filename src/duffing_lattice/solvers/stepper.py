@@ -74,9 +74,10 @@ plug-ins (followed through their globals and module attributes) and the values o
 constants they read. Numba names its cache files after the qualified name, so a changed kernel
 gives a new name and a fresh compilation; a stale cache entry can never be found, while an
 unchanged tree loads from the cache (tests/test_batched.py edits a kernel two files away and
-checks both). Only public numba (``njit(signature, cache=True)`` and its ``no_cfunc_wrapper``
-target option, through :func:`duffing_lattice.jit.njit`; ``is_jitted``, ``py_func``, ``typeof``,
-``types.FunctionType``) is used, and nothing happens at import.
+checks both). Only public numba (``njit(signature, cache=True)``, ``is_jitted``, ``py_func``,
+``typeof``, ``types.FunctionType``) is used, with one undocumented ``njit`` target option,
+``no_cfunc_wrapper`` (:mod:`duffing_lattice.jit`; tests/test_batched.py checks that this numba
+accepts it), and nothing happens at import.
 
 Why the observer and the event are globals and the right-hand side an argument: bound as
 globals, the plug-ins are compile-time constants, direct calls inlined into the loop. A jitted
@@ -168,9 +169,9 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     """
     n, W = y.shape
     nW = n * W
-    # the flat index runs unsigned: numba wraps a signed index that may be negative, which costs
-    # a select per element and the vectorization of these loops (2.2x slower with a first row
-    # known only at run time, so that the one compiled combine now serves every call)
+    # the flat index runs unsigned: numba wraps a signed index that may be negative (a select
+    # per element, and these loops no longer vectorize: 2.2x slower with a first row known only
+    # at run time); unsigned, one compiled combine serves every call as fast as the constant 0 did
     q0 = np.uint64(lo * W)
     m = np.uint64(nW) - q0
     yf = y.reshape(nW)
