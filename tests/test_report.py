@@ -1,18 +1,22 @@
 """The report stands alone: quick banner, HTML tables, embedded figures, statuses as words,
 unconverged cases flagged; and a real headless browser renders it (every image loads, no console
-error, a 1280 px screenshot that is not blank)."""
+error, a 1280 px screenshot that is not blank; where none is installed, every embedded image
+decodes and is labelled)."""
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import os
 import shutil
+from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
+from matplotlib.image import imread
 
 from duffing_lattice import plots, report
 from duffing_lattice.status import Status
@@ -107,28 +111,48 @@ def test_acceptance_table_of_a_quick_run_states_its_sample_count():
     assert "QUICK RUN" not in report.acceptance_markdown(_robustness_ds(False))
 
 
-# --- the browser test --------------------------------------------------------------------------------
-def _browser_or_skip() -> object:
-    # playwright is in the test extra (make test installs it): a missing package is a broken
-    # install and fails here. The browser is a system program that pip cannot install: .ci/run
-    # installs Debian's chromium and then sets DUFFING_REQUIRE_BROWSER=1, so that wherever a
-    # browser is there the test runs or fails, never skips; only a machine without one skips it
-    # (the report's content is checked without a browser by the tests above).
+# --- the browser test ---------------------------------------------------------------------------------
+class _Images(HTMLParser):
+    """Each <img>'s alt text and, decoded from its data URI, the pixel width a browser would show."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.widths: list[int] = []
+        self.alts: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        if tag != "img":
+            return
+        a = dict(attrs)
+        src = a.get("src") or ""
+        head, _, data = src.partition(",")
+        png = base64.b64decode(data) if head == "data:image/png;base64" else b""
+        self.widths.append(int(imread(io.BytesIO(png), format="png").shape[1]) if png else 0)
+        self.alts.append(a.get("alt") or "")
+
+
+def _browser() -> object | None:
+    """playwright's entry point where a Chromium is installed, else None.
+
+    playwright is in the test extra (make test installs it): a missing package is a broken install
+    and fails here. The browser is a system program that pip cannot install: .ci/run installs
+    Debian's chromium and sets DUFFING_REQUIRE_BROWSER=1, so that there a missing browser fails."""
     from playwright.sync_api import sync_playwright
 
-    if not (Path(CHROMIUM).exists() or shutil.which(CHROMIUM)):
-        where = f"no Chromium at {CHROMIUM} (DUFFING_CHROMIUM)"
-        if os.environ.get("DUFFING_REQUIRE_BROWSER") == "1":
-            pytest.fail(where + ", although DUFFING_REQUIRE_BROWSER=1 says this machine has one")
-        pytest.skip(where + ": rendering the page needs a browser, a system program that pip cannot install "
-                    "(apt-get install chromium); the report's content is checked without one by the tests "
-                    "above, and .ci/run installs Chromium and sets DUFFING_REQUIRE_BROWSER=1, which turns "
-                    "this skip into a failure")
-    return sync_playwright
+    if Path(CHROMIUM).exists() or shutil.which(CHROMIUM):
+        return sync_playwright
+    if os.environ.get("DUFFING_REQUIRE_BROWSER") == "1":
+        pytest.fail(f"no Chromium at {CHROMIUM} (DUFFING_CHROMIUM), although DUFFING_REQUIRE_BROWSER=1 says "
+                    "this machine has one")
+    return None
 
 
 def test_report_renders_in_a_headless_browser(tmp_path):
-    sync_playwright = _browser_or_skip()
+    """Every image of the page, moved away from its PNGs, loads and is labelled with its paper
+    figure; in Chromium, with no console error and a screenshot that is not blank. Where no
+    browser is installed the same two checks run on the page's own bytes (each embedded PNG
+    decoded, each alt read), and the rendering checks are the ones left out."""
+    sync_playwright = _browser()
     entries = _entries(tmp_path)
     _, html_path = report.write_report(entries, tmp_path)
     # The page must stand alone: moving it away from its PNGs changes nothing.
@@ -136,6 +160,12 @@ def test_report_renders_in_a_headless_browser(tmp_path):
     alone.mkdir()
     page_path = alone / "report.html"
     shutil.copy(html_path, page_path)
+    if sync_playwright is None:
+        images = _Images()
+        images.feed(page_path.read_text())
+        assert images.widths and all(w > 0 for w in images.widths), images.widths
+        assert all(a.startswith("Fig. 4") for a in images.alts), images.alts
+        return
     errors: list[str] = []
     with sync_playwright() as p:  # type: ignore[operator]
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -153,6 +183,5 @@ def test_report_renders_in_a_headless_browser(tmp_path):
     assert widths and all(w > 0 for w in widths), widths
     assert all(a.startswith("Fig. 4") for a in alts), alts
     assert errors == []
-    from matplotlib.image import imread
     img = imread(io.BytesIO(shot), format="png")
     assert img.shape[1] == 1280 and float(np.var(img[..., :3])) > 1e-3     # not blank
