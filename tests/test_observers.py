@@ -1,4 +1,4 @@
-"""The lattice window observer against a brute-force evaluation of the DOP853 dense output."""
+"""The window observers (lattice and amplitude) against a brute-force evaluation of the DOP853 dense output."""
 
 from __future__ import annotations
 
@@ -91,6 +91,60 @@ def test_lattice_window_equals_every_sample_evaluated():
     for k, hh in enumerate(harm):
         S = u.T @ np.exp(-1j * hh * Theta * tj)
         assert np.max(np.abs(re[0, k] + 1j * im[0, k] - S)) <= 1e-13 * M * scale
+
+
+@njit
+def _feed_amplitude(win, obs, b, q, t_old, t_new, FS, YS):
+    ob._window_reset(obs, b, q)
+    for s in range(t_old.size):
+        ob._amplitude_window(win, b, q, t_old[s], t_new[s], FS[s], YS[s])
+
+
+def test_amplitude_window_equals_every_sample_evaluated():
+    """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 bitwise equal to dense_value at every sample (its
+    Horner steps, the power summed in site order), on lane 2 of a group of 4 (the other lanes'
+    coefficients must not leak in), for steps holding 0, 1 and many samples, past the window's end."""
+    rng = np.random.default_rng(11)
+    N, W, b, q = 7, 4, 2, 1
+    n = 2 * N
+    dt, t_start, M = 0.01, 1.0, 300
+    t_old, t_new, FS, YS = [], [], [], []
+    t = t_start - 0.25 * dt
+    for s, k in enumerate([2, 0, 1, 40, 3, 0, 120, 9, 77, 60]):
+        h = (k + 0.5) * dt if k else 0.3 * dt
+        t_old.append(t)
+        t_new.append(t + h)
+        amp = 1.0 + 0.8 * math.sin(0.9 * s)
+        FS.append(amp * rng.standard_normal((INTERPOLATOR_POWER, n, W)) * (0.5 ** np.arange(INTERPOLATOR_POWER))[:, None, None])
+        YS.append(amp * rng.standard_normal((n, W)))
+        t += h
+    t_old, t_new, FS, YS = map(np.array, (t_old, t_new, FS, YS))
+    assert t_start + (M - 1) * dt < t_new[-1]            # the window ends inside the last step
+    max_abs = np.zeros((2, N))
+    power = np.full((2, M), np.nan)
+    win = ob.window_state(False, np.array([0.0, t_start]), np.array([1.0, dt]), M, np.zeros(2, dtype=np.int64),
+                          max_abs, np.array([0.3, 0.3]), np.zeros(0, np.int64), np.zeros((2, 0, N)),
+                          np.zeros((2, 0, N)), power, N, W)
+    obs = (win, (np.array([np.nan, np.nan]), np.zeros(W, dtype=np.bool_), np.zeros((2, n)), np.zeros(W)),
+           (np.zeros(0), np.zeros(W, dtype=np.int64), np.zeros((2, 0, n))))
+    _feed_amplitude(win, obs, b, q, t_old, t_new, FS, YS)
+
+    tj = t_start + np.arange(M) * dt
+    step = np.searchsorted(t_new, tj, side="left")
+    a2 = np.empty((M, N))
+    for j, (tt, s) in enumerate(zip(tj, step, strict=True)):
+        x = (tt - t_old[s]) / (t_new[s] - t_old[s])
+        for i in range(N):
+            ar = dense_value(FS[s], YS[s], i, b, x)
+            ai = dense_value(FS[s], YS[s], N + i, b, x)
+            a2[j, i] = ar * ar + ai * ai
+    pw = np.zeros(M)
+    for i in range(N):                       # the site order of the observer's sum
+        pw = pw + a2[:, i]
+    assert int(win[3][b]) == M
+    np.testing.assert_array_equal(power[q], pw)
+    np.testing.assert_array_equal(max_abs[q], np.sqrt(a2).max(axis=0))
+    assert np.all(max_abs[0] == 0.0) and np.all(np.isnan(power[0]))      # the other trajectory untouched
 
 
 def test_event_probe_count_from_python_equals_the_jitted_one():

@@ -17,7 +17,8 @@ Observer (state tuples built by :func:`window_state`)
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
 Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
 re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a
-step's basis sums, |u| (CHUNK,), room (N,) and basis (9, CHUNK) scratch)`` (each trajectory its
+step's basis sums, |u| (CHUNK,), room (N,) (the amplitude window's |A_n|^2), basis (9, CHUNK) and the
+amplitude window's copy of a lane's dense output (8, 2N) (no columns on the lattice) scratch)`` (each trajectory its
 own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's
 trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
@@ -337,26 +338,58 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 
 
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
-@njit(inline="always")
+@njit
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
-    M, next_j, max_abs, lane, power = win[2], win[3], win[5], win[6], win[14]
-    N = y.shape[0] // 2
+    """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 at the step's samples.
+
+    The lane's coefficients are copied once per step into ``local`` (rows 0 .. 6 the F_r, row 7 the
+    state): read in place, every sample gathered 14 N values a lane group apart (~1 us a sample at
+    N = 41 and 32 lanes). Each sample then evaluates every site in one vectorized pass, with
+    dense_value's Horner steps in its order (the same numbers), and sums the power in site order.
+    """
+    M, next_j, max_abs, lane, power, a2, local = win[2], win[3], win[5], win[6], win[14], win[18], win[20]
+    if not (M > 0 and next_j[b] < M and lane[0, b] + next_j[b] * lane[1, b] <= t_new):
+        return
+    n = y.shape[0]
+    N = n // 2
+    for i in range(n):
+        for r in range(INTERPOLATOR_POWER):
+            local[r, i] = F[r, i, b]
+        local[INTERPOLATOR_POWER, i] = y[i, b]
     hd = t_new - t_old
-    while M > 0 and next_j[b] < M:
+    while next_j[b] < M:
         tj = lane[0, b] + next_j[b] * lane[1, b]
         if not (tj <= t_new):
             break
         x = (tj - t_old) / hd
+        mx = 1.0 - x
+        for i in range(N):
+            ar = local[6, i] * x
+            ar = (ar + local[5, i]) * mx
+            ar = (ar + local[4, i]) * x
+            ar = (ar + local[3, i]) * mx
+            ar = (ar + local[2, i]) * x
+            ar = (ar + local[1, i]) * mx
+            ar = (ar + local[0, i]) * x
+            ar = ar + local[INTERPOLATOR_POWER, i]
+            k = N + i
+            ai = local[6, k] * x
+            ai = (ai + local[5, k]) * mx
+            ai = (ai + local[4, k]) * x
+            ai = (ai + local[3, k]) * mx
+            ai = (ai + local[2, k]) * x
+            ai = (ai + local[1, k]) * mx
+            ai = (ai + local[0, k]) * x
+            ai = ai + local[INTERPOLATOR_POWER, k]
+            s2 = ar * ar + ai * ai
+            a2[i] = s2
+            aa = math.sqrt(s2)
+            m = max_abs[q, i]
+            max_abs[q, i] = aa if aa > m else m
         pw = 0.0
         for i in range(N):
-            ar = dense_value(F, y, i, b, x)
-            ai = dense_value(F, y, N + i, b, x)
-            a2 = ar * ar + ai * ai
-            pw += a2
-            aa = math.sqrt(a2)
-            if aa > max_abs[q, i]:
-                max_abs[q, i] = aa
+            pw += a2[i]
         power[q, next_j[b]] = pw
         next_j[b] += 1
 
@@ -458,4 +491,4 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
             Theta, harm, np.zeros((2, H, lanes)), np.zeros((4, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
             bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N),
-            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)))
+            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)), np.zeros((INTERPOLATOR_POWER + 1, 0 if lattice else 2 * N)))
