@@ -220,17 +220,21 @@ def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,
     if not prominences:
         prom = np.full((S, M), np.nan)
         return (mask[:, 1:-1], prom[:, 1:-1]) if ends_are_peaks else (mask, prom)
-    # Prominence: extend left and right while values stay <= the peak, take the higher minimum.
-    x_i = X[:, :, None]
-    x_j = X[:, None, :]
-    higher = x_j > x_i
-    left_stop = np.max(np.where(higher & (j[None, None, :] < j[None, :, None]), j[None, None, :], -1), axis=2)
-    right_stop = np.min(np.where(higher & (j[None, None, :] > j[None, :, None]), j[None, None, :], M), axis=2)
-    jj = j[None, None, :]
-    ii = j[None, :, None]
-    left_min = np.min(np.where((jj > left_stop[:, :, None]) & (jj <= ii), x_j, np.inf), axis=2)
-    right_min = np.min(np.where((jj >= ii) & (jj < right_stop[:, :, None]), x_j, np.inf), axis=2)
-    prom = np.where(mask, X - np.maximum(left_min, right_min), np.nan)
+    # Prominence: extend left and right while values stay <= the peak, take the higher minimum;
+    # one row of work per peak, not per sample and site (an (S, M, M) pass took ~1 s of a study's
+    # finalize)
+    r, c = np.nonzero(mask)
+    xr = X[r]
+    xi = X[r, c][:, None]
+    jr = j[None, :]
+    ci = c[:, None]
+    higher = xr > xi
+    left_stop = np.max(np.where(higher & (jr < ci), jr, -1), axis=1)
+    right_stop = np.min(np.where(higher & (jr > ci), jr, M), axis=1)
+    left_min = np.min(np.where((jr > left_stop[:, None]) & (jr <= ci), xr, np.inf), axis=1)
+    right_min = np.min(np.where((jr >= ci) & (jr < right_stop[:, None]), xr, np.inf), axis=1)
+    prom = np.full((S, M), np.nan)
+    prom[r, c] = X[r, c] - np.maximum(left_min, right_min)
     if ends_are_peaks:
         return mask[:, 1:-1], prom[:, 1:-1]
     return mask, prom
