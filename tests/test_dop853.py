@@ -166,7 +166,7 @@ def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
     K = rng.normal(size=(DOP853.N_STAGES_EXTENDED, 82, W))
     h = rng.uniform(0.1, 1.0, size=W)
     F = np.full((DOP853.INTERPOLATOR_POWER, 82, W), np.nan)
-    stepper.dense_coefficients(h, y, y_new, K, F, n)
+    stepper.dense_coefficients(h, y, y_new, K, F, n, K.reshape(K.shape[0], -1), F.reshape(F.shape[0], -1))
     dy = y_new[:n] - y[:n]
     assert np.array_equal(F[0, :n], dy)
     assert np.array_equal(F[1, :n], h * K[0, :n] - dy)

@@ -157,7 +157,7 @@ class Event(NamedTuple):
 # --- physics-free pieces of the step -------------------------------------------------------------
 @njit
 def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
-            lo: int) -> None:
+            lo: int, yf: FloatArray, Kf: FloatArray, of: FloatArray) -> None:
     """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane, for the components from ``lo`` on
     (the rows before it are left as they are).
 
@@ -165,7 +165,8 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     (``y + h * np.dot(K[:-1].T, B)``); the sum runs over j in order, zero coefficients skipped.
     One pass over the arrays per nonzero coefficient: the first starts the sum (a row with one
     coefficient starts from 0.0), the last adds y and the step (the same numbers as summing from
-    0.0 and scaling in passes of their own).
+    0.0 and scaling in passes of their own). ``yf``, ``Kf``, ``of``: y, K and out flat (n W,) and
+    (stages, n W) (:func:`flat_views`).
     """
     n, W = y.shape
     nW = n * W
@@ -174,9 +175,6 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     # at run time); unsigned, one compiled combine serves every call as fast as the constant 0 did
     q0 = np.uint64(lo * W)
     m = np.uint64(nW) - q0
-    yf = y.reshape(nW)
-    of = out.reshape(nW)
-    Kf = K.reshape((K.shape[0], nW))
     first = -1
     last = -1
     for j in range(s):
@@ -429,21 +427,19 @@ def stage_times(s: int, clock: FloatArray, t_stage: FloatArray) -> None:
 
 @njit
 def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, atol: float,
-               clock: FloatArray, e5: FloatArray, e3: FloatArray) -> None:
+               clock: FloatArray, e5: FloatArray, e3: FloatArray, Kf: FloatArray, e5f: FloatArray,
+               e3f: FloatArray) -> None:
     """Squared scaled norms of the 5th- and 3rd-order error estimates (``_estimate_error_norm``).
 
     The estimates sum the stages in order, zero coefficients skipped (the same numbers for finite
     stages), in flat passes over ``e5`` and ``e3`` ((n, W) scratch; 15 % faster at 32 lanes than
-    element by element).
+    element by element); ``Kf``, ``e5f``, ``e3f``: K, e5 and e3 flat (:func:`flat_views`).
     """
     n, W = y.shape
     for b in range(W):
         clock[ERR5, b] = 0.0
         clock[ERR3, b] = 0.0
     nW = n * W
-    Kf = K.reshape((K.shape[0], nW))
-    e5f = e5.reshape(nW)
-    e3f = e3.reshape(nW)
     for q in range(nW):
         e5f[q] = 0.0
         e3f[q] = 0.0
@@ -501,11 +497,12 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
 
 @njit
 def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
-                       n: int) -> None:
+                       n: int, Kf: FloatArray, Ff: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
     (stages 13..15 already in K), lane innermost; F_3+r = h sum_j D[r, j] K_j with the sum in
     order and zero coefficients skipped, as scipy's ``h * np.dot(K.T, D.T)`` for finite stages.
-    Lanes without a step, and the components past ``n``, get values nobody reads."""
+    Lanes without a step, and the components past ``n``, get values nobody reads. ``Kf``, ``Ff``:
+    K and F flat, (stages, n W) and (7, n W) (:func:`flat_views`)."""
     W = y.shape[1]
     nW = n * W               # the first n rows: the first n W entries of the flat (C-order) arrays
     for i in range(n):
@@ -514,14 +511,13 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
             F[0, i, b] = dy
             F[1, i, b] = h[b] * K[0, i, b] - dy
             F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
-    Kf = K.reshape((K.shape[0], K.shape[1] * W))
     # the four rows F_3..F_6 in one pass per stage (flat, so that the loops vectorize whatever W
     # is); a stage with zero coefficients in all four is skipped (DOP853's D has one pattern of
     # zeros for every row, so each row sums the same terms as it would alone)
-    F3 = F[3].reshape(F.shape[1] * W)
-    F4 = F[4].reshape(F.shape[1] * W)
-    F5 = F[5].reshape(F.shape[1] * W)
-    F6 = F[6].reshape(F.shape[1] * W)
+    F3 = Ff[3]
+    F4 = Ff[4]
+    F5 = Ff[5]
+    F6 = Ff[6]
     for q in range(nW):
         F3[q] = 0.0
         F4[q] = 0.0
@@ -649,16 +645,29 @@ def aligned_zeros(shape: tuple[int, ...], align: int = ALIGN) -> FloatArray:
     return block[skip:skip + size].reshape(shape)
 
 
+def flat_views(y: FloatArray, y_new: FloatArray, y_stage: FloatArray, K: FloatArray, F: FloatArray,
+               e5: FloatArray, e3: FloatArray) -> tuple[FloatArray, ...]:
+    """The loop's arrays with the lane and component axes merged (numpy views, made once): a
+    reshape inside the compiled loop calls a C helper of numba's (~40 ns), and the step's combines,
+    error sums and dense coefficients took some 40 of them a step (~15 % of a one-lane run)."""
+    return (y.reshape(-1), y_new.reshape(-1), y_stage.reshape(-1), K.reshape(K.shape[0], -1),
+            F.reshape(F.shape[0], -1), e5.reshape(-1), e3.reshape(-1))
+
+
 def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, ...]:
     """The lane loop's arrays for a lane group of ``W`` (state n, parameters (n_par, m), the event's
-    probes), kept between the calls of :func:`_run_lanes` so that it can return and resume."""
+    probes), kept between the calls of :func:`_run_lanes` so that it can return and resume; the
+    last entry is :func:`flat_views` of them."""
     count = np.zeros((N_COUNT, W), dtype=np.int64)
     count[TRAJ] = -1
     count[FINISH] = -1
     z = aligned_zeros
-    return (z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((n, W)), z((N_STAGES_EXTENDED, n, W)),
-            z((INTERPOLATOR_POWER, n, W)), z((n_par, m, W)), z((n_probes, n, W)), np.zeros(W), np.zeros((N_CLOCK, W)), count,
-            np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64))
+    y, f, y_new, y_stage, f_a, f_b = (z((n, W)) for _ in range(6))
+    K = z((N_STAGES_EXTENDED, n, W))
+    F = z((INTERPOLATOR_POWER, n, W))
+    return (y, f, y_new, y_stage, f_a, f_b, K, F, z((n_par, m, W)), z((n_probes, n, W)), np.zeros(W),
+            np.zeros((N_CLOCK, W)), count, np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64),
+            flat_views(y, y_new, y_stage, K, F, f_a, f_b))
 
 
 def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
@@ -681,7 +690,8 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
     """
     t0, rtol, atol, bound, max_steps, n_q = settings
     seg_end, n_seg = segments
-    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor = ws
+    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor, flat = ws
+    yf, ynf, ysf, Kf, Ff, eaf, ebf = flat
     n = y0_all.shape[1]
     W = y.shape[1]
     next_q = cursor[0]
@@ -720,14 +730,14 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         # combine's integer arguments as int64, never as constants: numba compiles a function
         # once for each constant it is called with (three combines where one serves)
         for s in range(1, N_STAGES):
-            combine(A[s], s, y, K, h, y_stage, np.int64(0))
+            combine(A[s], s, y, K, h, y_stage, np.int64(0), yf, Kf, ysf)
             stage_times(s, clock, t_stage)
             rhs(t_stage, y_stage, P, shared, scratch, K[s])
-        combine(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0))
+        combine(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0), yf, Kf, ynf)
         for b in range(W):
             t_stage[b] = clock[T, b] + clock[H, b]
         rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
-        error_sums(y, y_new, K, rtol, atol, clock, f_a, f_b)     # f_a, f_b: free until the next start
+        error_sums(y, y_new, K, rtol, atol, clock, f_a, f_b, Kf, eaf, ebf)     # f_a, f_b: free until the next start
 
         n_dense = 0          # leading state components whose dense output an observer reads
         mark_out_of_bounds(y_new, bound, flag)
@@ -756,13 +766,13 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             free_last = n_dense <= n_q
             for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
                 if free_last and s == N_STAGES_EXTENDED - 1:
-                    combine(A[s], s, y, K, h, y_stage, n_q)       # its q' only
+                    combine(A[s], s, y, K, h, y_stage, n_q, yf, Kf, ysf)       # its q' only
                     velocity_stage(n_q, y_stage, K[s])
                 else:
-                    combine(A[s], s, y, K, h, y_stage, np.int64(0))
+                    combine(A[s], s, y, K, h, y_stage, np.int64(0), yf, Kf, ysf)
                     stage_times(s, clock, t_stage)
                     rhs(t_stage, y_stage, P, shared, scratch, K[s])
-            dense_coefficients(h, y, y_new, K, F, n_dense)
+            dense_coefficients(h, y, y_new, K, F, n_dense, Kf, Ff)
             for b in range(W):
                 if flag[DENSE, b]:
                     # what the lane's own observers need, whatever its group evaluated, so that
