@@ -49,9 +49,23 @@ def test_kernel_equals_numpy_rhs(model, terms, boundary, alpha):
         got = rhs_batch(model, chains, t, Y, terms=terms)
         want = np.array([make_equation(c, model, terms).rhs(t[b], Y[b]) for b, c in enumerate(chains)])
         assert np.max(np.abs(got - want)) <= 1e-13 * np.max(np.abs(want))
-        # each row is exact whatever the other rows: evaluate one lane alone
+        # each row is exact whatever the other rows: evaluate one lane alone, also by the one-lane kernel
         one = rhs_batch(model, chains[3:4], t[3:4], Y[3:4], terms=terms)
         assert np.array_equal(one[0], got[3])
+        assert np.array_equal(_one_lane_rhs(model, chains[3], t[3], Y[3], terms), got[3])
+
+
+def _one_lane_rhs(model, chain, t, y, terms):
+    """The one-lane kernel (``kernels.ONE_LANE_KERNELS``) at one state, packed as rhs_batch packs."""
+    from duffing_lattice.equations import kernels
+
+    code = kernels.check_model(model, terms)
+    P = np.ascontiguousarray(kernels.pack_parameters(model, [chain], terms).transpose(1, 2, 0))
+    out = np.empty((y.size, 1))
+    scratch = (np.empty((kernels.N_SCRATCH, chain.N, 1)), np.empty((4, 1)))
+    kernels.ONE_LANE_KERNELS[code](np.array([float(t)]), np.ascontiguousarray(y[:, None]), P,
+                                   kernels.shared_arguments(chain, code), scratch, out)
+    return out[:, 0]
 
 
 # --- the same steps as scipy's DOP853 ------------------------------------------------------------
@@ -403,11 +417,17 @@ def test_one_loop_serves_every_model_and_names_carry_the_digests():
     (loop,) = integrator._loops.values()
     assert loop.py_func.__qualname__.startswith("_run_lanes_") and len(loop.signatures) == 1
     rhs_type = loop.signatures[0][0]
-    kernels_compiled = [stepper.compile_rhs(p, types.void(*rhs_type.signature.args))
-                        for p in batched.RHS_PLUGINS.values()]
-    names = [f.py_func.__qualname__ for f in kernels_compiled]
-    assert [n.rsplit("_", 1)[0] for n in names] == [p.__name__ for p in batched.RHS_PLUGINS.values()]
-    assert stepper.compile_rhs.cache_info().currsize == 4       # the four runs compiled these
+    # the four one-chain runs compiled the one-lane kernels (the lattice's is its lane kernel)
+    assert set(batched.RHS_ONE_LANE.values()) <= {key[0] for key in stepper._RHS_BY_TYPES}
+    assert {p.__name__ for p in batched.RHS_ONE_LANE.values()} == {
+        "lattice_rhs", "order1_rhs_one_lane", "order2_printed_rhs_one_lane", "order2_derived_rhs_one_lane"}
+    all_names = set()
+    for plugins in (batched.RHS_ONE_LANE, batched.RHS_PLUGINS):
+        kernels_compiled = [stepper.compile_rhs(p, types.void(*rhs_type.signature.args)) for p in plugins.values()]
+        names = [f.py_func.__qualname__ for f in kernels_compiled]
+        assert [n.rsplit("_", 1)[0] for n in names] == [p.__name__ for p in plugins.values()]
+        all_names |= set(names)
+    assert len(all_names) == 7          # a compiled copy each, the lattice's shared by both tables
     # what the digests cover: the loop's files and the tableau's values, but no kernel; a kernel's
     # digest covers the files of what it calls
     roots = [stepper._run_lanes, *observers.WINDOW, *observers.STEADY]

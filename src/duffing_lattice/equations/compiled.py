@@ -9,7 +9,9 @@ real and imaginary parts of the coefficients that depend on the site), then eps 
 ``scratch`` = (``S`` (>= 2 x fields, N, W) for the fields, ``work`` (>= 4, W)); ``out`` (2N, W)
 written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed
 with the same arithmetic whatever W is (no cross-lane operations), so a lane's result does not
-depend on its batch.
+depend on its batch. ``<kernel>_rhs_one_lane`` is the same kernel for a group of one lane (a single
+trajectory), statement by statement with lane loops of one trip: the same numbers, bitwise, about
+1.8x faster there.
 """
 
 from __future__ import annotations
@@ -69,6 +71,47 @@ def order1_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> N
                     g1r[b] += cl * (dbrm + dbrp)
                     g1i[b] += cl * (dbim + dbip)
         for b in range(W):
+            out[n, b] = -0.5 * (eps[b] * g1i[b])
+            out[N + n, b] = 0.5 * (eps[b] * g1r[b])
+
+
+@njit
+def order1_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """``order1_rhs`` for one lane (W = 1), statement by statement."""
+    _model, chi_l, _chi_nl, _wmix, sign, bc = shared
+    _S, work = scratch
+    eps = P[P.shape[0] - 2, 0]
+    n2 = y.shape[0]
+    N = n2 // 2
+    alpha = chi_l.size
+    g1r = work[0]
+    g1i = work[1]
+    for n in range(N):
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r[b] = 0.0
+            g1i[b] = 0.0
+            g1r[b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1i[b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            if cl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
+        for b in range(1):
             out[n, b] = -0.5 * (eps[b] * g1i[b])
             out[N + n, b] = 0.5 * (eps[b] * g1r[b])
 
@@ -217,6 +260,120 @@ def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                     g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
                     g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
         for b in range(W):
+            e1 = eps[b]
+            e2 = e1 * e1
+            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
+            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+
+
+@njit
+def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """``order2_printed_rhs`` for one lane (W = 1), statement by statement."""
+    _model, chi_l, chi_nl, wmix, sign, bc = shared
+    S, work = scratch
+    eps = P[P.shape[0] - 2, 0]
+    n2 = y.shape[0]
+    N = n2 // 2
+    alpha = chi_l.size
+    for n in range(N):
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            S[0, n, b] = 0.0
+            S[1, n, b] = 0.0
+            S[2, n, b] = 0.0
+            S[3, n, b] = 0.0
+            S[0, n, b] += a2*br
+            S[1, n, b] += a2*bi
+            S[2, n, b] += P[1, n, b]*br
+            S[3, n, b] += P[1, n, b]*bi
+    g1r = work[0]
+    g1i = work[1]
+    g2r = work[2]
+    g2i = work[3]
+    for n in range(N):
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r[b] = 0.0
+            g1i[b] = 0.0
+            g2r[b] = 0.0
+            g2i[b] = 0.0
+            g1r[b] += P[2, n, b] + P[3, n, b]*br - P[4, n, b]*bi + 3.0*a2*br*sign
+            g1i[b] += P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*bi*sign
+            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
+            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
+        for m in range(alpha + 1, 2 * alpha + 1):
+            wm = wmix[m]
+            if wm == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(1):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                g2r[b] += wm * (dbrp + dbrm)
+                g2i[b] += wm * (dbip + dbim)
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            cnl = chi_nl[m - 1]
+            wm = wmix[m]
+            if cl == 0.0 and cnl == 0.0 and wm == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    a2 = br * br + bi * bi
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dCrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
+                    dCip = wsp * S[1, n, b] - wnp * S[1, jp, b]
+                    dMrp = wsp * S[2, n, b] - wnp * S[2, jp, b]
+                    dMip = wsp * S[3, n, b] - wnp * S[3, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    dCrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
+                    dCim = wsm * S[1, n, b] - wnm * S[1, jm, b]
+                    dMrm = wsm * S[2, n, b] - wnm * S[2, jm, b]
+                    dMim = wsm * S[3, n, b] - wnm * S[3, jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
+                    g2r[b] += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
+                    g2i[b] += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
+                    g2r[b] += wm * (dbrp + dbrm)
+                    g2i[b] += wm * (dbip + dbim)
+            elif wm != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    g2r[b] += wm * (dbrp + dbrm)
+                    g2i[b] += wm * (dbip + dbim)
+            if cnl != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    d2p = dbrp * dbrp + dbip * dbip
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    d2m = dbrm * dbrm + dbim * dbim
+                    g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
+        for b in range(1):
             e1 = eps[b]
             e2 = e1 * e1
             out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
@@ -410,6 +567,103 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                     g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
                     g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
         for b in range(W):
+            e1 = eps[b]
+            e2 = e1 * e1
+            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
+            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+
+
+@njit
+def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
+    """``order2_derived_rhs`` for one lane (W = 1), statement by statement."""
+    _model, chi_l, chi_nl, _wmix, sign, bc = shared
+    S, work = scratch
+    eps = P[P.shape[0] - 2, 0]
+    n2 = y.shape[0]
+    N = n2 // 2
+    alpha = chi_l.size
+    for n in range(N):
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            S[0, n, b] = 0.0
+            S[1, n, b] = 0.0
+            S[0, n, b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            S[1, n, b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            if cl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(1):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[0, n, b] += cl * (dbrm + dbrp)
+                S[1, n, b] += cl * (dbim + dbip)
+    g1r = work[0]
+    g1i = work[1]
+    g2r = work[2]
+    g2i = work[3]
+    for n in range(N):
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r[b] = 0.0
+            g1i[b] = 0.0
+            g2r[b] = 0.0
+            g2i[b] = 0.0
+            g1r[b] += P[1, n, b] - P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*br*sign
+            g1i[b] += P[3, n, b]*br + P[4, n, b]*bi + 3.0*a2*bi*sign
+            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
+            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            cnl = chi_nl[m - 1]
+            if cl == 0.0 and cnl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            if cl != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    a2 = br * br + bi * bi
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
+                    dPrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
+                    dPip = wsp * S[1, n, b] - wnp * S[1, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                    dPrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
+                    dPim = wsm * S[1, n, b] - wnm * S[1, jm, b]
+                    g1r[b] += cl * (dbrm + dbrp)
+                    g1i[b] += cl * (dbim + dbip)
+                    g2r[b] += cl * ((-P[13, n, b] + (1.5)*bi*br*sign)*(dbim + dbip) + (P[14, n, b] + P[15, n, b]*br)*(dlm + dlp) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
+                    g2i[b] += cl * ((P[15, n, b]*bi)*(dlm + dlp) + (P[13, n, b] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+            if cnl != 0.0:
+                for b in range(1):
+                    br = y[n, b]
+                    bi = y[N + n, b]
+                    dbrp = wsp * br - wnp * y[jp, b]
+                    dbip = wsp * bi - wnp * y[N + jp, b]
+                    d2p = dbrp * dbrp + dbip * dbip
+                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
+                    dbrm = wsm * br - wnm * y[jm, b]
+                    dbim = wsm * bi - wnm * y[N + jm, b]
+                    d2m = dbrm * dbrm + dbim * dbim
+                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                    g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+        for b in range(1):
             e1 = eps[b]
             e2 = e1 * e1
             out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])

@@ -90,6 +90,12 @@ _PACK = {MODEL_ORDER1: compiled.pack_order1, MODEL_ORDER2_PAPER: compiled.pack_o
 #: The kernel of each model code, all of the calling convention above.
 KERNELS = {MODEL_LATTICE: lattice_rhs, MODEL_ORDER1: compiled.order1_rhs, MODEL_ORDER2_PAPER: compiled.order2_printed_rhs,
            MODEL_ORDER2_DERIVED: compiled.order2_derived_rhs}
+#: The kernel of each model code for a lane group of one (W = 1): the amplitude kernels'
+#: ``_one_lane`` twins (the same statements, bitwise the same numbers); the lattice kernel has its
+#: one-lane path inside.
+ONE_LANE_KERNELS = {MODEL_LATTICE: lattice_rhs, MODEL_ORDER1: compiled.order1_rhs_one_lane,
+                    MODEL_ORDER2_PAPER: compiled.order2_printed_rhs_one_lane,
+                    MODEL_ORDER2_DERIVED: compiled.order2_derived_rhs_one_lane}
 
 
 @njit

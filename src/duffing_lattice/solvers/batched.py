@@ -75,8 +75,8 @@ from numpy.typing import NDArray
 
 from .. import defaults
 from ..equations.amplitude import make_equation
-from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, check_batch, check_model, pack_parameters,
-                                 shared_arguments)
+from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, ONE_LANE_KERNELS, check_batch, check_model,
+                                 pack_parameters, shared_arguments)
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import FAILED, NOT_CONVERGED, Status
@@ -108,8 +108,10 @@ def positions(code: int, N: int) -> int:
 #: The right-hand-side plug-in of each model code: its kernel itself (``equations.kernels.KERNELS``,
 #: which have the loop's calling convention), compiled on its own (stepper.compile_rhs) and passed
 #: to the one compiled lane loop as a first-class function, so that a first run compiles the loop
-#: and its own kernel only.
+#: and its own kernel only; a lane group of one lane takes the kernel's one-lane twin
+#: (``ONE_LANE_KERNELS``), compiled only when a run has such a group.
 RHS_PLUGINS = {code: kernel.py_func for code, kernel in KERNELS.items()}
+RHS_ONE_LANE = {code: kernel.py_func for code, kernel in ONE_LANE_KERNELS.items()}
 
 
 def _frozen_arrays(value: Any) -> None:
@@ -582,7 +584,8 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
                (te, np.zeros(W, dtype=np.int64), samples))
         ev = observers.steady_state(bool(steady) and not lattice, tol_d1, tol_d2, defaults.FD_REL, W)
         ws = workspace(n, W, P.shape[2], N, observers.STEADY.n_probes(ev))
-        rhs = compile_rhs_for(RHS_PLUGINS[code], ws[10], ws[0], ws[8], shared, scratch, ws[0])
+        rhs = compile_rhs_for((RHS_ONE_LANE if W == 1 else RHS_PLUGINS)[code], ws[10], ws[0], ws[8], shared,
+                              scratch, ws[0])
         args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS)
         loop = integrator.loop(rhs, *args)
         while not loop(rhs, *args):
@@ -652,8 +655,8 @@ def _stop(traj: NDArray[np.int64], ws: tuple[Any, ...], result: tuple[Any, ...],
 
 
 def precompile() -> float:
-    """Compile (or load from the on-disk cache) the lane loop and every model's kernel, by one
-    tiny run of each; returns the seconds it took. ``duffing-lattice compile`` calls it, and the
+    """Compile (or load from the on-disk cache) the lane loop and every model's kernel and its
+    one-lane twin, by tiny runs of one and of two chains; returns the seconds it took. ``duffing-lattice compile`` calls it, and the
     Makefile's install step runs that, so a first ``simulate`` / ``steady`` finds them cached."""
     from ..cases import preset
 
@@ -661,5 +664,6 @@ def precompile() -> float:
     chain = preset("paper-hardening", N=5)
     for model, terms in (("lattice", defaults.DEFAULT_TERMS), ("order1", defaults.DEFAULT_TERMS),
                          ("order2", "paper"), ("order2", "derived")):
-        integrate_batch(model, [chain], "rest", 1.0, workers=1, terms=terms)
+        for chains in ([chain], [chain, chain]):        # the one-lane kernel, then the lane kernel
+            integrate_batch(model, chains, "rest", 1.0, workers=1, terms=terms)
     return time.perf_counter() - start
