@@ -18,7 +18,7 @@ Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B
 Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
 re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a
 step's basis sums, |u| (CHUNK,), room (N,) (the amplitude window's |A_n|^2), basis (9, CHUNK) and the
-amplitude window's copy of a lane's dense output (8, 2N) (no columns on the lattice) scratch)`` (each trajectory its
+windows' copy of a lane's dense output (8, N) on the lattice (of u_n), (8, 2N) else, scratch)`` (each trajectory its
 own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's
 trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
@@ -175,8 +175,9 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
 
 # --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
 @njit
-def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, y: FloatArray) -> None:
-    """max_j |u_n(t_j)| over the buffered samples x_j of the step, site by site.
+def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
+    """max_j |u_n(t_j)| over the buffered samples x_j of the step, site by site, from the lane's
+    dense output ``L`` (rows 0 .. 6 the coefficients F_r of u_n, row 7 u_n at the step's start).
 
     A site is skipped when no sample can beat its running maximum: on [0, 1], |u_n| is at most
     the largest |Bernstein coefficient| of the step's polynomial (:data:`BERNSTEIN`; a margin of
@@ -186,34 +187,34 @@ def _lattice_max(win: tuple[Any, ...], b: int, q: int, n_x: int, F: FloatArray, 
     every sample, bitwise.
     """
     max_abs, xs, ub, room = win[5], win[13], win[17], win[18]
-    N = y.shape[0] // 2
+    N = L.shape[1]
     # pass 1, a branch-free loop over the sites (~20 % faster than testing site by site): how far
     # each site's bound lies above its running maximum
     for i in range(N):
-        yi = y[i, b]
+        yi = L[INTERPOLATOR_POWER, i]
         size = abs(yi)
         for r in range(INTERPOLATOR_POWER):
-            size += abs(F[r, i, b])
+            size += abs(L[r, i])
         bound = 0.0
         for k in range(INTERPOLATOR_POWER + 1):
             acc = yi
             for r in range(INTERPOLATOR_POWER):
                 if BERNSTEIN[k, r] != 0.0:        # half the table: a constant, folded away
-                    acc += BERNSTEIN[k, r] * F[r, i, b]
+                    acc += BERNSTEIN[k, r] * L[r, i]
             beta = abs(acc)
             bound = beta if beta > bound else bound
         room[i] = bound + BOUND_MARGIN * size - max_abs[q, i]
     for i in range(N):
         if room[i] <= 0.0:
             continue
-        yi = y[i, b]
-        f0 = F[0, i, b]
-        f1 = F[1, i, b]
-        f2 = F[2, i, b]
-        f3 = F[3, i, b]
-        f4 = F[4, i, b]
-        f5 = F[5, i, b]
-        f6 = F[6, i, b]
+        yi = L[INTERPOLATOR_POWER, i]
+        f0 = L[0, i]
+        f1 = L[1, i]
+        f2 = L[2, i]
+        f3 = L[3, i]
+        f4 = L[4, i]
+        f5 = L[5, i]
+        f6 = L[6, i]
         for c in range(n_x):
             x = xs[c]
             mx = 1.0 - x
@@ -255,10 +256,17 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
                     y: FloatArray) -> None:
     M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
                                                                  win[10], win[11], win[12], win[13], win[16])
-    basis = win[19]
+    basis, L = win[19], win[20]
     Theta = Theta_all[q]
     H = harm.size
     hd = t_new - t_old
+    # the lane's dense output of u_n, copied once per step (read in place, every pass over the
+    # sites gathers values a lane group apart)
+    N = L.shape[1]
+    for i in range(N):
+        for r in range(INTERPOLATOR_POWER):
+            L[r, i] = F[r, i, b]
+        L[INTERPOLATOR_POWER, i] = y[i, b]
     for k in range(H):
         for r in range(INTERPOLATOR_POWER + 1):
             Z[0, k, r] = 0.0
@@ -320,19 +328,18 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
             ph[0, k, b] = pr
             ph[1, k, b] = pi
             _basis_sums(basis, n_x, Z, k)
-        _lattice_max(win, b, q, n_x, F, y)
+        _lattice_max(win, q, n_x, L)
         if n_x < xs.size:
             break
     if not any_sample:
         return
-    N = y.shape[0] // 2
     for k in range(H):
         for i in range(N):
-            sr = y[i, b] * Z[0, k, INTERPOLATOR_POWER]
-            si = y[i, b] * Z[1, k, INTERPOLATOR_POWER]
+            sr = L[INTERPOLATOR_POWER, i] * Z[0, k, INTERPOLATOR_POWER]
+            si = L[INTERPOLATOR_POWER, i] * Z[1, k, INTERPOLATOR_POWER]
             for r in range(INTERPOLATOR_POWER):
-                sr += F[r, i, b] * Z[0, k, r]
-                si += F[r, i, b] * Z[1, k, r]
+                sr += L[r, i] * Z[0, k, r]
+                si += L[r, i] * Z[1, k, r]
             re[q, k, i] += sr
             im[q, k, i] += si
 
@@ -491,4 +498,4 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
             Theta, harm, np.zeros((2, H, lanes)), np.zeros((4, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
             bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N),
-            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)), np.zeros((INTERPOLATOR_POWER + 1, 0 if lattice else 2 * N)))
+            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)), np.zeros((INTERPOLATOR_POWER + 1, N if lattice else 2 * N)))
