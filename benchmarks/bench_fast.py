@@ -113,7 +113,7 @@ def scipy_steady(eq, y0, t_end):
 def bench_order2(repeats, B, n_scipy, terms):
     chains = mc_chains(B)
     t_end = 1e6
-    integrate_batch("order2", chains[:1], "rest", 1.0, workers=1, terms=terms)
+    integrate_batch("order2", chains[:2], "rest", 1.0, workers=1, terms=terms)   # the lane kernel, outside the timing
     per = []
     res = []
     for c in chains[:n_scipy]:

@@ -18,7 +18,9 @@ N, B, t_end = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
 c = dl.preset("paper-hardening", N=N, disorder_site=N // 2)
 rng = np.random.default_rng(0)
 chains = [c.replace(K=c.K * (1 + 0.01 * rng.uniform(-1, 1, N))) for _ in range(B)]
-integrate_batch("order2", chains[:1], "rest", 10.0, workers=1)          # compile / load the cache
+# compile / load the cache: the one-lane kernel (a batch of one) and the lane kernel
+integrate_batch("order2", [chains[0]], "rest", 10.0, workers=1)
+integrate_batch("order2", [chains[0]] * 2, "rest", 10.0, workers=1)
 t = time.perf_counter()
 r = integrate_batch("order2", chains, "rest", t_end, workers=1)
 dt = time.perf_counter() - t
