@@ -345,6 +345,20 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 
 
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
+@njit(inline="always")
+def _local_value(local: FloatArray, k: int, x: float, mx: float) -> float:
+    """:func:`~duffing_lattice.solvers.stepper.dense_value`'s Horner steps, in its order, for
+    component k of a lane's copied dense output (rows 0 .. 6 the F_r, row 7 the state; mx = 1 - x)."""
+    v = local[6, k] * x
+    v = (v + local[5, k]) * mx
+    v = (v + local[4, k]) * x
+    v = (v + local[3, k]) * mx
+    v = (v + local[2, k]) * x
+    v = (v + local[1, k]) * mx
+    v = (v + local[0, k]) * x
+    return v + local[INTERPOLATOR_POWER, k]
+
+
 @njit
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
@@ -372,23 +386,8 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
         x = (tj - t_old) / hd
         mx = 1.0 - x
         for i in range(N):
-            ar = local[6, i] * x
-            ar = (ar + local[5, i]) * mx
-            ar = (ar + local[4, i]) * x
-            ar = (ar + local[3, i]) * mx
-            ar = (ar + local[2, i]) * x
-            ar = (ar + local[1, i]) * mx
-            ar = (ar + local[0, i]) * x
-            ar = ar + local[INTERPOLATOR_POWER, i]
-            k = N + i
-            ai = local[6, k] * x
-            ai = (ai + local[5, k]) * mx
-            ai = (ai + local[4, k]) * x
-            ai = (ai + local[3, k]) * mx
-            ai = (ai + local[2, k]) * x
-            ai = (ai + local[1, k]) * mx
-            ai = (ai + local[0, k]) * x
-            ai = ai + local[INTERPOLATOR_POWER, k]
+            ar = _local_value(local, i, x, mx)
+            ai = _local_value(local, N + i, x, mx)
             s2 = ar * ar + ai * ai
             a2[i] = s2
             aa = math.sqrt(s2)
