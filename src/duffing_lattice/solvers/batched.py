@@ -656,8 +656,9 @@ def _stop(traj: NDArray[np.int64], ws: tuple[Any, ...], result: tuple[Any, ...],
 
 def precompile() -> float:
     """Compile (or load from the on-disk cache) the lane loop and every model's kernel and its
-    one-lane twin, by tiny runs of one and of two chains; returns the seconds it took. ``duffing-lattice compile`` calls it, and the
-    Makefile's install step runs that, so a first ``simulate`` / ``steady`` finds them cached."""
+    one-lane twin, by tiny runs of one and of two chains; returns the seconds it took.
+    ``duffing-lattice compile`` calls it, and the Makefile's install step runs that, so a first
+    ``simulate`` / ``steady`` finds them cached."""
     from ..cases import preset
 
     start = time.perf_counter()

@@ -17,10 +17,11 @@ Observer (state tuples built by :func:`window_state`)
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
 Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
 re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a
-step's basis sums, |u| (CHUNK,), room (N,) (the amplitude window's |A_n|^2), basis (9, CHUNK) and the
-windows' copy of a lane's dense output (8, N) on the lattice (of u_n), (8, 2N) else, scratch)`` (each trajectory its
-own window, e.g. whole periods of its own Theta; ``lane`` holds the start and step of the lane's
-trajectory; H = 0 for an amplitude model, M' = 0 for the lattice);
+step's basis sums, |u| (CHUNK,), room (N,) (the maximum pass's margins; an amplitude window's
+|A_n|^2), basis (9, CHUNK) and local, a lane's dense output copied once per step ((8, N) of u_n
+on the lattice, (8, 2N) else), scratch)`` (each trajectory its own window, e.g. whole periods of
+its own Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an
+amplitude model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
 ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 

@@ -649,7 +649,7 @@ def flat_views(y: FloatArray, y_new: FloatArray, y_stage: FloatArray, K: FloatAr
                e5: FloatArray, e3: FloatArray) -> tuple[FloatArray, ...]:
     """The loop's arrays with the lane and component axes merged (numpy views, made once): a
     reshape inside the compiled loop calls a C helper of numba's (~40 ns), and the step's combines,
-    error sums and dense coefficients took some 40 of them a step (~15 % of a one-lane run)."""
+    error sums and dense coefficients took some 40 of them a step (9 % of a one-lane lattice run)."""
     return (y.reshape(-1), y_new.reshape(-1), y_stage.reshape(-1), K.reshape(K.shape[0], -1),
             F.reshape(F.shape[0], -1), e5.reshape(-1), e3.reshape(-1))
 
