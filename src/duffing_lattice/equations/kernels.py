@@ -28,7 +28,9 @@ Every kernel is called as ``f(t, y, P, shared, scratch, out)``, with ``shared`` 
 chi_l, chi_nl, wmix, sign, bc) of :func:`shared_arguments` and ``scratch`` = (S of shape
 (:data:`N_SCRATCH`, N, W), work of shape (>= 4, W)), and writes dy/dt into ``out`` (2N, W). That
 is the right-hand side the lane loop of :mod:`duffing_lattice.solvers.stepper` takes, so the
-kernel itself is compiled as the loop's plug-in, with nothing around it.
+kernel itself is compiled as the loop's plug-in, with nothing around it. A lane group of one
+(a single trajectory) takes :data:`ONE_LANE_KERNELS` instead: the amplitude kernels' generated
+one-lane twins, the same statements and numbers without the lane loops' vectorization overhead.
 
 The lane index is the innermost (contiguous) axis, so the loops over lanes have no branches and
 vectorize (SIMD). Everything shared by a batch -- N, ``chi_l``, ``chi_nl``, ``sign``, the
