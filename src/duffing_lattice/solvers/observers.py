@@ -174,6 +174,17 @@ def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
     win[4][q] = win[3][b]
 
 
+@njit(inline="always")
+def _copy_lane(local: FloatArray, F: FloatArray, y: FloatArray, b: int) -> None:
+    """Lane b's dense output of the first ``local.shape[1]`` components into ``local`` (rows 0 .. 6
+    the coefficients F_r, row 7 the state at the step's start), once per step: read in place,
+    every pass over the components gathers values a lane group apart."""
+    for i in range(local.shape[1]):
+        for r in range(INTERPOLATOR_POWER):
+            local[r, i] = F[r, i, b]
+        local[INTERPOLATOR_POWER, i] = y[i, b]
+
+
 # --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
 @njit
 def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
@@ -261,13 +272,8 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
     Theta = Theta_all[q]
     H = harm.size
     hd = t_new - t_old
-    # the lane's dense output of u_n, copied once per step (read in place, every pass over the
-    # sites gathers values a lane group apart)
     N = L.shape[1]
-    for i in range(N):
-        for r in range(INTERPOLATOR_POWER):
-            L[r, i] = F[r, i, b]
-        L[INTERPOLATOR_POWER, i] = y[i, b]
+    _copy_lane(L, F, y, b)                  # u_n only: L has N columns on the lattice
     for k in range(H):
         for r in range(INTERPOLATOR_POWER + 1):
             Z[0, k, r] = 0.0
@@ -365,20 +371,16 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
                       y: FloatArray) -> None:
     """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 at the step's samples.
 
-    The lane's coefficients are copied once per step into ``local`` (rows 0 .. 6 the F_r, row 7 the
-    state): read in place, every sample gathered 14 N values a lane group apart (~1 us a sample at
-    N = 41 and 32 lanes). Each sample then evaluates every site in one vectorized pass, with
+    The lane's coefficients are copied once per step into ``local`` (:func:`_copy_lane`; read in
+    place, every sample gathered 14 N values a lane group apart, ~1 us a sample at N = 41 and 32
+    lanes). Each sample then evaluates every site in one vectorized pass, with
     dense_value's Horner steps in its order (the same numbers), and sums the power in site order.
     """
     M, next_j, max_abs, lane, power, a2, local = win[2], win[3], win[5], win[6], win[14], win[18], win[20]
-    if not (M > 0 and next_j[b] < M and lane[0, b] + next_j[b] * lane[1, b] <= t_new):
+    if not _window_due(win, b, t_new):
         return
-    n = y.shape[0]
-    N = n // 2
-    for i in range(n):
-        for r in range(INTERPOLATOR_POWER):
-            local[r, i] = F[r, i, b]
-        local[INTERPOLATOR_POWER, i] = y[i, b]
+    N = y.shape[0] // 2
+    _copy_lane(local, F, y, b)
     hd = t_new - t_old
     while next_j[b] < M:
         tj = lane[0, b] + next_j[b] * lane[1, b]
