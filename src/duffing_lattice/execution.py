@@ -121,6 +121,21 @@ def _stored_checksum(root: Any, task: Task, variables: Mapping[str, Var],
     return _digest(parts)
 
 
+class _Arrays:
+    """The arrays of an open group, each opened once: every ``group[name]`` reads the array's
+    metadata from the store again, and a task writes and reads back a dozen regions."""
+
+    def __init__(self, root: Any):
+        self._root = root
+        self._open: dict[str, Any] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        arr = self._open.get(name)
+        if arr is None:
+            arr = self._open[name] = self._root[name]
+        return arr
+
+
 def _read_all(root: Any, names: set[str]) -> dict[str, np.ndarray | None]:
     out: dict[str, np.ndarray | None] = {}
     for name in names:
@@ -364,6 +379,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             done = np.zeros(len(tasks), dtype=bool)
             failures, tracebacks = {}, {}
         todo = [t for t in tasks if not done[t.id]]
+        arrays = _Arrays(root)
         compute_s = float(root.attrs.get("compute_s", 0.0))
         start = time.perf_counter()
         n_done = int(done.sum())
@@ -386,15 +402,16 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                     failures.update({f"{task.id}:{where}": msg[:500]
                                      for where, msg in outcome.result.failures.items()})
                 for vname, arr in values.items():
-                    root[vname][_region_index(variables[vname], task.region)] = arr
+                    arrays[vname][_region_index(variables[vname], task.region)] = arr
                 # The checksum of the region as stored (read back), then the flag: a task is done
                 # only once both are written, and resume re-reads the region against it.
-                digest = _stored_checksum(root, task, variables)
+                digest = _stored_checksum(arrays, task, variables)
                 if digest is None:
                     raise StoreError(f"{partial}: task {task.id} cannot be read back after writing it")
-                root.attrs.update({"failures": failures, "tracebacks": tracebacks, "compute_s": compute_s})
-                root["task_checksum"][task.id] = digest
-                root["task_done"][task.id] = True
+                # one write of the group's attributes (attrs.update writes them once per key)
+                root.update_attributes({"failures": failures, "tracebacks": tracebacks, "compute_s": compute_s})
+                arrays["task_checksum"][task.id] = digest
+                arrays["task_done"][task.id] = True
                 ran += 1
                 n_done += 1
                 if progress:

@@ -984,9 +984,10 @@ def compile_rhs(plugin: Callable[..., Any], signature: Any) -> Any:
 class Integrator:
     """The compiled lane loop of one observer and one event, for any right-hand side.
 
-    ``integrator.loop(rhs, *args)`` gives the compiled loop; call it as ``loop(rhs, traj, y0_all,
-    P_all, segments, shared, scratch, obs, ev, settings, result, ws, budget)`` (see
-    :func:`_run_lanes`) until it returns True; it releases the GIL. ``rhs`` comes from
+    ``integrator.loop(rhs, *args)`` gives the compiled loop's entry point for the types of these
+    arguments; call it as ``loop(rhs, traj, y0_all, P_all, segments, shared, scratch, obs, ev,
+    settings, result, ws, budget)`` (see :func:`_run_lanes`), with arguments of those same types
+    (it does not type them again), until it returns True; it releases the GIL. ``rhs`` comes from
     :func:`compile_rhs`. The loop is compiled (or loaded from the on-disk
     cache) at the first call with new argument types, for the signature of that call with ``rhs``
     typed as a first-class function: one compiled loop serves every right-hand side of that
@@ -997,6 +998,7 @@ class Integrator:
         self.plugins = dict(zip(_PLUGIN_NAMES, (*observer, *event), strict=True))
         self._signatures: dict[Any, Any] = {}     # type_key of a call -> its numba signature
         self._loops: dict[Any, Any] = {}          # numba signature -> the compiled loop
+        self._entries: dict[Any, Any] = {}        # numba signature -> its compiled entry point
 
     def loop(self, rhs: Any, *args: Any) -> Any:
         """The compiled loop for ``rhs`` and these arguments (compiled at the first such call)."""
@@ -1008,10 +1010,14 @@ class Integrator:
         if signature is None:
             rhs_type = nb_types.FunctionType(nb_types.void(*rhs_signature))
             signature = self._signatures[key] = nb_types.boolean(rhs_type, *arguments_signature(*args).args)
-        fn = self._loops.get(signature)
-        if fn is None:
-            fn = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature)
-        return fn
+        entry = self._entries.get(signature)
+        if entry is None:
+            loop = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature)
+            # The compiled overload's own entry point: called through the dispatcher, each new
+            # right-hand side would have every argument typed again and a conversion searched,
+            # where this signature is already the call's (built from these arguments' types).
+            entry = self._entries[signature] = loop.overloads[signature.args].entry_point
+        return entry
 
 
 @functools.cache
