@@ -164,6 +164,45 @@ def test_local_maxima_and_prominences_equal_scipy(seed):
             np.testing.assert_allclose(pr[idx], peak_prominences(p, idx)[0], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("ends, prom", [(False, 0.0), (True, 0.0), (False, 0.1), (True, 0.05)])
+def test_local_maxima_equal_scipy_with_padding_and_flat_tops(ends, prom):
+    """Rows of plateaus, ties and random values, padded or not: the compiled scan gives
+    find_peaks' peaks and peak_prominences' values exactly (both are differences of samples)."""
+    P = _random_profiles(11, S=300, N=9)
+    P[::7] = np.round(P[::7] * 3) / 3
+    mask, pr = R.local_maxima(P, ends_are_peaks=ends)
+    for p, m, q in zip(P, mask, pr, strict=True):
+        x = p
+        if ends:
+            pad = np.min(p) - 1.0 - abs(np.min(p))
+            x = np.concatenate([[pad], p, [pad]])
+        idx, _ = find_peaks(x)
+        idx_in = idx - 1 if ends else idx
+        np.testing.assert_array_equal(np.flatnonzero(m), idx_in)
+        np.testing.assert_array_equal(q[idx_in], peak_prominences(x, idx)[0])
+        assert np.all(np.isnan(np.delete(q, idx_in)))
+
+
+@pytest.mark.parametrize("ends, subtract, prom", [(False, False, 0.0), (True, False, 0.0), (False, True, 0.0),
+                                                  (False, False, 0.05), (True, True, 0.1)])
+def test_peak_ratios_equal_classify_soliton(ends, subtract, prom):
+    """The robustness finalize's peak and second-peak ratio, for all samples at once, against
+    classify_soliton sample by sample (non-finite rows and a zero top peak included)."""
+    from duffing_lattice.analysis.localization import peak_ratios
+    P = _random_profiles(12)
+    P[5, 3] = np.nan
+    P[6] = 0.0
+    P[7, 2] = np.inf
+    rng = np.random.default_rng(12)
+    REF = rng.random(P.shape[0]) + 0.5
+    ref = rng.random(P.shape[1]) * 0.5
+    rule = SolitonRule(ends_are_peaks=ends, subtract_reference=subtract, prominence=prom)
+    peak, ratio = peak_ratios(P, REF, rule, reference=ref)
+    for b, p in enumerate(P):
+        c = classify_soliton(p, True, float(REF[b]), rule, reference=ref)
+        np.testing.assert_array_equal([peak[b], ratio[b]], [c.peak, c.ratio])
+
+
 def test_score_many_equals_score_one_at_a_time():
     P = _random_profiles(5)
     N = P.shape[1]

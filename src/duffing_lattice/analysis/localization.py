@@ -91,6 +91,34 @@ def classify_soliton(A_abs: np.ndarray, converged: bool, REF: float, rule: Solit
     return Classification(ok, peak, ratio, int(idx.size), in_band)
 
 
+def peak_ratios(A_abs: np.ndarray, REF: np.ndarray, rule: SolitonRule = SolitonRule(),
+                reference: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`classify_soliton`'s ``peak`` and ``ratio`` for many profiles at once: A_abs (S, N)
+    with REF (S,) (or one REF for all); both (S,), NaN for a profile that is not finite. The
+    peaks come from :func:`analysis.readings.local_maxima`, equal to ``find_peaks`` row by row."""
+    from .readings import local_maxima
+
+    A = np.atleast_2d(np.asarray(A_abs, dtype=float))
+    S, N = A.shape
+    REF = np.broadcast_to(np.asarray(REF, dtype=float), (S,))
+    finite = np.all(np.isfinite(A), axis=1)
+    prof = A - reference if (rule.subtract_reference and reference is not None) else A
+    prof = np.where(finite[:, None], prof, 0.0)
+    need = rule.prominence > 0.0
+    mask, prom = local_maxima(prof, rule.ends_are_peaks, prominences=need)
+    if need:
+        mask = mask & (np.nan_to_num(prom, nan=-np.inf) >= rule.prominence * REF[:, None])
+    n_peaks = mask.sum(axis=1)
+    vals = np.sort(np.where(mask, prof, -np.inf), axis=1)
+    v1 = vals[:, -1]
+    v2 = vals[:, -2] if N > 1 else np.full(S, -np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        two = np.where(v1 > 0, v2 / np.where(v1 > 0, v1, 1.0), np.nan)
+    ratio = np.where(n_peaks == 0, np.nan, np.where(n_peaks == 1, 0.0, two))
+    peak = np.where(finite, np.max(np.where(finite[:, None], A, 0.0), axis=1), np.nan)
+    return peak, np.where(finite, ratio, np.nan)
+
+
 def localization_ratio(profile: np.ndarray) -> float:
     """max / median of a profile: 1 for a flat chain, large for a localized state."""
     p = np.asarray(profile, dtype=float)

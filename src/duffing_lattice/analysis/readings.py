@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
+from ..jit import njit
 from ..params import Chain
 from ..status import CONVERGED, IRREGULAR, NOT_CONVERGED, PERIODIC
 from .statistics import clopper_pearson_many
@@ -192,7 +193,8 @@ def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,
     """Local maxima of each row of ``P`` (samples, N) and their prominences.
 
     The same peaks and prominences as ``scipy.signal.find_peaks`` / ``peak_prominences`` row by
-    row (a flat top is one peak at its middle); with ``ends_are_peaks`` each row is padded as
+    row (a flat top is one peak at its middle), by their algorithms in one compiled pass over the
+    rows (:func:`_row_peaks`); with ``ends_are_peaks`` each row is padded as
     :func:`analysis.localization.profile_peaks` pads it. Returns (mask (samples, N), prominence
     (samples, N), NaN off the peaks; all NaN when ``prominences`` is False).
     """
@@ -201,43 +203,49 @@ def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,
         m = np.min(X, axis=1, keepdims=True)
         pad = m - 1.0 - np.abs(m)
         X = np.concatenate([pad, X, pad], axis=1)
-    S, M = X.shape
-    j = np.arange(M)
-    # First index k > i whose value differs from x[i] (scipy scans a flat top up to M - 1).
-    change = np.zeros((S, M), bool)
-    change[:, 1:] = X[:, 1:] != X[:, :-1]
-    nxt = np.where(change, j, M - 1)
-    nxt = np.minimum.accumulate(nxt[:, ::-1], axis=1)[:, ::-1]
-    ahead = np.full((S, M), M - 1)
-    ahead[:, :-1] = nxt[:, 1:]
-    rows = np.arange(S)[:, None]
-    start = np.zeros((S, M), bool)
-    start[:, 1:-1] = (X[:, :-2] < X[:, 1:-1]) & (X[rows, ahead][:, 1:-1] < X[:, 1:-1])
-    mid = (j[None, :] + ahead - 1) // 2
-    mask = np.zeros((S, M), bool)
-    r, c = np.nonzero(start)
-    mask[r, mid[r, c]] = True
-    if not prominences:
-        prom = np.full((S, M), np.nan)
-        return (mask[:, 1:-1], prom[:, 1:-1]) if ends_are_peaks else (mask, prom)
-    # Prominence: extend left and right while values stay <= the peak, take the higher minimum;
-    # one row of work per peak, not per sample and site (an (S, M, M) pass took ~1 s of a study's
-    # finalize)
-    r, c = np.nonzero(mask)
-    xr = X[r]
-    xi = X[r, c][:, None]
-    jr = j[None, :]
-    ci = c[:, None]
-    higher = xr > xi
-    left_stop = np.max(np.where(higher & (jr < ci), jr, -1), axis=1)
-    right_stop = np.min(np.where(higher & (jr > ci), jr, M), axis=1)
-    left_min = np.min(np.where((jr > left_stop[:, None]) & (jr <= ci), xr, np.inf), axis=1)
-    right_min = np.min(np.where((jr >= ci) & (jr < right_stop[:, None]), xr, np.inf), axis=1)
-    prom = np.full((S, M), np.nan)
-    prom[r, c] = X[r, c] - np.maximum(left_min, right_min)
+    X = np.ascontiguousarray(X)
+    mask = np.zeros(X.shape, bool)
+    prom = np.full(X.shape, np.nan)
+    _row_peaks(X, bool(prominences), mask, prom)
     if ends_are_peaks:
         return mask[:, 1:-1], prom[:, 1:-1]
     return mask, prom
+
+
+@njit
+def _row_peaks(X: NDArray[np.float64], want_prominences: bool, mask: NDArray[np.bool_],
+               prom: NDArray[np.float64]) -> None:  # pragma: no cover - runs compiled
+    """:func:`local_maxima` of every row of X into ``mask`` and ``prom``: scipy's
+    ``_local_maxima_1d`` (a flat top scanned up to the last sample, its middle the peak) and
+    ``_peak_prominences`` without a window (extend each side while values stay <= the peak; the
+    prominence is the peak less the higher of the two minima). Python loops over the rows took
+    ~0.4 s of a robustness finalize (96 calls on 1000 profiles)."""
+    S, M = X.shape
+    for r in range(S):
+        i = 1
+        while i < M - 1:
+            if X[r, i - 1] < X[r, i]:
+                ahead = i + 1
+                while ahead < M - 1 and X[r, ahead] == X[r, i]:
+                    ahead += 1
+                if X[r, ahead] < X[r, i]:
+                    peak = (i + ahead - 1) // 2
+                    mask[r, peak] = True
+                    if want_prominences:
+                        top = X[r, peak]
+                        left_min = top
+                        k = peak
+                        while k >= 0 and X[r, k] <= top:
+                            left_min = min(left_min, X[r, k])
+                            k -= 1
+                        right_min = top
+                        k = peak
+                        while k < M and X[r, k] <= top:
+                            right_min = min(right_min, X[r, k])
+                            k += 1
+                        prom[r, peak] = top - max(left_min, right_min)
+                    i = ahead
+            i += 1
 
 
 def score(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], impurity_free: NDArray[Any],

@@ -40,7 +40,7 @@ import xarray as xr
 from pydantic import Field, Strict, model_validator
 
 from ..analysis import readings as rd
-from ..analysis.localization import SolitonRule, classify_soliton
+from ..analysis.localization import SolitonRule, peak_ratios
 from ..analysis.statistics import clopper_pearson, clopper_pearson_many, rsd
 from ..atomic import write_text
 from ..errors import ParameterError
@@ -305,13 +305,10 @@ class Robustness(Study[RobustnessConfig]):
                                                           ds["clean_A_abs"].values[it, ir], int(site[it, ir]),
                                                           list(variants.values()))
         # max|A| and the literal second-peak ratio per sample (analysis/localization.py).
-        peak = np.full(shape, np.nan)
-        ratio = np.full(shape, np.nan)
         conv = status == int(Status.CONVERGED)
-        REFs = ds["REF"].values
-        for idx in np.ndindex(shape):
-            c = classify_soliton(A[idx], bool(conv[idx]), float(REFs[idx[0], idx[1]]), RULE_VARIANTS["literal"])
-            peak[idx], ratio[idx] = c.peak, c.ratio
+        REFs = np.broadcast_to(ds["REF"].values[:, :, None, None], shape)
+        peak, ratio = (x.reshape(shape) for x in peak_ratios(A.reshape(-1, A.shape[-1]), REFs.reshape(-1),
+                                                             RULE_VARIANTS["literal"]))
         ds = ds.assign_coords(rule=np.array(names))
         ds["soliton"] = (("rule",) + ds["status"].dims, soliton,
                          {"long_name": "soliton preserved (converged, peak in band, second peak ratio)"})
