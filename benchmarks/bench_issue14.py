@@ -56,7 +56,8 @@ def row(*cells):
 
 
 def ensemble_table(B=256, n_scipy=6):
-    print("## `ensemble` per sample through the public API (N = 41, 1 worker, paper-hardening, 1 % disorder)\n")
+    print("## `ensemble` per sample through the public API (N = 41, 1 worker, paper-hardening, 1 % disorder; "
+          "medians of 7 runs)\n")
     row("model", "scipy solve_ivp DOP853, numpy rhs (median of %d)" % n_scipy, "ensemble per sample",
         "integration per sample", "post-processing", "speed-up", "target", "met")
     row(*["---"] * 8)
@@ -74,7 +75,7 @@ def ensemble_table(B=256, n_scipy=6):
         backends.integrate_batch = spy
         try:
             per, integ = [], []
-            for _ in range(3):
+            for _ in range(7):
                 walls.clear()
                 t = time.perf_counter()
                 dl.ensemble(chains, model, workers=1)

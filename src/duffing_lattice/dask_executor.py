@@ -20,6 +20,21 @@ from .errors import ExecutorError, ParameterError
 T = TypeVar("T")
 R = TypeVar("R")
 
+#: Dask settings of the LocalCluster this executor starts (a cluster given by its scheduler
+#: address keeps its own). Every server of it (scheduler, workers, nannies) wakes every 20 ms to
+#: measure its event loop's latency, samples the system every 0.5 s and the worker's memory every
+#: 0.1 s; on a machine with no core to spare those wake-ups take time from the tasks, which run
+#: for seconds each and are all submitted at once (the scheduler queues them, so there is no
+#: queue on a worker for work stealing to balance). Robustness Monte Carlo on 2 cores, three
+#: alternating rounds: 14.09 / 14.32 / 14.57 s against 14.63 / 14.83 / 15.14 s with the defaults
+#: (processes(2): 14.80 / 13.70 / 14.23 s).
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+}
+
 
 def _connect(dist: Any, scheduler: str, timeout: float) -> Any:
     """A Client of the scheduler at ``scheduler``, or :class:`ExecutorError` within about ``timeout``.
@@ -83,8 +98,12 @@ class DaskExecutor:
             n = local_workers or workers or 2
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ParameterError([("--dask-local", f"must be an integer >= 1, got {n!r}")])
-            self._cluster = dist.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-            self.client = dist.Client(self._cluster)
+            import dask
+
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):      # read as the servers start
+                self._cluster = dist.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                  dashboard_address=None)
+                self.client = dist.Client(self._cluster)
         self.workers: int = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
 
     def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
