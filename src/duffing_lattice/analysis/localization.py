@@ -14,7 +14,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import find_peaks
 
 
 @dataclass(frozen=True)
@@ -48,6 +47,10 @@ class SolitonRule:
 
 def profile_peaks(profile: np.ndarray, *, ends_are_peaks: bool = False, prominence: float = 0.0) -> np.ndarray:
     """Indices of the local maxima of a 1-D profile."""
+    # imported here: scipy.signal takes ~0.35 s to import, a third of the package's import, and
+    # only this per-profile reference needs it (the batched studies use readings.local_maxima)
+    from scipy.signal import find_peaks
+
     x = np.asarray(profile, dtype=float)
     if x.size == 0 or not np.all(np.isfinite(x)):
         return np.empty(0, dtype=int)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import beta
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -31,6 +30,8 @@ def clopper_pearson_many(k: npt.ArrayLike, n: npt.ArrayLike, level: float = 0.95
     upper = B(1-a/2; k+1, n-k) with a = 1 - level, 0 and 1 at k = 0 and k = n; NaN where n <= 0.
     A Monte Carlo's table scores thousands of cells, one vectorised call instead of a root search
     each."""
+    from scipy.stats import beta      # imported here: scipy.stats takes ~0.2 s to import
+
     kk, nn = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(n, dtype=float))
     a = 1.0 - float(level)
     with np.errstate(invalid="ignore", divide="ignore"):
