@@ -218,8 +218,9 @@ def _row_peaks(X: NDArray[np.float64], want_prominences: bool, mask: NDArray[np.
     """:func:`local_maxima` of every row of X into ``mask`` and ``prom``: scipy's
     ``_local_maxima_1d`` (a flat top scanned up to the last sample, its middle the peak) and
     ``_peak_prominences`` without a window (extend each side while values stay <= the peak; the
-    prominence is the peak less the higher of the two minima). Python loops over the rows took
-    ~0.4 s of a robustness finalize (96 calls on 1000 profiles)."""
+    prominence is the peak less the higher of the two minima). The numpy version it replaces
+    (masks over every sample, then a row of work per peak) took 13.9 ms for 1000 profiles of 41
+    sites against 0.54 ms, ~0.4 s of a robustness finalize (96 calls)."""
     S, M = X.shape
     for r in range(S):
         i = 1

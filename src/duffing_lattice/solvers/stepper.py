@@ -1001,7 +1001,8 @@ class Integrator:
         self._entries: dict[Any, Any] = {}        # numba signature -> its compiled entry point
 
     def loop(self, rhs: Any, *args: Any) -> Any:
-        """The compiled loop for ``rhs`` and these arguments (compiled at the first such call)."""
+        """The compiled loop's entry point for ``rhs`` and these arguments' types (compiled, or
+        loaded from the cache, at the first such call)."""
         from numba.core import types as nb_types
 
         (rhs_signature,) = rhs.signatures
