@@ -266,6 +266,39 @@ def test_results_independent_of_batching(model):
         assert len(set(base.nfev.tolist())) > 1          # lanes really finished at different times
 
 
+@pytest.mark.parametrize("model", ["lattice", "order2"])
+def test_packed_evaluations_equal_single_runs(model):
+    """Windows staggered so that one lane of the eight is in its window at a time: the group
+    evaluates the dense output's extra stages (and the steady-state probes) on packed lanes
+    (stepper.packed_rhs), and every trajectory ends bitwise as when it runs alone."""
+    rng = np.random.default_rng(5)
+    N, B = 9, 11
+    chains = random_chains(rng, B, N, 1, "fixed", 1, nonlinear=False)
+    T = 2 * np.pi / chains[0].Theta
+    if model == "lattice":
+        y0 = rng.normal(scale=0.3, size=(B, 2 * N))
+        t_end = T * (3.0 + 2.0 * np.arange(B))
+        kw = dict(window=(t_end - 1.5 * T, np.full(B, T / 16), 24))
+    else:
+        y0 = np.array([make_equation(c, model).initial_state("rest") for c in chains])
+        y0 += rng.normal(scale=0.2, size=y0.shape)
+        t_end = 400.0 + 300.0 * np.arange(B)
+        kw = dict(window=(t_end - 200.0, np.full(B, 1.0), 200), steady=True, steady_tol=(1e-5, 1e-5))
+    batch = integrate_batch(model, chains, y0, t_end, workers=1, lanes=8, **kw)
+    for q in range(B):
+        one_kw = {**kw, "window": (kw["window"][0][q:q + 1], kw["window"][1][q:q + 1], kw["window"][2])}
+        one = integrate_batch(model, [chains[q]], y0[q:q + 1], t_end[q:q + 1], workers=1, lanes=1, **one_kw)
+        for name in ("status", "t", "nfev", "n_accepted", "y", "max_abs", "n_window", "window_power"):
+            a = getattr(batch, name)
+            if a is not None:
+                assert np.array_equal(a[q:q + 1], getattr(one, name), equal_nan=True), (q, name)
+        if model == "lattice":
+            for h in (1, 3):
+                assert np.array_equal(batch.harmonic_sums[h][q:q + 1], one.harmonic_sums[h]), (q, h)
+    if model == "order2":
+        assert np.any(batch.status == CONVERGED) and np.any(batch.n_window > 0)
+
+
 # --- termination ---------------------------------------------------------------------------------
 def test_diverged_failed_and_max_steps():
     c = preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))

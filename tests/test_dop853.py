@@ -176,3 +176,57 @@ def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
         for j in np.flatnonzero(D[r]):
             s = s + D[r, j] * K[j, :n]
         assert np.array_equal(F[3 + r, :n], h * s), r
+
+
+@pytest.mark.parametrize("W,lo", [(8, 0), (8, 41), (5, 0)])
+def test_packed_lane_pieces_equal_the_group_ones(W, lo):
+    """The packed evaluation's pieces (solvers/stepper.py: combine_lanes, dense_coefficients_lanes,
+    packed_rhs) give, on their lanes, bitwise what the group's combine, dense_coefficients and
+    right-hand side give there, and leave the other lanes untouched."""
+    from duffing_lattice.equations import kernels
+    from duffing_lattice import preset
+    from duffing_lattice.solvers import batched, stepper
+
+    rng = np.random.default_rng(W + lo)
+    n = 82
+    lanes = np.zeros(W, dtype=np.int64)
+    flags = np.zeros(W, dtype=bool)
+    flags[[1, W - 1]] = True
+    assert stepper.pack_lanes(flags, lanes) == (2 if stepper.PACK_DIVISOR * 2 <= W else -1)
+    assert stepper.pack_lanes(np.ones(W, dtype=bool), lanes) == -1       # a full group is not packed
+    k = int(flags.sum())
+    stepper.pack_lanes(flags, lanes)
+    y = rng.normal(size=(n, W))
+    K = rng.normal(size=(NSE, n, W))
+    h = rng.uniform(0.1, 1.0, W)
+    for s in range(1, NSE):
+        coef = np.asarray(dop853.A[s], dtype=float)
+        full = np.full((n, W), np.nan)
+        stepper.combine(coef, s, y, K, h, full, lo, y.reshape(-1), K.reshape(NSE, -1), full.reshape(-1))
+        part = np.full((n, W), 7.0)
+        stepper.combine_lanes(coef, s, y, K, h, part, lo, lanes, k)
+        assert np.array_equal(part[lo:, flags], full[lo:, flags]), s
+        assert np.all(part[:, ~flags] == 7.0) and np.all(part[:lo] == 7.0)
+    y_new = rng.normal(size=(n, W))
+    full = np.full((DOP853.INTERPOLATOR_POWER, n, W), np.nan)
+    stepper.dense_coefficients(h, y, y_new, K, full, n, K.reshape(NSE, -1), full.reshape(full.shape[0], -1))
+    part = np.full_like(full, 7.0)
+    stepper.dense_coefficients_lanes(h, y, y_new, K, part, n, lanes, k)
+    assert np.array_equal(part[:, :, flags], full[:, :, flags]) and np.all(part[:, :, ~flags] == 7.0)
+    # the right-hand side of k gathered lanes against the group's (order 2, N = 41: 82 components)
+    c = preset("paper-softening")
+    chains = [c.replace(mu=c.mu + 0.1 * rng.standard_normal(c.N)) for _ in range(W)]
+    code = kernels.check_model("order2", "derived")
+    P = np.ascontiguousarray(kernels.pack_parameters("order2", chains, "derived").transpose(1, 2, 0))
+    shared = kernels.shared_arguments(chains[0], code)
+    scratch = (np.zeros((kernels.N_SCRATCH, c.N, W)), np.zeros((4, W)))
+    t = rng.uniform(0.0, 100.0, W)
+    want = np.empty((n, W))
+    kernels.KERNELS[code](t, y, P, shared, scratch, want)
+    got = np.full((n, W), 7.0)
+    P_k = stepper.pack_parameters(P, lanes, k, np.zeros(P.size))
+    assert np.array_equal(P_k, P[:, :, flags])
+    rhs = stepper.compile_rhs_for(batched.RHS_PLUGINS[code], t, y, P, shared, scratch, y)
+    stepper.packed_rhs(rhs, lanes, k, t, y, P_k, shared, scratch, got, np.zeros(W), np.zeros(n * W),
+                       np.zeros(n * W))
+    assert np.array_equal(got[:, flags], want[:, flags]) and np.all(got[:, ~flags] == 7.0)

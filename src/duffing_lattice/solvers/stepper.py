@@ -20,6 +20,14 @@ ACCEPTED, DENSE, CANDIDATE, NEW, BAD, WIDE``). What every lane of a step needs (
 acceptance's copies) runs over the whole group, lane innermost, rather than lane by lane down
 strided columns.
 
+The evaluations that only some lanes of a step need (the dense output's extra stages, the event's
+probes) are made for the whole group when many lanes need them, and on a packed group of those
+lanes alone when at most a quarter of the group does (:func:`packed_rhs`: their columns gathered,
+the right-hand side called for k lanes, the result scattered back). A lane's arithmetic does not
+depend on the width of its group, so the numbers are the same bitwise; a group with a few lanes in
+the late window of the amplitude models (a softening Monte Carlo at 10 % disorder: 85 % of the
+steps, 3.3 lanes of 32 on average) no longer evaluates three stages for all 32.
+
 Segments
 --------
 A trajectory is a sequence of segments, each with its own packed parameters and end time (one
@@ -205,6 +213,35 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
         for i in range(lo, n):
             for b in range(W):
                 out[i, b] = y[i, b] + (out[i, b] + a * K[jl, i, b]) * h[b]
+
+
+@njit
+def combine_lanes(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
+                  lo: int, lanes: IntArray, k: int) -> None:
+    """:func:`combine` for the lanes ``lanes[:k]`` only (the packed evaluations of
+    :func:`packed_rhs`), element by element in the same order of operations, so the same numbers
+    bitwise; the other lanes are left as they are."""
+    n = y.shape[0]
+    first = -1
+    last = -1
+    for j in range(s):
+        if coef[j] != 0.0:
+            if first < 0:
+                first = j
+            last = j
+    a = coef[last] if last >= 0 else 0.0
+    jl = last if last >= 0 else 0
+    for r in range(k):
+        b = lanes[r]
+        hb = h[b]
+        for i in range(lo, n):
+            acc = 0.0
+            if first != last:
+                acc = coef[first] * K[first, i, b]
+                for j in range(first + 1, last):
+                    if coef[j] != 0.0:
+                        acc += coef[j] * K[j, i, b]
+            out[i, b] = y[i, b] + (acc + a * K[jl, i, b]) * hb
 
 
 @njit(inline="always")
@@ -546,6 +583,41 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
 
 
 @njit
+def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
+                             n: int, lanes: IntArray, k: int) -> None:
+    """:func:`dense_coefficients` for the lanes ``lanes[:k]`` only, element by element in the same
+    order of operations (the same numbers bitwise)."""
+    for r in range(k):
+        b = lanes[r]
+        hb = h[b]
+        for i in range(n):
+            dy = y_new[i, b] - y[i, b]
+            F[0, i, b] = dy
+            F[1, i, b] = hb * K[0, i, b] - dy
+            F[2, i, b] = 2.0 * dy - hb * (K[N_STAGES, i, b] + K[0, i, b])
+            f3 = 0.0
+            f4 = 0.0
+            f5 = 0.0
+            f6 = 0.0
+            for j in range(N_STAGES_EXTENDED):
+                d0 = D[0, j]
+                d1 = D[1, j]
+                d2 = D[2, j]
+                d3 = D[3, j]
+                if d0 == 0.0 and d1 == 0.0 and d2 == 0.0 and d3 == 0.0:
+                    continue
+                kj = K[j, i, b]
+                f3 += d0 * kj
+                f4 += d1 * kj
+                f5 += d2 * kj
+                f6 += d3 * kj
+            F[3, i, b] = hb * f3
+            F[4, i, b] = hb * f4
+            F[5, i, b] = hb * f5
+            F[6, i, b] = hb * f6
+
+
+@njit
 def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
     """The stage derivative of q in y = [q; q'] (first ``n_q`` rows): q' of the stage state, as the
     right-hand side would return it (it copies q'); the rows of q' are left as they are."""
@@ -553,6 +625,58 @@ def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
     for i in range(n_q):
         for b in range(W):
             k[i, b] = y_stage[n_q + i, b]
+
+
+#: A step's extra evaluations go to a packed group when at most this many lanes in four need them
+#: (:func:`packed_rhs`): k lanes cost about as much as a full group of 4 k (the kernels vectorize
+#: over the lanes, and the gather and scatter are strided).
+PACK_DIVISOR = 4
+
+
+@njit
+def pack_lanes(flags: BoolArray, lanes: IntArray) -> int:
+    """The lanes whose ``flags`` are set into ``lanes[:k]``; returns k, or -1 when more than
+    1 / :data:`PACK_DIVISOR` of the group (or a group of fewer than that many lanes) has them."""
+    W = flags.shape[0]
+    k = 0
+    for b in range(W):
+        if flags[b]:
+            lanes[k] = b
+            k += 1
+    return k if PACK_DIVISOR * k <= W else -1
+
+
+@njit
+def pack_parameters(P: FloatArray, lanes: IntArray, k: int, buf: FloatArray) -> FloatArray:
+    """The parameters (n_par, m, W) of ``lanes[:k]`` as an (n_par, m, k) array in ``buf``."""
+    n_par, m, _ = P.shape
+    out = buf[:n_par * m * k].reshape(n_par, m, k)
+    for r in range(n_par):
+        for i in range(m):
+            for j in range(k):
+                out[r, i, j] = P[r, i, lanes[j]]
+    return out
+
+
+@njit
+def packed_rhs(rhs: Callable[..., None], lanes: IntArray, k: int, t: FloatArray, y: FloatArray, P_k: FloatArray,
+               shared: tuple[Any, ...], scratch: tuple[Any, ...], out: FloatArray, t_buf: FloatArray,
+               y_buf: FloatArray, out_buf: FloatArray) -> None:
+    """``rhs`` of the lanes ``lanes[:k]`` alone into their columns of ``out`` (the others are left
+    as they are): their t and y gathered, ``P_k`` from :func:`pack_parameters`."""
+    n = y.shape[0]
+    t_k = t_buf[:k]
+    y_k = y_buf[:n * k].reshape(n, k)
+    out_k = out_buf[:n * k].reshape(n, k)
+    for j in range(k):
+        t_k[j] = t[lanes[j]]
+    for i in range(n):
+        for j in range(k):
+            y_k[i, j] = y[i, lanes[j]]
+    rhs(t_k, y_k, P_k, shared, scratch, out_k)
+    for i in range(n):
+        for j in range(k):
+            out[i, lanes[j]] = out_k[i, j]
 
 
 @njit
@@ -657,7 +781,8 @@ def flat_views(y: FloatArray, y_new: FloatArray, y_stage: FloatArray, K: FloatAr
 def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, ...]:
     """The lane loop's arrays for a lane group of ``W`` (state n, parameters (n_par, m), the event's
     probes), kept between the calls of :func:`_run_lanes` so that it can return and resume; the
-    last entry is :func:`flat_views` of them."""
+    last two entries are :func:`flat_views` of them and the buffers of :func:`packed_rhs` (lanes,
+    t, y, out, parameters)."""
     count = np.zeros((N_COUNT, W), dtype=np.int64)
     count[TRAJ] = -1
     count[FINISH] = -1
@@ -667,7 +792,8 @@ def workspace(n: int, W: int, n_par: int, m: int, n_probes: int) -> tuple[Any, .
     F = z((INTERPOLATOR_POWER, n, W))
     return (y, f, y_new, y_stage, f_a, f_b, K, F, z((n_par, m, W)), z((n_probes, n, W)), np.zeros(W),
             np.zeros((N_CLOCK, W)), count, np.zeros((N_FLAG, W), dtype=np.bool_), np.zeros(1, dtype=np.int64),
-            flat_views(y, y_new, y_stage, K, F, f_a, f_b))
+            flat_views(y, y_new, y_stage, K, F, f_a, f_b),
+            (np.zeros(W, dtype=np.int64), np.zeros(W), z((n * W,)), z((n * W,)), z((n_par * m * W,))))
 
 
 def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_all: FloatArray, segments: tuple[Any, ...],
@@ -690,7 +816,8 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
     """
     t0, rtol, atol, bound, max_steps, n_q = settings
     seg_end, n_seg = segments
-    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor, flat = ws
+    y, f, y_new, y_stage, f_a, f_b, K, F, P, probe_values, t_stage, clock, count, flag, cursor, flat, pack = ws
+    lanes, t_buf, y_buf, out_buf, P_buf = pack
     yf, ynf, ysf, Kf, Ff, eaf, ebf = flat
     n = y0_all.shape[1]
     W = y.shape[1]
@@ -764,15 +891,27 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             # y = [q; q'] with only q read: the last stage enters the dense output of q only
             # through q' of its stage state, so it needs no evaluation
             free_last = n_dense <= n_q
+            k_dense = pack_lanes(flag[DENSE], lanes)
+            P_dense = pack_parameters(P, lanes, k_dense, P_buf) if k_dense > 0 else P
             for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-                if free_last and s == N_STAGES_EXTENDED - 1:
-                    combine(A[s], s, y, K, h, y_stage, n_q, yf, Kf, ysf)       # its q' only
-                    velocity_stage(n_q, y_stage, K[s])
+                lo = n_q if (free_last and s == N_STAGES_EXTENDED - 1) else 0     # the last: its q' only
+                if k_dense > 0:
+                    combine_lanes(A[s], s, y, K, h, y_stage, np.int64(lo), lanes, k_dense)
                 else:
-                    combine(A[s], s, y, K, h, y_stage, np.int64(0), yf, Kf, ysf)
-                    stage_times(s, clock, t_stage)
+                    combine(A[s], s, y, K, h, y_stage, np.int64(lo), yf, Kf, ysf)
+                if lo > 0:
+                    velocity_stage(n_q, y_stage, K[s])
+                    continue
+                stage_times(s, clock, t_stage)
+                if k_dense > 0:
+                    packed_rhs(rhs, lanes, k_dense, t_stage, y_stage, P_dense, shared, scratch, K[s], t_buf,
+                               y_buf, out_buf)
+                else:
                     rhs(t_stage, y_stage, P, shared, scratch, K[s])
-            dense_coefficients(h, y, y_new, K, F, n_dense, Kf, Ff)
+            if k_dense > 0:
+                dense_coefficients_lanes(h, y, y_new, K, F, n_dense, lanes, k_dense)
+            else:
+                dense_coefficients(h, y, y_new, K, F, n_dense, Kf, Ff)
             for b in range(W):
                 if flag[DENSE, b]:
                     # what the lane's own observers need, whatever its group evaluated, so that
@@ -791,10 +930,16 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         # the event's extra evaluations, at the accepted time
         if any_candidate:
             t_now = clock[T]
+            k_probe = pack_lanes(flag[CANDIDATE], lanes)
+            P_probe = pack_parameters(P, lanes, k_probe, P_buf) if k_probe > 0 else P
             for k in range(probe_values.shape[0]):
                 for b in range(W):
                     event_probe(ev, k, b, flag[CANDIDATE, b], y, f, y_stage)
-                rhs(t_now, y_stage, P, shared, scratch, probe_values[k])
+                if k_probe > 0:
+                    packed_rhs(rhs, lanes, k_probe, t_now, y_stage, P_probe, shared, scratch, probe_values[k], t_buf,
+                               y_buf, out_buf)
+                else:
+                    rhs(t_now, y_stage, P, shared, scratch, probe_values[k])
             for b in range(W):
                 if flag[CANDIDATE, b]:
                     count[NFEV, b] += probe_values.shape[0]
