@@ -21,9 +21,10 @@ acceptance's copies) runs over the whole group, lane innermost, rather than lane
 strided columns.
 
 The evaluations that only some lanes of a step need (the dense output's extra stages, the event's
-probes) are made for the whole group when many lanes need them, and on a packed group of those
-lanes alone when at most a quarter of the group does (:func:`packed_rhs`: their columns gathered,
-the right-hand side called for k lanes, the result scattered back). A lane's arithmetic does not
+probes; every stage in the tail of a batch, when few lanes still have a trajectory) are made for
+the whole group when many lanes need them, and on a packed group of those lanes alone when at
+most a quarter of the group does (:func:`packed_rhs`: their columns gathered, the right-hand side
+called for k lanes, the result scattered back). A lane's arithmetic does not
 depend on the width of its group, so the numbers are the same bitwise; a group with a few lanes in
 the late window of the amplitude models (a softening Monte Carlo at 10 % disorder: 85 % of the
 steps, 3.3 lanes of 32 on average) no longer evaluates three stages for all 32.
@@ -856,14 +857,27 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
                 K[0, i, b] = f[i, b]
         # combine's integer arguments as int64, never as constants: numba compiles a function
         # once for each constant it is called with (three combines where one serves)
+        # the tail of a batch, when few lanes still have a trajectory: their stages on a packed group
+        k_busy = pack_lanes(flag[ACTIVE], lanes)
+        P_busy = pack_parameters(P, lanes, k_busy, P_buf) if k_busy > 0 else P
         for s in range(1, N_STAGES):
-            combine(A[s], s, y, K, h, y_stage, np.int64(0), yf, Kf, ysf)
             stage_times(s, clock, t_stage)
-            rhs(t_stage, y_stage, P, shared, scratch, K[s])
-        combine(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0), yf, Kf, ynf)
+            if k_busy > 0:
+                combine_lanes(A[s], s, y, K, h, y_stage, np.int64(0), lanes, k_busy)
+                packed_rhs(rhs, lanes, k_busy, t_stage, y_stage, P_busy, shared, scratch, K[s], t_buf, y_buf,
+                           out_buf)
+            else:
+                combine(A[s], s, y, K, h, y_stage, np.int64(0), yf, Kf, ysf)
+                rhs(t_stage, y_stage, P, shared, scratch, K[s])
         for b in range(W):
             t_stage[b] = clock[T, b] + clock[H, b]
-        rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
+        if k_busy > 0:
+            combine_lanes(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0), lanes, k_busy)
+            packed_rhs(rhs, lanes, k_busy, t_stage, y_new, P_busy, shared, scratch, K[N_STAGES], t_buf, y_buf,
+                       out_buf)
+        else:
+            combine(B, np.int64(N_STAGES), y, K, h, y_new, np.int64(0), yf, Kf, ynf)
+            rhs(t_stage, y_new, P, shared, scratch, K[N_STAGES])
         error_sums(y, y_new, K, rtol, atol, clock, f_a, f_b, Kf, eaf, ebf)     # f_a, f_b: free until the next start
 
         n_dense = 0          # leading state components whose dense output an observer reads
