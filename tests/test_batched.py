@@ -269,8 +269,9 @@ def test_results_independent_of_batching(model):
 @pytest.mark.parametrize("model", ["lattice", "order2"])
 def test_packed_evaluations_equal_single_runs(model):
     """Windows staggered so that one lane of the eight is in its window at a time: the group
-    evaluates the dense output's extra stages (and the steady-state probes) on packed lanes
-    (stepper.packed_rhs), and every trajectory ends bitwise as when it runs alone."""
+    evaluates the dense output's extra stages on packed lanes (stepper.packed_rhs), as it does
+    every stage once the queue is empty and few lanes are busy, and every trajectory ends bitwise
+    as when it runs alone."""
     rng = np.random.default_rng(5)
     N, B = 9, 11
     chains = random_chains(rng, B, N, 1, "fixed", 1, nonlinear=False)

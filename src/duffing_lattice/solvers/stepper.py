@@ -20,11 +20,12 @@ ACCEPTED, DENSE, CANDIDATE, NEW, BAD, WIDE``). What every lane of a step needs (
 acceptance's copies) runs over the whole group, lane innermost, rather than lane by lane down
 strided columns.
 
-The evaluations that only some lanes of a step need (the dense output's extra stages, the event's
-probes; every stage in the tail of a batch, when few lanes still have a trajectory) are made for
-the whole group when many lanes need them, and on a packed group of those lanes alone when at
-most a quarter of the group does (:func:`packed_rhs`: their columns gathered, the right-hand side
-called for k lanes, the result scattered back). A lane's arithmetic does not
+The evaluations that only some lanes of a step need (the dense output's extra stages; every stage
+in the tail of a batch, when few lanes still have a trajectory) are made for the whole group when
+many lanes need them, and on a packed group of those lanes alone when at most a quarter of the
+group does (:func:`packed_rhs`: their columns gathered, the right-hand side called for k lanes,
+the result scattered back). The event's probes stay whole-group evaluations: they are ~2.5 % of a
+hardening batch's, and packing them too cost 0.4 s more of a first compilation. A lane's arithmetic does not
 depend on the width of its group, so the numbers are the same bitwise; a group with a few lanes in
 the late window of the amplitude models (a softening Monte Carlo at 10 % disorder: 85 % of the
 steps, 3.3 lanes of 32 on average) no longer evaluates three stages for all 32.
@@ -944,16 +945,10 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
         # the event's extra evaluations, at the accepted time
         if any_candidate:
             t_now = clock[T]
-            k_probe = pack_lanes(flag[CANDIDATE], lanes)
-            P_probe = pack_parameters(P, lanes, k_probe, P_buf) if k_probe > 0 else P
             for k in range(probe_values.shape[0]):
                 for b in range(W):
                     event_probe(ev, k, b, flag[CANDIDATE, b], y, f, y_stage)
-                if k_probe > 0:
-                    packed_rhs(rhs, lanes, k_probe, t_now, y_stage, P_probe, shared, scratch, probe_values[k], t_buf,
-                               y_buf, out_buf)
-                else:
-                    rhs(t_now, y_stage, P, shared, scratch, probe_values[k])
+                rhs(t_now, y_stage, P, shared, scratch, probe_values[k])
             for b in range(W):
                 if flag[CANDIDATE, b]:
                     count[NFEV, b] += probe_values.shape[0]
