@@ -24,11 +24,12 @@ The evaluations that only some lanes of a step need (the dense output's extra st
 in the tail of a batch, when few lanes still have a trajectory) are made for the whole group when
 many lanes need them, and on a packed group of those lanes alone when at most a quarter of the
 group does (:func:`packed_rhs`: their columns gathered, the right-hand side called for k lanes,
-the result scattered back). The event's probes stay whole-group evaluations: they are ~2.5 % of a
-hardening batch's, and packing them too cost 0.4 s more of a first compilation. A lane's arithmetic does not
-depend on the width of its group, so the numbers are the same bitwise; a group with a few lanes in
-the late window of the amplitude models (a softening Monte Carlo at 10 % disorder: 85 % of the
-steps, 3.3 lanes of 32 on average) no longer evaluates three stages for all 32.
+the result scattered back). A lane's arithmetic does not depend on the width of its group, so the
+numbers are the same bitwise; a group with a few lanes in the late window of the amplitude models
+(a softening Monte Carlo at 10 % disorder: 85 % of the steps, 3.3 lanes of 32 on average) no
+longer evaluates three stages for all 32. The event's probes stay whole-group evaluations: they
+are ~2.5 % of a hardening batch's, and packing them as well cost 0.4 s more of a first
+compilation.
 
 Segments
 --------
@@ -629,9 +630,9 @@ def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
             k[i, b] = y_stage[n_q + i, b]
 
 
-#: A step's extra evaluations go to a packed group when at most this many lanes in four need them
-#: (:func:`packed_rhs`): k lanes cost about as much as a full group of 4 k (the kernels vectorize
-#: over the lanes, and the gather and scatter are strided).
+#: A step's evaluations go to a packed group when at most one lane in ``PACK_DIVISOR`` needs them
+#: (:func:`packed_rhs`): k packed lanes cost about as much as a full group of 4 k (the kernels
+#: vectorize over the lanes, and the gather and scatter are strided).
 PACK_DIVISOR = 4
 
 
