@@ -140,6 +140,9 @@ WS_CURSOR = 14
 ALIGN = 64
 #: The exponent of the initial-step formula h1 = (0.01 / max(d1, d2))^(1 / (order + 1)).
 INITIAL_EXPONENT = -ERROR_EXPONENT
+#: The stages that enter the dense output's coefficients F_3..F_6 (a nonzero in their column of D;
+#: DOP853's D has one pattern of zeros for every row, tests/test_dop853.py), in order.
+D_STAGES = np.flatnonzero(np.any(D != 0.0, axis=0)).astype(np.int64)
 
 
 class Observer(NamedTuple):
@@ -166,6 +169,20 @@ class Event(NamedTuple):
 
 
 # --- physics-free pieces of the step -------------------------------------------------------------
+@njit(inline="always")
+def nonzero_span(coef: FloatArray, s: int) -> tuple[int, int]:
+    """The first and the last j < s with coef[j] != 0 (-1, -1 if none): where the sums of
+    :func:`combine` and :func:`combine_lanes` start and end."""
+    first = -1
+    last = -1
+    for j in range(s):
+        if coef[j] != 0.0:
+            if first < 0:
+                first = j
+            last = j
+    return first, last
+
+
 @njit
 def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
             lo: int, yf: FloatArray, Kf: FloatArray, of: FloatArray) -> None:
@@ -186,13 +203,7 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
     # at run time); unsigned, one compiled combine serves every call as fast as the constant 0 did
     q0 = np.uint64(lo * W)
     m = np.uint64(nW) - q0
-    first = -1
-    last = -1
-    for j in range(s):
-        if coef[j] != 0.0:
-            if first < 0:
-                first = j
-            last = j
+    first, last = nonzero_span(coef, s)
     if first == last:
         for q in range(m):
             of[q0 + q] = 0.0
@@ -225,13 +236,7 @@ def combine_lanes(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: Flo
     :func:`packed_rhs`), element by element in the same order of operations, so the same numbers
     bitwise; the other lanes are left as they are."""
     n = y.shape[0]
-    first = -1
-    last = -1
-    for j in range(s):
-        if coef[j] != 0.0:
-            if first < 0:
-                first = j
-            last = j
+    first, last = nonzero_span(coef, s)
     a = coef[last] if last >= 0 else 0.0
     jl = last if last >= 0 else 0
     for r in range(k):
@@ -551,9 +556,9 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
             F[0, i, b] = dy
             F[1, i, b] = h[b] * K[0, i, b] - dy
             F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
-    # the four rows F_3..F_6 in one pass per stage (flat, so that the loops vectorize whatever W
-    # is); a stage with zero coefficients in all four is skipped (DOP853's D has one pattern of
-    # zeros for every row, so each row sums the same terms as it would alone)
+    # the four rows F_3..F_6 in one pass per stage of D_STAGES (flat, so that the loops vectorize
+    # whatever W is); D has one pattern of zeros for every row, so each row sums the same terms as
+    # it would alone
     F3 = Ff[3]
     F4 = Ff[4]
     F5 = Ff[5]
@@ -563,13 +568,11 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
         F4[q] = 0.0
         F5[q] = 0.0
         F6[q] = 0.0
-    for j in range(N_STAGES_EXTENDED):
+    for j in D_STAGES:
         d0 = D[0, j]
         d1 = D[1, j]
         d2 = D[2, j]
         d3 = D[3, j]
-        if d0 == 0.0 and d1 == 0.0 and d2 == 0.0 and d3 == 0.0:
-            continue
         for q in range(nW):
             k = Kf[j, q]
             F3[q] += d0 * k
@@ -602,18 +605,12 @@ def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K:
             f4 = 0.0
             f5 = 0.0
             f6 = 0.0
-            for j in range(N_STAGES_EXTENDED):
-                d0 = D[0, j]
-                d1 = D[1, j]
-                d2 = D[2, j]
-                d3 = D[3, j]
-                if d0 == 0.0 and d1 == 0.0 and d2 == 0.0 and d3 == 0.0:
-                    continue
+            for j in D_STAGES:
                 kj = K[j, i, b]
-                f3 += d0 * kj
-                f4 += d1 * kj
-                f5 += d2 * kj
-                f6 += d3 * kj
+                f3 += D[0, j] * kj
+                f4 += D[1, j] * kj
+                f5 += D[2, j] * kj
+                f6 += D[3, j] * kj
             F[3, i, b] = hb * f3
             F[4, i, b] = hb * f4
             F[5, i, b] = hb * f5
