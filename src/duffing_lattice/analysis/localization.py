@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from .readings import local_maxima
+
 
 @dataclass(frozen=True)
 class SolitonRule:
@@ -99,8 +101,6 @@ def peak_ratios(A_abs: np.ndarray, REF: np.ndarray, rule: SolitonRule = SolitonR
     """:func:`classify_soliton`'s ``peak`` and ``ratio`` for many profiles at once: A_abs (S, N)
     with REF (S,) (or one REF for all); both (S,), NaN for a profile that is not finite. The
     peaks come from :func:`analysis.readings.local_maxima`, equal to ``find_peaks`` row by row."""
-    from .readings import local_maxima
-
     A = np.atleast_2d(np.asarray(A_abs, dtype=float))
     S, N = A.shape
     REF = np.broadcast_to(np.asarray(REF, dtype=float), (S,))
