@@ -219,8 +219,12 @@ def test_amplitude_window_and_late_label_match_scipy():
     assert r.status_names[0] == "not_converged" and r.nfev[0] == s.nfev
     A = s.y[:41] + 1j * s.y[41:]
     power = np.sum(np.abs(A) ** 2, axis=0)
-    assert np.max(np.abs(r.window_power[0] - power)) <= 1e-8 * np.max(power)
-    assert np.max(np.abs(r.max_abs[0] - np.max(np.abs(A), axis=1))) <= 1e-8 * np.max(np.abs(A))
+    # 1e-7: this limit cycle amplifies rounding. scipy against itself from y0 (1 +- 1e-15) moves
+    # the power by 1.2-1.9e-8 and max|A| by 4-7e-9 relative (numpy 2.4.6, scipy 1.17.1), and the
+    # compiled run sits at 1.6e-8 / 5.7e-9; a wrong interpolant or step would be off by far more
+    # (a different step changes nfev, checked above)
+    assert np.max(np.abs(r.window_power[0] - power)) <= 1e-7 * np.max(power)
+    assert np.max(np.abs(r.max_abs[0] - np.max(np.abs(A), axis=1))) <= 1e-7 * np.max(np.abs(A))
     assert r.labels()[0] == classify_late(power) == "periodic"
 
 

@@ -166,7 +166,8 @@ def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
     K = rng.normal(size=(DOP853.N_STAGES_EXTENDED, 82, W))
     h = rng.uniform(0.1, 1.0, size=W)
     F = np.full((DOP853.INTERPOLATOR_POWER, 82, W), np.nan)
-    stepper.dense_coefficients(h, y, y_new, K, F, n, K.reshape(K.shape[0], -1), F.reshape(F.shape[0], -1))
+    stepper.dense_coefficients(h, y, y_new, K, F, n, y.reshape(-1), y_new.reshape(-1), K.reshape(K.shape[0], -1),
+                               F.reshape(F.shape[0], -1))
     dy = y_new[:n] - y[:n]
     assert np.array_equal(F[0, :n], dy)
     assert np.array_equal(F[1, :n], h * K[0, :n] - dy)
@@ -209,7 +210,8 @@ def test_packed_lane_pieces_equal_the_group_ones(W, lo):
         assert np.all(part[:, ~flags] == 7.0) and np.all(part[:lo] == 7.0)
     y_new = rng.normal(size=(n, W))
     full = np.full((DOP853.INTERPOLATOR_POWER, n, W), np.nan)
-    stepper.dense_coefficients(h, y, y_new, K, full, n, K.reshape(NSE, -1), full.reshape(full.shape[0], -1))
+    stepper.dense_coefficients(h, y, y_new, K, full, n, y.reshape(-1), y_new.reshape(-1), K.reshape(NSE, -1),
+                               full.reshape(full.shape[0], -1))
     part = np.full_like(full, 7.0)
     stepper.dense_coefficients_lanes(h, y, y_new, K, part, n, lanes, k)
     assert np.array_equal(part[:, :, flags], full[:, :, flags]) and np.all(part[:, :, ~flags] == 7.0)

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from ..params import Chain
 from .coupling import delta
+from .state import harmonic_series
 
 
 #: A number or an array of them (per site, per root): the Pi's broadcast like numpy.
@@ -127,8 +128,7 @@ def harmonics(A: np.ndarray, chain: Chain, *, order: int = 1, nrt: bool = False,
 
 def evaluate(coeffs: dict[int, np.ndarray], Theta: float, t: np.ndarray) -> np.ndarray:
     """u_n(t) from harmonic coefficients; t shape (M,) -> shape (N, M)."""
-    t = np.asarray(t, dtype=float)
-    return sum(np.real(np.multiply.outer(ch, np.exp(1j * h * Theta * t))) for h, ch in coeffs.items())
+    return harmonic_series(coeffs, np.asarray(t, dtype=float), Theta)
 
 
 #: Newton steps that refine the best grid sample of max_t |u(t)|; quadratic convergence from

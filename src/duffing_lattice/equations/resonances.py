@@ -46,7 +46,7 @@ from ..errors import ParameterError
 from ..params import Chain, close_match
 from . import resonances_generated as generated
 from .coupling import delta
-from .state import amplitude_state, join_complex, split_complex
+from .state import amplitude_state, harmonic_series, join_complex, split_complex
 
 KINDS = ("primary", "subharmonic")
 RATIO = {"primary": 1, "subharmonic": 3}
@@ -179,7 +179,7 @@ class _ResonanceEquation:
     def displacement(self, A: np.ndarray, t: Any) -> np.ndarray:
         """u_n(t) at leading order, shape (N, len(t))."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        return sum(np.real(np.multiply.outer(c, np.exp(1j * w * t))) for w, c in self.harmonics(A).items())
+        return harmonic_series(self.harmonics(A), t)
 
     def lattice_state(self, A: np.ndarray) -> np.ndarray:
         """Lattice state [u; u'] at t = 0 from the leading-order reconstruction."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -32,6 +32,18 @@ def join_complex(y: np.ndarray) -> np.ndarray:
     """Real state [Re A; Im A], shape (2N, ...) -> complex A, shape (N, ...)."""
     N = y.shape[0] // 2
     return y[:N] + 1j * y[N:]
+
+
+def harmonic_series(coeffs: Mapping[Any, np.ndarray], t: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """u(t) = sum_w Re(c_w exp(i w scale t)) over the coefficients {w: c_w} (c_w of shape (N,)),
+    in their order; shape (N, len(t)). ``scale`` turns harmonic numbers into frequencies (Theta)."""
+    out: np.ndarray | None = None
+    for w, c in coeffs.items():
+        term = np.real(np.multiply.outer(c, np.exp(1j * w * scale * t)))
+        out = term if out is None else out + term
+    if out is None:
+        raise ValueError("harmonic_series needs at least one coefficient")
+    return out
 
 
 def amplitude_state(kind: Any, N: int, rest: Callable[[], np.ndarray]) -> np.ndarray:

@@ -542,20 +542,35 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
 
 @njit
 def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
-                       n: int, Kf: FloatArray, Ff: FloatArray) -> None:
+                       n: int, yf: FloatArray, ynf: FloatArray, Kf: FloatArray, Ff: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
     (stages 13..15 already in K), lane innermost; F_3+r = h sum_j D[r, j] K_j with the sum in
     order and zero coefficients skipped, as scipy's ``h * np.dot(K.T, D.T)`` for finite stages.
-    Lanes without a step, and the components past ``n``, get values nobody reads. ``Kf``, ``Ff``:
-    K and F flat, (stages, n W) and (7, n W) (:func:`flat_views`)."""
+    Lanes without a step, and the components past ``n``, get values nobody reads. ``yf``, ``ynf``,
+    ``Kf``, ``Ff``: y, y_new, K and F flat, (n W,), (stages, n W) and (7, n W) (:func:`flat_views`).
+    One lane (a single trajectory) takes flat loops throughout: indexed (i, b) with b < 1 they do
+    not vectorize, and this function was a fifth of the paper-protocol window's cost."""
     W = y.shape[1]
     nW = n * W               # the first n rows: the first n W entries of the flat (C-order) arrays
-    for i in range(n):
-        for b in range(W):
-            dy = y_new[i, b] - y[i, b]
-            F[0, i, b] = dy
-            F[1, i, b] = h[b] * K[0, i, b] - dy
-            F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
+    if W == 1:
+        h0 = h[0]
+        F0 = Ff[0]
+        F1 = Ff[1]
+        F2 = Ff[2]
+        K0 = Kf[0]
+        K12 = Kf[N_STAGES]
+        for q in range(nW):
+            dy = ynf[q] - yf[q]
+            F0[q] = dy
+            F1[q] = h0 * K0[q] - dy
+            F2[q] = 2.0 * dy - h0 * (K12[q] + K0[q])
+    else:
+        for i in range(n):
+            for b in range(W):
+                dy = y_new[i, b] - y[i, b]
+                F[0, i, b] = dy
+                F[1, i, b] = h[b] * K[0, i, b] - dy
+                F[2, i, b] = 2.0 * dy - h[b] * (K[N_STAGES, i, b] + K[0, i, b])
     # the four rows F_3..F_6 in one pass per stage of D_STAGES (flat, so that the loops vectorize
     # whatever W is); D has one pattern of zeros for every row, so each row sums the same terms as
     # it would alone
@@ -579,13 +594,21 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
             F4[q] += d1 * k
             F5[q] += d2 * k
             F6[q] += d3 * k
-    for i in range(n):
-        for b in range(W):
-            hb = h[b]
-            F[3, i, b] = hb * F[3, i, b]
-            F[4, i, b] = hb * F[4, i, b]
-            F[5, i, b] = hb * F[5, i, b]
-            F[6, i, b] = hb * F[6, i, b]
+    if W == 1:
+        h0 = h[0]
+        for q in range(nW):
+            F3[q] = h0 * F3[q]
+            F4[q] = h0 * F4[q]
+            F5[q] = h0 * F5[q]
+            F6[q] = h0 * F6[q]
+    else:
+        for i in range(n):
+            for b in range(W):
+                hb = h[b]
+                F[3, i, b] = hb * F[3, i, b]
+                F[4, i, b] = hb * F[4, i, b]
+                F[5, i, b] = hb * F[5, i, b]
+                F[6, i, b] = hb * F[6, i, b]
 
 
 @njit
@@ -618,13 +641,14 @@ def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K:
 
 
 @njit
-def velocity_stage(n_q: int, y_stage: FloatArray, k: FloatArray) -> None:
+def velocity_stage(n_q: int, W: int, ysf: FloatArray, kf: FloatArray) -> None:
     """The stage derivative of q in y = [q; q'] (first ``n_q`` rows): q' of the stage state, as the
-    right-hand side would return it (it copies q'); the rows of q' are left as they are."""
-    W = y_stage.shape[1]
-    for i in range(n_q):
-        for b in range(W):
-            k[i, b] = y_stage[n_q + i, b]
+    right-hand side would return it (it copies q'); the rows of q' are left as they are. ``ysf``,
+    ``kf``: the stage state and the stage's K flat (n W,) (:func:`flat_views`), whose first n_q W
+    entries are the rows of q (one loop that vectorizes for any W)."""
+    m = n_q * W
+    for p in range(m):
+        kf[p] = ysf[m + p]
 
 
 #: A step's evaluations go to a packed group when at most one lane in ``PACK_DIVISOR`` needs them
@@ -913,7 +937,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
                 else:
                     combine(A[s], s, y, K, h, y_stage, np.int64(lo), yf, Kf, ysf)
                 if lo > 0:
-                    velocity_stage(n_q, y_stage, K[s])
+                    velocity_stage(n_q, W, ysf, Kf[s])
                     continue
                 stage_times(s, clock, t_stage)
                 if k_dense > 0:
@@ -924,7 +948,7 @@ def _run_lanes(rhs: Callable[..., None], traj: IntArray, y0_all: FloatArray, P_a
             if k_dense > 0:
                 dense_coefficients_lanes(h, y, y_new, K, F, n_dense, lanes, k_dense)
             else:
-                dense_coefficients(h, y, y_new, K, F, n_dense, Kf, Ff)
+                dense_coefficients(h, y, y_new, K, F, n_dense, yf, ynf, Kf, Ff)
             for b in range(W):
                 if flag[DENSE, b]:
                     # what the lane's own observers need, whatever its group evaluated, so that
