@@ -107,6 +107,7 @@ import functools
 import hashlib
 import inspect
 import math
+import os
 import types
 from typing import Any, Callable, Iterator, NamedTuple
 
@@ -1014,8 +1015,9 @@ def compiled_sources(functions: list[Callable[..., Any]]) -> tuple[set[str], set
         if id(py) in seen:
             continue
         seen.add(id(py))
-        source = inspect.getsourcefile(py)
-        if source is not None:
+        # the code's own file name (inspect.getsourcefile takes ~10x as long, a first run's ms)
+        source = py.__code__.co_filename
+        if os.path.isfile(source):
             files.add(source)
         names = set(_code_names(py.__code__))
         for name in names:
@@ -1070,11 +1072,15 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
                                template.__closure__)
     bound.__qualname__ = f"{template.__qualname__}_{key.hexdigest()[:20]}"
     bound.__doc__ = template.__doc__
+    dispatcher = njit(first_class=first_class)(bound)
     if signature is None:
-        return njit(first_class=first_class)(bound)
-    if not cache_exists(bound):
+        return dispatcher
+    if not cache_exists(dispatcher):
         _announce_compiling()
-    return njit(signature, first_class=first_class)(bound)
+    # as njit(signature) does: compiled (or loaded) for it now, and for no other signature later
+    dispatcher.compile(signature)
+    dispatcher.disable_compile()
+    return dispatcher
 
 
 #: The message printed to stderr before a compilation that the on-disk cache cannot spare.
@@ -1093,15 +1099,19 @@ def cache_exists(function: Any) -> bool:
     """Whether numba's on-disk cache holds an entry for this ``njit(cache=True)`` function (a
     dispatcher or the Python function it compiles).
 
-    Looks for the index file that numba names after the function's qualified name (``*.nbi``) in
-    ``NUMBA_CACHE_DIR`` (if set) or else the ``__pycache__`` folder beside its source, where numba's
-    cache locators put it; the digest in the name (:func:`bind_plugins`) makes it specific. (A
-    source tree that is not writable makes numba fall back to a user-wide folder, not looked at:
-    the message may then be printed although the cache holds the integrator, but never missed.)
+    For a dispatcher, the index file its own cache object names (numba's locators have chosen the
+    folder: ``NUMBA_CACHE_DIR``, the ``__pycache__`` beside the source, or a user-wide folder when
+    that is not writable); one ``stat``. Otherwise, or where this numba keeps that path elsewhere,
+    the index file named after the function's qualified name (``*.nbi``) is looked for in
+    ``NUMBA_CACHE_DIR`` (if set) or else the ``__pycache__`` folder beside its source (a folder
+    that is not writable: the message may be printed although the cache holds the function, but
+    never missed). The digest in the name (:func:`bind_plugins`) makes it specific.
     """
     import glob
-    import os
 
+    index = getattr(getattr(getattr(function, "_cache", None), "_cache_file", None), "_index_path", None)
+    if isinstance(index, str):
+        return os.path.exists(index)
     py = function.py_func if is_jitted(function) else function
     name = f"*{py.__qualname__}*.nbi"
     roots: list[str] = []
