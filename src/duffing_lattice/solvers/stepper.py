@@ -1015,7 +1015,7 @@ def compiled_sources(functions: list[Callable[..., Any]]) -> tuple[set[str], set
         if id(py) in seen:
             continue
         seen.add(id(py))
-        # the code's own file name (inspect.getsourcefile takes ~10x as long, a first run's ms)
+        # the code's own file name (inspect.getsourcefile: 6.0 against 3.4 us a function here)
         source = py.__code__.co_filename
         if os.path.isfile(source):
             files.add(source)
