@@ -62,7 +62,7 @@ def _one_lane_rhs(model, chain, t, y, terms):
     code = kernels.check_model(model, terms)
     P = np.ascontiguousarray(kernels.pack_parameters(model, [chain], terms).transpose(1, 2, 0))
     out = np.empty((y.size, 1))
-    scratch = (np.empty((kernels.N_SCRATCH, chain.N, 1)), np.empty((4, 1)))
+    scratch = (np.empty((kernels.N_SCRATCH, chain.N, 1)), np.empty((kernels.N_WORK, 1)))
     kernels.ONE_LANE_KERNELS[code](np.array([float(t)]), np.ascontiguousarray(y[:, None]), P,
                                    kernels.shared_arguments(chain, code), scratch, out)
     return out[:, 0]

@@ -408,7 +408,7 @@ def test_packed_rows_equal_their_symbolic_coefficients():
     Theta = 0.3 + 0.05 * rng.random((B, 1))
     sigma, sign = rng.standard_normal((B, 1)), rng.choice([-1.0, 1.0], (B, 1))
     for kname, tname, order in codegen.KERNELS:
-        _, rows = codegen.kernel_source_one(kname, tables[tname], order)
+        _, rows, _ = codegen.kernel_source_one(kname, tables[tname], order)
         packed = getattr(compiled, f"pack_{kname}")(Lam, mu, zeta, Theta, sigma, sign)
         assert packed.shape == (len(rows.exprs), B, N)
         for i, e in enumerate(rows.exprs):

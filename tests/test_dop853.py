@@ -221,7 +221,7 @@ def test_packed_lane_pieces_equal_the_group_ones(W, lo):
     code = kernels.check_model("order2", "derived")
     P = np.ascontiguousarray(kernels.pack_parameters("order2", chains, "derived").transpose(1, 2, 0))
     shared = kernels.shared_arguments(chains[0], code)
-    scratch = (np.zeros((kernels.N_SCRATCH, c.N, W)), np.zeros((4, W)))
+    scratch = (np.zeros((kernels.N_SCRATCH, c.N, W)), np.zeros((kernels.N_WORK, W)))
     t = rng.uniform(0.0, 100.0, W)
     want = np.empty((n, W))
     kernels.KERNELS[code](t, y, P, shared, scratch, want)

@@ -30,8 +30,22 @@ def test_named_codes_and_scratch_rows():
     assert kernels.check_model("order2", "derived") == kernels.MODEL_ORDER2_DERIVED
     assert kernels.check_model("order2", "paper") == kernels.MODEL_ORDER2_PAPER
     assert kernels.check_model("lattice") == kernels.MODEL_LATTICE
-    # the generated kernels' fields fit the scratch array the integrator allocates
-    assert max(compiled.N_FIELD_ROWS.values()) <= kernels.N_SCRATCH
+    # every generated kernel uses exactly the scratch rows it declares (numba checks no bounds), and
+    # the integrator allocates the largest of them
+    import inspect
+    import re
+    for kname in compiled.SCRATCH_ROWS:
+        for suffix in ("_rhs", "_rhs_one_lane"):
+            src = inspect.getsource(getattr(compiled, kname + suffix).py_func)
+            s_rows = {int(r) for r in re.findall(r"\bS\[(\d+), ", src)}
+            w_rows = {int(r) for r in re.findall(r"\bwork\[(\d+)\]", src)}
+            assert s_rows == set(range(compiled.SCRATCH_ROWS[kname])), (kname, sorted(s_rows))
+            assert w_rows == set(range(compiled.WORK_ROWS[kname])), (kname, sorted(w_rows))
+    from duffing_lattice.equations import lattice_terms
+    src = inspect.getsource(lattice_terms.lattice_rhs.py_func)
+    assert {int(r) for r in re.findall(r"\bwork\[(\d+)\]", src)} == set(range(lattice_terms.WORK_ROWS))
+    assert kernels.N_SCRATCH == max(compiled.SCRATCH_ROWS.values())
+    assert kernels.N_WORK == max(*compiled.WORK_ROWS.values(), lattice_terms.WORK_ROWS)
     for code, n in kernels.N_PAR.items():
         c = dl.preset("paper-hardening", N=5)
         model = {0: "lattice", 1: "order1", 2: "order2", 3: "order2"}[code]

@@ -389,7 +389,8 @@ out)`` has the calling convention of ``equations/kernels.py`` (it is the lane lo
 side as it stands). Lane group of W trajectories, the lane innermost: ``y`` (2N, W)
 [Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is Lambda_n, the others the
 real and imaginary parts of the coefficients that depend on the site), then eps and Theta;
-``scratch`` = (``S`` (>= 2 x fields, N, W) for the fields, ``work`` (>= 4, W)); ``out`` (2N, W)
+``scratch`` = (``S`` (``SCRATCH_ROWS``, N, W): the fields and the bond sums, ``work`` (``WORK_ROWS``,
+W)); ``out`` (2N, W)
 written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed
 with the same arithmetic whatever W is (no cross-lane operations), so a lane's result does not
 depend on its batch. ``<kernel>_rhs_one_lane`` is the same kernel for a group of one lane (a single
@@ -546,7 +547,7 @@ def _needs(lines: list[str]) -> set[str]:
 def _reads(needs: set[str], ts: TermSet, indent: str, bond: bool) -> list[str]:
     """Read (and difference) what the lines use; with ``bond``, for both sides (suffix p, m)."""
     out = []
-    sided = {n + sfx for n in _BOND_VARS for sfx in "pm"}
+    sided = {n + sfx for n in ("dbr", "dbi", "d2") for sfx in "pm"}
     if needs & ({"br", "bi", "a2"} | sided):
         out += [f"{indent}br = y[n, b]", f"{indent}bi = y[N + n, b]"]
     if "a2" in needs:
@@ -568,80 +569,184 @@ def _reads(needs: set[str], ts: TermSet, indent: str, bond: bool) -> list[str]:
     return out
 
 
-def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
-    """One kernel ``{kname}_rhs`` and its packing ``pack_{kname}``."""
+#: Bond differences of the state and of Lambda: their weighted sums over the bonds
+#: (sum_k chi_l^(k) (X(-k) + X(+k))) are formed in pass 1, before any field.
+_STATE_BONDS = ("dbr", "dbi", "dl")
+
+
+def _lin_split(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[dict[str, sp.Expr], dict[str, sp.Expr]]:
+    """A linear-coupling part as sum_X c_X X over the one-sided bond differences X (``dbr``,
+    ``dbi``, ``dl``, ``dPr``, ...), real and imaginary parts: ({X: c_X}, {X: c_X}), each c_X a
+    function of the site alone. Summed over the bonds, sum_k chi_l^(k) sum_(+-) c_X X(+-k) =
+    c_X L_X with L_X = sum_k chi_l^(k) (X(-k) + X(+k)): the kernels form each L_X once per site and
+    multiply it by its coefficient once, instead of once per bond (1.6x fewer operations for the
+    derived order-2 kernel)."""
+    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
+    for m, c in collect(expr, ts.state()):
+        r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
+        re_acc += r
+        im_acc += i
+    bonds = {sp.Symbol(n, real=True): n for n in _BOND_VARS}
+    out: list[dict[str, sp.Expr]] = []
+    for v in (re_acc, im_acc):
+        coeffs: dict[str, sp.Expr] = defaultdict(lambda: sp.Integer(0))
+        for t in sp.Add.make_args(sp.expand(v)):
+            if t == 0:
+                continue
+            found = [s for s in t.free_symbols if s in bonds]
+            if len(found) != 1 or sp.degree(t, found[0]) != 1:
+                raise CodegenError(f"{ts.name}: the linear coupling term {t} is not linear in one bond difference")
+            coeffs[bonds[found[0]]] += sp.cancel(t / found[0])
+        out.append({x: coeffs[x] for x in _BOND_VARS if x in coeffs and coeffs[x] != 0})
+    return out[0], out[1]
+
+
+def _site_code(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[str, str]:
+    """Real and imaginary parts of an on-site part as kernel code ("0.0" where a part vanishes)."""
+    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
+    for m, c in collect(expr, ts.state()):
+        r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
+        re_acc += r
+        im_acc += i
+    return tuple(_kpy(sp.expand(v)) if sp.expand(v) != 0 else "0.0" for v in (re_acc, im_acc))  # type: ignore[return-value]
+
+
+def _combine(coeffs: dict[str, sp.Expr], home: dict[str, str]) -> str | None:
+    """sum_X c_X L_X as kernel code, the sums L_X read from their ``home``; None if empty."""
+    if not coeffs:
+        return None
+    return _kpy(sp.Add(*(c * sp.Symbol(home[x], real=True) for x, c in coeffs.items())))
+
+
+@dataclass
+class _Plan:
+    """The statements of one kernel, shared by the compiled kernel and its numpy twin."""
+
+    two: bool
+    mix: bool
+    n_fields: int
+    state_bonds: list[str]
+    field_bonds: list[str]
+    home: dict[str, str]
+    work: list[str]
+    n_scratch: int
+    sums: list[str]              # pass 1: state Laplacians, cl * (Xm + Xp)
+    mix_sums: list[str]          # pass 1: wm * (dbrm + dbrp)
+    field_lines: list[str]       # pass 1: the fields
+    field_sums: list[str]        # last pass: cl * (dXm + dXp) of the fields
+    nl_sums: list[str]           # last pass: cnl * (...)
+    final: list[str]             # last pass: G1, G2 (scalars g1r, g1i, g2r, g2i)
+
+
+def _plan(ts: TermSet, order: int, rows: _Rows) -> _Plan:
     ts.check()
-    rows = _Rows()
     two = order == 2 and ts.G2 is not None
     g2 = _require_g2(ts) if two else None
     fields = ts.fields if two else ()
+    mix = bool(two and ts.mix)
+    g1_site = _site_code(ts.G1.local, ts, rows)
+    g2_site = _site_code(g2.local, ts, rows) if g2 is not None else ("0.0", "0.0")
+    f_site = [_site_code(f.local, ts, rows) for f in fields]
+    g1_lin = _lin_split(ts.G1.lin, ts, rows)
+    g2_lin = _lin_split(g2.lin, ts, rows) if g2 is not None else ({}, {})
+    f_lin = [_lin_split(f.lin, ts, rows) if f.lin != 0 else ({}, {}) for f in fields]
+    used: set[str] = set()
+    for split in (g1_lin, g2_lin, *f_lin):
+        used |= set(split[0]) | set(split[1])
+    state_bonds = [x for x in _STATE_BONDS if x in used]
+    field_bonds = [x for x in _BOND_VARS if x in used and x not in _STATE_BONDS]
+    if any(x in field_bonds for p in f_lin for x in (*p[0], *p[1])):
+        raise CodegenError(f"{ts.name}: a field's coupling depends on a field")
+    home: dict[str, str] = {}
+    r = 2 * len(fields)
+    for x in state_bonds + (["wr", "wi"] if mix else []):
+        home[x] = f"S[{r}, n, b]"
+        r += 1
+    nl_acc = _accumulate(g2.nl, ts, rows, "NLR", "NLI", "cnl * ", "", sides=True) if g2 is not None else []
+    work = field_bonds + (["nlr", "nli"] if nl_acc else [])
+    for k, x in enumerate(work):
+        home[x] = f"w{k}[b]"
+    sums = [f"{home[x]} += cl * ({x}m + {x}p)" for x in state_bonds]
+    mix_sums = [f"{home['wr']} += wm * (dbrm + dbrp)", f"{home['wi']} += wm * (dbim + dbip)"] if mix else []
+    field_lines = []
+    for i, (site, lin) in enumerate(zip(f_site, f_lin, strict=True)):
+        for part, tgt in ((0, f"S[{2 * i}, n, b]"), (1, f"S[{2 * i + 1}, n, b]")):
+            field_lines.append(f"{tgt} = {site[part]}")
+            code = _combine(lin[part], home)
+            if code is not None:
+                field_lines.append(f"{tgt} += {code}")
+    field_sums = [f"{home[x]} += cl * ({x}m + {x}p)" for x in field_bonds]
+    nl_sums = [ln.replace("NLR", home["nlr"]).replace("NLI", home["nli"]) for ln in nl_acc]
+    final = []
+    for g, site, lin, extra in (("g1", g1_site, g1_lin, ("", "")),
+                                ("g2", g2_site, g2_lin, ("wr", "wi"))) if two else (("g1", g1_site, g1_lin, ("", "")),):
+        for part, sfx in ((0, "r"), (1, "i")):
+            final.append(f"{g}{sfx} = {site[part]}")
+            code = _combine(lin[part], home)
+            if code is not None:
+                final.append(f"{g}{sfx} += {code}")
+            if g == "g2" and mix:
+                final.append(f"{g}{sfx} += {home[extra[part]]}")
+            if g == "g2" and nl_acc:
+                final.append(f"{g}{sfx} += {home['nl' + sfx]}")
+    return _Plan(two, mix, len(fields), state_bonds, field_bonds, home, work, r, sums, mix_sums, field_lines,
+                 field_sums, nl_sums, final)
+
+
+def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows, _Plan]:
+    """One kernel ``{kname}_rhs`` (and its one-lane twin), with the plan its numpy twin follows.
+
+    Pass 1, site by site: the bond sums L_X of the state and of Lambda (and of the mix weights),
+    then the on-site fields. Last pass (fused into pass 1 when there are no fields): the bond sums
+    of the fields and the nonlinear coupling, then G1 (and G2) and dA/dt. Every loop over the
+    lanes writes few arrays, so that it vectorizes.
+    """
+    rows = _Rows()
+    pl = _plan(ts, order, rows)
     i8, i12, i16 = " " * 8, " " * 12, " " * 16
-    i20 = i16 + "    "
     nb = [f"{i12}jp, wsp, wnp = neighbour(n, m, N, bc, 1)", f"{i12}jm, wsm, wnm = neighbour(n, m, N, bc, -1)"]
-    body: list[str] = []
-    # pass 1: the fields at every site
-    if fields:
-        body += ["    for n in range(N):", f"{i8}for b in range(W):"]
-        acc: list[str] = []
-        init: list[str] = []
-        for i, f in enumerate(fields):
-            init += [f"{i12}S[{2 * i}, n, b] = 0.0", f"{i12}S[{2 * i + 1}, n, b] = 0.0"]
-            acc += _accumulate(f.local, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "", i12)
-        body += _reads(_needs(acc), ts, i12, False) + init + acc
-        lin_f = [(i, f) for i, f in enumerate(fields) if f.lin != 0]
-        if lin_f:
-            body += [f"{i8}for m in range(1, alpha + 1):", f"{i12}cl = chi_l[m - 1]", f"{i12}if cl == 0.0:",
-                     f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
-            acc = []
-            for i, f in lin_f:
-                acc += _accumulate(f.lin, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "cl * ", i16,
-                                   sides=True)
-            body += _reads(_needs(acc), ts, i16, True) + acc
-    # pass 2: G1 (and G2) at every site
-    body += ["    g1r = work[0]", "    g1i = work[1]"]
-    if two:
-        body += ["    g2r = work[2]", "    g2i = work[3]"]
-    body.append("    for n in range(N):")
-    loc = [f"{i12}g1r[b] = 0.0", f"{i12}g1i[b] = 0.0"]
-    acc = _accumulate(ts.G1.local, ts, rows, "g1r[b]", "g1i[b]", "", i12)
-    if g2 is not None:
-        loc += [f"{i12}g2r[b] = 0.0", f"{i12}g2i[b] = 0.0"]
-        acc += _accumulate(g2.local, ts, rows, "g2r[b]", "g2i[b]", "", i12)
-    body += [f"{i8}for b in range(W):"] + _reads(_needs(acc), ts, i12, False) + loc + acc
-    mix = two and ts.mix
-    if mix:
-        # F_chi_l chi_l reaches 2 alpha: the bonds beyond alpha carry it alone
-        body += [f"{i8}for m in range(alpha + 1, 2 * alpha + 1):", f"{i12}wm = wmix[m]", f"{i12}if wm == 0.0:",
-                 f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
-        acc = [f"{i16}g2r[b] += wm * (dbrp + dbrm)", f"{i16}g2i[b] += wm * (dbip + dbim)"]
-        body += _reads(_needs(acc), ts, i16, True) + acc
-    body += [f"{i8}for m in range(1, alpha + 1):", f"{i12}cl = chi_l[m - 1]"]
-    if two:
-        body.append(f"{i12}cnl = chi_nl[m - 1]")
-    if mix:
-        body.append(f"{i12}wm = wmix[m]")
-    conds = ["cl == 0.0"] + (["cnl == 0.0"] if two else []) + (["wm == 0.0"] if mix else [])
-    body += [f"{i12}if {' and '.join(conds)}:", f"{i16}continue"] + nb
-    acc = _accumulate(ts.G1.lin, ts, rows, "g1r[b]", "g1i[b]", "cl * ", i20, sides=True)
-    if g2 is not None:
-        acc += _accumulate(g2.lin, ts, rows, "g2r[b]", "g2i[b]", "cl * ", i20, sides=True)
-    if mix:
-        acc += [f"{i20}g2r[b] += wm * (dbrp + dbrm)", f"{i20}g2i[b] += wm * (dbip + dbim)"]
-    body += [f"{i12}if cl != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
-    if mix:
-        acc = [f"{i20}g2r[b] += wm * (dbrp + dbrm)", f"{i20}g2i[b] += wm * (dbip + dbim)"]
-        body += [f"{i12}elif wm != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
-    if g2 is not None:
-        acc = _accumulate(g2.nl, ts, rows, "g2r[b]", "g2i[b]", "cnl * ", i20, sides=True)
-        if acc:
-            body += [f"{i12}if cnl != 0.0:", f"{i16}for b in range(W):"] + _reads(_needs(acc), ts, i20, True) + acc
-    body.append(f"{i8}for b in range(W):")
-    if two:
-        body += [f"{i12}e1 = eps[b]", f"{i12}e2 = e1 * e1",
-                 f"{i12}out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])",
-                 f"{i12}out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])"]
+    state_homes = pl.state_bonds + (["wr", "wi"] if pl.mix else [])
+    pass1: list[str] = []
+    if state_homes:
+        pass1 += [f"{i8}for b in range(W):"] + [f"{i12}{pl.home[x]} = 0.0" for x in state_homes]
+    if pl.sums:
+        pass1 += [f"{i8}for m in range(1, alpha + 1):", f"{i12}cl = chi_l[m - 1]", f"{i12}if cl == 0.0:",
+                  f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
+        pass1 += _reads(_needs(pl.sums), ts, i16, True) + [i16 + s for s in pl.sums]
+    if pl.mix:
+        # F_chi_l chi_l reaches 2 alpha
+        pass1 += [f"{i8}for m in range(1, 2 * alpha + 1):", f"{i12}wm = wmix[m]", f"{i12}if wm == 0.0:",
+                  f"{i16}continue"] + nb + [f"{i12}for b in range(W):"]
+        pass1 += _reads(_needs(pl.mix_sums), ts, i16, True) + [i16 + s for s in pl.mix_sums]
+    if pl.field_lines:
+        pass1 += [f"{i8}for b in range(W):"] + _reads(_needs(pl.field_lines), ts, i12, False)
+        pass1 += [i12 + s for s in pl.field_lines]
+    last: list[str] = []
+    if pl.work:
+        last += [f"{i8}for b in range(W):"] + [f"{i12}{pl.home[x]} = 0.0" for x in pl.work]
+    if pl.field_sums or pl.nl_sums:
+        conds = (["cl == 0.0"] if pl.field_sums else []) + (["cnl == 0.0"] if pl.nl_sums else [])
+        last += [f"{i8}for m in range(1, alpha + 1):"]
+        last += [f"{i12}cl = chi_l[m - 1]"] if pl.field_sums else []
+        last += [f"{i12}cnl = chi_nl[m - 1]"] if pl.nl_sums else []
+        last += [f"{i12}if {' and '.join(conds)}:", f"{i16}continue"] + nb
+        for cond, lines in (("cl != 0.0", pl.field_sums), ("cnl != 0.0", pl.nl_sums)):
+            if lines:
+                last += [f"{i12}if {cond}:", f"{i16}for b in range(W):"]
+                last += _reads(_needs(lines), ts, i16 + "    ", True) + [i16 + "    " + s for s in lines]
+    last += [f"{i8}for b in range(W):"] + _reads(_needs(pl.final), ts, i12, False) + [i12 + s for s in pl.final]
+    if pl.two:
+        last += [f"{i12}e1 = eps[b]", f"{i12}e2 = e1 * e1",
+                 f"{i12}out[n, b] = -0.5 * (e1 * g1i + e2 * g2i)",
+                 f"{i12}out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)"]
     else:
-        body += [f"{i12}out[n, b] = -0.5 * (eps[b] * g1i[b])", f"{i12}out[N + n, b] = 0.5 * (eps[b] * g1r[b])"]
+        last += [f"{i12}out[n, b] = -0.5 * (eps[b] * g1i)", f"{i12}out[N + n, b] = 0.5 * (eps[b] * g1r)"]
+    views = [f"    w{k} = work[{k}]" for k in range(len(pl.work))]
+    if pl.n_fields:
+        body = ["    for n in range(N):"] + pass1 + views + ["    for n in range(N):"] + last
+    else:
+        body = views + ["    for n in range(N):"] + pass1 + last
+
     def head(name: str, doc: str, lines: list[str], shape: str) -> list[str]:
         return ["", "",
                 "@njit",
@@ -662,7 +767,8 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows]:
                  "module docstring).", body, "    n2, W = y.shape")
     single = head(f"{kname}_rhs_one_lane", f"``{kname}_rhs`` for one lane (W = 1), statement by statement.",
                   one, "    n2 = y.shape[0]")
-    return "\n".join(lanes + body) + "\n" + "\n".join(single + one) + "\n", rows
+    return "\n".join(lanes + body) + "\n" + "\n".join(single + one) + "\n", rows, pl
+
 
 
 def _used(name: str, body: list[str]) -> str:
@@ -698,13 +804,11 @@ def _np_reads(needs: set[str], ts: TermSet, indent: str) -> list[str]:
     return out
 
 
-def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows) -> str:
-    """``{kname}_G``: G1 (and G2) in numpy with the kernel's arithmetic, operation for operation, so
-    that the scipy path and the compiled path evaluate the same floating-point numbers."""
-    two = order == 2 and ts.G2 is not None
-    g2 = _require_g2(ts) if two else None
-    fields = ts.fields if two else ()
-    i4, i8, i12 = "    ", " " * 8, " " * 12
+def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows, pl: _Plan) -> str:
+    """``{kname}_G``: G1 (and G2) in numpy with the kernel's arithmetic, operation for operation
+    (the statements of its plan, site arrays for lane scalars), so that the scipy path and the
+    compiled path evaluate the same floating-point numbers."""
+    i4, i8 = "    ", " " * 8
     body = [f"def {kname}_G({_ARGS}) -> tuple[Any, Any]:",
             f'    """(G1, G2) of the {ts.name} terms at order {order} (G2 = 0 at order 1), with the arithmetic of '
             f'``{kname}_rhs``."""',
@@ -714,48 +818,26 @@ def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows) -> str:
             "    p = [" + ", ".join(_kpy(e) for e in rows.exprs) + "]",
             "    br, bi = A.real, A.imag",
             "    a2 = br * br + bi * bi"]
-    if ts.mix and two:
+    if pl.mix:
         body.append("    wmix = mix_weights(chi_l)")
-    for i, f in enumerate(fields):
-        acc_r = _accumulate(f.local, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "", "")
-        body += [f"    s{2 * i} = np.zeros(A.shape)", f"    s{2 * i + 1} = np.zeros(A.shape)"] + _np_lines(acc_r, i4)
-    lin_f = [(i, f) for i, f in enumerate(fields) if f.lin != 0]
-    if lin_f:
-        acc = []
-        for i, f in lin_f:
-            acc += _accumulate(f.lin, ts, rows, f"S[{2 * i}, n, b]", f"S[{2 * i + 1}, n, b]", "cl * ", "",
-                               sides=True)
+    state_homes = pl.state_bonds + (["wr", "wi"] if pl.mix else [])
+    body += _np_lines([f"{pl.home[x]} = np.zeros(A.shape)" for x in state_homes + pl.work], i4)
+    if pl.sums:
         body += ["    for m in range(1, alpha + 1):", "        cl = chi_l[m - 1]", "        if cl == 0.0:",
-                 "            continue"] + _np_reads(_needs(acc), ts, i8) + _np_lines(acc, i8)
-    body += ["    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)",
-             "    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)"]
-    acc = _accumulate(ts.G1.local, ts, rows, "g1r[b]", "g1i[b]", "", "")
-    if g2 is not None:
-        acc += _accumulate(g2.local, ts, rows, "g2r[b]", "g2i[b]", "", "")
-    body += _np_lines(acc, i4)
-    mix = two and ts.mix
-    if mix:
-        acc = ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
-        body += ["    for m in range(alpha + 1, 2 * alpha + 1):", "        wm = wmix[m]", "        if wm == 0.0:",
-                 "            continue"] + _np_reads(_needs(acc), ts, i8) + _np_lines(acc, i8)
-    body += ["    for m in range(1, alpha + 1):", "        cl = chi_l[m - 1]"]
-    if two:
-        body.append("        cnl = chi_nl[m - 1]")
-    if mix:
-        body.append("        wm = wmix[m]")
-    acc = _accumulate(ts.G1.lin, ts, rows, "g1r[b]", "g1i[b]", "cl * ", "", sides=True)
-    if g2 is not None:
-        acc += _accumulate(g2.lin, ts, rows, "g2r[b]", "g2i[b]", "cl * ", "", sides=True)
-    if mix:
-        acc += ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
-    body += ["        if cl != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
-    if mix:
-        acc = ["g2r[b] += wm * (dbrp + dbrm)", "g2i[b] += wm * (dbip + dbim)"]
-        body += ["        elif wm != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
-    if g2 is not None:
-        acc = _accumulate(g2.nl, ts, rows, "g2r[b]", "g2i[b]", "cnl * ", "", sides=True)
-        if acc:
-            body += ["        if cnl != 0.0:"] + _np_reads(_needs(acc), ts, i12) + _np_lines(acc, i12)
+                 "            continue"] + _np_reads(_needs(pl.sums), ts, i8) + _np_lines(pl.sums, i8)
+    if pl.mix:
+        body += ["    for m in range(1, 2 * alpha + 1):", "        wm = wmix[m]", "        if wm == 0.0:",
+                 "            continue"] + _np_reads(_needs(pl.mix_sums), ts, i8) + _np_lines(pl.mix_sums, i8)
+    body += _np_lines(pl.field_lines, i4)
+    if pl.field_sums or pl.nl_sums:
+        body += ["    for m in range(1, alpha + 1):"]
+        for chi, name, lines in (("chi_l", "cl", pl.field_sums), ("chi_nl", "cnl", pl.nl_sums)):
+            if lines:
+                body += [f"        {name} = {chi}[m - 1]", f"        if {name} != 0.0:"]
+                body += _np_reads(_needs(lines), ts, " " * 12) + _np_lines(lines, " " * 12)
+    body += _np_lines(pl.final, i4)
+    if not pl.two:
+        body.append("    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)")
     body.append("    return g1r + 1j * g1i, g2r + 1j * g2i")
     return "\n\n\n" + "\n".join(body) + "\n"
 
@@ -778,16 +860,21 @@ KERNELS = (("order1", "printed", 1), ("order2_printed", "printed", 2), ("order2_
 
 def kernel_source(tables: dict[str, TermSet]) -> str:
     text = _KERNEL_HEAD.format(first=first_line("codegen")) + en.SITE_HELPER
-    nrows = {}
+    nrows: dict[str, int] = {}
+    scratch: dict[str, int] = {}
+    work: dict[str, int] = {}
     for kname, tname, order in KERNELS:
-        src, rows = kernel_source_one(kname, tables[tname], order)
-        text += src + _pack_source(kname, rows) + numpy_twin_source(kname, tables[tname], order, rows)
+        src, rows, plan = kernel_source_one(kname, tables[tname], order)
+        text += src + _pack_source(kname, rows) + numpy_twin_source(kname, tables[tname], order, rows, plan)
         nrows[kname] = len(rows.exprs)
+        scratch[kname] = plan.n_scratch
+        work[kname] = len(plan.work)
     text += "\n\n#: rows of the packed parameters of each kernel\n"
     text += "N_ROWS = {" + ", ".join(f"{k!r}: {v}" for k, v in nrows.items()) + "}\n"
-    text += "#: scratch rows (fields) of each kernel\n"
-    nsc = {k: 2 * len(tables[t].fields) if o == 2 else 0 for k, t, o in KERNELS}
-    text += "N_FIELD_ROWS = {" + ", ".join(f"{k!r}: {v}" for k, v in nsc.items()) + "}\n"
+    text += "#: rows of ``S`` (scratch[0], shape (rows, N, W)) each kernel uses: its fields and bond sums\n"
+    text += "SCRATCH_ROWS = {" + ", ".join(f"{k!r}: {v}" for k, v in scratch.items()) + "}\n"
+    text += "#: rows of ``work`` (scratch[1], shape (rows, W)) each kernel uses: the fields' bond sums\n"
+    text += "WORK_ROWS = {" + ", ".join(f"{k!r}: {v}" for k, v in work.items()) + "}\n"
     return text
 
 
@@ -814,6 +901,9 @@ from ..jit import njit
 from .coupling import neighbour_difference
 from .lanes import neighbour
 
+#: Rows of ``work`` (scratch[1], shape (rows, W)) that :func:`lattice_rhs` uses.
+WORK_ROWS = 2
+
 
 def site_force(u: Any, v: Any, zeta: Any, mu: Any, sign: float) -> Any:
     """F_site = {site}."""
@@ -839,7 +929,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 def lattice_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (5, N, W) rows
     zeta_eps, mu, K, eps, Theta; ``shared`` and ``scratch`` as ``equations/kernels.py`` says
-    (its ``work`` (>= 2, W) is used); out (2N, W) written."""
+    (:data:`WORK_ROWS` rows of its ``work`` are used); out (2N, W) written."""
     _model, chi_l, chi_nl, _wmix, sign, bc = shared
     work = scratch[1]
     n_par = P.shape[0]

@@ -6,7 +6,8 @@ out)`` has the calling convention of ``equations/kernels.py`` (it is the lane lo
 side as it stands). Lane group of W trajectories, the lane innermost: ``y`` (2N, W)
 [Re A; Im A]; ``P`` (rows, N, W) packed by ``pack_<kernel>`` (row 0 is Lambda_n, the others the
 real and imaginary parts of the coefficients that depend on the site), then eps and Theta;
-``scratch`` = (``S`` (>= 2 x fields, N, W) for the fields, ``work`` (>= 4, W)); ``out`` (2N, W)
+``scratch`` = (``S`` (``SCRATCH_ROWS``, N, W): the fields and the bond sums, ``work`` (``WORK_ROWS``,
+W)); ``out`` (2N, W)
 written with dA/dt = i (eps G1 + eps^2 G2) / 2 (``eps`` (W,) per lane). Every lane is computed
 with the same arithmetic whatever W is (no cross-lane operations), so a lane's result does not
 depend on its batch. ``<kernel>_rhs_one_lane`` is the same kernel for a group of one lane (a single
@@ -38,82 +39,80 @@ def _site(X: Any, A: Any) -> Any:
 def order1_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 1 for a lane group (see the module docstring)."""
     _model, chi_l, _chi_nl, _wmix, sign, bc = shared
-    _S, work = scratch
+    S, _work = scratch
     eps = P[P.shape[0] - 2, 0]
     n2, W = y.shape
     N = n2 // 2
     alpha = chi_l.size
-    g1r = work[0]
-    g1i = work[1]
     for n in range(N):
         for b in range(W):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g1r[b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
-            g1i[b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[0, n, b] = 0.0
+            S[1, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
                 continue
             jp, wsp, wnp = neighbour(n, m, N, bc, 1)
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
-            if cl != 0.0:
-                for b in range(W):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
+            for b in range(W):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[0, n, b] += cl * (dbrm + dbrp)
+                S[1, n, b] += cl * (dbim + dbip)
         for b in range(W):
-            out[n, b] = -0.5 * (eps[b] * g1i[b])
-            out[N + n, b] = 0.5 * (eps[b] * g1r[b])
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[0, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[1, n, b]
+            out[n, b] = -0.5 * (eps[b] * g1i)
+            out[N + n, b] = 0.5 * (eps[b] * g1r)
 
 
 @njit
 def order1_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """``order1_rhs`` for one lane (W = 1), statement by statement."""
     _model, chi_l, _chi_nl, _wmix, sign, bc = shared
-    _S, work = scratch
+    S, _work = scratch
     eps = P[P.shape[0] - 2, 0]
     n2 = y.shape[0]
     N = n2 // 2
     alpha = chi_l.size
-    g1r = work[0]
-    g1i = work[1]
     for n in range(N):
         for b in range(1):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g1r[b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
-            g1i[b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[0, n, b] = 0.0
+            S[1, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
                 continue
             jp, wsp, wnp = neighbour(n, m, N, bc, 1)
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
-            if cl != 0.0:
-                for b in range(1):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
+            for b in range(1):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[0, n, b] += cl * (dbrm + dbrp)
+                S[1, n, b] += cl * (dbim + dbip)
         for b in range(1):
-            out[n, b] = -0.5 * (eps[b] * g1i[b])
-            out[N + n, b] = 0.5 * (eps[b] * g1r[b])
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[0, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[1, n, b]
+            out[n, b] = -0.5 * (eps[b] * g1i)
+            out[N + n, b] = 0.5 * (eps[b] * g1r)
 
 
 def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
@@ -136,19 +135,23 @@ def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Thet
     p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
-    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
-    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
-    g1r += p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
-    g1i += p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    s0 = np.zeros(A.shape)
+    s1 = np.zeros(A.shape)
     for m in range(1, alpha + 1):
         cl = chi_l[m - 1]
-        if cl != 0.0:
-            dbrp = neighbour_difference(br, m, boundary, 1)
-            dbip = neighbour_difference(bi, m, boundary, 1)
-            dbrm = neighbour_difference(br, m, boundary, -1)
-            dbim = neighbour_difference(bi, m, boundary, -1)
-            g1r += cl * (dbrm + dbrp)
-            g1i += cl * (dbim + dbip)
+        if cl == 0.0:
+            continue
+        dbrp = neighbour_difference(br, m, boundary, 1)
+        dbip = neighbour_difference(bi, m, boundary, 1)
+        dbrm = neighbour_difference(br, m, boundary, -1)
+        dbim = neighbour_difference(bi, m, boundary, -1)
+        s0 += cl * (dbrm + dbrp)
+        s1 += cl * (dbim + dbip)
+    g1r = p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
+    g1r += s0
+    g1i = p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    g1i += s1
+    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
@@ -163,35 +166,26 @@ def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
     alpha = chi_l.size
     for n in range(N):
         for b in range(W):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            S[0, n, b] = 0.0
-            S[1, n, b] = 0.0
-            S[2, n, b] = 0.0
-            S[3, n, b] = 0.0
-            S[0, n, b] += a2*br
-            S[1, n, b] += a2*bi
-            S[2, n, b] += P[1, n, b]*br
-            S[3, n, b] += P[1, n, b]*bi
-    g1r = work[0]
-    g1i = work[1]
-    g2r = work[2]
-    g2i = work[3]
-    for n in range(N):
-        for b in range(W):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g2r[b] = 0.0
-            g2i[b] = 0.0
-            g1r[b] += P[2, n, b] + P[3, n, b]*br - P[4, n, b]*bi + 3.0*a2*br*sign
-            g1i[b] += P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
-        for m in range(alpha + 1, 2 * alpha + 1):
+            S[4, n, b] = 0.0
+            S[5, n, b] = 0.0
+            S[6, n, b] = 0.0
+            S[7, n, b] = 0.0
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            if cl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(W):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[4, n, b] += cl * (dbrm + dbrp)
+                S[5, n, b] += cl * (dbim + dbip)
+        for m in range(1, 2 * alpha + 1):
             wm = wmix[m]
             if wm == 0.0:
                 continue
@@ -204,49 +198,51 @@ def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                 dbip = wsp * bi - wnp * y[N + jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                g2r[b] += wm * (dbrp + dbrm)
-                g2i[b] += wm * (dbip + dbim)
+                S[6, n, b] += wm * (dbrm + dbrp)
+                S[7, n, b] += wm * (dbim + dbip)
+        for b in range(W):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            S[0, n, b] = a2*br
+            S[1, n, b] = a2*bi
+            S[2, n, b] = P[11, n, b]*br
+            S[3, n, b] = P[11, n, b]*bi
+    w0 = work[0]
+    w1 = work[1]
+    w2 = work[2]
+    w3 = work[3]
+    w4 = work[4]
+    w5 = work[5]
+    for n in range(N):
+        for b in range(W):
+            w0[b] = 0.0
+            w1[b] = 0.0
+            w2[b] = 0.0
+            w3[b] = 0.0
+            w4[b] = 0.0
+            w5[b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             cnl = chi_nl[m - 1]
-            wm = wmix[m]
-            if cl == 0.0 and cnl == 0.0 and wm == 0.0:
+            if cl == 0.0 and cnl == 0.0:
                 continue
             jp, wsp, wnp = neighbour(n, m, N, bc, 1)
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
             if cl != 0.0:
                 for b in range(W):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    a2 = br * br + bi * bi
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
                     dCrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
                     dCip = wsp * S[1, n, b] - wnp * S[1, jp, b]
                     dMrp = wsp * S[2, n, b] - wnp * S[2, jp, b]
                     dMip = wsp * S[3, n, b] - wnp * S[3, jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
                     dCrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
                     dCim = wsm * S[1, n, b] - wnm * S[1, jm, b]
                     dMrm = wsm * S[2, n, b] - wnm * S[2, jm, b]
                     dMim = wsm * S[3, n, b] - wnm * S[3, jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
-                    g2r[b] += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
-                    g2i[b] += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
-                    g2r[b] += wm * (dbrp + dbrm)
-                    g2i[b] += wm * (dbip + dbim)
-            elif wm != 0.0:
-                for b in range(W):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    g2r[b] += wm * (dbrp + dbrm)
-                    g2i[b] += wm * (dbip + dbim)
+                    w0[b] += cl * (dCrm + dCrp)
+                    w1[b] += cl * (dCim + dCip)
+                    w2[b] += cl * (dMrm + dMrp)
+                    w3[b] += cl * (dMim + dMip)
             if cnl != 0.0:
                 for b in range(W):
                     br = y[n, b]
@@ -257,13 +253,28 @@ def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                     dbrm = wsm * br - wnm * y[jm, b]
                     dbim = wsm * bi - wnm * y[N + jm, b]
                     d2m = dbrm * dbrm + dbim * dbim
-                    g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
-                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
+                    w4[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+                    w5[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
         for b in range(W):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[4, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[5, n, b]
+            g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
+            g2r += S[4, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + (1.5)*S[5, n, b]*bi*br*sign - 0.75*sign*w0[b] - 0.25*w2[b]
+            g2r += S[6, n, b]
+            g2r += w4[b]
+            g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
+            g2i += (1.5)*S[4, n, b]*bi*br*sign + S[5, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.75*sign*w1[b] - 0.25*w3[b]
+            g2i += S[7, n, b]
+            g2i += w5[b]
             e1 = eps[b]
             e2 = e1 * e1
-            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
-            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+            out[n, b] = -0.5 * (e1 * g1i + e2 * g2i)
+            out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
 @njit
@@ -277,35 +288,26 @@ def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
     alpha = chi_l.size
     for n in range(N):
         for b in range(1):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            S[0, n, b] = 0.0
-            S[1, n, b] = 0.0
-            S[2, n, b] = 0.0
-            S[3, n, b] = 0.0
-            S[0, n, b] += a2*br
-            S[1, n, b] += a2*bi
-            S[2, n, b] += P[1, n, b]*br
-            S[3, n, b] += P[1, n, b]*bi
-    g1r = work[0]
-    g1i = work[1]
-    g2r = work[2]
-    g2i = work[3]
-    for n in range(N):
-        for b in range(1):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g2r[b] = 0.0
-            g2i[b] = 0.0
-            g1r[b] += P[2, n, b] + P[3, n, b]*br - P[4, n, b]*bi + 3.0*a2*br*sign
-            g1i[b] += P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
-        for m in range(alpha + 1, 2 * alpha + 1):
+            S[4, n, b] = 0.0
+            S[5, n, b] = 0.0
+            S[6, n, b] = 0.0
+            S[7, n, b] = 0.0
+        for m in range(1, alpha + 1):
+            cl = chi_l[m - 1]
+            if cl == 0.0:
+                continue
+            jp, wsp, wnp = neighbour(n, m, N, bc, 1)
+            jm, wsm, wnm = neighbour(n, m, N, bc, -1)
+            for b in range(1):
+                br = y[n, b]
+                bi = y[N + n, b]
+                dbrp = wsp * br - wnp * y[jp, b]
+                dbip = wsp * bi - wnp * y[N + jp, b]
+                dbrm = wsm * br - wnm * y[jm, b]
+                dbim = wsm * bi - wnm * y[N + jm, b]
+                S[4, n, b] += cl * (dbrm + dbrp)
+                S[5, n, b] += cl * (dbim + dbip)
+        for m in range(1, 2 * alpha + 1):
             wm = wmix[m]
             if wm == 0.0:
                 continue
@@ -318,49 +320,51 @@ def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
                 dbip = wsp * bi - wnp * y[N + jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                g2r[b] += wm * (dbrp + dbrm)
-                g2i[b] += wm * (dbip + dbim)
+                S[6, n, b] += wm * (dbrm + dbrp)
+                S[7, n, b] += wm * (dbim + dbip)
+        for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            S[0, n, b] = a2*br
+            S[1, n, b] = a2*bi
+            S[2, n, b] = P[11, n, b]*br
+            S[3, n, b] = P[11, n, b]*bi
+    w0 = work[0]
+    w1 = work[1]
+    w2 = work[2]
+    w3 = work[3]
+    w4 = work[4]
+    w5 = work[5]
+    for n in range(N):
+        for b in range(1):
+            w0[b] = 0.0
+            w1[b] = 0.0
+            w2[b] = 0.0
+            w3[b] = 0.0
+            w4[b] = 0.0
+            w5[b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             cnl = chi_nl[m - 1]
-            wm = wmix[m]
-            if cl == 0.0 and cnl == 0.0 and wm == 0.0:
+            if cl == 0.0 and cnl == 0.0:
                 continue
             jp, wsp, wnp = neighbour(n, m, N, bc, 1)
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
             if cl != 0.0:
                 for b in range(1):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    a2 = br * br + bi * bi
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
                     dCrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
                     dCip = wsp * S[1, n, b] - wnp * S[1, jp, b]
                     dMrp = wsp * S[2, n, b] - wnp * S[2, jp, b]
                     dMip = wsp * S[3, n, b] - wnp * S[3, jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
                     dCrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
                     dCim = wsm * S[1, n, b] - wnm * S[1, jm, b]
                     dMrm = wsm * S[2, n, b] - wnm * S[2, jm, b]
                     dMim = wsm * S[3, n, b] - wnm * S[3, jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
-                    g2r[b] += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
-                    g2i[b] += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
-                    g2r[b] += wm * (dbrp + dbrm)
-                    g2i[b] += wm * (dbip + dbim)
-            elif wm != 0.0:
-                for b in range(1):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    g2r[b] += wm * (dbrp + dbrm)
-                    g2i[b] += wm * (dbip + dbim)
+                    w0[b] += cl * (dCrm + dCrp)
+                    w1[b] += cl * (dCim + dCip)
+                    w2[b] += cl * (dMrm + dMrp)
+                    w3[b] += cl * (dMim + dMip)
             if cnl != 0.0:
                 for b in range(1):
                     br = y[n, b]
@@ -371,13 +375,28 @@ def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
                     dbrm = wsm * br - wnm * y[jm, b]
                     dbim = wsm * bi - wnm * y[N + jm, b]
                     d2m = dbrm * dbrm + dbim * dbim
-                    g2r[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
-                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
+                    w4[b] += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+                    w5[b] += cnl * (3.0*(d2m*dbim + d2p*dbip))
         for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[4, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[5, n, b]
+            g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
+            g2r += S[4, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + (1.5)*S[5, n, b]*bi*br*sign - 0.75*sign*w0[b] - 0.25*w2[b]
+            g2r += S[6, n, b]
+            g2r += w4[b]
+            g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
+            g2i += (1.5)*S[4, n, b]*bi*br*sign + S[5, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.75*sign*w1[b] - 0.25*w3[b]
+            g2i += S[7, n, b]
+            g2i += w5[b]
             e1 = eps[b]
             e2 = e1 * e1
-            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
-            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+            out[n, b] = -0.5 * (e1 * g1i + e2 * g2i)
+            out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
 def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
@@ -385,17 +404,17 @@ def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, si
     Lam = np.asarray(Lam, dtype=float)
     out = np.empty((13,) + Lam.shape)
     out[0] = Lam  # re
-    out[1] = mu  # re
-    out[2] = (Lam * Lam * Lam)*sign  # re
-    out[3] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
-    out[4] = 2.0*zeta  # im
-    out[5] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[6] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
-    out[7] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[8] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
-    out[9] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[10] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
-    out[11] = -3.0*sign*zeta  # im
+    out[1] = (Lam * Lam * Lam)*sign  # re
+    out[2] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
+    out[3] = 2.0*zeta  # im
+    out[4] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[5] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
+    out[6] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[7] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
+    out[8] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[9] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
+    out[10] = -3.0*sign*zeta  # im
+    out[11] = mu  # re
     out[12] = -0.25*(12.0*(Lam * Lam)*sign + mu)  # re
     return out
 
@@ -406,25 +425,31 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, mu, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, -0.25*(12.0*(Lam * Lam)*sign + mu)]
+    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, mu, -0.25*(12.0*(Lam * Lam)*sign + mu)]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
     wmix = mix_weights(chi_l)
-    s0 = np.zeros(A.shape)
-    s1 = np.zeros(A.shape)
-    s0 += a2*br
-    s1 += a2*bi
-    s2 = np.zeros(A.shape)
-    s3 = np.zeros(A.shape)
-    s2 += p[1]*br
-    s3 += p[1]*bi
-    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
-    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
-    g1r += p[2] + p[3]*br - p[4]*bi + 3.0*a2*br*sign
-    g1i += p[3]*bi + p[4]*br + 3.0*a2*bi*sign
-    g2r += p[10]*a2*br - p[11]*a2*bi + p[5] + p[7]*br - p[8]*(bi * bi) + p[8]*(br * br) + p[9]*a2 - 1.875*(a2 * a2)*br
-    g2i += p[10]*a2*bi + p[11]*a2*br + p[6] + p[7]*bi + 2.0*p[8]*bi*br - 1.875*(a2 * a2)*bi
-    for m in range(alpha + 1, 2 * alpha + 1):
+    s4 = np.zeros(A.shape)
+    s5 = np.zeros(A.shape)
+    s6 = np.zeros(A.shape)
+    s7 = np.zeros(A.shape)
+    w0 = np.zeros(A.shape)
+    w1 = np.zeros(A.shape)
+    w2 = np.zeros(A.shape)
+    w3 = np.zeros(A.shape)
+    w4 = np.zeros(A.shape)
+    w5 = np.zeros(A.shape)
+    for m in range(1, alpha + 1):
+        cl = chi_l[m - 1]
+        if cl == 0.0:
+            continue
+        dbrp = neighbour_difference(br, m, boundary, 1)
+        dbip = neighbour_difference(bi, m, boundary, 1)
+        dbrm = neighbour_difference(br, m, boundary, -1)
+        dbim = neighbour_difference(bi, m, boundary, -1)
+        s4 += cl * (dbrm + dbrp)
+        s5 += cl * (dbim + dbip)
+    for m in range(1, 2 * alpha + 1):
         wm = wmix[m]
         if wm == 0.0:
             continue
@@ -432,38 +457,28 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
         dbip = neighbour_difference(bi, m, boundary, 1)
         dbrm = neighbour_difference(br, m, boundary, -1)
         dbim = neighbour_difference(bi, m, boundary, -1)
-        g2r += wm * (dbrp + dbrm)
-        g2i += wm * (dbip + dbim)
+        s6 += wm * (dbrm + dbrp)
+        s7 += wm * (dbim + dbip)
+    s0 = a2*br
+    s1 = a2*bi
+    s2 = p[11]*br
+    s3 = p[11]*bi
     for m in range(1, alpha + 1):
         cl = chi_l[m - 1]
-        cnl = chi_nl[m - 1]
-        wm = wmix[m]
         if cl != 0.0:
-            dbrp = neighbour_difference(br, m, boundary, 1)
-            dbip = neighbour_difference(bi, m, boundary, 1)
             dCrp = neighbour_difference(s0, m, boundary, 1)
             dCip = neighbour_difference(s1, m, boundary, 1)
             dMrp = neighbour_difference(s2, m, boundary, 1)
             dMip = neighbour_difference(s3, m, boundary, 1)
-            dbrm = neighbour_difference(br, m, boundary, -1)
-            dbim = neighbour_difference(bi, m, boundary, -1)
             dCrm = neighbour_difference(s0, m, boundary, -1)
             dCim = neighbour_difference(s1, m, boundary, -1)
             dMrm = neighbour_difference(s2, m, boundary, -1)
             dMim = neighbour_difference(s3, m, boundary, -1)
-            g1r += cl * (dbrm + dbrp)
-            g1i += cl * (dbim + dbip)
-            g2r += cl * ((-0.75*sign)*(dCrm + dCrp) + ((1.5)*bi*br*sign)*(dbim + dbip) + (p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dMrm + dMrp))
-            g2i += cl * ((-0.75*sign)*(dCim + dCip) + ((1.5)*bi*br*sign)*(dbrm + dbrp) + (p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dMim + dMip))
-            g2r += wm * (dbrp + dbrm)
-            g2i += wm * (dbip + dbim)
-        elif wm != 0.0:
-            dbrp = neighbour_difference(br, m, boundary, 1)
-            dbip = neighbour_difference(bi, m, boundary, 1)
-            dbrm = neighbour_difference(br, m, boundary, -1)
-            dbim = neighbour_difference(bi, m, boundary, -1)
-            g2r += wm * (dbrp + dbrm)
-            g2i += wm * (dbip + dbim)
+            w0 += cl * (dCrm + dCrp)
+            w1 += cl * (dCim + dCip)
+            w2 += cl * (dMrm + dMrp)
+            w3 += cl * (dMim + dMip)
+        cnl = chi_nl[m - 1]
         if cnl != 0.0:
             dbrp = neighbour_difference(br, m, boundary, 1)
             dbip = neighbour_difference(bi, m, boundary, 1)
@@ -471,8 +486,20 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
             dbrm = neighbour_difference(br, m, boundary, -1)
             dbim = neighbour_difference(bi, m, boundary, -1)
             d2m = dbrm * dbrm + dbim * dbim
-            g2r += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
-            g2i += cnl * (3.0*(d2m*dbim + d2p*dbip))
+            w4 += cnl * (3.0*(d2m*dbrm + d2p*dbrp))
+            w5 += cnl * (3.0*(d2m*dbim + d2p*dbip))
+    g1r = p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
+    g1r += s4
+    g1i = p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    g1i += s5
+    g2r = -p[10]*a2*bi + p[4] + p[6]*br - p[7]*(bi * bi) + p[7]*(br * br) + p[8]*a2 + p[9]*a2*br - 1.875*(a2 * a2)*br
+    g2r += s4*(p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + (1.5)*s5*bi*br*sign - 0.75*sign*w0 - 0.25*w2
+    g2r += s6
+    g2r += w4
+    g2i = p[10]*a2*br + p[5] + p[6]*bi + 2.0*p[7]*bi*br + p[9]*a2*bi - 1.875*(a2 * a2)*bi
+    g2i += (1.5)*s4*bi*br*sign + s5*(p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.75*sign*w1 - 0.25*w3
+    g2i += s7
+    g2i += w5
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
@@ -487,13 +514,9 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
     alpha = chi_l.size
     for n in range(N):
         for b in range(W):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            S[0, n, b] = 0.0
-            S[1, n, b] = 0.0
-            S[0, n, b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
-            S[1, n, b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[2, n, b] = 0.0
+            S[3, n, b] = 0.0
+            S[4, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
@@ -505,27 +528,31 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                 bi = y[N + n, b]
                 dbrp = wsp * br - wnp * y[jp, b]
                 dbip = wsp * bi - wnp * y[N + jp, b]
+                dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                S[0, n, b] += cl * (dbrm + dbrp)
-                S[1, n, b] += cl * (dbim + dbip)
-    g1r = work[0]
-    g1i = work[1]
-    g2r = work[2]
-    g2i = work[3]
-    for n in range(N):
+                dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                S[2, n, b] += cl * (dbrm + dbrp)
+                S[3, n, b] += cl * (dbim + dbip)
+                S[4, n, b] += cl * (dlm + dlp)
         for b in range(W):
             br = y[n, b]
             bi = y[N + n, b]
             a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g2r[b] = 0.0
-            g2i[b] = 0.0
-            g1r[b] += P[1, n, b] - P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*br*sign
-            g1i[b] += P[3, n, b]*br + P[4, n, b]*bi + 3.0*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
+            S[0, n, b] = P[1, n, b] + P[11, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            S[0, n, b] += S[2, n, b]
+            S[1, n, b] = P[11, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[1, n, b] += S[3, n, b]
+    w0 = work[0]
+    w1 = work[1]
+    w2 = work[2]
+    w3 = work[3]
+    for n in range(N):
+        for b in range(W):
+            w0[b] = 0.0
+            w1[b] = 0.0
+            w2[b] = 0.0
+            w3[b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             cnl = chi_nl[m - 1]
@@ -535,23 +562,12 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
             if cl != 0.0:
                 for b in range(W):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    a2 = br * br + bi * bi
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                     dPrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
                     dPip = wsp * S[1, n, b] - wnp * S[1, jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
                     dPrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
                     dPim = wsm * S[1, n, b] - wnm * S[1, jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
-                    g2r[b] += cl * ((-P[13, n, b] + (1.5)*bi*br*sign)*(dbim + dbip) + (P[14, n, b] + P[15, n, b]*br)*(dlm + dlp) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
-                    g2i[b] += cl * ((P[15, n, b]*bi)*(dlm + dlp) + (P[13, n, b] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+                    w0[b] += cl * (dPrm + dPrp)
+                    w1[b] += cl * (dPim + dPip)
             if cnl != 0.0:
                 for b in range(W):
                     br = y[n, b]
@@ -564,13 +580,26 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                     dbim = wsm * bi - wnm * y[N + jm, b]
                     d2m = dbrm * dbrm + dbim * dbim
                     dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
-                    g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
-                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+                    w2[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+                    w3[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
         for b in range(W):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[2, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[3, n, b]
+            g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
+            g2r += S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) + S[4, n, b]*(P[14, n, b] + P[15, n, b]*br) - 0.25*w0[b]
+            g2r += w2[b]
+            g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
+            g2i += P[15, n, b]*S[4, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
+            g2i += w3[b]
             e1 = eps[b]
             e2 = e1 * e1
-            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
-            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+            out[n, b] = -0.5 * (e1 * g1i + e2 * g2i)
+            out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
 @njit
@@ -584,13 +613,9 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
     alpha = chi_l.size
     for n in range(N):
         for b in range(1):
-            br = y[n, b]
-            bi = y[N + n, b]
-            a2 = br * br + bi * bi
-            S[0, n, b] = 0.0
-            S[1, n, b] = 0.0
-            S[0, n, b] += P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
-            S[1, n, b] += P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[2, n, b] = 0.0
+            S[3, n, b] = 0.0
+            S[4, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
@@ -602,27 +627,31 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
                 bi = y[N + n, b]
                 dbrp = wsp * br - wnp * y[jp, b]
                 dbip = wsp * bi - wnp * y[N + jp, b]
+                dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                S[0, n, b] += cl * (dbrm + dbrp)
-                S[1, n, b] += cl * (dbim + dbip)
-    g1r = work[0]
-    g1i = work[1]
-    g2r = work[2]
-    g2i = work[3]
-    for n in range(N):
+                dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
+                S[2, n, b] += cl * (dbrm + dbrp)
+                S[3, n, b] += cl * (dbim + dbip)
+                S[4, n, b] += cl * (dlm + dlp)
         for b in range(1):
             br = y[n, b]
             bi = y[N + n, b]
             a2 = br * br + bi * bi
-            g1r[b] = 0.0
-            g1i[b] = 0.0
-            g2r[b] = 0.0
-            g2i[b] = 0.0
-            g1r[b] += P[1, n, b] - P[3, n, b]*bi + P[4, n, b]*br + 3.0*a2*br*sign
-            g1i[b] += P[3, n, b]*br + P[4, n, b]*bi + 3.0*a2*bi*sign
-            g2r[b] += P[10, n, b]*a2*br - P[11, n, b]*a2*bi + P[5, n, b] + P[7, n, b]*br - P[8, n, b]*(bi * bi) + P[8, n, b]*(br * br) + P[9, n, b]*a2 - 1.875*(a2 * a2)*br
-            g2i[b] += P[10, n, b]*a2*bi + P[11, n, b]*a2*br + P[6, n, b] + P[7, n, b]*bi + 2.0*P[8, n, b]*bi*br - 1.875*(a2 * a2)*bi
+            S[0, n, b] = P[1, n, b] + P[11, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            S[0, n, b] += S[2, n, b]
+            S[1, n, b] = P[11, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            S[1, n, b] += S[3, n, b]
+    w0 = work[0]
+    w1 = work[1]
+    w2 = work[2]
+    w3 = work[3]
+    for n in range(N):
+        for b in range(1):
+            w0[b] = 0.0
+            w1[b] = 0.0
+            w2[b] = 0.0
+            w3[b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             cnl = chi_nl[m - 1]
@@ -632,23 +661,12 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
             jm, wsm, wnm = neighbour(n, m, N, bc, -1)
             if cl != 0.0:
                 for b in range(1):
-                    br = y[n, b]
-                    bi = y[N + n, b]
-                    a2 = br * br + bi * bi
-                    dbrp = wsp * br - wnp * y[jp, b]
-                    dbip = wsp * bi - wnp * y[N + jp, b]
-                    dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                     dPrp = wsp * S[0, n, b] - wnp * S[0, jp, b]
                     dPip = wsp * S[1, n, b] - wnp * S[1, jp, b]
-                    dbrm = wsm * br - wnm * y[jm, b]
-                    dbim = wsm * bi - wnm * y[N + jm, b]
-                    dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
                     dPrm = wsm * S[0, n, b] - wnm * S[0, jm, b]
                     dPim = wsm * S[1, n, b] - wnm * S[1, jm, b]
-                    g1r[b] += cl * (dbrm + dbrp)
-                    g1i[b] += cl * (dbim + dbip)
-                    g2r[b] += cl * ((-P[13, n, b] + (1.5)*bi*br*sign)*(dbim + dbip) + (P[14, n, b] + P[15, n, b]*br)*(dlm + dlp) + (P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
-                    g2i[b] += cl * ((P[15, n, b]*bi)*(dlm + dlp) + (P[13, n, b] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+                    w0[b] += cl * (dPrm + dPrp)
+                    w1[b] += cl * (dPim + dPip)
             if cnl != 0.0:
                 for b in range(1):
                     br = y[n, b]
@@ -661,13 +679,26 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
                     dbim = wsm * bi - wnm * y[N + jm, b]
                     d2m = dbrm * dbrm + dbim * dbim
                     dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
-                    g2r[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
-                    g2i[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+                    w2[b] += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+                    w3[b] += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
         for b in range(1):
+            br = y[n, b]
+            bi = y[N + n, b]
+            a2 = br * br + bi * bi
+            g1r = P[1, n, b] + P[2, n, b]*br - P[3, n, b]*bi + 3.0*a2*br*sign
+            g1r += S[2, n, b]
+            g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
+            g1i += S[3, n, b]
+            g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
+            g2r += S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) + S[4, n, b]*(P[14, n, b] + P[15, n, b]*br) - 0.25*w0[b]
+            g2r += w2[b]
+            g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
+            g2i += P[15, n, b]*S[4, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
+            g2i += w3[b]
             e1 = eps[b]
             e2 = e1 * e1
-            out[n, b] = -0.5 * (e1 * g1i[b] + e2 * g2i[b])
-            out[N + n, b] = 0.5 * (e1 * g1r[b] + e2 * g2r[b])
+            out[n, b] = -0.5 * (e1 * g1i + e2 * g2i)
+            out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
 def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
@@ -676,16 +707,16 @@ def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, si
     out = np.empty((16,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = (Lam * Lam * Lam)*sign  # re
-    out[2] = 6.0*(Lam * Lam)*sign + mu  # re
+    out[2] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
     out[3] = 2.0*zeta  # im
-    out[4] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
-    out[5] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[6] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
-    out[7] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[8] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
-    out[9] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
-    out[10] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
-    out[11] = -3.0*sign*zeta  # im
+    out[4] = -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[5] = (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0))  # im
+    out[6] = -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[7] = (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0))  # re
+    out[8] = -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[9] = -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0))  # re
+    out[10] = -3.0*sign*zeta  # im
+    out[11] = 6.0*(Lam * Lam)*sign + mu  # re
     out[12] = -0.25*(6.0*(Lam * Lam)*sign + mu)  # re
     out[13] = (0.5)*zeta  # im
     out[14] = 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0))  # re
@@ -699,47 +730,43 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu, 2.0*zeta, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, -0.25*(6.0*(Lam * Lam)*sign + mu), (0.5)*zeta, 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0)), 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))]
+    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, 6.0*(Lam * Lam)*sign + mu, -0.25*(6.0*(Lam * Lam)*sign + mu), (0.5)*zeta, 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0)), 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
-    s0 = np.zeros(A.shape)
-    s1 = np.zeros(A.shape)
-    s0 += p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
-    s1 += p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    s2 = np.zeros(A.shape)
+    s3 = np.zeros(A.shape)
+    s4 = np.zeros(A.shape)
+    w0 = np.zeros(A.shape)
+    w1 = np.zeros(A.shape)
+    w2 = np.zeros(A.shape)
+    w3 = np.zeros(A.shape)
     for m in range(1, alpha + 1):
         cl = chi_l[m - 1]
         if cl == 0.0:
             continue
         dbrp = neighbour_difference(br, m, boundary, 1)
         dbip = neighbour_difference(bi, m, boundary, 1)
+        dlp = neighbour_difference(Lam, m, boundary, 1)
         dbrm = neighbour_difference(br, m, boundary, -1)
         dbim = neighbour_difference(bi, m, boundary, -1)
-        s0 += cl * (dbrm + dbrp)
-        s1 += cl * (dbim + dbip)
-    g1r, g1i = np.zeros(A.shape), np.zeros(A.shape)
-    g2r, g2i = np.zeros(A.shape), np.zeros(A.shape)
-    g1r += p[1] - p[3]*bi + p[4]*br + 3.0*a2*br*sign
-    g1i += p[3]*br + p[4]*bi + 3.0*a2*bi*sign
-    g2r += p[10]*a2*br - p[11]*a2*bi + p[5] + p[7]*br - p[8]*(bi * bi) + p[8]*(br * br) + p[9]*a2 - 1.875*(a2 * a2)*br
-    g2i += p[10]*a2*bi + p[11]*a2*br + p[6] + p[7]*bi + 2.0*p[8]*bi*br - 1.875*(a2 * a2)*bi
+        dlm = neighbour_difference(Lam, m, boundary, -1)
+        s2 += cl * (dbrm + dbrp)
+        s3 += cl * (dbim + dbip)
+        s4 += cl * (dlm + dlp)
+    s0 = p[1] + p[11]*br - p[3]*bi + 3.0*a2*br*sign
+    s0 += s2
+    s1 = p[11]*bi + p[3]*br + 3.0*a2*bi*sign
+    s1 += s3
     for m in range(1, alpha + 1):
         cl = chi_l[m - 1]
-        cnl = chi_nl[m - 1]
         if cl != 0.0:
-            dbrp = neighbour_difference(br, m, boundary, 1)
-            dbip = neighbour_difference(bi, m, boundary, 1)
-            dlp = neighbour_difference(Lam, m, boundary, 1)
             dPrp = neighbour_difference(s0, m, boundary, 1)
             dPip = neighbour_difference(s1, m, boundary, 1)
-            dbrm = neighbour_difference(br, m, boundary, -1)
-            dbim = neighbour_difference(bi, m, boundary, -1)
-            dlm = neighbour_difference(Lam, m, boundary, -1)
             dPrm = neighbour_difference(s0, m, boundary, -1)
             dPim = neighbour_difference(s1, m, boundary, -1)
-            g1r += cl * (dbrm + dbrp)
-            g1i += cl * (dbim + dbip)
-            g2r += cl * ((-p[13] + (1.5)*bi*br*sign)*(dbim + dbip) + (p[14] + p[15]*br)*(dlm + dlp) + (p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign)*(dbrm + dbrp) - 0.25*(dPrm + dPrp))
-            g2i += cl * ((p[15]*bi)*(dlm + dlp) + (p[13] + (1.5)*bi*br*sign)*(dbrm + dbrp) + (p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign)*(dbim + dbip) - 0.25*(dPim + dPip))
+            w0 += cl * (dPrm + dPrp)
+            w1 += cl * (dPim + dPip)
+        cnl = chi_nl[m - 1]
         if cnl != 0.0:
             dbrp = neighbour_difference(br, m, boundary, 1)
             dbip = neighbour_difference(bi, m, boundary, 1)
@@ -749,12 +776,24 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
             dbim = neighbour_difference(bi, m, boundary, -1)
             d2m = dbrm * dbrm + dbim * dbim
             dlm = neighbour_difference(Lam, m, boundary, -1)
-            g2r += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
-            g2i += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+            w2 += cnl * (((dlm * dlm * dlm) + (dlp * dlp * dlp)) + 3.0*(d2m*dbrm + d2p*dbrp) + 6.0*(dbrm*(dlm * dlm) + dbrp*(dlp * dlp)))
+            w3 += cnl * (3.0*(d2m*dbim + d2p*dbip) + 6.0*(dbim*(dlm * dlm) + dbip*(dlp * dlp)))
+    g1r = p[1] + p[2]*br - p[3]*bi + 3.0*a2*br*sign
+    g1r += s2
+    g1i = p[2]*bi + p[3]*br + 3.0*a2*bi*sign
+    g1i += s3
+    g2r = -p[10]*a2*bi + p[4] + p[6]*br - p[7]*(bi * bi) + p[7]*(br * br) + p[8]*a2 + p[9]*a2*br - 1.875*(a2 * a2)*br
+    g2r += s2*(p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + s3*(-p[13] + (1.5)*bi*br*sign) + s4*(p[14] + p[15]*br) - 0.25*w0
+    g2r += w2
+    g2i = p[10]*a2*br + p[5] + p[6]*bi + 2.0*p[7]*bi*br + p[9]*a2*bi - 1.875*(a2 * a2)*bi
+    g2i += p[15]*s4*bi + s2*(p[13] + (1.5)*bi*br*sign) + s3*(p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1
+    g2i += w3
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
 #: rows of the packed parameters of each kernel
 N_ROWS = {'order1': 4, 'order2_printed': 13, 'order2_derived': 16}
-#: scratch rows (fields) of each kernel
-N_FIELD_ROWS = {'order1': 0, 'order2_printed': 4, 'order2_derived': 2}
+#: rows of ``S`` (scratch[0], shape (rows, N, W)) each kernel uses: its fields and bond sums
+SCRATCH_ROWS = {'order1': 2, 'order2_printed': 8, 'order2_derived': 5}
+#: rows of ``work`` (scratch[1], shape (rows, W)) each kernel uses: the fields' bond sums
+WORK_ROWS = {'order1': 0, 'order2_printed': 6, 'order2_derived': 4}

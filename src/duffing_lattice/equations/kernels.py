@@ -26,7 +26,7 @@ A *lane group* of ``W`` trajectories is evaluated at once:
 
 Every kernel is called as ``f(t, y, P, shared, scratch, out)``, with ``shared`` = (model code,
 chi_l, chi_nl, wmix, sign, bc) of :func:`shared_arguments` and ``scratch`` = (S of shape
-(:data:`N_SCRATCH`, N, W), work of shape (>= 4, W)), and writes dy/dt into ``out`` (2N, W). That
+(:data:`N_SCRATCH`, N, W), work of shape (:data:`N_WORK`, W)), and writes dy/dt into ``out`` (2N, W). That
 is the right-hand side the lane loop of :mod:`duffing_lattice.solvers.stepper` takes, so the
 kernel itself is compiled as the loop's plug-in, with nothing around it. A lane group of one
 (a single trajectory) takes :data:`ONE_LANE_KERNELS` instead: the amplitude kernels' generated
@@ -71,8 +71,10 @@ N_LANE_ROWS = 2
 N_PAR = {MODEL_LATTICE: 3 + N_LANE_ROWS, MODEL_ORDER1: compiled.N_ROWS["order1"] + N_LANE_ROWS,
          MODEL_ORDER2_PAPER: compiled.N_ROWS["order2_printed"] + N_LANE_ROWS,
          MODEL_ORDER2_DERIVED: compiled.N_ROWS["order2_derived"] + N_LANE_ROWS}
-#: Rows of the scratch array needed by :func:`eval_rhs` (shape (N_SCRATCH, N, W)).
-N_SCRATCH = 5
+#: Rows of the scratch arrays needed by :func:`eval_rhs`: ``S`` (N_SCRATCH, N, W) and ``work``
+#: (N_WORK, W); the generated kernels say what they use, the lattice uses 2 rows of ``work``.
+N_SCRATCH = max(compiled.SCRATCH_ROWS.values())
+N_WORK = max(*compiled.WORK_ROWS.values(), lattice_terms.WORK_ROWS)
 #: Source files of every compiled kernel the integrator inlines (hash them all to key a cache).
 KERNEL_SOURCES = tuple(Path(str(m.__file__)) for m in (lanes, lattice_terms, compiled)) + (Path(__file__),)
 
@@ -238,6 +240,6 @@ def rhs_batch(model: str, chains: Sequence[Chain], t: Any, Y: np.ndarray, terms:
     yl = np.ascontiguousarray(Y.T)
     out = np.empty_like(yl)
     S = np.empty((N_SCRATCH, ref.N, B))
-    work = np.empty((4, B))
+    work = np.empty((N_WORK, B))
     eval_rhs(tv, yl, P, shared_arguments(ref, code), (S, work), out)
     return np.ascontiguousarray(out.T)

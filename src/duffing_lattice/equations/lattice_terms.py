@@ -21,6 +21,9 @@ from ..jit import njit
 from .coupling import neighbour_difference
 from .lanes import neighbour
 
+#: Rows of ``work`` (scratch[1], shape (rows, W)) that :func:`lattice_rhs` uses.
+WORK_ROWS = 2
+
 
 def site_force(u: Any, v: Any, zeta: Any, mu: Any, sign: float) -> Any:
     """F_site = mu*u + sign*u**3 + 2*v*zeta."""
@@ -46,7 +49,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
 def lattice_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (5, N, W) rows
     zeta_eps, mu, K, eps, Theta; ``shared`` and ``scratch`` as ``equations/kernels.py`` says
-    (its ``work`` (>= 2, W) is used); out (2N, W) written."""
+    (:data:`WORK_ROWS` rows of its ``work`` are used); out (2N, W) written."""
     _model, chi_l, chi_nl, _wmix, sign, bc = shared
     work = scratch[1]
     n_par = P.shape[0]

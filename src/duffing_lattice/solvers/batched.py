@@ -75,7 +75,7 @@ from numpy.typing import NDArray
 
 from .. import defaults
 from ..equations.amplitude import make_equation
-from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, ONE_LANE_KERNELS, check_batch, check_model,
+from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, N_WORK, ONE_LANE_KERNELS, check_batch, check_model,
                                  pack_parameters, shared_arguments)
 from ..errors import ParameterError
 from ..params import Chain
@@ -91,8 +91,6 @@ FloatArray = NDArray[np.float64]
 #: Status labels indexed by code - PENDING (the codes are consecutive).
 _LABELS = np.array([Status(code).label for code in range(int(Status.PENDING), int(Status.COMPLETED) + 1)],
                    dtype=object)
-#: Rows of scratch per lane that the lane loop keeps for the kernels (``eval_rhs``'s ``work``).
-_WORK_ROWS = 4
 #: Steps of a lane group between two returns of the compiled loop to Python, where Ctrl-C and the
 #: wall-time budget are checked (a few milliseconds of work for the paper's chains).
 SLICE_STEPS = 2000
@@ -577,7 +575,7 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
 
     def run(traj: NDArray[np.int64]) -> None:
         W = min(int(lanes), traj.size)
-        scratch = (aligned_zeros((N_SCRATCH, N, W)), aligned_zeros((_WORK_ROWS, W)))
+        scratch = (aligned_zeros((N_SCRATCH, N, W)), aligned_zeros((N_WORK, W)))
         window = observers.window_state(lattice, win.t_start, win.dt, M, n_window, max_abs, Theta_all, harm,
                                         sums_re, sums_im, power, N, W)
         obs = (window, (t_rec, np.zeros(W, dtype=np.bool_), y_rec, np.zeros(W)),

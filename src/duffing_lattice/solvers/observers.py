@@ -436,13 +436,16 @@ def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> b
         return False
     n = y.shape[0]
     N = n // 2
-    d1 = 0.0
     for i in range(N):
-        m2 = math.hypot(f[i, b], f[N + i, b])
-        if not (m2 <= d1):
-            d1 = m2
-    if not (d1 < tol_d1):
-        return False
+        # |dA_n/dt| = hypot(fr, fi) lies in [max(fr, fi), sqrt(2) max(fr, fi)] (any faithful hypot):
+        # the bounds decide most sites without the call (it took 4 % of a Monte Carlo), and the
+        # first site at or above tol_d1 (or NaN) ends the test
+        fr = abs(f[i, b])
+        fi = abs(f[N + i, b])
+        if not (fr < tol_d1 and fi < tol_d1):
+            return False
+        if (fr if fr > fi else fi) >= 0.7 * tol_d1 and not (math.hypot(fr, fi) < tol_d1):
+            return False
     ymax = 1.0
     fmax = 0.0
     for i in range(n):
