@@ -407,10 +407,18 @@ def test_packed_rows_equal_their_symbolic_coefficients():
     mu, zeta = rng.standard_normal((B, N)), 0.1 + rng.random((B, N))
     Theta = 0.3 + 0.05 * rng.random((B, 1))
     sigma, sign = rng.standard_normal((B, 1)), rng.choice([-1.0, 1.0], (B, 1))
+    chi_l = (0.7, 0.0, 0.2)
+    # fixed ends: Lambda = 0 outside the chain
+    pad = np.concatenate([np.zeros((B, 3)), Lam, np.zeros((B, 3))], axis=1)
+    lam_sum = sum(c * (2.0 * Lam - pad[:, 3 + k:3 + k + N] - pad[:, 3 - k:3 - k + N]) for k, c in enumerate(chi_l, 1))
     for kname, tname, order in codegen.KERNELS:
         _, rows, _ = codegen.kernel_source_one(kname, tables[tname], order)
-        packed = getattr(compiled, f"pack_{kname}")(Lam, mu, zeta, Theta, sigma, sign)
+        packed = getattr(compiled, f"pack_{kname}")(Lam, mu, zeta, Theta, sigma, sign, chi_l, "fixed")
         assert packed.shape == (len(rows.exprs), B, N)
         for i, e in enumerate(rows.exprs):
-            ref = np.broadcast_to(sp.lambdify(codegen.PARAMS, e, "numpy")(Lam, mu, zeta, Theta, sigma, sign), (B, N))
+            if e == codegen.LAMBDA_BOND_SUM:
+                ref = lam_sum         # the one row that is not a coefficient: sum_k chi_l^(k) Delta_k{Lambda}
+            else:
+                ref = np.broadcast_to(sp.lambdify(codegen.PARAMS, e, "numpy")(Lam, mu, zeta, Theta, sigma, sign),
+                                      (B, N))
             np.testing.assert_allclose(packed[i], ref, rtol=1e-13, atol=1e-13, err_msg=f"{kname} row {i}: {e}")

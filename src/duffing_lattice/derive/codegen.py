@@ -405,7 +405,7 @@ from typing import Any
 import numpy as np
 
 from ..jit import njit
-from .coupling import mix_weights, neighbour_difference
+from .coupling import bond_sum, mix_weights, neighbour_difference
 from .lanes import neighbour
 '''
 
@@ -569,9 +569,23 @@ def _reads(needs: set[str], ts: TermSet, indent: str, bond: bool) -> list[str]:
     return out
 
 
-#: Bond differences of the state and of Lambda: their weighted sums over the bonds
-#: (sum_k chi_l^(k) (X(-k) + X(+k))) are formed in pass 1, before any field.
-_STATE_BONDS = ("dbr", "dbi", "dl")
+#: Bond differences of the state: their weighted sums over the bonds (sum_k chi_l^(k) (X(-k) +
+#: X(+k))) are formed in pass 1, before any field.
+_STATE_BONDS = ("dbr", "dbi")
+#: The bond sum of Lambda (``dl``) does not change in time: a packed row, computed once by
+#: ``pack_<kernel>`` with :func:`~duffing_lattice.equations.coupling.bond_sum` (the kernels' own
+#: arithmetic) instead of at every evaluation (20 % of the derived order-2 kernel).
+LAMBDA_BOND_SUM = sp.Function("bond_sum", real=True)(Lam)
+
+
+def _row_code(e: sp.Expr, sites_last: bool) -> str:
+    """A packed row as numpy code; the bond sum of Lambda over axis 0 (the twin) or the last axis
+    (the packing of a batch, (B, N))."""
+    if e == LAMBDA_BOND_SUM:
+        if sites_last:
+            return "np.moveaxis(bond_sum(np.moveaxis(Lam, -1, 0), chi_l, boundary), 0, -1)"
+        return "bond_sum(Lam, chi_l, boundary)"
+    return _kpy(e)
 
 
 def _lin_split(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[dict[str, sp.Expr], dict[str, sp.Expr]]:
@@ -654,10 +668,12 @@ def _plan(ts: TermSet, order: int, rows: _Rows) -> _Plan:
     for split in (g1_lin, g2_lin, *f_lin):
         used |= set(split[0]) | set(split[1])
     state_bonds = [x for x in _STATE_BONDS if x in used]
-    field_bonds = [x for x in _BOND_VARS if x in used and x not in _STATE_BONDS]
+    field_bonds = [x for x in _BOND_VARS if x in used and x not in _STATE_BONDS and x != "dl"]
     if any(x in field_bonds for p in f_lin for x in (*p[0], *p[1])):
         raise CodegenError(f"{ts.name}: a field's coupling depends on a field")
     home: dict[str, str] = {}
+    if "dl" in used:
+        home["dl"] = f"P[{rows.add(LAMBDA_BOND_SUM, 're')}, n, b]"
     r = 2 * len(fields)
     for x in state_bonds + (["wr", "wi"] if mix else []):
         home[x] = f"S[{r}, n, b]"
@@ -815,7 +831,7 @@ def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows, pl: _Pla
             "    A = np.asarray(A, dtype=complex)",
             "    Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)",
             "    alpha = len(chi_l)",
-            "    p = [" + ", ".join(_kpy(e) for e in rows.exprs) + "]",
+            "    p = [" + ", ".join(_row_code(e, False) for e in rows.exprs) + "]",
             "    br, bi = A.real, A.imag",
             "    a2 = br * br + bi * bi"]
     if pl.mix:
@@ -844,13 +860,15 @@ def numpy_twin_source(kname: str, ts: TermSet, order: int, rows: _Rows, pl: _Pla
 
 def _pack_source(kname: str, rows: _Rows) -> str:
     lines = ["", "",
-             f"def pack_{kname}(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:",
+             f"def pack_{kname}(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any, chi_l: Any = (),",
+             '              boundary: str = "fixed") -> Any:',
              f'    """Rows of ``{kname}_rhs``: shape ({len(rows.exprs)}, N), float64; for arrays of B chains (Lam,'
-             f' mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape ({len(rows.exprs)}, B, N)."""',
+             f' mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape ({len(rows.exprs)}, B, N); ``chi_l`` and'
+             ' ``boundary`` those of the batch."""',
              "    Lam = np.asarray(Lam, dtype=float)",
              f"    out = np.empty(({len(rows.exprs)},) + Lam.shape)"]
     for i, (e, p) in enumerate(zip(rows.exprs, rows.parts, strict=True)):
-        lines.append(f"    out[{i}] = {_kpy(e)}  # {p}")
+        lines.append(f"    out[{i}] = {_row_code(e, True)}  # {p}")
     lines.append("    return out")
     return "\n".join(lines) + "\n"
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..jit import njit
-from .coupling import mix_weights, neighbour_difference
+from .coupling import bond_sum, mix_weights, neighbour_difference
 from .lanes import neighbour
 
 
@@ -115,8 +115,9 @@ def order1_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: 
             out[N + n, b] = 0.5 * (eps[b] * g1r)
 
 
-def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
-    """Rows of ``order1_rhs``: shape (4, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (4, B, N)."""
+def pack_order1(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any, chi_l: Any = (),
+              boundary: str = "fixed") -> Any:
+    """Rows of ``order1_rhs``: shape (4, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (4, B, N); ``chi_l`` and ``boundary`` those of the batch."""
     Lam = np.asarray(Lam, dtype=float)
     out = np.empty((4,) + Lam.shape)
     out[0] = Lam  # re
@@ -399,8 +400,9 @@ def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
             out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
-def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
-    """Rows of ``order2_printed_rhs``: shape (13, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (13, B, N)."""
+def pack_order2_printed(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any, chi_l: Any = (),
+              boundary: str = "fixed") -> Any:
+    """Rows of ``order2_printed_rhs``: shape (13, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (13, B, N); ``chi_l`` and ``boundary`` those of the batch."""
     Lam = np.asarray(Lam, dtype=float)
     out = np.empty((13,) + Lam.shape)
     out[0] = Lam  # re
@@ -516,7 +518,6 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
         for b in range(W):
             S[2, n, b] = 0.0
             S[3, n, b] = 0.0
-            S[4, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
@@ -528,13 +529,10 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
                 bi = y[N + n, b]
                 dbrp = wsp * br - wnp * y[jp, b]
                 dbip = wsp * bi - wnp * y[N + jp, b]
-                dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
                 S[2, n, b] += cl * (dbrm + dbrp)
                 S[3, n, b] += cl * (dbim + dbip)
-                S[4, n, b] += cl * (dlm + dlp)
         for b in range(W):
             br = y[n, b]
             bi = y[N + n, b]
@@ -591,10 +589,10 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
             g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
             g1i += S[3, n, b]
             g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
-            g2r += S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) + S[4, n, b]*(P[14, n, b] + P[15, n, b]*br) - 0.25*w0[b]
+            g2r += P[16, n, b]*(P[14, n, b] + P[15, n, b]*br) + S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) - 0.25*w0[b]
             g2r += w2[b]
             g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
-            g2i += P[15, n, b]*S[4, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
+            g2i += P[15, n, b]*P[16, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
             g2i += w3[b]
             e1 = eps[b]
             e2 = e1 * e1
@@ -615,7 +613,6 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
         for b in range(1):
             S[2, n, b] = 0.0
             S[3, n, b] = 0.0
-            S[4, n, b] = 0.0
         for m in range(1, alpha + 1):
             cl = chi_l[m - 1]
             if cl == 0.0:
@@ -627,13 +624,10 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
                 bi = y[N + n, b]
                 dbrp = wsp * br - wnp * y[jp, b]
                 dbip = wsp * bi - wnp * y[N + jp, b]
-                dlp = wsp * P[0, n, b] - wnp * P[0, jp, b]
                 dbrm = wsm * br - wnm * y[jm, b]
                 dbim = wsm * bi - wnm * y[N + jm, b]
-                dlm = wsm * P[0, n, b] - wnm * P[0, jm, b]
                 S[2, n, b] += cl * (dbrm + dbrp)
                 S[3, n, b] += cl * (dbim + dbip)
-                S[4, n, b] += cl * (dlm + dlp)
         for b in range(1):
             br = y[n, b]
             bi = y[N + n, b]
@@ -690,10 +684,10 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
             g1i = P[2, n, b]*bi + P[3, n, b]*br + 3.0*a2*bi*sign
             g1i += S[3, n, b]
             g2r = -P[10, n, b]*a2*bi + P[4, n, b] + P[6, n, b]*br - P[7, n, b]*(bi * bi) + P[7, n, b]*(br * br) + P[8, n, b]*a2 + P[9, n, b]*a2*br - 1.875*(a2 * a2)*br
-            g2r += S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) + S[4, n, b]*(P[14, n, b] + P[15, n, b]*br) - 0.25*w0[b]
+            g2r += P[16, n, b]*(P[14, n, b] + P[15, n, b]*br) + S[2, n, b]*(P[12, n, b] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + S[3, n, b]*(-P[13, n, b] + (1.5)*bi*br*sign) - 0.25*w0[b]
             g2r += w2[b]
             g2i = P[10, n, b]*a2*br + P[5, n, b] + P[6, n, b]*bi + 2.0*P[7, n, b]*bi*br + P[9, n, b]*a2*bi - 1.875*(a2 * a2)*bi
-            g2i += P[15, n, b]*S[4, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
+            g2i += P[15, n, b]*P[16, n, b]*bi + S[2, n, b]*(P[13, n, b] + (1.5)*bi*br*sign) + S[3, n, b]*(P[12, n, b] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1[b]
             g2i += w3[b]
             e1 = eps[b]
             e2 = e1 * e1
@@ -701,10 +695,11 @@ def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: An
             out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
-def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any) -> Any:
-    """Rows of ``order2_derived_rhs``: shape (16, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (16, B, N)."""
+def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, sign: Any, chi_l: Any = (),
+              boundary: str = "fixed") -> Any:
+    """Rows of ``order2_derived_rhs``: shape (17, N), float64; for arrays of B chains (Lam, mu, zeta (B, N), Theta, sigma, sign (B, 1)) shape (17, B, N); ``chi_l`` and ``boundary`` those of the batch."""
     Lam = np.asarray(Lam, dtype=float)
-    out = np.empty((16,) + Lam.shape)
+    out = np.empty((17,) + Lam.shape)
     out[0] = Lam  # re
     out[1] = (Lam * Lam * Lam)*sign  # re
     out[2] = 6.0*(Lam * Lam)*sign + mu - 2.0*sigma  # re
@@ -721,6 +716,7 @@ def pack_order2_derived(Lam: Any, mu: Any, zeta: Any, Theta: Any, sigma: Any, si
     out[13] = (0.5)*zeta  # im
     out[14] = 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0))  # re
     out[15] = 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))  # re
+    out[16] = np.moveaxis(bond_sum(np.moveaxis(Lam, -1, 0), chi_l, boundary), 0, -1)  # re
     return out
 
 
@@ -730,12 +726,11 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     A = np.asarray(A, dtype=complex)
     Lam, mu, zeta = _site(Lam, A), _site(mu, A), _site(zeta, A)
     alpha = len(chi_l)
-    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, 6.0*(Lam * Lam)*sign + mu, -0.25*(6.0*(Lam * Lam)*sign + mu), (0.5)*zeta, 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0)), 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0))]
+    p = [Lam, (Lam * Lam * Lam)*sign, 6.0*(Lam * Lam)*sign + mu - 2.0*sigma, 2.0*zeta, -0.25*(Lam * Lam * Lam)*(6.0*(Lam * Lam)*(Theta * Theta) - 42.0*(Lam * Lam) + (Theta * Theta)*mu*sign + 2.0*(Theta * Theta)*sigma*sign - 13.0*mu*sign - 2.0*sigma*sign)/((Theta - 1.0)*(Theta + 1.0)), (0.5)*(Lam * Lam * Lam)*sign*zeta*((Theta * Theta) + 12.0*Theta - 1.0)/((Theta - 1.0)*(Theta + 1.0)), -0.25*(36.0*(Lam * Lam * Lam * Lam)*(Theta * Theta) - 198.0*(Lam * Lam * Lam * Lam) + 12.0*(Lam * Lam)*(Theta * Theta)*mu*sign - 60.0*(Lam * Lam)*mu*sign + (Theta * Theta)*(mu * mu) + 4.0*(Theta * Theta)*(zeta * zeta) - (mu * mu) - 4.0*(zeta * zeta))/((Theta - 1.0)*(Theta + 1.0)), (0.75)*(Lam * Lam * Lam)*((Theta * Theta) - 3.0*Theta + 18.0)/(Theta*(Theta - 3.0)), -1.5*(Lam * Lam * Lam)*((Theta * Theta) - 19.0)/((Theta - 1.0)*(Theta + 1.0)), -1.5*(6.0*(Lam * Lam)*(Theta * Theta * Theta * Theta) - 132.0*(Lam * Lam)*(Theta * Theta) + 414.0*(Lam * Lam) + (Theta * Theta * Theta * Theta)*mu*sign - 10.0*(Theta * Theta)*mu*sign + 9.0*mu*sign)/((Theta - 3.0)*(Theta - 1.0)*(Theta + 1.0)*(Theta + 3.0)), -3.0*sign*zeta, 6.0*(Lam * Lam)*sign + mu, -0.25*(6.0*(Lam * Lam)*sign + mu), (0.5)*zeta, 3.0*(Lam * Lam)*sign/((Theta - 1.0)*(Theta + 1.0)), 12.0*Lam*sign/((Theta - 1.0)*(Theta + 1.0)), bond_sum(Lam, chi_l, boundary)]
     br, bi = A.real, A.imag
     a2 = br * br + bi * bi
     s2 = np.zeros(A.shape)
     s3 = np.zeros(A.shape)
-    s4 = np.zeros(A.shape)
     w0 = np.zeros(A.shape)
     w1 = np.zeros(A.shape)
     w2 = np.zeros(A.shape)
@@ -746,13 +741,10 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
             continue
         dbrp = neighbour_difference(br, m, boundary, 1)
         dbip = neighbour_difference(bi, m, boundary, 1)
-        dlp = neighbour_difference(Lam, m, boundary, 1)
         dbrm = neighbour_difference(br, m, boundary, -1)
         dbim = neighbour_difference(bi, m, boundary, -1)
-        dlm = neighbour_difference(Lam, m, boundary, -1)
         s2 += cl * (dbrm + dbrp)
         s3 += cl * (dbim + dbip)
-        s4 += cl * (dlm + dlp)
     s0 = p[1] + p[11]*br - p[3]*bi + 3.0*a2*br*sign
     s0 += s2
     s1 = p[11]*bi + p[3]*br + 3.0*a2*bi*sign
@@ -783,17 +775,17 @@ def order2_derived_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     g1i = p[2]*bi + p[3]*br + 3.0*a2*bi*sign
     g1i += s3
     g2r = -p[10]*a2*bi + p[4] + p[6]*br - p[7]*(bi * bi) + p[7]*(br * br) + p[8]*a2 + p[9]*a2*br - 1.875*(a2 * a2)*br
-    g2r += s2*(p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + s3*(-p[13] + (1.5)*bi*br*sign) + s4*(p[14] + p[15]*br) - 0.25*w0
+    g2r += p[16]*(p[14] + p[15]*br) + s2*(p[12] - 1.5*a2*sign - 0.75*(bi * bi)*sign + (0.75)*(br * br)*sign) + s3*(-p[13] + (1.5)*bi*br*sign) - 0.25*w0
     g2r += w2
     g2i = p[10]*a2*br + p[5] + p[6]*bi + 2.0*p[7]*bi*br + p[9]*a2*bi - 1.875*(a2 * a2)*bi
-    g2i += p[15]*s4*bi + s2*(p[13] + (1.5)*bi*br*sign) + s3*(p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1
+    g2i += p[15]*p[16]*bi + s2*(p[13] + (1.5)*bi*br*sign) + s3*(p[12] - 1.5*a2*sign + (0.75)*(bi * bi)*sign - 0.75*(br * br)*sign) - 0.25*w1
     g2i += w3
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
 #: rows of the packed parameters of each kernel
-N_ROWS = {'order1': 4, 'order2_printed': 13, 'order2_derived': 16}
+N_ROWS = {'order1': 4, 'order2_printed': 13, 'order2_derived': 17}
 #: rows of ``S`` (scratch[0], shape (rows, N, W)) each kernel uses: its fields and bond sums
-SCRATCH_ROWS = {'order1': 2, 'order2_printed': 8, 'order2_derived': 5}
+SCRATCH_ROWS = {'order1': 2, 'order2_printed': 8, 'order2_derived': 4}
 #: rows of ``work`` (scratch[1], shape (rows, W)) each kernel uses: the fields' bond sums
 WORK_ROWS = {'order1': 0, 'order2_printed': 6, 'order2_derived': 4}

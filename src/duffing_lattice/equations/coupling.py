@@ -51,6 +51,17 @@ def delta(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
     return neighbour_difference(X, k, boundary, +1) + neighbour_difference(X, k, boundary, -1)
 
 
+def bond_sum(X: np.ndarray, chi_l: Sequence[float], boundary: str) -> np.ndarray:
+    """sum_k chi_l^(k) (D^-_k{X} + D^+_k{X}) = sum_k chi_l^(k) Delta_k{X}, sites on axis 0, with
+    the arithmetic of the compiled kernels' bond sums (k by k from zero, the k = 0 terms skipped)."""
+    out = np.zeros(np.shape(X))
+    for k, cl in enumerate(chi_l, start=1):
+        if cl == 0.0:
+            continue
+        out += cl * (neighbour_difference(X, k, boundary, -1) + neighbour_difference(X, k, boundary, 1))
+    return out
+
+
 def bond_differences(X: np.ndarray, k: int, boundary: str) -> np.ndarray:
     """Elongation of every k-th-neighbour spring once (walls included for fixed ends).
 

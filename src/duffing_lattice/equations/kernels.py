@@ -197,7 +197,7 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
         for i, c in enumerate(chains):
             site[0, i], site[1, i], site[2, i] = c.Lambda, c.mu, c.zeta_eps
         P[:, :-N_LANE_ROWS] = _PACK[code](site[0], site[1], site[2], column("Theta"), column("sigma"),
-                                          column("sign")).transpose(1, 0, 2)
+                                          column("sign"), chains[0].chi_l, chains[0].boundary).transpose(1, 0, 2)
     P[:, -2] = np.array([c.eps for c in chains])[:, None]
     P[:, -1] = np.array([c.Theta for c in chains])[:, None]
     return P
