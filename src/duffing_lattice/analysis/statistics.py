@@ -29,14 +29,16 @@ def clopper_pearson_many(k: npt.ArrayLike, n: npt.ArrayLike, level: float = 0.95
     """:func:`clopper_pearson` of arrays of k and n at once (broadcast): lower = B(a/2; k, n-k+1),
     upper = B(1-a/2; k+1, n-k) with a = 1 - level, 0 and 1 at k = 0 and k = n; NaN where n <= 0.
     A Monte Carlo's table scores thousands of cells, one vectorised call instead of a root search
-    each."""
-    from scipy.stats import beta      # imported here: scipy.stats takes ~0.2 s to import
+    each. The quantiles are ``scipy.special.betaincinv``, the function behind
+    ``scipy.stats.beta.ppf`` (bitwise the same on 200 000 random (k, n), n < 5000): scipy.stats
+    took 0.87 s to import in the Monte Carlo's finalize, at the end of the run."""
+    from scipy.special import betaincinv
 
     kk, nn = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(n, dtype=float))
     a = 1.0 - float(level)
     with np.errstate(invalid="ignore", divide="ignore"):
-        lo = np.where(kk > 0, beta.ppf(a / 2.0, np.maximum(kk, 1.0), nn - kk + 1.0), 0.0)
-        hi = np.where(kk < nn, beta.ppf(1.0 - a / 2.0, kk + 1.0, np.maximum(nn - kk, 1.0)), 1.0)
+        lo = np.where(kk > 0, betaincinv(np.maximum(kk, 1.0), nn - kk + 1.0, a / 2.0), 0.0)
+        hi = np.where(kk < nn, betaincinv(kk + 1.0, np.maximum(nn - kk, 1.0), 1.0 - a / 2.0), 1.0)
     bad = nn <= 0
     return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 

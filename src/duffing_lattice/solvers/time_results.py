@@ -179,16 +179,22 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         if bad:
             out[k] = np.nan
             continue
-        # samples, harmonic by harmonic (unit stride: SIMD), then |u|
+        # samples, harmonic by harmonic (unit stride: SIMD), then |u|; the usual two harmonics in
+        # one pass (the same operations in the same order)
         a, c = Cr[0, k], Ci[0, k]
-        for m in range(M):
-            u[m] = a * cos[0, m] - c * sin[0, m]
-        for h in range(1, H):
-            a, c = Cr[h, k], Ci[h, k]
+        if H == 2:
+            a1, c1_ = Cr[1, k], Ci[1, k]
             for m in range(M):
-                u[m] += a * cos[h, m] - c * sin[h, m]
-        for m in range(M):
-            u[m] = abs(u[m])
+                u[m] = abs((a * cos[0, m] - c * sin[0, m]) + (a1 * cos[1, m] - c1_ * sin[1, m]))
+        else:
+            for m in range(M):
+                u[m] = a * cos[0, m] - c * sin[0, m]
+            for h in range(1, H):
+                a, c = Cr[h, k], Ci[h, k]
+                for m in range(M):
+                    u[m] += a * cos[h, m] - c * sin[h, m]
+            for m in range(M):
+                u[m] = abs(u[m])
         best = running_max(u, M, 0.0)
         # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
         # max within one spacing is a critical point or a neighbouring sample, which is lower):
