@@ -402,6 +402,27 @@ def test_a_task_with_a_bug_stops_the_run_with_its_traceback(executor, tmp_path):
     assert (tmp_path / "flaky-test.zarr.partial").exists() and not (tmp_path / "flaky-test.zarr").exists()
 
 
+def test_prepare_finalize_runs_before_finalize_and_its_bug_stops_the_run(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(Flaky, "prepare_finalize", lambda self, cfg: calls.append(("prepare", cfg.n)), raising=False)
+    real = Flaky.finalize
+
+    def finalize(self, ds, cfg):
+        calls.append(("finalize", cfg.n))
+        return real(self, ds, cfg)
+    monkeypatch.setattr(Flaky, "finalize", finalize)
+    run_study("flaky-test", {"n": 2}, out=tmp_path / "a", executor=SerialExecutor())
+    assert calls == [("prepare", 2), ("finalize", 2)]
+
+    def broken(self, cfg):
+        raise TypeError("bug in prepare_finalize")
+    monkeypatch.setattr(Flaky, "prepare_finalize", broken)
+    with pytest.raises(TypeError, match="bug in prepare_finalize"):
+        run_study("flaky-test", {"n": 2}, out=tmp_path / "b", executor=SerialExecutor())
+    # the computed tasks stay in the partial store; nothing is finalized
+    assert (tmp_path / "b" / "flaky-test.zarr.partial").exists() and not (tmp_path / "b" / "flaky-test.zarr").exists()
+
+
 class SpyExecutor(SerialExecutor):
     def __init__(self):
         self.closed = 0

@@ -132,6 +132,10 @@ class Study(Generic[C]):
     def finalize(self, ds: xr.Dataset, cfg: C) -> xr.Dataset:
         return ds
 
+    def prepare_finalize(self, cfg: C) -> None:
+        """Load ahead what :meth:`finalize` needs (compiled code, modules): the runner calls it in a
+        thread while the tasks run, when its process mostly waits on the workers. Default: nothing."""
+
     def caption(self, ds: xr.Dataset) -> str:
         """Title, the lattice parameters (paper units) and the study settings, from the stored config."""
         from ..cases import CASE_DEFAULTS

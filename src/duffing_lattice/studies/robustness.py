@@ -281,6 +281,11 @@ class Robustness(Study[RobustnessConfig]):
                            "t_end": r["t_end"].reshape(sh), "nfev": r["nfev"].reshape(sh)},
                           sample_failures(r.failures, lambda i: f"{terms}/{regime}/delta={delta:g}/sample={s0 + i}"))
 
+    def prepare_finalize(self, cfg: RobustnessConfig) -> None:
+        # The readings' peak search is compiled: loading it, numba's first use in the runner's
+        # process, took 0.39 s at the end of a Monte Carlo on two cores.
+        rd.local_maxima(np.zeros((1, 3)))
+
     def finalize(self, ds: xr.Dataset, cfg: RobustnessConfig) -> xr.Dataset:
         ds["REF"] = ds["reference_A_abs"].max("site", skipna=True).assign_attrs(
             long_name="max |A| without uncertainty")
