@@ -593,8 +593,8 @@ def _lin_split(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[dict[str, sp.Ex
     ``dbi``, ``dl``, ``dPr``, ...), real and imaginary parts: ({X: c_X}, {X: c_X}), each c_X a
     function of the site alone. Summed over the bonds, sum_k chi_l^(k) sum_(+-) c_X X(+-k) =
     c_X L_X with L_X = sum_k chi_l^(k) (X(-k) + X(+k)): the kernels form each L_X once per site and
-    multiply it by its coefficient once, instead of once per bond (1.6x fewer operations for the
-    derived order-2 kernel)."""
+    multiply it by its coefficient once, instead of once per bond (the derived order-2 kernel at 32
+    lanes: 22.35 against 15.23 us a call)."""
     re_acc, im_acc = sp.Integer(0), sp.Integer(0)
     for m, c in collect(expr, ts.state()):
         r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
@@ -644,7 +644,7 @@ class _Plan:
     home: dict[str, str]
     work: list[str]
     n_scratch: int
-    sums: list[str]              # pass 1: state Laplacians, cl * (Xm + Xp)
+    sums: list[str]              # pass 1: the state's bond sums, cl * (Xm + Xp)
     mix_sums: list[str]          # pass 1: wm * (dbrm + dbrp)
     field_lines: list[str]       # pass 1: the fields
     field_sums: list[str]        # last pass: cl * (dXm + dXp) of the fields
@@ -712,8 +712,8 @@ def _plan(ts: TermSet, order: int, rows: _Rows) -> _Plan:
 def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows, _Plan]:
     """One kernel ``{kname}_rhs`` (and its one-lane twin), with the plan its numpy twin follows.
 
-    Pass 1, site by site: the bond sums L_X of the state and of Lambda (and of the mix weights),
-    then the on-site fields. Last pass (fused into pass 1 when there are no fields): the bond sums
+    Pass 1, site by site: the bond sums L_X of the state (and of the mix weights; Lambda's is a
+    packed row), then the on-site fields. Last pass (fused into pass 1 when there are no fields): the bond sums
     of the fields and the nonlinear coupling, then G1 (and G2) and dA/dt. Every loop over the
     lanes writes few arrays, so that it vectorizes.
     """
@@ -784,7 +784,6 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows, 
     single = head(f"{kname}_rhs_one_lane", f"``{kname}_rhs`` for one lane (W = 1), statement by statement.",
                   one, "    n2 = y.shape[0]")
     return "\n".join(lanes + body) + "\n" + "\n".join(single + one) + "\n", rows, pl
-
 
 
 def _used(name: str, body: list[str]) -> str:

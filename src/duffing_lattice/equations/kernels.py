@@ -72,7 +72,8 @@ N_PAR = {MODEL_LATTICE: 3 + N_LANE_ROWS, MODEL_ORDER1: compiled.N_ROWS["order1"]
          MODEL_ORDER2_PAPER: compiled.N_ROWS["order2_printed"] + N_LANE_ROWS,
          MODEL_ORDER2_DERIVED: compiled.N_ROWS["order2_derived"] + N_LANE_ROWS}
 #: Rows of the scratch arrays needed by :func:`eval_rhs`: ``S`` (N_SCRATCH, N, W) and ``work``
-#: (N_WORK, W); the generated kernels say what they use, the lattice uses 2 rows of ``work``.
+#: (N_WORK, W): the most that a generated kernel (``compiled.SCRATCH_ROWS``, ``WORK_ROWS``) or the
+#: lattice (``lattice_terms.WORK_ROWS``) uses.
 N_SCRATCH = max(compiled.SCRATCH_ROWS.values())
 N_WORK = max(*compiled.WORK_ROWS.values(), lattice_terms.WORK_ROWS)
 #: Source files of every compiled kernel the integrator inlines (hash them all to key a cache).
@@ -179,8 +180,9 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
     """Per-site, per-chain parameters of a batch, shape (B, n_par, N), float64.
 
     lattice: rows zeta_eps, mu, K. Amplitude models: the rows of the generated kernel
-    (``compiled.pack_*``: Lambda, then the site-dependent coefficients of the term table). Then,
-    for every model, the rows eps and Theta (:data:`N_LANE_ROWS`).
+    (``compiled.pack_*``: Lambda, then the site-dependent coefficients of the term table and the
+    bond sum of Lambda, with the first chain's chi_l and boundary: those of the batch). Then, for
+    every model, the rows eps and Theta (:data:`N_LANE_ROWS`).
     """
     code = check_model(model, terms)
     chains = list(chains)
