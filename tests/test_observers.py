@@ -191,3 +191,21 @@ def test_loop_arrays_are_aligned():
         assert a.shape == shape and a.ctypes.data % ALIGN == 0 and not a.any() and a.flags.c_contiguous
     ws = workspace(82, 32, 5, 41, 2)
     assert all(w.ctypes.data % ALIGN == 0 for w in ws[:10] if w.size)
+
+
+def test_steady_test_is_max_hypot_below_tol_d1_and_fails_on_nan():
+    # The first-derivative test decides most sites from max(|fr|, |fi|) <= hypot <= sqrt(2) max
+    # and calls hypot between the bounds: the answer is max_n hypot(fr, fi) < tol_d1 exactly.
+    tol = 1e-7
+    rng = np.random.default_rng(5)
+    N = 6
+    for _ in range(400):
+        f = np.zeros((2 * N, 1))
+        f[:, 0] = rng.uniform(-1.0, 1.0, 2 * N) * tol * rng.choice([0.5, 0.75, 0.9, 1.2])
+        y = np.ones((2 * N, 1))
+        ev = (True, tol, 1e-8, 1e-6, np.zeros(1))
+        expected = bool(np.max(np.hypot(f[:N, 0], f[N:, 0])) < tol)
+        assert ob._steady_test(ev, 0, y, f) is expected
+    f = np.full((2 * N, 1), 0.1 * tol)
+    f[0, 0] = np.nan                       # a NaN derivative fails, whatever the other sites hold
+    assert ob._steady_test((True, tol, 1e-8, 1e-6, np.zeros(1)), 0, np.ones((2 * N, 1)), f) is False
