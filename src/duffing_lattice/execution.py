@@ -18,10 +18,10 @@ import hashlib
 import os
 import shutil
 import socket
-import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -254,28 +254,6 @@ class _StoreLock:
         self.lock.release()
 
 
-class _Ahead:
-    """``fn(*args)`` in a daemon thread, started at once; ``join`` waits for it and raises what it
-    raised (a failure there is a bug to report, not something to lose in a thread)."""
-
-    def __init__(self, fn: Callable[..., None], *args: Any) -> None:
-        self._fn, self._args = fn, args
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="prepare-finalize", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            self._fn(*self._args)
-        except BaseException as exc:          # re-raised by join, in the caller's thread
-            self._error = exc
-
-    def join(self) -> None:
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-
-
 @dataclass(frozen=True)
 class StudyRun:
     """What :func:`run_study` returns: the stored Dataset, where it is, and timings.
@@ -412,7 +390,11 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         ex: Executor = SerialExecutor() if executor is None else executor
         ran = 0
         gen = ex.run(run_task, [(name, cfg, t) for t in todo])
-        ahead = _Ahead(study.prepare_finalize, cfg)
+        # what finalize needs, loaded in a thread while this process mostly waits on the tasks;
+        # result() below raises what it raised
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="prepare-finalize")
+        ahead = pool.submit(study.prepare_finalize, cfg)
+        pool.shutdown(wait=False)               # the submitted call still runs; nothing more comes
         try:
             for job, outcome in gen:
                 task = job[2]
@@ -459,7 +441,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             raise StoreError(f"{partial} cannot be read ({type(exc).__name__}: {str(exc)[:200]}); rerun with "
                              "--resume to recompute damaged tasks") from None
         ds = ds.drop_vars(["task_done", "task_checksum"])
-        ahead.join()
+        ahead.result()
         ds = study.finalize(ds, cfg)
         ds.attrs = {}
         ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=int(quick), tasks=len(tasks),
