@@ -497,18 +497,22 @@ def _side_sum(v: sp.Expr) -> sp.Expr:
     return sp.Add(*out)
 
 
+def _real_imag(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[sp.Expr, sp.Expr]:
+    """A part's real and imaginary parts in the kernels' symbols (packed rows, br, bi, a2, bond
+    differences), expanded."""
+    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
+    for m, c in collect(expr, ts.state()):
+        r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
+        re_acc += r
+        im_acc += i
+    return sp.expand(re_acc), sp.expand(im_acc)
+
+
 def _accumulate(expr: sp.Expr, ts: TermSet, rows: _Rows, tr: str, ti: str, scale: str, indent: str,
                 sides: bool = False) -> list[str]:
     """Lines ``tr += scale (Re part)``, ``ti += ...`` of a part; with ``sides``, summed over both bonds."""
-    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
-    for m, c in collect(expr, ts.state()):
-        val = sp.expand(_coefficient(c, rows, "P") * _value(m, ts))
-        r, i = val.as_real_imag()
-        re_acc += r
-        im_acc += i
     lines = []
-    for tgt, v in ((tr, re_acc), (ti, im_acc)):
-        v = sp.expand(v)
+    for tgt, v in zip((tr, ti), _real_imag(expr, ts, rows), strict=True):
         if v == 0:
             continue
         code = _kpy(_side_sum(v)) if sides else _kpy(v)
@@ -595,16 +599,11 @@ def _lin_split(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[dict[str, sp.Ex
     c_X L_X with L_X = sum_k chi_l^(k) (X(-k) + X(+k)): the kernels form each L_X once per site and
     multiply it by its coefficient once, instead of once per bond (the derived order-2 kernel at 32
     lanes: 22.35 against 15.23 us a call)."""
-    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
-    for m, c in collect(expr, ts.state()):
-        r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
-        re_acc += r
-        im_acc += i
     bonds = {sp.Symbol(n, real=True): n for n in _BOND_VARS}
     out: list[dict[str, sp.Expr]] = []
-    for v in (re_acc, im_acc):
+    for v in _real_imag(expr, ts, rows):
         coeffs: dict[str, sp.Expr] = defaultdict(lambda: sp.Integer(0))
-        for t in sp.Add.make_args(sp.expand(v)):
+        for t in sp.Add.make_args(v):
             if t == 0:
                 continue
             found = [s for s in t.free_symbols if s in bonds]
@@ -617,12 +616,8 @@ def _lin_split(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[dict[str, sp.Ex
 
 def _site_code(expr: sp.Expr, ts: TermSet, rows: _Rows) -> tuple[str, str]:
     """Real and imaginary parts of an on-site part as kernel code ("0.0" where a part vanishes)."""
-    re_acc, im_acc = sp.Integer(0), sp.Integer(0)
-    for m, c in collect(expr, ts.state()):
-        r, i = sp.expand(_coefficient(c, rows, "P") * _value(m, ts)).as_real_imag()
-        re_acc += r
-        im_acc += i
-    return tuple(_kpy(sp.expand(v)) if sp.expand(v) != 0 else "0.0" for v in (re_acc, im_acc))  # type: ignore[return-value]
+    re, im = _real_imag(expr, ts, rows)
+    return (_kpy(re) if re != 0 else "0.0"), (_kpy(im) if im != 0 else "0.0")
 
 
 def _combine(coeffs: dict[str, sp.Expr], home: dict[str, str]) -> str | None:
@@ -640,7 +635,6 @@ class _Plan:
     mix: bool
     n_fields: int
     state_bonds: list[str]
-    field_bonds: list[str]
     home: dict[str, str]
     work: list[str]
     n_scratch: int
@@ -705,7 +699,7 @@ def _plan(ts: TermSet, order: int, rows: _Rows) -> _Plan:
                 final.append(f"{g}{sfx} += {home[extra[part]]}")
             if g == "g2" and nl_acc:
                 final.append(f"{g}{sfx} += {home['nl' + sfx]}")
-    return _Plan(two, mix, len(fields), state_bonds, field_bonds, home, work, r, sums, mix_sums, field_lines,
+    return _Plan(two, mix, len(fields), state_bonds, home, work, r, sums, mix_sums, field_lines,
                  field_sums, nl_sums, final)
 
 
