@@ -423,6 +423,43 @@ def test_prepare_finalize_runs_before_finalize_and_its_bug_stops_the_run(tmp_pat
     assert (tmp_path / "b" / "flaky-test.zarr.partial").exists() and not (tmp_path / "b" / "flaky-test.zarr").exists()
 
 
+class OrderExecutor(SerialExecutor):
+    """Serial, recording when it hands out each result."""
+
+    def __init__(self, events):
+        self.events = events
+
+    def run(self, fn, items):
+        for item, result in super().run(fn, items):
+            self.events.append("result")
+            yield item, result
+
+
+def test_prepare_finalize_runs_in_the_main_thread_after_the_first_result(tmp_path, monkeypatch):
+    # A thread loading compiled code while a process pool forked its workers left numba's
+    # compiler lock held in a worker, which then waited for ever: the hook runs in the runner's
+    # own thread, once the executor has started (its first result), and once.
+    import threading
+    events = []
+
+    def prepare(self, cfg):
+        events.append(("prepare", threading.current_thread() is threading.main_thread()))
+    monkeypatch.setattr(Flaky, "prepare_finalize", prepare)
+    run_study("flaky-test", {"n": 3}, out=tmp_path, executor=OrderExecutor(events))
+    assert events == ["result", ("prepare", True), "result", "result"]
+    # every task stored, finalize stopped by a bug; resumed, no task runs and the hook still
+    # comes before finalize
+    real = Flaky.finalize
+    monkeypatch.setattr(Flaky, "finalize", _raising(TypeError))
+    with pytest.raises(TypeError):
+        run_study("flaky-test", {"n": 3}, out=tmp_path / "b", executor=OrderExecutor(events))
+    events.clear()
+    monkeypatch.setattr(Flaky, "finalize", lambda self, ds, cfg: events.append("finalize") or real(self, ds, cfg))
+    monkeypatch.setattr(Flaky, "compute", _raising(TypeError))
+    run_study("flaky-test", {"n": 3}, out=tmp_path / "b", executor=OrderExecutor(events), resume=True)
+    assert events == [("prepare", True), "finalize"]
+
+
 class SpyExecutor(SerialExecutor):
     def __init__(self):
         self.closed = 0

@@ -21,7 +21,6 @@ import socket
 import time
 import traceback
 from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -390,11 +389,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         ex: Executor = SerialExecutor() if executor is None else executor
         ran = 0
         gen = ex.run(run_task, [(name, cfg, t) for t in todo])
-        # what finalize needs, loaded in a thread while this process mostly waits on the tasks;
-        # result() below raises what it raised
-        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="prepare-finalize")
-        ahead = pool.submit(study.prepare_finalize, cfg)
-        pool.shutdown(wait=False)               # the submitted call still runs; nothing more comes
+        prepared = False
         try:
             for job, outcome in gen:
                 task = job[2]
@@ -422,6 +417,12 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                 n_done += 1
                 if progress:
                     progress(n_done, len(tasks))
+                if not prepared:
+                    # What finalize needs, loaded while the workers compute the tasks in flight, in
+                    # this thread and only now: a thread that held a lock (numba's compiler lock)
+                    # while the pool forked its workers left that lock held in them for ever.
+                    prepared = True
+                    study.prepare_finalize(cfg)
         finally:
             close = getattr(gen, "close", None)  # a generator: stop the executor's submissions
             if close is not None:
@@ -441,7 +442,8 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             raise StoreError(f"{partial} cannot be read ({type(exc).__name__}: {str(exc)[:200]}); rerun with "
                              "--resume to recompute damaged tasks") from None
         ds = ds.drop_vars(["task_done", "task_checksum"])
-        ahead.result()
+        if not prepared:                        # no task ran in this call (a resumed, finished run)
+            study.prepare_finalize(cfg)
         ds = study.finalize(ds, cfg)
         ds.attrs = {}
         ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=int(quick), tasks=len(tasks),

@@ -133,8 +133,9 @@ class Study(Generic[C]):
         return ds
 
     def prepare_finalize(self, cfg: C) -> None:
-        """Load ahead what :meth:`finalize` needs (compiled code, modules): the runner calls it in a
-        thread while the tasks run, when its process mostly waits on the workers. Default: nothing."""
+        """Load ahead what :meth:`finalize` needs (compiled code, modules): the runner calls it once
+        the first task's result is stored, while the workers compute the tasks still in flight (in
+        its main thread, after the workers have started). Default: nothing."""
 
     def caption(self, ds: xr.Dataset) -> str:
         """Title, the lattice parameters (paper units) and the study settings, from the stored config."""
