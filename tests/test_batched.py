@@ -441,6 +441,82 @@ def test_package_njit_leaves_out_the_c_wrapper_but_keeps_python_and_first_class_
     assert jit.OPTIONS["cache"] is True
 
 
+def test_package_njit_without_refcount_counts_no_references_and_refuses_to_allocate():
+    """duffing_lattice.jit.njit(refcount=False) (numba's ``_nrt=False``): the stepper's stage
+    combination compiled by default counts references to its array arguments (NRT_incref /
+    NRT_decref in its code), compiled without does not, and gives the same numbers from Python and
+    from compiled code; a function that allocates, or returns an array it was not given, does not
+    compile without (so no reference can leak)."""
+    from numba.core.errors import TypingError
+
+    from duffing_lattice import jit
+    from duffing_lattice.solvers import stepper
+
+    def own(dispatcher):                # the function's own code, not its Python wrapper
+        ir = dispatcher.inspect_llvm(dispatcher.signatures[0])
+        return "".join(part for part in ir.split("\ndefine ") if "cpython" not in part.split("(")[0])
+
+    counted = jit.njit(cache=False)(stepper.combine.py_func)
+    bare = jit.njit(cache=False, refcount=False)(stepper.combine.py_func)
+
+    @jit.njit(cache=False, refcount=False)
+    def caller(coef, s, y, K, h, out, lo, yf, Kf, of):
+        bare(coef, s, y, K, h, out, lo, yf, Kf, of)
+
+    rng = np.random.default_rng(1)
+    n, W, S = 6, 4, 5
+    coef, y, K, h = rng.standard_normal(S), rng.standard_normal((n, W)), rng.standard_normal((S, n, W)), rng.random(W)
+    outs = []
+    for fn in (counted, bare, caller):
+        out = np.zeros((n, W))
+        fn(coef, 3, y, K, h, out, 1, y.reshape(-1), K.reshape(S, -1), out.reshape(-1))
+        outs.append(out)
+    expected = y + np.einsum("j,jib->ib", coef[:3], K[:3]) * h
+    np.testing.assert_allclose(outs[0][1:], expected[1:], rtol=1e-14)
+    np.testing.assert_array_equal(outs[1], outs[0])
+    np.testing.assert_array_equal(outs[2], outs[0])
+    assert "NRT_incref" in own(counted) and "NRT_decref" in own(counted)
+    assert "NRT_incref" not in own(bare) and "NRT_decref" not in own(bare)
+
+    @jit.njit(cache=False, refcount=False)
+    def allocates(n):
+        return np.zeros(n)
+
+    @jit.njit(cache=False, refcount=False)
+    def returns_a_view(x):
+        return x[1:]
+    for fn, arg in ((allocates, 3), (returns_a_view, np.arange(3.0))):
+        with pytest.raises(TypingError):
+            fn(arg)
+
+
+def test_the_lane_loop_and_kernels_are_compiled_without_refcounting():
+    """Every compiled function of the stepper, the observers and the kernels goes without NRT
+    (jit.njit(refcount=False)); the loop and the right-hand sides are compiled through
+    bind_plugins, which asks for the same."""
+    import inspect as _inspect
+
+    from duffing_lattice.equations import compiled, kernels, lanes, lattice_terms
+    from duffing_lattice.solvers import observers, stepper
+    from numba.extending import is_jitted
+
+    seen = 0
+    for mod in (stepper, observers, compiled, lattice_terms, lanes, kernels):
+        for name, fn in vars(mod).items():
+            if is_jitted(fn) and _inspect.getmodule(fn.py_func) is mod and fn is not stepper.pack_parameters:
+                assert fn.targetoptions.get("_nrt") is False, f"{mod.__name__}.{name} counts references"
+                seen += 1
+    assert seen > 40
+    # returns a view (counted from Python); only ever inlined into the loop, which goes without
+    assert stepper.pack_parameters.targetoptions.get("inline") == "always"
+    loop = stepper.bind_plugins(_identity_template, {})
+    assert loop.targetoptions.get("_nrt") is False
+
+
+def _identity_template(x):
+    return x
+
+
 def test_one_loop_serves_every_model_and_names_carry_the_digests():
     """One compiled lane loop for every model (the right-hand side is its first-class argument);
     the loop's and each kernel's cache names carry the digest of what is compiled into them."""

@@ -22,9 +22,19 @@ import numba
 OPTIONS: dict[str, Any] = {"cache": True, "fastmath": False, "nogil": True}
 
 
-def njit(*args: Any, first_class: bool = False, **options: Any) -> Any:
-    """``numba.njit`` with :data:`OPTIONS` and, unless ``first_class``, no C-callable wrapper.
+def njit(*args: Any, first_class: bool = False, refcount: bool = True, **options: Any) -> Any:
+    """``numba.njit`` with :data:`OPTIONS`, unless ``first_class`` no C-callable wrapper, and
+    with ``refcount=False`` no reference counting.
 
     Used as ``@njit``, ``@njit(inline="always")`` or ``njit(signature, first_class=True)(f)``,
-    as numba's own."""
-    return numba.njit(*args, **{**OPTIONS, "no_cfunc_wrapper": not first_class, **options})
+    as numba's own.
+
+    ``refcount=False`` (numba's ``_nrt=False``) is for the lane loop, its plug-ins and the
+    kernels: they allocate nothing (their workspace comes from Python), yet numba counted a
+    reference to every array argument at each call, an atomic increment and decrement each
+    (``NRT_incref`` / ``NRT_decref`` took 14 % of a one-lane lattice run in perf, 3 % once these
+    functions went without). Numba refuses to compile such a function if it allocates or returns
+    an array it was not given, so the flag cannot hide a leak (tests/test_batched.py checks both
+    and that the compiled code has no reference counting)."""
+    extra = {} if refcount else {"_nrt": False}
+    return numba.njit(*args, **{**OPTIONS, "no_cfunc_wrapper": not first_class, **extra, **options})

@@ -759,7 +759,7 @@ def kernel_source_one(kname: str, ts: TermSet, order: int) -> tuple[str, _Rows, 
 
     def head(name: str, doc: str, lines: list[str], shape: str) -> list[str]:
         return ["", "",
-                "@njit",
+                "@njit(refcount=False)",
                 f"def {name}(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:",
                 f'    """{doc}"""',
                 f"    _model, chi_l, {_used('chi_nl', lines)}, {_used('wmix', lines)}, {_used('sign', lines)}, "
@@ -936,7 +936,7 @@ def coupling_force(u: np.ndarray, chi_l: Any, chi_nl: Any, boundary: str, eps_nl
     return out
 
 
-@njit
+@njit(refcount=False)
 def lattice_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """Eq. "Eq mec normalizada" for a lane group: t (W,), y (2N, W) [u; u'], P (5, N, W) rows
     zeta_eps, mu, K, eps, Theta; ``shared`` and ``scratch`` as ``equations/kernels.py`` says

@@ -35,7 +35,7 @@ def _site(X: Any, A: Any) -> Any:
     return X
 
 
-@njit
+@njit(refcount=False)
 def order1_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 1 for a lane group (see the module docstring)."""
     _model, chi_l, _chi_nl, _wmix, sign, bc = shared
@@ -75,7 +75,7 @@ def order1_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> N
             out[N + n, b] = 0.5 * (eps[b] * g1r)
 
 
-@njit
+@njit(refcount=False)
 def order1_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """``order1_rhs`` for one lane (W = 1), statement by statement."""
     _model, chi_l, _chi_nl, _wmix, sign, bc = shared
@@ -156,7 +156,7 @@ def order1_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: Any, Thet
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
-@njit
+@njit(refcount=False)
 def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """dA/dt of the printed terms at order 2 for a lane group (see the module docstring)."""
     _model, chi_l, chi_nl, wmix, sign, bc = shared
@@ -278,7 +278,7 @@ def order2_printed_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
             out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
-@njit
+@njit(refcount=False)
 def order2_printed_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """``order2_printed_rhs`` for one lane (W = 1), statement by statement."""
     _model, chi_l, chi_nl, wmix, sign, bc = shared
@@ -505,7 +505,7 @@ def order2_printed_G(A: Any, Lam: Any, mu: Any, zeta: Any, chi_l: Any, chi_nl: A
     return g1r + 1j * g1i, g2r + 1j * g2i
 
 
-@njit
+@njit(refcount=False)
 def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """dA/dt of the derived terms at order 2 for a lane group (see the module docstring)."""
     _model, chi_l, chi_nl, _wmix, sign, bc = shared
@@ -600,7 +600,7 @@ def order2_derived_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: A
             out[N + n, b] = 0.5 * (e1 * g1r + e2 * g2r)
 
 
-@njit
+@njit(refcount=False)
 def order2_derived_rhs_one_lane(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """``order2_derived_rhs`` for one lane (W = 1), statement by statement."""
     _model, chi_l, chi_nl, _wmix, sign, bc = shared

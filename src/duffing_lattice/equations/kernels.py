@@ -103,7 +103,7 @@ ONE_LANE_KERNELS = {MODEL_LATTICE: lattice_rhs, MODEL_ORDER1: compiled.order1_rh
                     MODEL_ORDER2_DERIVED: compiled.order2_derived_rhs_one_lane}
 
 
-@njit
+@njit(refcount=False)
 def eval_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> None:
     """The kernel of the model code ``shared[0]`` (:data:`MODEL_LATTICE`, :data:`MODEL_ORDER1`,
     :data:`MODEL_ORDER2_PAPER`, :data:`MODEL_ORDER2_DERIVED`), called as above."""

@@ -15,7 +15,7 @@ BC_FIXED, BC_FREE, BC_PERIODIC = (BOUNDARIES.index(b) for b in ("fixed", "free",
 BOUNDARY_CODES = {name: i for i, name in enumerate(BOUNDARIES)}
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def neighbour(n: int, m: int, N: int, bc: int, side: int) -> tuple[int, float, float]:
     """Index and weights of the m-th neighbour on ``side`` (+1/-1) of site n.
 

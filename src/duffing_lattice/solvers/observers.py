@@ -89,25 +89,25 @@ BERNSTEIN = _bernstein_matrix(INTERPOLATOR_POWER)
 
 
 # --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _window_due(win: tuple[Any, ...], b: int, t_new: float) -> bool:
     M, next_j, lane = win[2], win[3], win[6]
     return M > 0 and next_j[b] < M and lane[0, b] + next_j[b] * lane[1, b] <= t_new
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _record_due(rec: tuple[Any, ...], b: int, t_old: float, t_new: float) -> bool:
     recorded, t_rec = rec[1], rec[3][b]
     return (not math.isnan(t_rec)) and (not recorded[b]) and t_old < t_rec and t_rec <= t_new
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _samples_due(smp: tuple[Any, ...], b: int, t_new: float) -> bool:
     t_eval, next_e = smp[0], smp[1]
     return next_e[b] < t_eval.size and t_eval[next_e[b]] <= t_new
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                    y: FloatArray) -> None:
     recorded, y_rec, t_rec = rec[1], rec[2], rec[3][b]
@@ -118,7 +118,7 @@ def _record_update(rec: tuple[Any, ...], b: int, q: int, t_old: float, t_new: fl
         recorded[b] = True
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
     t_eval, next_e, samples = smp
@@ -130,7 +130,7 @@ def _samples_update(smp: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
         next_e[b] += 1
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     win, rec, smp = obs
     win[3][b] = 0
@@ -142,7 +142,7 @@ def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     smp[1][b] = 0
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     _reset(obs, b, q)
     win = obs[0]
@@ -155,7 +155,7 @@ def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
         rot[3, k, b] = -math.sin(4.0 * w)
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
     """The state components read in this step: the whole state for the record, the samples and
     an amplitude window, the displacements u_n (the first half) for the lattice window alone."""
@@ -168,13 +168,13 @@ def _due(obs: tuple[Any, ...], b: int, t_old: float, t_new: float) -> int:
     return 0
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _retire(obs: tuple[Any, ...], b: int, q: int) -> None:
     win = obs[0]
     win[4][q] = win[3][b]
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _copy_lane(local: FloatArray, F: FloatArray, y: FloatArray, b: int) -> None:
     """Lane b's dense output of the first ``local.shape[1]`` components into ``local`` (rows 0 .. 6
     the coefficients F_r, row 7 the state at the step's start), once per step: read in place,
@@ -188,7 +188,7 @@ def _copy_lane(local: FloatArray, F: FloatArray, y: FloatArray, b: int) -> None:
 
 
 # --- the lattice window: max |u_n| and the harmonic sums at h Theta -------------------------------
-@njit
+@njit(refcount=False)
 def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
     """max_j |u_n(t_j)| over the buffered samples x_j of the step, site by site, from the lane's
     dense output ``L`` (rows 0 .. 6 the coefficients F_r of u_n, row 7 u_n at the step's start).
@@ -245,7 +245,7 @@ def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
         max_abs[q, i] = running_max(ub, n_x, max_abs[q, i])
 
 
-@njit(fastmath={"reassoc", "nsz"})
+@njit(fastmath={"reassoc", "nsz"}, refcount=False)
 def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
     """Z[:, k, r] += sum_c phi_r(x_c) z_c over the buffered samples (rows 0 .. 6 of ``basis`` the
     basis products, rows 7, 8 the phasor z_c), and Z[:, k, 7] += sum_c z_c. Reassociated, so that
@@ -267,7 +267,7 @@ def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
     Z[1, k, INTERPOLATOR_POWER] += si
 
 
-@njit
+@njit(refcount=False)
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
     M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
@@ -356,7 +356,7 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
 
 
 # --- the amplitude window: max |A_n| and sum_n |A_n|^2 per sample ---------------------------------
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _local_value(local: FloatArray, k: int, x: float, mx: float) -> float:
     """:func:`~duffing_lattice.solvers.stepper.dense_value`'s Horner steps, in its order, for
     component k of a lane's copied dense output (rows 0 .. 6 the F_r, row 7 the state; mx = 1 - x)."""
@@ -370,7 +370,7 @@ def _local_value(local: FloatArray, k: int, x: float, mx: float) -> float:
     return v + local[INTERPOLATOR_POWER, k]
 
 
-@njit
+@njit(refcount=False)
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
     """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 at the step's samples.
@@ -407,7 +407,7 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
         next_j[b] += 1
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _window_update(obs: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                    y: FloatArray) -> None:
     win, rec, smp = obs
@@ -423,12 +423,12 @@ WINDOW = Observer(reset=_window_reset, due=_due, update=_window_update, retire=_
 
 
 # --- the steady-state criterion (Eq. "critério de regime permanente") ----------------------------
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _steady_probes(ev: tuple[Any, ...]) -> int:
     return 2
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> bool:
     """max_n |dA_n/dt| < tol_d1 (from the FSAL derivative); sets the difference step if so."""
     enabled, tol_d1, _tol_d2, fd_rel, delta = ev
@@ -457,7 +457,7 @@ def _steady_test(ev: tuple[Any, ...], b: int, y: FloatArray, f: FloatArray) -> b
     return True
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _steady_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: FloatArray, f: FloatArray,
                   out: FloatArray) -> None:
     """y + delta f (k = 0) and y - delta f (k = 1); delta = 0 on other lanes."""
@@ -471,7 +471,7 @@ def _steady_probe(ev: tuple[Any, ...], k: int, b: int, candidate: bool, y: Float
             out[i, b] = y[i, b] - d * f[i, b]
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def _steady_decide(ev: tuple[Any, ...], b: int, values: FloatArray) -> int:
     """max_n |d2A_n/dt2| < tol_d2, with d2A/dt2 = (f(y + d f) - f(y - d f)) / (2 d)."""
     _enabled, _tol_d1, tol_d2, _fd_rel, delta = ev

@@ -86,9 +86,10 @@ constants they read. Numba names its cache files after the qualified name, so a 
 gives a new name and a fresh compilation; a stale cache entry can never be found, while an
 unchanged tree loads from the cache (tests/test_batched.py edits a kernel two files away and
 checks both). Only public numba (``njit(signature, cache=True)``, ``is_jitted``, ``py_func``,
-``typeof``, ``types.FunctionType``) is used, with one undocumented ``njit`` target option,
-``no_cfunc_wrapper`` (:mod:`duffing_lattice.jit`; tests/test_batched.py checks that this numba
-accepts it), and nothing happens at import.
+``typeof``, ``types.FunctionType``) is used, with two undocumented ``njit`` target options,
+``no_cfunc_wrapper`` and ``_nrt`` (:mod:`duffing_lattice.jit`; tests/test_batched.py checks that
+this numba honours both), and nothing happens at import. The loop, its plug-ins and the kernels
+allocate nothing, so they are compiled without reference counting (``refcount=False``).
 
 Why the observer and the event are globals and the right-hand side an argument: bound as
 globals, the plug-ins are compile-time constants, direct calls inlined into the loop. A jitted
@@ -170,7 +171,7 @@ class Event(NamedTuple):
 
 
 # --- physics-free pieces of the step -------------------------------------------------------------
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def nonzero_span(coef: FloatArray, s: int) -> tuple[int, int]:
     """The first and the last j < s with coef[j] != 0 (-1, -1 if none): where the sums of
     :func:`combine` and :func:`combine_lanes` start and end."""
@@ -184,7 +185,7 @@ def nonzero_span(coef: FloatArray, s: int) -> tuple[int, int]:
     return first, last
 
 
-@njit
+@njit(refcount=False)
 def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
             lo: int, yf: FloatArray, Kf: FloatArray, of: FloatArray) -> None:
     """out = y + (sum_{j<s} coef[j] K[j]) h, lane by lane, for the components from ``lo`` on
@@ -230,7 +231,7 @@ def combine(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArra
                 out[i, b] = y[i, b] + (out[i, b] + a * K[jl, i, b]) * h[b]
 
 
-@njit
+@njit(refcount=False)
 def combine_lanes(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: FloatArray, out: FloatArray,
                   lo: int, lanes: IntArray, k: int) -> None:
     """:func:`combine` for the lanes ``lanes[:k]`` only (the packed evaluations of
@@ -253,7 +254,7 @@ def combine_lanes(coef: FloatArray, s: int, y: FloatArray, K: FloatArray, h: Flo
             out[i, b] = y[i, b] + (acc + a * K[jl, i, b]) * hb
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> float:
     """``Dop853DenseOutput`` at x = (t - t_old) / h for component i of lane b."""
     v = 0.0
@@ -266,7 +267,7 @@ def dense_value(F: FloatArray, y_old: FloatArray, i: int, b: int, x: float) -> f
     return v + y_old[i, b]
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def running_max(u: FloatArray, n: int, start: float) -> float:
     """max(start, u[0], ..., u[n - 1]) in four independent running maxima (one chain would wait on
     each comparison; the maximum does not depend on the order)."""
@@ -286,7 +287,7 @@ def running_max(u: FloatArray, n: int, start: float) -> float:
     return m2 if m2 > m0 else m0
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
     """A non-finite component, or one beyond ``bound`` in absolute value."""
     n = y.shape[0]
@@ -299,7 +300,7 @@ def out_of_bounds(y: FloatArray, b: int, bound: float) -> bool:
     return False
 
 
-@njit
+@njit(refcount=False)
 def mark_out_of_bounds(y: FloatArray, bound: float, flag: BoolArray) -> None:
     """flag[BAD, b]: :func:`out_of_bounds` of every lane at once, lane innermost."""
     n, W = y.shape
@@ -311,7 +312,7 @@ def mark_out_of_bounds(y: FloatArray, bound: float, flag: BoolArray) -> None:
             flag[BAD, b] |= not ((a <= bound) & (a < math.inf))     # NaN fails both
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray, P: FloatArray,
                  clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Lane b starts segment s of trajectory q: its parameters, its end, a fresh initial step."""
@@ -326,7 +327,7 @@ def load_segment(q: int, s: int, b: int, P_all: FloatArray, seg_end: FloatArray,
     flag[INIT, b] = True
 
 
-@njit
+@njit(refcount=False)
 def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, seg_end: FloatArray, t0: float,
            bound: float, y: FloatArray, y_new: FloatArray, P: FloatArray, clock: FloatArray, count: IntArray,
            flag: BoolArray) -> int:
@@ -358,7 +359,7 @@ def refill(traj: IntArray, next_q: int, y0_all: FloatArray, P_all: FloatArray, s
     return next_q
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def n_active(count: IntArray) -> int:
     busy = 0
     for b in range(count.shape[1]):
@@ -367,7 +368,7 @@ def n_active(count: IntArray) -> int:
     return busy
 
 
-@njit
+@njit(refcount=False)
 def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: FloatArray, t_probe: FloatArray,
                        rtol: float, atol: float, clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """First half of scipy's ``select_initial_step`` for new lanes: h0 from |y0| and |f0|.
@@ -406,7 +407,7 @@ def initial_step_probe(y: FloatArray, f0: FloatArray, f: FloatArray, y_probe: Fl
                 y_probe[i, b] = y[i, b]
 
 
-@njit
+@njit(refcount=False)
 def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: float, atol: float,
                         clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Second half of ``select_initial_step``: h1 from the difference quotient d2 = |f1 - f0| / h0."""
@@ -436,7 +437,7 @@ def initial_step_finish(y: FloatArray, f: FloatArray, f1: FloatArray, rtol: floa
             flag[INIT, b] = False
 
 
-@njit
+@njit(refcount=False)
 def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """Choose each busy lane's step: at least 10 ulp(t) (else ``FAILED``), clipped onto the end of
     its segment (a breakpoint of its schedule or its t_end)."""
@@ -465,13 +466,13 @@ def begin_attempts(clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
         flag[ACTIVE, b] = True
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def stage_times(s: int, clock: FloatArray, t_stage: FloatArray) -> None:
     for b in range(clock.shape[1]):
         t_stage[b] = clock[T, b] + C[s] * clock[H, b]
 
 
-@njit
+@njit(refcount=False)
 def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, atol: float,
                clock: FloatArray, e5: FloatArray, e3: FloatArray, Kf: FloatArray, e5f: FloatArray,
                e3f: FloatArray) -> None:
@@ -508,7 +509,7 @@ def error_sums(y: FloatArray, y_new: FloatArray, K: FloatArray, rtol: float, ato
             clock[ERR3, b] += r3 * r3
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolArray) -> bool:
     """Accept or reject lane b's attempt and scale its step (scipy's ``DOP853._step_impl``)."""
     count[NFEV, b] += N_STAGES
@@ -541,7 +542,7 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
     return False
 
 
-@njit
+@njit(refcount=False)
 def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
                        n: int, yf: FloatArray, ynf: FloatArray, Kf: FloatArray, Ff: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
@@ -612,7 +613,7 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
                 F[6, i, b] = hb * F[6, i, b]
 
 
-@njit
+@njit(refcount=False)
 def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
                              n: int, lanes: IntArray, k: int) -> None:
     """:func:`dense_coefficients` for the lanes ``lanes[:k]`` only, element by element in the same
@@ -641,7 +642,7 @@ def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K:
             F[6, i, b] = hb * f6
 
 
-@njit
+@njit(refcount=False)
 def velocity_stage(n_q: int, W: int, ysf: FloatArray, kf: FloatArray) -> None:
     """The stage derivative of q in y = [q; q'] (first ``n_q`` rows): q' of the stage state, as the
     right-hand side would return it (it copies q'); the rows of q' are left as they are. ``ysf``,
@@ -658,7 +659,7 @@ def velocity_stage(n_q: int, W: int, ysf: FloatArray, kf: FloatArray) -> None:
 PACK_DIVISOR = 4
 
 
-@njit
+@njit(refcount=False)
 def pack_lanes(flags: BoolArray, lanes: IntArray) -> int:
     """The lanes whose ``flags`` are set into ``lanes[:k]``; returns k, or -1 when more than
     1 / :data:`PACK_DIVISOR` of the group (or a group of fewer than that many lanes) has them."""
@@ -671,7 +672,9 @@ def pack_lanes(flags: BoolArray, lanes: IntArray) -> int:
     return k if PACK_DIVISOR * k <= W else -1
 
 
-@njit
+# It returns a view, which needs reference counting when called from Python; inlined into the
+# loop, it is compiled with the loop's options (none).
+@njit(inline="always")
 def pack_parameters(P: FloatArray, lanes: IntArray, k: int, buf: FloatArray) -> FloatArray:
     """The parameters (n_par, m, W) of ``lanes[:k]`` as an (n_par, m, k) array in ``buf``."""
     n_par, m, _ = P.shape
@@ -683,7 +686,7 @@ def pack_parameters(P: FloatArray, lanes: IntArray, k: int, buf: FloatArray) -> 
     return out
 
 
-@njit
+@njit(refcount=False)
 def packed_rhs(rhs: Callable[..., None], lanes: IntArray, k: int, t: FloatArray, y: FloatArray, P_k: FloatArray,
                shared: tuple[Any, ...], scratch: tuple[Any, ...], out: FloatArray, t_buf: FloatArray,
                y_buf: FloatArray, out_buf: FloatArray) -> None:
@@ -704,7 +707,7 @@ def packed_rhs(rhs: Callable[..., None], lanes: IntArray, k: int, t: FloatArray,
             out[i, lanes[j]] = out_k[i, j]
 
 
-@njit
+@njit(refcount=False)
 def accept(y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock: FloatArray,
            flag: BoolArray) -> None:
     """On every lane flag[ACCEPTED]: y <- y_new, f <- f(t_new, y_new) (first same as last),
@@ -721,7 +724,7 @@ def accept(y: FloatArray, f: FloatArray, y_new: FloatArray, K: FloatArray, clock
             flag[FRESH, b] = True
 
 
-@njit
+@njit(refcount=False)
 def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: IntArray, P: FloatArray,
               clock: FloatArray, count: IntArray, flag: BoolArray) -> None:
     """At the end of a segment the next one starts (new parameters, a fresh initial step, as scipy
@@ -739,7 +742,7 @@ def check_end(max_steps: int, P_all: FloatArray, seg_end: FloatArray, n_seg: Int
                 count[FINISH, b] = FAILED
 
 
-@njit(inline="always")
+@njit(inline="always", refcount=False)
 def retire(b: int, t0: float, y: FloatArray, f: FloatArray, y_new: FloatArray, clock: FloatArray,
            count: IntArray, result: tuple[Any, ...]) -> None:
     """Write lane b's trajectory into the batch arrays and free the lane."""
@@ -1072,7 +1075,7 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
                                template.__closure__)
     bound.__qualname__ = f"{template.__qualname__}_{key.hexdigest()[:20]}"
     bound.__doc__ = template.__doc__
-    dispatcher = njit(first_class=first_class)(bound)
+    dispatcher = njit(first_class=first_class, refcount=False)(bound)
     if signature is None:
         return dispatcher
     if not cache_exists(dispatcher):
