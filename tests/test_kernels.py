@@ -57,3 +57,22 @@ def test_source_digest_covers_every_inlined_kernel():
     names = {p.name for p in kernels.KERNEL_SOURCES}
     assert names == {"kernels.py", "compiled.py", "lattice_terms.py", "lanes.py"}
     assert len(kernels.source_digest()) == 64
+
+
+def test_check_batch_names_every_shared_field_that_differs():
+    """kernels.check_batch: chains that differ only in eps, Theta or per-site arrays share a batch;
+    a difference in a shared field (one pass over shared_key, then the fields by name) is named."""
+    import pytest
+
+    from duffing_lattice.errors import ParameterError
+
+    c = dl.preset("paper-hardening")
+    ok = [c, c.replace(Theta=c.Theta * 1.001, mu=c.mu * 0.9), c.replace(eps=c.eps * 2)]
+    assert kernels.check_batch(ok, "order2") is ok[0]
+    assert kernels.shared_key(ok[1]) == kernels.shared_key(c)
+    bad = [c, c.replace(boundary="periodic"), c.replace(chi_l=(c.chi_l[0] * 2,) + tuple(c.chi_l[1:]))]
+    with pytest.raises(ParameterError) as info:
+        kernels.check_batch(bad, "order2")
+    fields = [name for name, _ in info.value.problems]
+    assert fields == ["chi_l", "boundary"]
+    assert "chains [2] differ" in str(info.value) and "chains [1] differ" in str(info.value)

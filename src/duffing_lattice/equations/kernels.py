@@ -45,6 +45,7 @@ what makes the batched integrator's results independent of batch size, order and
 from __future__ import annotations
 
 import hashlib
+import operator
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -121,6 +122,8 @@ def eval_rhs(t: Any, y: Any, P: Any, shared: Any, scratch: Any, out: Any) -> Non
 # --- packing (Python) ---------------------------------------------------------------------------
 #: What the chains of one batch share; eps, Theta (so sigma, Lambda) and the per-site arrays may differ.
 SHARED_FIELDS = ("N", "alpha", "chi_l", "chi_nl", "sign", "boundary")
+#: A chain's values of :data:`SHARED_FIELDS`, as a tuple (chains with equal tuples share a batch).
+shared_key = operator.attrgetter(*SHARED_FIELDS)
 
 
 def check_model(model: str, terms: str = DEFAULT_TERMS) -> int:
@@ -162,7 +165,9 @@ def check_batch(chains: Sequence[Chain], model: str) -> Chain:
         raise ParameterError([("chains", f"items {bad[:5]} are not Chain objects")])
     ref = chains[0]
     problems = []
-    for name in SHARED_FIELDS:
+    key = shared_key(ref)
+    same = all(shared_key(c) == key for c in chains)     # one pass; the fields by name only if not
+    for name in () if same else SHARED_FIELDS:
         v0 = getattr(ref, name)
         diff = [i for i, c in enumerate(chains) if getattr(c, name) != v0]
         if diff:
@@ -195,9 +200,7 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
         # the generated pack is elementwise: all chains in one call (B, N) / (B, 1)
         def column(name: str) -> np.ndarray:
             return np.array([getattr(c, name) for c in chains], dtype=float)[:, None]
-        site = np.empty((3, B, N))
-        for i, c in enumerate(chains):
-            site[0, i], site[1, i], site[2, i] = c.Lambda, c.mu, c.zeta_eps
+        site = np.array([(c.Lambda, c.mu, c.zeta_eps) for c in chains]).transpose(1, 0, 2)   # (3, B, N)
         P[:, :-N_LANE_ROWS] = _PACK[code](site[0], site[1], site[2], column("Theta"), column("sigma"),
                                           column("sign"), chains[0].chi_l, chains[0].boundary).transpose(1, 0, 2)
     P[:, -2] = np.array([c.eps for c in chains])[:, None]

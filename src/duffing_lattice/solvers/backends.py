@@ -28,7 +28,7 @@ import numpy as np
 
 from ..defaults import TOL_D1, TOL_D2
 from ..equations.amplitude import make_equation
-from ..equations.kernels import SHARED_FIELDS
+from ..equations.kernels import SHARED_FIELDS, shared_key
 from ..params import Chain
 from ..status import Status
 from .batched import integrate_batch
@@ -140,7 +140,7 @@ class Raw:
 # --- which requests share a batch ------------------------------------------------------------------
 def batch_key(chain: Chain) -> tuple[Any, ...]:
     """The batch-wide parameters of a chain: chains with equal keys can share one compiled batch."""
-    return tuple(getattr(chain, name) for name in SHARED_FIELDS)
+    return shared_key(chain)
 
 
 @dataclass(frozen=True)
