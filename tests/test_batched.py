@@ -477,6 +477,14 @@ def test_package_njit_without_refcount_counts_no_references_and_refuses_to_alloc
     np.testing.assert_array_equal(outs[2], outs[0])
     assert "NRT_incref" in own(counted) and "NRT_decref" in own(counted)
     assert "NRT_incref" not in own(bare) and "NRT_decref" not in own(bare)
+    # called from Python, it keeps no reference to its arguments (no leak through the wrapper)
+    import sys
+    out = np.zeros((n, W))
+    args = (coef, 3, y, K, h, out, 1, y.reshape(-1), K.reshape(S, -1), out.reshape(-1))
+    before = [sys.getrefcount(a) for a in (y, K, out)]
+    for _ in range(50):
+        bare(*args)
+    assert [sys.getrefcount(a) for a in (y, K, out)] == before
 
     @jit.njit(cache=False, refcount=False)
     def allocates(n):

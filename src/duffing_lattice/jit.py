@@ -9,7 +9,8 @@ The Python entry point stays, so every function can still be called, and tested,
 Leaving the wrapper out of the others saves about a tenth of a first compilation (README,
 "Speed"). ``no_cfunc_wrapper`` is one of the target options ``numba.njit`` takes, though numba's
 documentation does not list it; tests/test_batched.py checks that this numba accepts it, and the
-Python and first-class calls.
+Python and first-class calls. The lane loop, its plug-ins and the kernels are also compiled
+without reference counting (``refcount=False``, numba's ``_nrt`` option, likewise checked there).
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def njit(*args: Any, first_class: bool = False, refcount: bool = True, **options
     ``refcount=False`` (numba's ``_nrt=False``) is for the lane loop, its plug-ins and the
     kernels: they allocate nothing (their workspace comes from Python), yet numba counted a
     reference to every array argument at each call, an atomic increment and decrement each
-    (``NRT_incref`` / ``NRT_decref`` took 14 % of a one-lane lattice run in perf, 3 % once these
-    functions went without). Numba refuses to compile such a function if it allocates or returns
+    (``NRT_incref`` / ``NRT_decref`` took 14 % of a one-lane lattice run in perf, and no longer
+    appear in its profile). Numba refuses to compile such a function if it allocates or returns
     an array it was not given, so the flag cannot hide a leak (tests/test_batched.py checks both
     and that the compiled code has no reference counting)."""
     extra = {} if refcount else {"_nrt": False}
