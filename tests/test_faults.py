@@ -233,6 +233,7 @@ def test_resume_of_a_finished_study_reuses_it(tmp_path, monkeypatch):
     monkeypatch.setattr(Fault, "compute", lambda self, cfg, task: pytest.fail("recomputed"))
     run = run_study("fault-test", {}, out=tmp_path, resume=True)
     assert run.tasks_run == 0 and "already complete" in run.notes[0]
+    assert run.compute_s == first.compute_s > 0.0          # the stored run's, read from the store
     assert run.dataset.x.values.tolist() == first.dataset.x.values.tolist()
     with pytest.raises(StoreError, match="another configuration"):
         run_study("fault-test", {"seed": 3}, out=tmp_path, resume=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 from scipy.stats import binomtest
 
 from duffing_lattice import plots, report
@@ -421,6 +422,18 @@ def test_prepare_finalize_runs_before_finalize_and_its_bug_stops_the_run(tmp_pat
         run_study("flaky-test", {"n": 2}, out=tmp_path / "b", executor=SerialExecutor())
     # the computed tasks stay in the partial store; nothing is finalized
     assert (tmp_path / "b" / "flaky-test.zarr.partial").exists() and not (tmp_path / "b" / "flaky-test.zarr").exists()
+
+
+def test_study_run_reads_its_dataset_from_the_store_at_first_use(tmp_path, monkeypatch):
+    from duffing_lattice import execution
+    opened = []
+    real = execution.open_zarr
+    monkeypatch.setattr(execution, "open_zarr", lambda path: opened.append(path) or real(path))
+    run = run_study("flaky-test", {"n": 3}, out=tmp_path)
+    assert opened == []                                     # nothing read back yet
+    ds = run.dataset
+    assert opened == [tmp_path / "flaky-test.zarr"] and run.dataset is ds      # once
+    xr.testing.assert_identical(ds, open_zarr(tmp_path / "flaky-test.zarr"))
 
 
 class OrderExecutor(SerialExecutor):

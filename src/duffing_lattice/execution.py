@@ -14,6 +14,7 @@ the run with its traceback and leaves the partial store for ``--resume``.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import shutil
@@ -255,20 +256,25 @@ class _StoreLock:
 
 @dataclass(frozen=True)
 class StudyRun:
-    """What :func:`run_study` returns: the stored Dataset, where it is, and timings.
+    """What :func:`run_study` returns: where the stored Dataset is, the Dataset, and timings.
 
-    ``notes`` says what the runner found and did (tasks recomputed after a damaged store, a
-    finished study reused).
+    ``dataset`` is read from the store at its first use (the CLI reads the store itself: opening
+    it here as well took 0.23-0.29 s after a Monte Carlo). ``notes`` says what the runner found
+    and did (tasks recomputed after a damaged store, a finished study reused).
     """
 
     name: str
     path: Path
-    dataset: xr.Dataset
     wall_s: float
     compute_s: float
     tasks_run: int
     tasks_total: int
     notes: tuple[str, ...] = ()
+
+    @functools.cached_property
+    def dataset(self) -> xr.Dataset:
+        """The stored Dataset (:func:`duffing_lattice.store.open_zarr` of ``path``), loaded once."""
+        return open_zarr(self.path)
 
 
 def _open_partial(partial: Path) -> Any:
@@ -341,9 +347,9 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         h = config_hash(cfg)
         if resume and not partial.exists() and final.exists() and _finished(final, h, force_resume):
             note(f"{name}: already complete in {final}; reusing it (rerun without --resume to recompute)")
-            ds = open_zarr(final)
-            return StudyRun(name, final, ds, 0.0, float(ds.attrs.get("compute_s", 0.0)), 0, len(tasks),
-                            tuple(notes))
+            stored_s = zarr.open_group(str(final), mode="r").attrs.get("compute_s", 0.0)
+            return StudyRun(name, final, 0.0, float(stored_s) if isinstance(stored_s, (int, float)) else 0.0, 0,
+                            len(tasks), tuple(notes))
         if resume and partial.exists():
             root = _open_partial(partial)
             if root.attrs.get("config_hash") != h:
@@ -451,4 +457,4 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                                    config_hash=h))
         write_zarr(ds, final)
         shutil.rmtree(partial, ignore_errors=True)
-        return StudyRun(name, final, open_zarr(final), wall, compute_s, ran, len(tasks), tuple(notes))
+        return StudyRun(name, final, wall, compute_s, ran, len(tasks), tuple(notes))

@@ -290,7 +290,7 @@ def score_many(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], i
     band_x = {"peak": np.max(amp, axis=1), "impurity": amp[:, impurity_site]}
     profiles = {"absolute": amp, "excess": amp - free[None, :]}
     peaks: dict[tuple[str, bool, bool], tuple[NDArray[np.bool_], NDArray[np.float64]]] = {}
-    shape_ok: dict[tuple[str, bool, float, float], tuple[NDArray[np.bool_], NDArray[np.int64]]] = {}
+    tops: dict[tuple[str, bool, float], tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]] = {}
     out = np.zeros((len(readings), S), bool)
     for k, rd in enumerate(readings):
         ok = (steady if rd.require_steady else bounded).copy()
@@ -298,21 +298,28 @@ def score_many(A: NDArray[Any], status: NDArray[Any], reference: NDArray[Any], i
         REF = REFS[rd.band_reference]
         x = band_x[rd.band_amplitude]
         ok &= (lo * REF <= x) & (x <= hi * REF)
-        spatial = (rd.peak_profile, rd.ends_are_peaks, rd.prominence, rd.max_ratio)
-        if spatial not in shape_ok:
-            shape_ok[spatial] = _spatial_test(profiles[rd.peak_profile], rd, REF_nom, peaks)
-        passed, top = shape_ok[spatial]
-        ok &= passed
+        spatial = (rd.peak_profile, rd.ends_are_peaks, rd.prominence)     # max_ratio aside: one search
+        if spatial not in tops:
+            tops[spatial] = _two_highest_peaks(profiles[rd.peak_profile], rd, REF_nom, peaks)
+        n_peaks, ratio, top = tops[spatial]
+        ok &= (n_peaks >= 1) & np.isfinite(ratio) & (ratio <= rd.max_ratio)
         if rd.peak_at_impurity:
             ok &= top == impurity_site
         out[k] = ok
     return out
 
 
-def _spatial_test(P: NDArray[np.float64], rd: Reading, REF_nom: float,
-                  peaks: dict[tuple[str, bool, bool], tuple[NDArray[np.bool_], NDArray[np.float64]]]
-                  ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
-    """The second-peak test of one reading on profiles ``P``: (passed, site of the highest peak)."""
+def _two_highest_peaks(P: NDArray[np.float64], rd: Reading, REF_nom: float,
+                       peaks: dict[tuple[str, bool, bool], tuple[NDArray[np.bool_], NDArray[np.float64]]]
+                       ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+    """The second-peak reading of profiles ``P`` under one peak convention (profile, ends,
+    prominence): (number of peaks, second-highest / highest peak, site of the highest peak), the
+    ratio 0.0 with fewer than two peaks and NaN when the highest is not positive; a reading passes
+    with at least one peak and a finite ratio <= its ``max_ratio``.
+
+    The highest peak is the first site of the largest value (as a stable sort of the values puts
+    it first); the second-highest value is the largest once that site is left out (a tie gives the
+    same value twice)."""
     S, N = P.shape
     need_prom = rd.prominence > 0.0
     key = (rd.peak_profile, rd.ends_are_peaks, need_prom)
@@ -323,14 +330,14 @@ def _spatial_test(P: NDArray[np.float64], rd: Reading, REF_nom: float,
         mask = mask & (np.nan_to_num(prom, nan=-np.inf) >= rd.prominence * REF_nom)
     n_peaks = mask.sum(axis=1)
     vals = np.where(mask, P, -np.inf)
-    order = np.argsort(-vals, axis=1, kind="stable")
     rows = np.arange(S)
-    v1 = vals[rows, order[:, 0]]
-    v2 = vals[rows, order[:, 1]] if N > 1 else np.full(S, -np.inf)
+    top = np.argmax(vals, axis=1)
+    v1 = vals[rows, top]
+    vals[rows, top] = -np.inf
+    v2 = vals.max(axis=1) if N > 1 else np.full(S, -np.inf)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(n_peaks >= 2, np.where(v1 > 0, v2 / np.where(v1 > 0, v1, 1.0), np.nan), 0.0)
-    passed = (n_peaks >= 1) & np.isfinite(ratio) & (ratio <= rd.max_ratio)
-    return passed, order[:, 0]
+    return n_peaks, ratio, top
 
 
 #: The choices :func:`enumerate_readings` combines (the paper's band and ratio are kept fixed).
