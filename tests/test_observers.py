@@ -101,7 +101,7 @@ def _feed_amplitude(win, obs, b, q, t_old, t_new, FS, YS):
 
 
 def test_amplitude_window_equals_every_sample_evaluated():
-    """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 bitwise equal to dense_value at every sample (its
+    """max_j |A_n(t_j)|^2 and sum_n |A_n(t_j)|^2 bitwise equal to dense_value at every sample (its
     Horner steps, the power summed in site order), on lane 2 of a group of 4 (the other lanes'
     coefficients must not leak in), for steps holding 0, 1 and many samples, past the window's end."""
     rng = np.random.default_rng(11)
@@ -143,7 +143,8 @@ def test_amplitude_window_equals_every_sample_evaluated():
         pw = pw + a2[:, i]
     assert int(win[3][b]) == M
     np.testing.assert_array_equal(power[q], pw)
-    np.testing.assert_array_equal(max_abs[q], np.sqrt(a2).max(axis=0))
+    np.testing.assert_array_equal(max_abs[q], a2.max(axis=0))      # the square: integrate_batch takes the root
+    np.testing.assert_array_equal(np.sqrt(max_abs[q]), np.sqrt(a2).max(axis=0))
     assert np.all(max_abs[0] == 0.0) and np.all(np.isnan(power[0]))      # the other trajectory untouched
 
 

@@ -620,6 +620,8 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     sums = None
     if M and lattice:
         sums = {int(h): sums_re[:, k] + 1j * sums_im[:, k] for k, h in enumerate(win.harmonics)}
+    elif M:
+        np.sqrt(max_abs, out=max_abs)          # the amplitude window kept max |A_n|^2
     return BatchResult(
         model=model, status=status.astype(np.int8), t=t_out, nfev=nfev, n_accepted=nacc,
         n_rejected=nrej, y=y_out, max_abs=max_abs if M else None, harmonic_sums=sums,

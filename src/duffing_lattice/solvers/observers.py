@@ -10,9 +10,10 @@ Observer (state tuples built by :func:`window_state`)
             ``t_eval``. On the lattice (Eq. "Eq mec normalizada") the window keeps the running
             max_j |u_n(t_j)| and the harmonic sums S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j)
             for the harmonics h of the forcing frequency Theta; on an amplitude model (Eq.
-            "soliton", state [Re A; Im A]) max_j |A_n(t_j)| and the late-window power
-            sum_n |A_n(t_j)|^2 at each sample. One observer for every model, so that one compiled
-            lane loop serves them all (the right-hand side is its argument).
+            "soliton", state [Re A; Im A]) max_j |A_n(t_j)|^2 (integrate_batch returns its root)
+            and the late-window power sum_n |A_n(t_j)|^2 at each sample. One observer for every
+            model, so that one compiled lane loop serves them all (the right-hand side is its
+            argument).
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
 Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
@@ -373,7 +374,9 @@ def _local_value(local: FloatArray, k: int, x: float, mx: float) -> float:
 @njit(refcount=False)
 def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                       y: FloatArray) -> None:
-    """max_j |A_n(t_j)| and sum_n |A_n(t_j)|^2 at the step's samples.
+    """max_j |A_n(t_j)|^2 and sum_n |A_n(t_j)|^2 at the step's samples (the square root of the
+    maximum is taken once, after the run: sqrt is monotone and correctly rounded, so it is the
+    maximum of the roots bitwise, and a root per site and sample was a third of this loop).
 
     The lane's coefficients are copied once per step into ``local`` (:func:`_copy_lane`; read in
     place, every sample gathered 14 N values a lane group apart, ~1 us a sample at N = 41 and 32
@@ -397,9 +400,8 @@ def _amplitude_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new:
             ai = _local_value(local, N + i, x, mx)
             s2 = ar * ar + ai * ai
             a2[i] = s2
-            aa = math.sqrt(s2)
             m = max_abs[q, i]
-            max_abs[q, i] = aa if aa > m else m
+            max_abs[q, i] = s2 if s2 > m else m       # |A_n|^2: integrate_batch takes the root once
         pw = 0.0
         for i in range(N):
             pw += a2[i]
