@@ -196,3 +196,19 @@ def test_theta_singularity_check_and_its_tolerance():
     # the Chain method is the same check
     with pytest.raises(ParameterError, match="is a singularity"):
         dl.preset("paper-hardening", Theta=3.0).check_amplitude_frequency()
+
+
+def test_site_rows_stacks_the_per_site_arrays_and_refuses_mixed_N(hardening):
+    """site_rows (one concatenation) equals np.array of the rows bitwise; chains of different N
+    are refused by name even where the total length would fit a (B, N) array (40 + 42 = 2 x 41)."""
+    from duffing_lattice.params import site_rows
+    rng = np.random.default_rng(3)
+    chains = [hardening.replace(mu=hardening.mu + 0.1 * rng.standard_normal(hardening.N),
+                                K=hardening.K * (1 + 0.1 * rng.standard_normal(hardening.N))) for _ in range(5)]
+    for name in ("Lambda", "mu", "zeta_eps", "K"):
+        rows = site_rows(chains, name)
+        assert rows.shape == (5, hardening.N)
+        np.testing.assert_array_equal(rows, np.array([getattr(c, name) for c in chains]))
+    mixed = [dl.Chain(zeta_eps=0.3, mu=[0.0] * n, K=1.4) for n in (40, 42)]
+    with pytest.raises(ParameterError, match="chains: must share N"):
+        site_rows(mixed, "mu")

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
-from ..params import Chain, close_match
+from ..params import Chain, close_match, site_rows
 from . import compiled, printed
 from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
@@ -112,7 +112,7 @@ def initial_amplitude_states(chains: list[Chain], kinds: list[Any]) -> list[np.n
     rest = [i for i, k in enumerate(kinds) if isinstance(k, str) and k == "rest"]
     out: list[np.ndarray | None] = [None] * len(chains)
     if rest:
-        A = -np.array([chains[i].Lambda for i in rest]).astype(complex)   # rest_amplitude, row by row
+        A = -site_rows([chains[i] for i in rest], "Lambda").astype(complex)   # rest_amplitude, row by row
         Y = np.concatenate([A.real, A.imag], axis=1)                      # split_complex, row by row
         for r, i in enumerate(rest):
             out[i] = Y[r]

@@ -54,7 +54,7 @@ import numpy as np
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
 from ..jit import njit
-from ..params import Chain, close_match
+from ..params import Chain, close_match, site_rows
 from . import compiled, lanes, lattice_terms
 from .coupling import mix_weights
 from .lanes import BOUNDARY_CODES
@@ -176,7 +176,7 @@ def check_batch(chains: Sequence[Chain], model: str) -> Chain:
     if problems:
         raise ParameterError(problems)
     if model in ("order1", "order2"):
-        for c in chains:
+        for c in {c.Theta: c for c in chains}.values():       # the check reads Theta only
             c.check_amplitude_frequency()
     return ref
 
@@ -200,8 +200,8 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
         # the generated pack is elementwise: all chains in one call (B, N) / (B, 1)
         def column(name: str) -> np.ndarray:
             return np.array([getattr(c, name) for c in chains], dtype=float)[:, None]
-        site = np.array([(c.Lambda, c.mu, c.zeta_eps) for c in chains]).transpose(1, 0, 2)   # (3, B, N)
-        P[:, :-N_LANE_ROWS] = _PACK[code](site[0], site[1], site[2], column("Theta"), column("sigma"),
+        P[:, :-N_LANE_ROWS] = _PACK[code](site_rows(chains, "Lambda"), site_rows(chains, "mu"),
+                                          site_rows(chains, "zeta_eps"), column("Theta"), column("sigma"),
                                           column("sign"), chains[0].chi_l, chains[0].boundary).transpose(1, 0, 2)
     P[:, -2] = np.array([c.eps for c in chains])[:, None]
     P[:, -1] = np.array([c.Theta for c in chains])[:, None]

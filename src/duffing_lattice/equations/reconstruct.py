@@ -20,7 +20,7 @@ from typing import Any, Mapping, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
-from ..params import Chain
+from ..params import Chain, site_rows
 from .coupling import delta
 from .state import harmonic_series
 
@@ -73,13 +73,17 @@ def lambda_coupling_many(chains: list[Chain], Lambda: np.ndarray | None = None) 
     couplings and the boundary in one array operation (sites first, as ``delta`` takes them).
     ``Lambda`` (B, N): the chains' Lambda rows where the caller has them already."""
     out = np.empty((len(chains), chains[0].N if chains else 0))
-    Lam_all = np.array([c.Lambda for c in chains]) if Lambda is None else np.asarray(Lambda)
+    Lam_all = site_rows(chains, "Lambda") if Lambda is None else np.asarray(Lambda)
     Theta = np.array([c.Theta for c in chains])
-    groups: dict[tuple[Any, ...], list[int]] = {}
-    for b, c in enumerate(chains):
-        groups.setdefault((c.chi_l, c.boundary), []).append(b)          # Chain keeps chi_l a tuple of float
+    groups: dict[tuple[Any, ...], Any] = {}
+    c0 = chains[0] if chains else None
+    if c0 is not None and all(c.chi_l == c0.chi_l and c.boundary == c0.boundary for c in chains):
+        groups[(c0.chi_l, c0.boundary)] = slice(None)                   # the usual batch: one group, no copy
+    else:
+        for b, c in enumerate(chains):
+            groups.setdefault((c.chi_l, c.boundary), []).append(b)      # Chain keeps chi_l a tuple of float
     for (chi_l, boundary), idx in groups.items():
-        Lam = Lam_all[idx].T                                             # (N, B)
+        Lam = np.ascontiguousarray(Lam_all[idx].T)                       # (N, B)
         acc = np.zeros_like(Lam)
         for k, chi in enumerate(chi_l, start=1):
             if chi != 0.0:

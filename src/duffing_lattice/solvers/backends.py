@@ -55,9 +55,11 @@ class Grid:
         return self.t_start + self.dt * np.arange(self.M)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class Request:
-    """One trajectory, as either backend integrates it.
+    """One trajectory, as either backend integrates it: built once by the API, read by the
+    backends, never changed (a plain dataclass: a frozen one sets its 18 fields one
+    ``object.__setattr__`` at a time, ~2 us a request, 5 % of an order-1 ensemble's sample).
 
     Attributes
     ----------
@@ -189,15 +191,18 @@ def fast_path_reason(backend: str, model: str, method: str) -> str:
 
 
 # --- the compiled backend --------------------------------------------------------------------------
-_FAST_MESSAGES = {Status.CONVERGED: "steady-state criterion met at t = {t:.6g}",
-                  Status.COMPLETED: "reached the end time",
-                  Status.DIVERGED: "non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g}",
-                  Status.FAILED: "step size underflow or the step cap (max_steps) at t = {t:.6g}"}
-
-
 def _fast_message(status: Status, t: float, bound: float) -> str:
-    text = _FAST_MESSAGES.get(status)
-    return (str(status) if text is None else text.format(t=t, bound=bound)) + " (fast path)"
+    """The message of a compiled-path run (one per sample: f-strings and identity tests, a third of
+    the time of a format template looked up by the enum's hash)."""
+    if status is Status.CONVERGED:
+        return f"steady-state criterion met at t = {t:.6g} (fast path)"
+    if status is Status.COMPLETED:
+        return "reached the end time (fast path)"
+    if status is Status.DIVERGED:
+        return f"non-finite state or max|y| exceeded the bound {bound:g} at t = {t:.6g} (fast path)"
+    if status is Status.FAILED:
+        return f"step size underflow or the step cap (max_steps) at t = {t:.6g} (fast path)"
+    return f"{status} (fast path)"
 
 
 def _batch_status(name: Any) -> Status:

@@ -19,6 +19,7 @@ exception of the integrators is caught here.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -28,6 +29,7 @@ import numpy as np
 from ..defaults import (AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, DISCARD, LATE_FRACTION, LATTICE_BOUND, PERIODS, RTOL,
                         SAMPLES_PER_PERIOD, TERMS)
 from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_states, make_equation
+from ..equations import reconstruct
 from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
@@ -431,6 +433,7 @@ class _SteadyRuns:
     u_amplitude: np.ndarray
     E_c: np.ndarray
     settings: dict[str, Any]
+    polar: tuple[np.ndarray, np.ndarray] | None = None     # reconstruct.polar(A), where computed
 
 
 def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, t_max: Any, method: str,
@@ -469,6 +472,7 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
     used, why = _backend(backend, model, method)
     raws = _execute(requests, used == "fast", workers)
     # post-processing for the whole batch at once: the states as A, then u amplitude and E_c
+    polar = None
     if model in RESONANCE_MODELS:
         As = np.array([np.asarray(make_equation(r.chain, model, terms).A(raw.y)) for r, raw in
                        zip(requests, raws, strict=True)])
@@ -476,12 +480,15 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
         N = chains[0].N
         Y = np.array([raw.y for raw in raws])
         As = Y[:, :N] + 1j * Y[:, N:]                                   # AmplitudeEquation.A
-    u_amp, E_c = amplitude_observables_batch(As, chains, model, terms)
+        with np.errstate(over="ignore", invalid="ignore"):             # a diverged A: inf / NaN
+            polar = reconstruct.polar(As)
+    u_amp, E_c = amplitude_observables_batch(As, chains, model, terms, polar=polar)
     settings = dict(method=method, rtol=rtol, atol=atol, terms=terms, backend=used, tol_d1=crit.tol_d1,
                     tol_d2=crit.tol_d2, bound=b)
     if why:
         settings["fallback"] = why
-    return _SteadyRuns(requests, raws, A0_list, [_steady_status(raw) for raw in raws], As, u_amp, E_c, settings)
+    return _SteadyRuns(requests, raws, A0_list, [_steady_status(raw) for raw in raws], As, u_amp, E_c, settings,
+                       polar)
 
 
 def _steady_status(raw: Raw) -> Status:
@@ -525,7 +532,7 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
                 "harmonic_Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[1]) for r in lat])),
                 "harmonic_3Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[3]) for r in lat]))}
     else:
-        sig = inspect.signature(steady_states)
+        sig = _steady_signature()
         known = set(sig.parameters) - {"chains", "model", "backend", "workers"}
         unknown = sorted(set(options) - known)
         if unknown:
@@ -536,7 +543,7 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
         if not kw.pop("throw"):
             # the batch's arrays as they are: no per-chain result objects to build and stack again
             run = _steady_runs(**kw)
-            return _ensemble_dataset(_amplitude_data(run.A, run.u_amplitude, run.E_c), chains, model,
+            return _ensemble_dataset(_amplitude_data(run.A, run.u_amplitude, run.E_c, run.polar), chains, model,
                                      str(run.settings["backend"]), run.status, [raw.t for raw in run.raws],
                                      [raw.nfev for raw in run.raws])
         res = steady_states(**kw, throw=True)
@@ -546,8 +553,17 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
                              [r.status for r in res], [r.t_end for r in res], [r.nfev for r in res])
 
 
-def _amplitude_data(A: np.ndarray, u_amplitude: np.ndarray, E_c: np.ndarray) -> dict[str, Any]:
-    return {"A_abs": (("sample", "site"), np.abs(A)), "A_phase": (("sample", "site"), np.angle(A)),
+@functools.cache
+def _steady_signature() -> inspect.Signature:
+    """steady_states' signature (its options and defaults, written there only; read once)."""
+    return inspect.signature(steady_states)
+
+
+def _amplitude_data(A: np.ndarray, u_amplitude: np.ndarray, E_c: np.ndarray,
+                    polar: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+    # |A| = a / 2 and arg A = -gamma exactly (a halving and a negation) where polar(A) is at hand
+    A_abs, A_phase = (np.abs(A), np.angle(A)) if polar is None else (0.5 * polar[0], -polar[1])
+    return {"A_abs": (("sample", "site"), A_abs), "A_phase": (("sample", "site"), A_phase),
             "u_amplitude": (("sample", "site"), u_amplitude), "E_c": (("sample", "site"), E_c)}
 
 

@@ -18,7 +18,7 @@ from ..jit import njit
 from ..defaults import DEFAULT_TERMS
 from ..equations import reconstruct
 from ..equations.amplitude import RESONANCE_MODELS, make_equation
-from ..params import Chain
+from ..params import Chain, site_rows
 from .results import Result
 from .stepper import running_max
 
@@ -270,13 +270,14 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         out[k] = result
 
 
-def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
-                                terms: str) -> tuple[np.ndarray, np.ndarray]:
+def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str, terms: str,
+                                polar: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`amplitude_observables` of B steady amplitudes A (B, N) at once: ``(u_amplitude, E_c)``,
     each (B, N). The reconstruction of Eq. "solu_1DOF" at order 1 (``reconstruct.harmonics``) and
     Eq. "E_c" (``reconstruct.kinetic_energy``) from ``reconstruct``'s pieces (``polar``, ``Pi_1``,
     ``Pi_2``, ``lambda_coupling``) on (B, N) arrays, and one batched max|u| for every site of the
-    batch; rows with a non-finite A are NaN. Resonance models go chain by chain."""
+    batch; rows with a non-finite A are NaN. Resonance models go chain by chain. ``polar``:
+    ``reconstruct.polar(A)`` where the caller has it already (the ensemble stores |A| and arg A)."""
     A = np.asarray(A, dtype=complex)
     B, N = A.shape
     if model in RESONANCE_MODELS:
@@ -288,14 +289,12 @@ def amplitude_observables_batch(A: np.ndarray, chains: list[Chain], model: str,
     if ok.size == 0:
         return u_amp, E_c
     cs = [chains[b] for b in ok]
-    Lam = np.array([c.Lambda for c in cs])
-    mu = np.array([c.mu for c in cs])                        # Chain keeps per-site arrays as (N,)
-    zeta = np.array([c.zeta_eps for c in cs])
+    Lam, mu, zeta = site_rows(cs, "Lambda"), site_rows(cs, "mu"), site_rows(cs, "zeta_eps")
     Th: Any = np.array([c.Theta for c in cs])[:, None]      # reconstruct's formulas are elementwise
     eps = np.array([c.eps for c in cs])[:, None]
     sgn: Any = np.array([c.sign for c in cs], dtype=float)[:, None]
     with np.errstate(over="ignore", invalid="ignore"):      # a diverged A gives inf / NaN, not a warning
-        a, g = reconstruct.polar(A[ok])
+        a, g = reconstruct.polar(A[ok]) if polar is None else (polar[0][ok], polar[1][ok])
         p1 = reconstruct.Pi_1(a, g, Lam, zeta, Th, sgn)
         p2 = reconstruct.Pi_2(a, g, Lam, mu, Th, sgn)
         if terms == "derived":
