@@ -92,7 +92,9 @@ class _Problems:
 
     def finite(self, name: str, value: Any) -> bool:
         arr = np.asarray(value, dtype=float)
-        if not np.all(np.isfinite(arr)):
+        # the array methods: np.all's dispatch wrapper cost more than the test (a Monte Carlo
+        # builds a chain per sample)
+        if not np.isfinite(arr).all():
             self.add(name, f"must be finite, got {_show(value)}")
             return False
         return True
@@ -106,7 +108,7 @@ class _Problems:
 
     def damping(self, name: str, value: Any, N: int) -> np.ndarray | None:
         arr = _per_site(self, name, value, N)
-        if arr is not None and np.any(arr < 0):
+        if arr is not None and (arr < 0).any():
             self.add(name, "damping ratio must be >= 0")
         return arr
 
@@ -187,7 +189,7 @@ def _orders(problems: _Problems, name: str, value: Any) -> tuple[float, ...] | N
         return None
     if not problems.finite(name, arr):
         return None
-    return tuple(float(x) for x in arr)
+    return tuple(arr.tolist())                  # Python floats (arr is float64)
 
 
 def _value_key(obj: Any) -> tuple[Any, ...]:
