@@ -343,3 +343,27 @@ def test_periodic_chain_branch_uses_the_corner_terms():
     assert br.status == "completed"
     for p, A in zip(br.p[::5], br.states[::5], strict=True):
         assert residual(AmplitudeEquation(br.chain_at(p), 2), A) < 1e-11
+
+
+@pytest.mark.parametrize("boundary", ["fixed", "free", "periodic"])
+def test_the_jacobian_assembly_shortcuts_are_the_band_products(boundary):
+    """The Wirtinger assembly takes N_(k, side) x from coupling.neighbour_difference and lets a
+    coefficient that is a number scale a band directly: both give the band products' values
+    bitwise (a wrong neighbour or side, or a dropped scale, fails)."""
+    from duffing_lattice.equations.coupling import neighbour_difference
+    from duffing_lattice.solvers import newton
+    rng = np.random.default_rng(4)
+    N, w = 9, 4
+    x = rng.standard_normal(N) + 1j * rng.standard_normal(N)
+    for k in (1, 2, 3):
+        for side in (1, -1):
+            band = newton._bond_band(N, k, boundary, side, w)
+            assert not band.D.flags.writeable                      # shared between assemblies
+            assert neighbour_difference(x, k, boundary, side).tobytes() == band.matvec(x).tobytes()
+            left = rng.standard_normal(N) + 1j * rng.standard_normal(N)
+            for right in (0.7 - 0.2j, 0.0):
+                a = newton.Band(N, boundary == "periodic", w)
+                b = newton.Band(N, boundary == "periodic", w)
+                a.add_scaled(band, left=left, right=newton._vec(right, N, full=False), c=1.5)
+                b.add_scaled(band, left=left, right=np.full(N, right), c=1.5)
+                assert a.D.tobytes() == b.D.tobytes()

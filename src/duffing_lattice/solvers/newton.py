@@ -44,7 +44,7 @@ import scipy.sparse.linalg
 
 from ..equations import jacobians
 from ..equations.amplitude import AmplitudeEquation, make_equation
-from ..equations.coupling import mix_weights
+from ..equations.coupling import mix_weights, neighbour_difference
 from ..equations.state import join_complex, split_complex
 from ..defaults import AMPLITUDE_BOUND, FD_REL
 from ..errors import ParameterError
@@ -90,7 +90,8 @@ class Band:
         if left is not None:
             r = r * left
         if right is not None:
-            r = r * np.asarray(right)[self._idx]
+            right = np.asarray(right)
+            r = r * (right[self._idx] if right.ndim else right)    # a number scales every entry
         self.D += r
 
     def matmul(self, other: "Band") -> "Band":
@@ -209,8 +210,23 @@ def as_equation(obj: Any, model: str = "order2", terms: str | None = None) -> An
 
 
 # --- the Wirtinger derivatives of Eq. "soliton" ----------------------------------------------
-def _vec(x: Any, N: int) -> np.ndarray:
-    return np.broadcast_to(np.asarray(x, dtype=complex), (N,))
+def _vec(x: Any, N: int, full: bool = True) -> np.ndarray:
+    """``x`` as a complex (N,) array: itself when it is one (a read-only use), else broadcast; a
+    number stays a 0-d array with ``full=False`` (the band operations broadcast it: the same
+    values, without a view per coefficient, 19 000 of them in a 200-point continuation)."""
+    a = np.asarray(x, dtype=complex)
+    if a.shape == (N,) or (not full and a.ndim == 0):
+        return a
+    return np.broadcast_to(a, (N,))
+
+
+@functools.lru_cache(maxsize=256)
+def _bond_band(N: int, k: int, boundary: str, side: int, w: int) -> Band:
+    """:func:`difference_band` built once per shape and kept read-only (the assembly of each
+    Jacobian used ~18 of them, rebuilt every time)."""
+    out = difference_band(N, k, boundary, side, w)
+    out.D.setflags(write=False)
+    return out
 
 
 @functools.lru_cache(maxsize=64)
@@ -246,10 +262,26 @@ def _assemble(P: Band, Q: Band, A: np.ndarray, c: Chain, table: str, order: int)
     N, bnd, W = c.N, c.boundary, P.w
     v: dict[str, Any] = {"B": A, "Bb": A.conj(), "Lam": c.Lambda, "mu": c.mu, "zeta": c.zeta_eps,
                          "Theta": c.Theta, "sigma": c.sigma, "sign": float(c.sign)}
+    bonds: dict[tuple[int, int], tuple[Band, np.ndarray]] = {}
+    diffs: dict[tuple[int, int, str], np.ndarray] = {}
+
+    # N_(k, side) x is neighbour_difference(x): the band's product, whose other 2w - 1 diagonals
+    # are zeros, gives the same values (to the sign of a zero) at a seventh of the cost
+    def bond(k: int, side: int) -> tuple[Band, np.ndarray]:
+        """N_(k, side) and N_(k, side) A, once per assembly (the fields' links and every part use them)."""
+        if (k, side) not in bonds:
+            bonds[(k, side)] = (_bond_band(N, k, bnd, side, W), neighbour_difference(A, k, bnd, side))
+        return bonds[(k, side)]
+
+    def diff(k: int, side: int, name: str, x: np.ndarray) -> np.ndarray:
+        """N_(k, side) x of Lambda or of a field, once per assembly (the linear and nonlinear parts share it)."""
+        if (k, side, name) not in diffs:
+            diffs[(k, side, name)] = neighbour_difference(np.asarray(x, dtype=complex), k, bnd, side)
+        return diffs[(k, side, name)]
     g = f"G{order}"
     local = getattr(jacobians, f"{table}_{g}_local")(v)
-    P.add_diag(_vec(local.get("B", 0.0), N))
-    Q.add_diag(_vec(local.get("Bb", 0.0), N))
+    P.add_diag(_vec(local.get("B", 0.0), N, full=False))
+    Q.add_diag(_vec(local.get("Bb", 0.0), N, full=False))
     fields = jacobians.FIELDS[table] if order == 2 else ()
     values = {name: fn(v) for name, fn, _ in fields}
     links = {name: link for name, _, link in fields}
@@ -259,7 +291,7 @@ def _assemble(P: Band, Q: Band, A: np.ndarray, c: Chain, table: str, order: int)
             for k, chi in enumerate(c.chi_l, start=1):
                 if chi != 0.0:
                     for side in (+1, -1):
-                        x = x + links[X] * chi * difference_band(N, k, bnd, side, W).matvec(A)
+                        x = x + links[X] * chi * bond(k, side)[1]
         values[X] = {**vals, "value": x}
     parts = [("lin", c.chi_l)] + ([("nl", c.chi_nl)] if order == 2 else [])
     for part, chis in parts:
@@ -270,24 +302,23 @@ def _assemble(P: Band, Q: Band, A: np.ndarray, c: Chain, table: str, order: int)
             if chi == 0.0:
                 continue
             for side in (+1, -1):
-                Nb = difference_band(N, k, bnd, side, W)
-                dB = Nb.matvec(A)
-                vb = {**v, "dB": dB, "dBb": dB.conj(), "dLam": Nb.matvec(c.Lambda).real}
+                Nb, dB = bond(k, side)
+                vb = {**v, "dB": dB, "dBb": dB.conj(), "dLam": diff(k, side, "Lam", c.Lambda).real}
                 for X, vals in values.items():
-                    vb["d" + X] = Nb.matvec(vals["value"])
+                    vb["d" + X] = diff(k, side, X, vals["value"])
                 d = fn(vb)
-                P.add_diag(chi * _vec(d.get("B", 0.0), N))
-                Q.add_diag(chi * _vec(d.get("Bb", 0.0), N))
+                P.add_diag(chi * _vec(d.get("B", 0.0), N, full=False))
+                Q.add_diag(chi * _vec(d.get("Bb", 0.0), N, full=False))
                 if "dB" in d:
-                    P.add_scaled(Nb, left=_vec(d["dB"], N), c=chi)
+                    P.add_scaled(Nb, left=_vec(d["dB"], N, full=False), c=chi)
                 if "dBb" in d:
-                    Q.add_scaled(Nb, left=_vec(d["dBb"], N), c=chi)
+                    Q.add_scaled(Nb, left=_vec(d["dBb"], N, full=False), c=chi)
                 for X, vals in values.items():
                     if "d" + X not in d:
                         continue
-                    fX = _vec(d["d" + X], N)
-                    P.add_scaled(Nb, left=fX, right=_vec(vals.get("B", 0.0), N), c=chi)
-                    Q.add_scaled(Nb, left=fX, right=_vec(vals.get("Bb", 0.0), N), c=chi)
+                    fX = _vec(d["d" + X], N, full=False)
+                    P.add_scaled(Nb, left=fX, right=_vec(vals.get("B", 0.0), N, full=False), c=chi)
+                    Q.add_scaled(Nb, left=fX, right=_vec(vals.get("Bb", 0.0), N, full=False), c=chi)
                     if links[X] != 0.0:
                         P.add_scaled(_linked_band(N, bnd, tuple(c.chi_l), k, side, W), left=fX, c=chi * links[X])
     if order == 2 and jacobians.MIX[table]:
