@@ -59,7 +59,8 @@ class Grid:
 class Request:
     """One trajectory, as either backend integrates it: built once by the API, read by the
     backends, never changed (a plain dataclass: a frozen one sets its 18 fields one
-    ``object.__setattr__`` at a time, ~2 us a request, 5 % of an order-1 ensemble's sample).
+    ``object.__setattr__`` at a time; 256 requests took 6.5 us each against 1.3 us, about a tenth
+    of an order-1 ensemble's post-processing).
 
     Attributes
     ----------
@@ -192,8 +193,8 @@ def fast_path_reason(backend: str, model: str, method: str) -> str:
 
 # --- the compiled backend --------------------------------------------------------------------------
 def _fast_message(status: Status, t: float, bound: float) -> str:
-    """The message of a compiled-path run (one per sample: f-strings and identity tests, a third of
-    the time of a format template looked up by the enum's hash)."""
+    """The message of a compiled-path run (one per sample: f-strings and identity tests, ~30 % less
+    time than a format template looked up by the enum's hash)."""
     if status is Status.CONVERGED:
         return f"steady-state criterion met at t = {t:.6g} (fast path)"
     if status is Status.COMPLETED:
