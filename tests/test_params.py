@@ -200,7 +200,7 @@ def test_theta_singularity_check_and_its_tolerance():
 
 def test_site_rows_stacks_the_per_site_arrays_and_refuses_mixed_N(hardening):
     """site_rows (one concatenation) equals np.array of the rows bitwise; chains of different N
-    are refused by name even where the total length would fit a (B, N) array (40 + 42 = 2 x 41)."""
+    are refused by name even where the total length would fit a (B, N) array (41 + 40 + 42 = 3 x 41)."""
     from duffing_lattice.params import site_rows
     rng = np.random.default_rng(3)
     chains = [hardening.replace(mu=hardening.mu + 0.1 * rng.standard_normal(hardening.N),
@@ -209,6 +209,6 @@ def test_site_rows_stacks_the_per_site_arrays_and_refuses_mixed_N(hardening):
         rows = site_rows(chains, name)
         assert rows.shape == (5, hardening.N)
         np.testing.assert_array_equal(rows, np.array([getattr(c, name) for c in chains]))
-    mixed = [dl.Chain(zeta_eps=0.3, mu=[0.0] * n, K=1.4) for n in (40, 42)]
+    mixed = [dl.Chain(zeta_eps=0.3, mu=[0.0] * n, K=1.4) for n in (41, 40, 42)]
     with pytest.raises(ParameterError, match="chains: must share N"):
         site_rows(mixed, "mu")
