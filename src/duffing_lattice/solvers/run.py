@@ -478,7 +478,7 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
                        zip(requests, raws, strict=True)])
     else:
         N = chains[0].N
-        Y = np.array([raw.y for raw in raws])
+        Y = np.concatenate([raw.y for raw in raws]).reshape(len(raws), -1)     # one batch: rows of one length
         As = Y[:, :N] + 1j * Y[:, N:]                                   # AmplitudeEquation.A
         with np.errstate(over="ignore", invalid="ignore"):             # a diverged A: inf / NaN
             polar = reconstruct.polar(As)
