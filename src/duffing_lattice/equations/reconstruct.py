@@ -144,7 +144,10 @@ def amplitude(coeffs: Mapping[Any, npt.ArrayLike], Theta: float, samples: int = 
     """max_t |u_n(t)| over one period 2 pi / Theta of u_n(t) = sum_h Re(c_h[n] e^{i h Theta t}), shape (N,).
 
     This is THE max|u| of the package (Eq. "solu_1DOF" reconstructions of the chain, the 1-DOF
-    analysis, continuation). Method: ``samples`` uniform samples bracket the global maximum,
+    analysis, a simulation's observables); its compiled form ``solvers.time_results._max_abs_u``
+    (the same method on a coarser grid refined from several candidates, equal to this to 1e-13 in
+    the tests) serves the steady states and the continuation's points. Method: ``samples``
+    uniform samples bracket the global maximum,
     then Newton steps on u'(t) = 0 from the best sample, each kept within one grid spacing of
     it, refine it; the result is the larger of the best sample and the refined value.
 

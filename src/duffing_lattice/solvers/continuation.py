@@ -66,6 +66,7 @@ from ..status import Status
 from .batched import integrate_batch
 from .newton import as_equation, jacobian, newton_steady, rhs_jacobian
 from .results import Result
+from .time_results import _max_abs_u
 
 __all__ = ["PARAMETERS", "METHODS", "BRANCH_STATUSES", "ContinuationOptions", "SpecialKind", "SpecialPoint",
            "Branch", "continuation", "parameter_setter", "disordered_site"]
@@ -943,7 +944,9 @@ class _Recorder:
         chain = prob.eq(pt.p).chain
         terms = prob.eq(pt.p).terms
         co = reconstruct.harmonics(A, chain, order=1, terms=terms)
-        u = reconstruct.amplitude({h: v[k:k + 1] for h, v in co.items()}, chain.Theta)[0]
+        # the compiled form of reconstruct.amplitude that the steady states' observables use (the
+        # same method, equal to it to 1e-13): 86 us against 731 us a point, side by side
+        u = _max_abs_u(np.array([v[k:k + 1] for v in co.values()]), np.array([float(h) for h in co]))[0]
         Ec = reconstruct.kinetic_energy(A, chain, terms)[k]
         r, c = _counts(pt.eig)
         for key, val in (("p", pt.p), ("max_abs_A", float(np.max(np.abs(A)))), ("u_amplitude", float(u)),
