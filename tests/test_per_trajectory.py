@@ -53,6 +53,26 @@ def test_steady_states_with_per_trajectory_Theta_equal_scipy(small, model):
     assert len({round(r.chain.Theta, 6) for r in fast}) >= 4
 
 
+def test_steady_states_of_chains_of_different_N_in_the_chains_order(small):
+    """One run per N (the post-processing stacks sites); each result is the chain's own, bitwise,
+    with its own A0 and t_max. Before, the stacking raised a ValueError (base, round 2's start) or
+    refused the call."""
+    c7 = small.replace(N=7, mu=np.where(np.arange(7) == 3, -5.0, 0.0))
+    chains = [small, c7, small.replace(Theta=small.Theta + 0.004), c7.replace(eps=0.9 * c7.eps)]
+    A0s = ["rest", "zero", "zero", "rest"]
+    t_max = [3000.0, 2500.0, 2000.0, 3000.0]
+    res = dl.steady_states(chains, "order2", A0s=A0s, t_max=t_max)
+    assert [r.chain for r in res] == chains
+    for ch, a0, tm, r in zip(chains, A0s, t_max, res, strict=True):
+        one = dl.steady_state(ch, "order2", A0=a0, t_max=tm)
+        assert r.A.shape == (ch.N,) and r.status == one.status and r.nfev == one.nfev
+        np.testing.assert_array_equal(r.A, one.A)
+        np.testing.assert_array_equal(r.u_amplitude, one.u_amplitude)
+        assert r.settings["A0"] == a0 and r.settings["t_max"] == tm
+    with pytest.raises(dl.ParameterError, match="A0s"):
+        dl.steady_states(chains, "order2", A0s=A0s[:3])
+
+
 def test_a_Theta_sweep_is_one_batch(small):
     from duffing_lattice.solvers import backends
 

@@ -137,6 +137,14 @@ def t_max_each(t_max: float | Sequence[float | None] | None, n: int, what: str) 
     return out
 
 
+def _A0_each(A0s: Sequence[Any] | None, n: int) -> list[Any]:
+    """``A0s`` as one initial state per chain ("rest" for every chain when None)."""
+    out: list[Any] = ["rest"] * n if A0s is None else list(A0s)
+    if len(out) != n:
+        raise ParameterError([("A0s", f"must have one entry per chain ({n}), got {len(out)}")])
+    return out
+
+
 def _t_max(t_max: Any, chain: Chain) -> float:
     if t_max is None:
         return float(PERIODS * 2.0 * np.pi / chain.Theta)
@@ -408,17 +416,25 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     chains = _check_chains(chains)
     if not chains:
         return []
-    run = _steady_runs(chains, model, A0s=A0s, t_max=t_max, method=method, rtol=rtol, atol=atol, terms=terms,
-                       backend=backend, criterion=criterion, late_samples=late_samples, bound=bound,
-                       workers=workers, max_steps=max_steps, max_wall_s=max_wall_s)
-    out = []
-    for i, (req, raw, a0) in enumerate(zip(run.requests, run.raws, run.A0s, strict=True)):
-        settings = dict(run.settings, t_max=req.t_end, A0=_label(a0))
-        out.append(_finish(SteadyState(model=req.model, chain=req.chain, A=run.A[i], n_steps=raw.n_steps,
-                                       wall_s=raw.wall_s, u_amplitude=run.u_amplitude[i], E_c=run.E_c[i],
-                                       status=run.status[i], message=raw.message, nfev=raw.nfev, t_end=raw.t,
-                                       settings=settings), throw))
-    return out
+    A0_list = _A0_each(A0s, len(chains))
+    t_list = t_max_each(t_max, len(chains), "chain")
+    # the batch's post-processing stacks the sites: one run per N, the results in the chains' order
+    by_N: dict[int, list[int]] = {}
+    for i, c in enumerate(chains):
+        by_N.setdefault(c.N, []).append(i)
+    out: list[SteadyState | None] = [None] * len(chains)
+    for idx in by_N.values():
+        run = _steady_runs([chains[i] for i in idx], model, A0s=[A0_list[i] for i in idx],
+                           t_max=[t_list[i] for i in idx], method=method, rtol=rtol, atol=atol, terms=terms,
+                           backend=backend, criterion=criterion, late_samples=late_samples, bound=bound,
+                           workers=workers, max_steps=max_steps, max_wall_s=max_wall_s)
+        for j, (i, req, raw, a0) in enumerate(zip(idx, run.requests, run.raws, run.A0s, strict=True)):
+            settings = dict(run.settings, t_max=req.t_end, A0=_label(a0))
+            out[i] = _finish(SteadyState(model=req.model, chain=req.chain, A=run.A[j], n_steps=raw.n_steps,
+                                         wall_s=raw.wall_s, u_amplitude=run.u_amplitude[j], E_c=run.E_c[j],
+                                         status=run.status[j], message=raw.message, nfev=raw.nfev, t_end=raw.t,
+                                         settings=settings), throw)
+    return [r for r in out if r is not None]
 
 
 @dataclass(frozen=True)
@@ -451,9 +467,7 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
     _check_budget(max_steps, max_wall_s)
     if isinstance(late_samples, bool) or not isinstance(late_samples, int) or late_samples < 1:
         raise ParameterError([("late_samples", f"must be an integer >= 1, got {late_samples!r}")])
-    A0_list: list[Any] = ["rest"] * len(chains) if A0s is None else list(A0s)
-    if len(A0_list) != len(chains):
-        raise ParameterError([("A0s", f"must have one entry per chain ({len(chains)}), got {len(A0_list)}")])
+    A0_list = _A0_each(A0s, len(chains))
     t_maxs = t_max_each(t_max, len(chains), "chain")
     crit = criterion or SteadyCriterion()
     b = float(bound if bound is not None else AMPLITUDE_BOUND)
