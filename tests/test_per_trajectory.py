@@ -71,6 +71,15 @@ def test_steady_states_of_chains_of_different_N_in_the_chains_order(small):
         assert r.settings["A0"] == a0 and r.settings["t_max"] == tm
     with pytest.raises(dl.ParameterError, match="A0s"):
         dl.steady_states(chains, "order2", A0s=A0s[:3])
+    # throw=True raises for the first failure in the chains' order, not in the batches' order
+    trio = [small, c7, small]
+    got = dl.steady_states(trio, "order2", A0s=["rest", "rest", np.full(small.N, 1e9 + 0j)],
+                           t_max=[10000.0, 10.0, 3000.0])
+    assert [r.status for r in got] == [dl.Status.CONVERGED, dl.Status.NOT_CONVERGED, dl.Status.DIVERGED]
+    with pytest.raises(dl.SolverError) as info:
+        dl.steady_states(trio, "order2", A0s=["rest", "rest", np.full(small.N, 1e9 + 0j)],
+                         t_max=[10000.0, 10.0, 3000.0], throw=True)
+    assert info.value.status == dl.Status.NOT_CONVERGED
 
 
 def test_a_Theta_sweep_is_one_batch(small):

@@ -422,7 +422,7 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
     by_N: dict[int, list[int]] = {}
     for i, c in enumerate(chains):
         by_N.setdefault(c.N, []).append(i)
-    out: list[SteadyState | None] = [None] * len(chains)
+    out: dict[int, SteadyState] = {}
     for idx in by_N.values():
         run = _steady_runs([chains[i] for i in idx], model, A0s=[A0_list[i] for i in idx],
                            t_max=[t_list[i] for i in idx], method=method, rtol=rtol, atol=atol, terms=terms,
@@ -430,11 +430,11 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
                            workers=workers, max_steps=max_steps, max_wall_s=max_wall_s)
         for j, (i, req, raw, a0) in enumerate(zip(idx, run.requests, run.raws, run.A0s, strict=True)):
             settings = dict(run.settings, t_max=req.t_end, A0=_label(a0))
-            out[i] = _finish(SteadyState(model=req.model, chain=req.chain, A=run.A[j], n_steps=raw.n_steps,
-                                         wall_s=raw.wall_s, u_amplitude=run.u_amplitude[j], E_c=run.E_c[j],
-                                         status=run.status[j], message=raw.message, nfev=raw.nfev, t_end=raw.t,
-                                         settings=settings), throw)
-    return [r for r in out if r is not None]
+            out[i] = SteadyState(model=req.model, chain=req.chain, A=run.A[j], n_steps=raw.n_steps,
+                                 wall_s=raw.wall_s, u_amplitude=run.u_amplitude[j], E_c=run.E_c[j],
+                                 status=run.status[j], message=raw.message, nfev=raw.nfev, t_end=raw.t,
+                                 settings=settings)
+    return [_finish(out[i], throw) for i in range(len(chains))]     # throw: the first failure in the chains' order
 
 
 @dataclass(frozen=True)
