@@ -76,12 +76,10 @@ def lambda_coupling_many(chains: list[Chain], Lambda: np.ndarray | None = None) 
     Lam_all = site_rows(chains, "Lambda") if Lambda is None else np.asarray(Lambda)
     Theta = np.array([c.Theta for c in chains])
     groups: dict[tuple[Any, ...], Any] = {}
-    c0 = chains[0] if chains else None
-    if c0 is not None and all(c.chi_l == c0.chi_l and c.boundary == c0.boundary for c in chains):
-        groups[(c0.chi_l, c0.boundary)] = slice(None)                   # the usual batch: one group, no copy
-    else:
-        for b, c in enumerate(chains):
-            groups.setdefault((c.chi_l, c.boundary), []).append(b)      # Chain keeps chi_l a tuple of float
+    for b, c in enumerate(chains):
+        groups.setdefault((c.chi_l, c.boundary), []).append(b)          # Chain keeps chi_l a tuple of float
+    if len(groups) == 1:
+        groups = dict.fromkeys(groups, slice(None))                     # the usual batch: no fancy-index copy
     for (chi_l, boundary), idx in groups.items():
         Lam = np.ascontiguousarray(Lam_all[idx].T)                       # (N, B)
         acc = np.zeros_like(Lam)
