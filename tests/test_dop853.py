@@ -153,9 +153,11 @@ def test_dense_output_reproduces_polynomials(degree):
 
 @pytest.mark.parametrize("W,n", [(1, 41), (1, 82), (3, 5), (32, 82)])
 def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
-    """stepper.dense_coefficients against F_3+r = h (sum_j D[r, j] K_j, in order, zeros skipped),
-    bitwise, for the first n of 82 components; its one pass for the four rows relies on D having
-    the same zeros in every row."""
+    """stepper.dense_coefficients against F_3+r = h sum_j D[r, j] K_j (zeros skipped), for the first
+    n of 82 components; its one pass for the four rows relies on D having the same zeros in every
+    row. It may fuse multiply-adds (fastmath "contract": only the dense output reads F), so the
+    sums agree to the rounding of their terms: 8 eps sum_j |D[r, j] K_j| h, against differences of
+    order 1 for a wrong or a missing term."""
     from duffing_lattice.solvers import stepper
 
     D = DOP853.D
@@ -168,15 +170,20 @@ def test_compiled_dense_coefficients_equal_the_tableau_sums(W, n):
     F = np.full((DOP853.INTERPOLATOR_POWER, 82, W), np.nan)
     stepper.dense_coefficients(h, y, y_new, K, F, n, y.reshape(-1), y_new.reshape(-1), K.reshape(K.shape[0], -1),
                                F.reshape(F.shape[0], -1))
+    eps = np.finfo(float).eps
     dy = y_new[:n] - y[:n]
     assert np.array_equal(F[0, :n], dy)
-    assert np.array_equal(F[1, :n], h * K[0, :n] - dy)
-    assert np.array_equal(F[2, :n], 2.0 * dy - h * (K[NS, :n] + K[0, :n]))
+    np.testing.assert_array_less(np.abs(F[1, :n] - (h * K[0, :n] - dy)), 8 * eps * (np.abs(h * K[0, :n]) + np.abs(dy)))
+    ref2, size2 = 2.0 * dy - h * (K[NS, :n] + K[0, :n]), 2 * np.abs(dy) + h * (np.abs(K[NS, :n]) + np.abs(K[0, :n]))
+    np.testing.assert_array_less(np.abs(F[2, :n] - ref2), 8 * eps * size2)
     for r in range(D.shape[0]):
         s = np.zeros((n, W))
+        size = np.zeros((n, W))
         for j in np.flatnonzero(D[r]):
             s = s + D[r, j] * K[j, :n]
-        assert np.array_equal(F[3 + r, :n], h * s), r
+            size = size + np.abs(D[r, j] * K[j, :n])
+        np.testing.assert_array_less(np.abs(F[3 + r, :n] - h * s), 8 * eps * h * size, err_msg=str(r))
+    assert not np.isnan(F[:, :n]).any()
 
 
 @pytest.mark.parametrize("W,lo", [(8, 0), (8, 41), (5, 0)])

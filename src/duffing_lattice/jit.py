@@ -1,8 +1,8 @@
 """How the package's functions are compiled: ``numba.njit`` with the package's options, once.
 
 Every compiled function is cached on disk, keeps IEEE arithmetic (``fastmath=False`` unless the
-function says otherwise, as the window's sums do), releases the GIL, and is built without numba's
-C-callable wrapper. Numba makes that wrapper for every function in case it is passed to compiled
+function says otherwise, as the window's sums and the dense output's coefficients do), releases
+the GIL, and is built without numba's C-callable wrapper. Numba makes that wrapper for every function in case it is passed to compiled
 code as a first-class function value; here only the lane loop's right-hand sides are
 (:func:`duffing_lattice.solvers.stepper.compile_rhs` asks for it with ``first_class=True``).
 The Python entry point stays, so every function can still be called, and tested, from Python.

@@ -16,28 +16,31 @@ Observer (state tuples built by :func:`window_state`)
             argument).
 
 Window state ``(t_start (B,), dt (B,), M, next_j (W,), n_window (B,), max_abs (B, N), lane (2, W),
-Theta (B,), harm (H,), phasor (2, H, W), rotation (4, H, W) (one sample's and four samples'),
-re (B, H, N), im (B, H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a
-step's basis sums, |u| (CHUNK,), room (N,) (the maximum pass's margins; an amplitude window's
-|A_n|^2), basis (9, CHUNK) and local, a lane's dense output copied once per step ((8, N) of u_n
-on the lattice, (8, 2N) else), scratch)`` (each trajectory its own window, e.g. whole periods of
-its own Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an
-amplitude model, M' = 0 for the lattice);
+Theta (B,), harm (H,), phasor (2, H, W) (at the lane's next sample), rho (W, H, 4, CHUNK + 1) (the
+phasors of a chunk's samples relative to its first, and their prefix sums), re (B, H, N), im (B,
+H, N), x (CHUNK,) a step's samples, power (B, M'), lattice, Z (2, H, 8) a step's basis sums, |u|
+(CHUNK,), room (N,) (the maximum pass's margins; an amplitude window's |A_n|^2), basis (7, CHUNK)
+and local, a lane's dense output copied once per step ((8, N) of u_n on the lattice, (8, 2N)
+else), G (H, 2, 8) a chunk's sums)`` (each trajectory its own window, e.g. whole periods of its
+own Theta; ``lane`` holds the start and step of the lane's trajectory; H = 0 for an amplitude
+model, M' = 0 for the lattice);
 record ``(t_record (B,) (NaN: off), recorded (W,), y_record (B, n), lane_t (W,))``; samples
 ``(t_eval (n_eval,), next_e (W,), samples (B, n_eval, n))``.
 
-The lattice's harmonic sums use a phasor recurrence: exp(-i h Theta t_j) is the one four samples
-earlier times exp(-4 i h Theta dt) (four independent chains; the first samples of a step from the
-previous one), re-anchored on cos / sin every :data:`ANCHOR` samples (the drift stays at rounding
-level, ~1e-14), instead of two trig calls per harmonic and sample. The dense output
-is u_n(t_old + x h) = y_n + sum_r F_rn phi_r(x) with basis products phi_r that do not depend on the
-site, so a step adds sum_r F_rn Z_r + y_n Z_y to S_h[n], where Z_r = sum_j phi_r(x_j) exp(-i h Theta
-t_j) is summed once per sample for all sites (in a reassociated, vectorized loop: the sums'
-rounding differs from a sum in sample order by ~1e-16 relative): the per-sample cost does not grow
-with N. The maximum evaluates u_n at the samples only on the sites where the step's polynomial can
-beat the running maximum (its Bernstein coefficients bound it: :data:`BERNSTEIN`), so that it is the
-same value, bitwise, as evaluating every sample; in a steady oscillation about a third of the
-sites of a step are evaluated.
+The lattice's harmonic sums need no trig call per sample. Within a chunk of at most :data:`CHUNK`
+samples, exp(-i h Theta t_(j0 + c)) = z_(j0) rho_c with rho_c = exp(-i h Theta c dt), a table made
+once per trajectory (cos / sin of each c), so z_(j0) factors out of the chunk's sums; z_(j0) is
+the previous chunk's times rho_(n), or cos / sin again when the chunk holds a multiple of
+:data:`ANCHOR` (the drift stays at rounding level, ~1e-14). The dense output is u_n(t_old + x h)
+= y_n + sum_r F_rn phi_r(x) with basis products phi_r that do not depend on the site, so a step
+adds sum_r F_rn Z_r + y_n Z_y to S_h[n], where Z_r = sum_j phi_r(x_j) exp(-i h Theta t_j) is
+summed once per sample for all sites (in a reassociated, vectorized loop with fused multiply-adds:
+the sums' rounding differs from a sum in sample order by ~1e-16 relative): the per-sample cost
+does not grow with N. The maximum evaluates u_n at the samples only on the sites where the step's
+polynomial can beat the running maximum, so that it is the same value, bitwise, as evaluating
+every sample: a cheap bound (the end values plus sum_r |F_rn| max phi_r, :data:`PHI_MAX`) lets
+about four fifths of the sites of a step go, the Bernstein coefficients (:data:`BERNSTEIN`) half
+of the rest; in a steady oscillation about a tenth of the sites of a step are evaluated.
 
 Events
 ------
@@ -87,6 +90,9 @@ def _bernstein_matrix(power: int) -> FloatArray:
 
 #: u(x) = sum_k (y + BERNSTEIN[k] . F) B_k(x) on [0, 1], so |u| <= max_k |y + BERNSTEIN[k] . F| there.
 BERNSTEIN = _bernstein_matrix(INTERPOLATOR_POWER)
+#: max phi_r on [0, 1] (phi_r = x^a (1 - x)^c: a^a c^c / (a + c)^(a + c)), rounded up by a relative 1e-15.
+PHI_MAX = np.array([(r // 2 + 1) ** (r // 2 + 1) * ((r + 1) // 2) ** ((r + 1) // 2) / (r + 1) ** (r + 1)
+                    for r in range(INTERPOLATOR_POWER)]) * (1.0 + 1e-15)
 
 
 # --- window, record and samples: which times lie in (t_old, t_new] -------------------------------
@@ -147,13 +153,18 @@ def _reset(obs: tuple[Any, ...], b: int, q: int) -> None:
 def _window_reset(obs: tuple[Any, ...], b: int, q: int) -> None:
     _reset(obs, b, q)
     win = obs[0]
-    Theta, harm, rot = win[7][q], win[8], win[10]
+    Theta, harm, rho = win[7][q], win[8], win[10]
     for k in range(harm.size):
         w = (harm[k] * Theta) * win[1][q]
-        rot[0, k, b] = math.cos(w)
-        rot[1, k, b] = -math.sin(w)
-        rot[2, k, b] = math.cos(4.0 * w)
-        rot[3, k, b] = -math.sin(4.0 * w)
+        # rows 0, 1: exp(-i w c); rows 2, 3: their prefix sums, sum_(c' < c) exp(-i w c')
+        rho[b, k, 2, 0] = 0.0
+        rho[b, k, 3, 0] = 0.0
+        for c in range(rho.shape[3]):
+            rho[b, k, 0, c] = math.cos(w * c)
+            rho[b, k, 1, c] = -math.sin(w * c)
+            if c > 0:
+                rho[b, k, 2, c] = rho[b, k, 2, c - 1] + rho[b, k, 0, c - 1]
+                rho[b, k, 3, c] = rho[b, k, 3, c - 1] + rho[b, k, 1, c - 1]
 
 
 @njit(inline="always", refcount=False)
@@ -195,17 +206,32 @@ def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
     dense output ``L`` (rows 0 .. 6 the coefficients F_r of u_n, row 7 u_n at the step's start).
 
     A site is skipped when no sample can beat its running maximum: on [0, 1], |u_n| is at most
-    the largest |Bernstein coefficient| of the step's polynomial (:data:`BERNSTEIN`; a margin of
-    :data:`BOUND_MARGIN` times the coefficients' size covers the rounding of both sides). The
+    max(|y_n|, |y_n + F_0n|) + sum_(r >= 1) |F_rn| max phi_r (:data:`PHI_MAX`), and at most the
+    largest |Bernstein coefficient| of the step's polynomial (:data:`BERNSTEIN`); a margin of
+    :data:`BOUND_MARGIN` times the coefficients' size covers the rounding of both sides. The
     other sites are evaluated by dense_value's Horner steps, unrolled for DOP853's 7 coefficients
     (tests/test_observers.py checks both against dense_value), so that the maximum is the one of
     every sample, bitwise.
     """
     max_abs, xs, ub, room = win[5], win[13], win[17], win[18]
     N = L.shape[1]
-    # pass 1, a branch-free loop over the sites (~20 % faster than testing site by site): how far
-    # each site's bound lies above its running maximum
+    # pass 1, a branch-free loop over the sites that vectorizes: a cheap bound, |u_n| <= the larger
+    # end value plus sum_r |F_r| max phi_r (:data:`PHI_MAX`), lets four fifths of them go (19-22 %
+    # of the sites pass it in the paper-protocol runs of both regimes)
     for i in range(N):
+        yi = L[INTERPOLATOR_POWER, i]
+        y1 = yi + L[0, i]
+        size = abs(yi) + abs(L[0, i])
+        bound = abs(yi) if abs(yi) > abs(y1) else abs(y1)
+        for r in range(1, INTERPOLATOR_POWER):
+            size += abs(L[r, i])
+            bound += PHI_MAX[r] * abs(L[r, i])
+        room[i] = bound + BOUND_MARGIN * size - max_abs[q, i]
+    for i in range(N):
+        if room[i] <= 0.0:
+            continue
+        # pass 2, the sites left: the tighter bound of the Bernstein coefficients lets about half
+        # of them go too (11 % of the sites are evaluated)
         yi = L[INTERPOLATOR_POWER, i]
         size = abs(yi)
         for r in range(INTERPOLATOR_POWER):
@@ -218,9 +244,7 @@ def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
                     acc += BERNSTEIN[k, r] * L[r, i]
             beta = abs(acc)
             bound = beta if beta > bound else bound
-        room[i] = bound + BOUND_MARGIN * size - max_abs[q, i]
-    for i in range(N):
-        if room[i] <= 0.0:
+        if bound + BOUND_MARGIN * size <= max_abs[q, i]:
             continue
         # _local_value's steps with the site's coefficients loaded once for all its samples
         # (calling it per sample: 1.25-1.26x against 1.23-1.24x for the paper-protocol run)
@@ -246,38 +270,85 @@ def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
         max_abs[q, i] = running_max(ub, n_x, max_abs[q, i])
 
 
-@njit(fastmath={"reassoc", "nsz"}, refcount=False)
-def _basis_sums(basis: FloatArray, n_x: int, Z: FloatArray, k: int) -> None:
-    """Z[:, k, r] += sum_c phi_r(x_c) z_c over the buffered samples (rows 0 .. 6 of ``basis`` the
-    basis products, rows 7, 8 the phasor z_c), and Z[:, k, 7] += sum_c z_c. Reassociated, so that
+@njit(fastmath={"reassoc", "nsz", "contract"}, refcount=False)
+def _basis_sums(basis: FloatArray, n_x: int, rho: FloatArray, b: int, H: int, G: FloatArray) -> None:
+    """G[k, :, r] = sum_c phi_r(x_c) rho_kc over the buffered samples, for every harmonic k (rows 0
+    .. 6 of ``basis`` the basis products, rho_kc = exp(-i h_k Theta c dt) the phasor of sample c
+    relative to the chunk's first), and G[k, :, 7] = sum_c rho_kc (a prefix sum of the table).
+    Two harmonics a pass, so that each basis product is read once for both; reassociated, so that
     the sums vectorize: a harmonic sum's rounding, not the maximum's (which stays exact)."""
-    for r in range(INTERPOLATOR_POWER):
-        sr = 0.0
-        si = 0.0
-        for c in range(n_x):
-            sr += basis[r, c] * basis[INTERPOLATOR_POWER, c]
-            si += basis[r, c] * basis[INTERPOLATOR_POWER + 1, c]
-        Z[0, k, r] += sr
-        Z[1, k, r] += si
-    sr = 0.0
-    si = 0.0
+    P = INTERPOLATOR_POWER
+    k = 0
+    while k < H:
+        k2 = k + 1 if k + 1 < H else k      # an odd last harmonic: summed twice, kept once
+        for r in range(P):
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for c in range(n_x):
+                v = basis[r, c]
+                s0 += v * rho[b, k, 0, c]
+                s1 += v * rho[b, k, 1, c]
+                s2 += v * rho[b, k2, 0, c]
+                s3 += v * rho[b, k2, 1, c]
+            G[k, 0, r] = s0
+            G[k, 1, r] = s1
+            G[k2, 0, r] = s2
+            G[k2, 1, r] = s3
+        G[k, 0, P] = rho[b, k, 2, n_x]
+        G[k, 1, P] = rho[b, k, 3, n_x]
+        G[k2, 0, P] = rho[b, k2, 2, n_x]
+        G[k2, 1, P] = rho[b, k2, 3, n_x]
+        k += 2
+
+
+@njit(inline="always", refcount=False)
+def _chunk_sums(win: tuple[Any, ...], b: int, Theta: float, j0: int, n_x: int) -> None:
+    """Z_r += sum_c phi_r(x_c) exp(-i h Theta t_(j0 + c)) for every harmonic h, over the chunk's
+    samples x_c (``win[13]``)."""
+    lane, harm, ph, rho, xs, Z, basis, G = win[6], win[8], win[9], win[10], win[13], win[16], win[19], win[21]
+    H = harm.size
+    # u_n(t_j) = y_n + sum_r F_rn phi_r(x_j) with site-free basis products phi_r, so the
+    # harmonic sums need only Z_r = sum_j phi_r(x_j) exp(-i h Theta t_j), once for all sites;
+    # row by row, so that each product vectorizes along the samples
     for c in range(n_x):
-        sr += basis[INTERPOLATOR_POWER, c]
-        si += basis[INTERPOLATOR_POWER + 1, c]
-    Z[0, k, INTERPOLATOR_POWER] += sr
-    Z[1, k, INTERPOLATOR_POWER] += si
+        basis[0, c] = xs[c]
+    for r in range(1, INTERPOLATOR_POWER):
+        if r % 2 == 1:
+            for c in range(n_x):
+                basis[r, c] = basis[r - 1, c] * (1.0 - xs[c])
+        else:
+            for c in range(n_x):
+                basis[r, c] = basis[r - 1, c] * xs[c]
+    # a chunk's phasors are z_(j0 + c) = z_(j0) rho_c: z_(j0) factors out of its sums, and it
+    # comes from the previous chunk's (z_(j1) = z_(j0) rho_(n_x)), exactly from cos / sin
+    # when the chunk holds a multiple of ANCHOR
+    anchor = (j0 + ANCHOR - 1) // ANCHOR * ANCHOR < j0 + n_x
+    _basis_sums(basis, n_x, rho, b, H, G)
+    for k in range(H):
+        if anchor:
+            ang = (harm[k] * Theta) * (lane[0, b] + j0 * lane[1, b])
+            zr = math.cos(ang)
+            zi = -math.sin(ang)
+        else:
+            zr = ph[0, k, b]
+            zi = ph[1, k, b]
+        for r in range(INTERPOLATOR_POWER + 1):
+            Z[0, k, r] += zr * G[k, 0, r] - zi * G[k, 1, r]
+            Z[1, k, r] += zr * G[k, 1, r] + zi * G[k, 0, r]
+        ph[0, k, b] = zr * rho[b, k, 0, n_x] - zi * rho[b, k, 1, n_x]
+        ph[1, k, b] = zr * rho[b, k, 1, n_x] + zi * rho[b, k, 0, n_x]
 
 
 @njit(refcount=False)
 def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: float, F: FloatArray,
                     y: FloatArray) -> None:
-    M, next_j, lane, Theta_all, harm, ph, rot, re, im, xs, Z = (win[2], win[3], win[6], win[7], win[8], win[9],
-                                                                 win[10], win[11], win[12], win[13], win[16])
-    basis, L = win[19], win[20]
+    M, next_j, lane, Theta_all, harm, re, im, xs, Z, L = (win[2], win[3], win[6], win[7], win[8], win[11], win[12],
+                                                          win[13], win[16], win[20])
     Theta = Theta_all[q]
     H = harm.size
     hd = t_new - t_old
-    N = L.shape[1]
     _copy_lane(L, F, y, b)                  # u_n only: L has N columns on the lattice
     for k in range(H):
         for r in range(INTERPOLATOR_POWER + 1):
@@ -304,47 +375,20 @@ def _lattice_window(win: tuple[Any, ...], b: int, q: int, t_old: float, t_new: f
             xs[c] = (t_s + (j0 + c) * d_s - t_old) / hd
         next_j[b] = j1
         any_sample = True
-        # u_n(t_j) = y_n + sum_r F_rn phi_r(x_j) with site-free basis products phi_r, so the
-        # harmonic sums need only Z_r = sum_j phi_r(x_j) exp(-i h Theta t_j), once for all sites
-        for c in range(n_x):
-            x = xs[c]
-            mx = 1.0 - x
-            p = x
-            basis[0, c] = p
-            for r in range(1, INTERPOLATOR_POWER):
-                p *= mx if r % 2 == 1 else x
-                basis[r, c] = p
-        for k in range(H):
-            w = harm[k] * Theta
-            pr = ph[0, k, b]
-            pi = ph[1, k, b]
-            rr = rot[0, k, b]
-            ri = rot[1, k, b]
-            r4r = rot[2, k, b]
-            r4i = rot[3, k, b]
-            for c in range(n_x):
-                j = j0 + c
-                if j % ANCHOR == 0:
-                    ang = w * (lane[0, b] + j * lane[1, b])
-                    pr = math.cos(ang)
-                    pi = -math.sin(ang)
-                elif c >= 4 and j % ANCHOR >= 4:
-                    # four interleaved recurrences (z_j from z_(j-4)): independent chains
-                    qr = basis[INTERPOLATOR_POWER, c - 4]
-                    qi = basis[INTERPOLATOR_POWER + 1, c - 4]
-                    pr, pi = qr * r4r - qi * r4i, qr * r4i + qi * r4r
-                else:
-                    pr, pi = pr * rr - pi * ri, pr * ri + pi * rr
-                basis[INTERPOLATOR_POWER, c] = pr
-                basis[INTERPOLATOR_POWER + 1, c] = pi
-            ph[0, k, b] = pr
-            ph[1, k, b] = pi
-            _basis_sums(basis, n_x, Z, k)
+        if H > 0:
+            _chunk_sums(win, b, Theta, j0, n_x)
         _lattice_max(win, q, n_x, L)
         if n_x < xs.size:
             break
-    if not any_sample:
-        return
+    if any_sample:
+        _harmonic_update(re, im, q, L, Z, H)
+
+
+@njit(fastmath={"contract"}, refcount=False)
+def _harmonic_update(re: FloatArray, im: FloatArray, q: int, L: FloatArray, Z: FloatArray, H: int) -> None:
+    """S_h[n] += y_n Z_y + sum_r F_rn Z_r, the step's part of the harmonic sums, for every site
+    (contracted into fused multiply-adds: a harmonic sum's rounding, not the maximum's)."""
+    N = L.shape[1]
     for k in range(H):
         for i in range(N):
             sr = L[INTERPOLATOR_POWER, i] * Z[0, k, INTERPOLATOR_POWER]
@@ -507,6 +551,8 @@ def window_state(lattice: bool, t_start: FloatArray, dt: FloatArray, M: int, n_w
     the same types for every model, so that one compiled loop serves them all."""
     H = int(np.asarray(harm).size)
     return (t_start, dt, np.int64(M), np.zeros(lanes, dtype=np.int64), n_window, max_abs, np.zeros((2, lanes)),
-            Theta, harm, np.zeros((2, H, lanes)), np.zeros((4, H, lanes)), sums_re, sums_im, np.zeros(CHUNK), power,
+            Theta, harm, np.zeros((2, H, lanes)),
+            np.zeros((lanes, H, 4, CHUNK + 1)), sums_re, sums_im, np.zeros(CHUNK), power,
             bool(lattice), np.zeros((2, H, INTERPOLATOR_POWER + 1)), np.zeros(CHUNK), np.zeros(N),
-            np.zeros((INTERPOLATOR_POWER + 2, CHUNK)), np.zeros((INTERPOLATOR_POWER + 1, N if lattice else 2 * N)))
+            np.zeros((INTERPOLATOR_POWER, CHUNK)), np.zeros((INTERPOLATOR_POWER + 1, N if lattice else 2 * N)),
+            np.zeros((H, 2, INTERPOLATOR_POWER + 1)))

@@ -542,12 +542,14 @@ def control_step(b: int, n: int, clock: FloatArray, count: IntArray, flag: BoolA
     return False
 
 
-@njit(refcount=False)
+@njit(fastmath={"contract"}, refcount=False)
 def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
                        n: int, yf: FloatArray, ynf: FloatArray, Kf: FloatArray, Ff: FloatArray) -> None:
     """Coefficients of ``Dop853DenseOutput`` of the first ``n`` state components for every lane
     (stages 13..15 already in K), lane innermost; F_3+r = h sum_j D[r, j] K_j with the sum in
-    order and zero coefficients skipped, as scipy's ``h * np.dot(K.T, D.T)`` for finite stages.
+    order and zero coefficients skipped, as scipy's ``h * np.dot(K.T, D.T)`` for finite stages
+    (multiply-adds fused, as BLAS may fuse them: only the dense output reads F, and the lattice
+    window's cost went down by ~0.007 of a run, 1.203-1.205x against 1.209-1.214x).
     Lanes without a step, and the components past ``n``, get values nobody reads. ``yf``, ``ynf``,
     ``Kf``, ``Ff``: y, y_new, K and F flat, (n W,), (stages, n W) and (7, n W) (:func:`flat_views`).
     One lane (a single trajectory) takes flat loops throughout: indexed (i, b) with b < 1 they do
@@ -613,11 +615,11 @@ def dense_coefficients(h: FloatArray, y: FloatArray, y_new: FloatArray, K: Float
                 F[6, i, b] = hb * F[6, i, b]
 
 
-@njit(refcount=False)
+@njit(fastmath={"contract"}, refcount=False)
 def dense_coefficients_lanes(h: FloatArray, y: FloatArray, y_new: FloatArray, K: FloatArray, F: FloatArray,
                              n: int, lanes: IntArray, k: int) -> None:
     """:func:`dense_coefficients` for the lanes ``lanes[:k]`` only, element by element in the same
-    order of operations (the same numbers bitwise)."""
+    order of operations and with the same fused multiply-adds (the same numbers bitwise)."""
     for r in range(k):
         b = lanes[r]
         hb = h[b]
