@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from numba import njit
 
 from duffing_lattice.solvers import observers as ob
@@ -34,11 +35,13 @@ def _feed(win, obs, t_old, t_new, FS, YS):
         ob._lattice_window(win, 0, 0, t_old[s], t_new[s], FS[s], YS[s])
 
 
-def test_lattice_window_equals_every_sample_evaluated():
+@pytest.mark.parametrize("harmonics", [(1, 3), (1, 2, 3)])
+def test_lattice_window_equals_every_sample_evaluated(harmonics):
     """max_j |u_n(t_j)| bitwise and S_h[n] = sum_j u_n(t_j) exp(-i h Theta t_j) to rounding, for
     steps holding 0, 1, a few, exactly CHUNK, CHUNK + 1 and several chunks of samples, with the
     amplitude growing and shrinking (so that the bound both skips sites and lets them through)
-    and more samples than ANCHOR (the phasors re-anchored)."""
+    and more samples than ANCHOR (the phasors re-anchored); an odd number of harmonics too (they
+    are summed two a pass)."""
     rng = np.random.default_rng(7)
     N, W, Theta = 5, 1, 0.336
     n = 2 * N
@@ -71,7 +74,7 @@ def test_lattice_window_equals_every_sample_evaluated():
     assert M > 2 * ob.ANCHOR
     assert np.isin(t_new, tj).sum() >= 5
 
-    harm = np.array([1, 3])
+    harm = np.array(harmonics)
     max_abs = np.zeros((1, N))
     re = np.zeros((1, harm.size, N))
     im = np.zeros((1, harm.size, N))
