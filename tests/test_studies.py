@@ -473,6 +473,69 @@ def test_prepare_finalize_runs_in_the_main_thread_after_the_first_result(tmp_pat
     assert events == [("prepare", True), "finalize"]
 
 
+@pytest.mark.parametrize("kind", ["serial", "processes"])
+def test_a_fresh_store_is_made_once_the_first_tasks_are_handed_out(kind, tmp_path, monkeypatch):
+    # The skeleton is written while the workers start on the first tasks (executors' ``started``
+    # hook): after the pool exists for processes, before the first task for serial, and once.
+    from duffing_lattice import execution
+    events = []
+    ex = SerialExecutor() if kind == "serial" else ProcessExecutor(2)
+    real_skeleton, real_compute = execution._skeleton, Flaky.compute
+
+    def skeleton(*args, **kwargs):
+        events.append(("skeleton", getattr(ex, "_pool", None) is not None))
+        return real_skeleton(*args, **kwargs)
+
+    def compute(self, cfg, task):                 # seen in this process with the serial executor
+        events.append("compute")
+        return real_compute(self, cfg, task)
+    monkeypatch.setattr(execution, "_skeleton", skeleton)
+    monkeypatch.setattr(Flaky, "compute", compute)
+    try:
+        run = run_study("flaky-test", {"n": 3}, out=tmp_path, executor=ex)
+    finally:
+        ex.close()
+    if kind == "serial":
+        assert events == [("skeleton", False), "compute", "compute", "compute"]
+    else:
+        assert events == [("skeleton", True)]
+    assert run.dataset.x.values.tolist() == [0.0, 1.0, 2.0] and run.tasks_run == 3
+
+
+class NoHookExecutor(SerialExecutor):
+    """An executor of the caller's whose ``run`` has no ``started`` hook."""
+
+    def __init__(self, events):
+        self.events = events
+
+    def run(self, fn, items):
+        self.events.append("run")
+        yield from super().run(fn, items)
+
+
+def test_an_executor_without_the_hook_gets_the_store_before_its_run(tmp_path, monkeypatch):
+    from duffing_lattice import execution
+    events = []
+    real = execution._skeleton
+    monkeypatch.setattr(execution, "_skeleton", lambda *a, **k: events.append("skeleton") or real(*a, **k))
+    run = run_study("flaky-test", {"n": 2}, out=tmp_path, executor=NoHookExecutor(events))
+    assert events == ["skeleton", "run"] and run.dataset.x.values.tolist() == [0.0, 1.0]
+
+
+def test_an_exception_in_the_started_hook_comes_out_of_run():
+    from duffing_lattice.executors import ProcessExecutor as PE
+
+    def boom():
+        raise OSError("no space left on device")
+    for ex in (SerialExecutor(), PE(2)):
+        try:
+            with pytest.raises(OSError, match="no space"):
+                for _ in ex.run(abs, [-1, -2, -3, -4, -5], started=boom):
+                    pass
+        finally:
+            ex.close()
+
+
 class SpyExecutor(SerialExecutor):
     def __init__(self):
         self.closed = 0

@@ -106,15 +106,20 @@ class DaskExecutor:
                 self.client = dist.Client(self._cluster)
         self.workers: int = len(self.client.scheduler_info().get("workers", {})) or (local_workers or workers or 1)
 
-    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+    def run(self, fn: Callable[[T], R], items: Iterable[T],
+            started: Callable[[], None] | None = None) -> Iterator[tuple[T, R]]:
         import distributed
         as_completed: Any = distributed.as_completed
         todo = list(items)
         if not todo:
+            if started is not None:
+                started()
             return
         futures = self.client.map(fn, todo, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
+            if started is not None:
+                started()
             for fut in as_completed(futures):
                 item = todo[index[fut.key]]
                 # A task's exception is raised here with the worker's traceback.

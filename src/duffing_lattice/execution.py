@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import inspect
 import os
 import shutil
 import socket
@@ -307,7 +308,9 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
     """Run (or resume) a study and write ``out/NAME.zarr``.
 
     Store life cycle: ``out/NAME.zarr.partial`` holds the skeleton (every variable allocated, a
-    ``task_done`` flag and a ``task_checksum`` per task); each finished task writes its region,
+    ``task_done`` flag and a ``task_checksum`` per task), written once the executor has handed out
+    the first tasks (its ``started`` hook; an executor without one gets it before its ``run``), so
+    that the workers compute while it is written; each finished task writes its region,
     then its checksum (of the region as read back) and its flag. One run at a time: the run holds
     ``out/.NAME.zarr.lock`` and a second one is refused (:class:`StoreError`, naming the first).
 
@@ -350,7 +353,11 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             stored_s = zarr.open_group(str(final), mode="r").attrs.get("compute_s", 0.0)
             return StudyRun(name, final, 0.0, float(stored_s) if isinstance(stored_s, (int, float)) else 0.0, 0,
                             len(tasks), tuple(notes))
-        if resume and partial.exists():
+        fresh = not (resume and partial.exists())
+        root: Any = None
+        arrays: Any = None
+        made = False
+        if not fresh:
             root = _open_partial(partial)
             if root.attrs.get("config_hash") != h:
                 raise StoreError(f"--resume: {partial} was made with another configuration; "
@@ -379,14 +386,23 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             tracebacks = {k: v for k, v in tracebacks.items() if k.split(":")[0] not in redo_set}
             root["task_done"][:] = done
             root.attrs.update({"failures": failures, "tracebacks": tracebacks})
+            arrays = _Arrays(root)
         else:
-            _skeleton(study, cfg, tasks, partial)
-            root = zarr.open_group(str(partial), mode="r+")
             done = np.zeros(len(tasks), dtype=bool)
             failures, tracebacks = {}, {}
+
+        def make_store() -> None:
+            # A fresh run's skeleton, made once the executor has handed out its first tasks: the
+            # workers compute while this thread writes it (its first xarray call imports dask.array,
+            # ~0.3 s), and no result is written before it exists.
+            nonlocal root, arrays, made
+            _skeleton(study, cfg, tasks, partial)
+            root = zarr.open_group(str(partial), mode="r+")
+            arrays = _Arrays(root)
+            made = True
+
         todo = [t for t in tasks if not done[t.id]]
-        arrays = _Arrays(root)
-        compute_s = float(root.attrs.get("compute_s", 0.0))
+        compute_s = 0.0 if fresh else float(root.attrs.get("compute_s", 0.0))
         start = time.perf_counter()
         n_done = int(done.sum())
         if progress:
@@ -394,7 +410,14 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         own = executor is None
         ex: Executor = SerialExecutor() if executor is None else executor
         ran = 0
-        gen = ex.run(run_task, [(name, cfg, t) for t in todo])
+        jobs = [(name, cfg, t) for t in todo]
+        if not fresh:
+            gen = ex.run(run_task, jobs)
+        elif "started" in inspect.signature(ex.run).parameters:
+            gen = ex.run(run_task, jobs, started=make_store)
+        else:                                   # an executor of the caller's without the hook
+            make_store()
+            gen = ex.run(run_task, jobs)
         prepared = False
         try:
             for job, outcome in gen:
@@ -435,6 +458,8 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                 close()
             if own:
                 ex.close()
+        if fresh and not made:                  # an executor that never called the hook
+            make_store()
         wall = time.perf_counter() - start
         # Finalize only what is really there: every flag set and every region as it was written.
         done, bad = _verify_tasks(root, tasks, variables)

@@ -42,7 +42,8 @@ class Executor(Protocol):
     name: str
     workers: int
 
-    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]: ...
+    def run(self, fn: Callable[[T], R], items: Iterable[T],
+            started: Callable[[], None] | None = None) -> Iterator[tuple[T, R]]: ...
 
     def close(self) -> None: ...
 
@@ -53,7 +54,10 @@ class SerialExecutor:
     name = "serial"
     workers = 1
 
-    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+    def run(self, fn: Callable[[T], R], items: Iterable[T],
+            started: Callable[[], None] | None = None) -> Iterator[tuple[T, R]]:
+        if started is not None:
+            started()
         for item in items:
             yield item, fn(item)
 
@@ -103,9 +107,12 @@ class ProcessExecutor:
         self.workers: int = workers or os.cpu_count() or 1
         self._pool: ProcessPoolExecutor | None = None
 
-    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+    def run(self, fn: Callable[[T], R], items: Iterable[T],
+            started: Callable[[], None] | None = None) -> Iterator[tuple[T, R]]:
         todo = list(items)
         if not todo:
+            if started is not None:
+                started()
             return
         it = iter([(x,) for x in todo])  # wrapped, so that no item is mistaken for the end
         # Keep a bounded number in flight so that an interrupted run has little work in the air.
@@ -139,8 +146,10 @@ class ProcessExecutor:
                     retry.insert(0, item)
                     rebuild()
 
-        fill()
         try:
+            fill()
+            if started is not None:
+                started()       # the workers are forked and busy: nothing of this thread is in them
             while pending:
                 # timed: a Ctrl-C delivered to the pool's own thread is raised in the main thread
                 # only when it next runs Python
