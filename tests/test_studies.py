@@ -523,11 +523,9 @@ def test_an_executor_without_the_hook_gets_the_store_before_its_run(tmp_path, mo
 
 
 def test_an_exception_in_the_started_hook_comes_out_of_run():
-    from duffing_lattice.executors import ProcessExecutor as PE
-
     def boom():
         raise OSError("no space left on device")
-    for ex in (SerialExecutor(), PE(2)):
+    for ex in (SerialExecutor(), ProcessExecutor(2)):
         try:
             with pytest.raises(OSError, match="no space"):
                 for _ in ex.run(abs, [-1, -2, -3, -4, -5], started=boom):

@@ -248,7 +248,6 @@ def _lattice_max(win: tuple[Any, ...], q: int, n_x: int, L: FloatArray) -> None:
             continue
         # _local_value's steps with the site's coefficients loaded once for all its samples
         # (calling it per sample: 1.25-1.26x against 1.23-1.24x for the paper-protocol run)
-        yi = L[INTERPOLATOR_POWER, i]
         f0 = L[0, i]
         f1 = L[1, i]
         f2 = L[2, i]
