@@ -295,7 +295,7 @@ def test_json_output_of_a_diverged_run_is_strict_json(monkeypatch):
     monkeypatch.setattr(solvers_run, "steady_state", nan_result)
     r = run("steady", "--set", "N=5", "--json", "--t-max", "50")
     assert r.exit_code == 0, r.output
-    d = json.loads(r.output, parse_constant=lambda c: pytest.fail(f"invalid JSON constant {c}"))
+    d = json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"invalid JSON constant {c}"))
     assert d["wall_s"] is None
 
 
