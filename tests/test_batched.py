@@ -441,6 +441,75 @@ def test_package_njit_leaves_out_the_c_wrapper_but_keeps_python_and_first_class_
     assert jit.OPTIONS["cache"] is True
 
 
+def test_compiling_pauses_full_collections_and_restores_the_callers_thresholds():
+    """jit.compiling: inside, the oldest generation never collects on its own (young collections
+    still do); nested and concurrent uses share one pause; the caller's thresholds come back at
+    the last exit, also when the body raises; bind_plugins compiles under it when the cache has
+    no entry."""
+    import gc
+    import threading
+
+    from duffing_lattice import jit
+
+    saved = gc.get_threshold()
+    try:
+        gc.set_threshold(500, 7, 9)
+        with jit.compiling():
+            assert gc.get_threshold() == (500, 7, jit.NO_FULL_COLLECTIONS)
+            with jit.compiling():
+                assert gc.get_threshold()[2] == jit.NO_FULL_COLLECTIONS
+            assert gc.get_threshold()[2] == jit.NO_FULL_COLLECTIONS     # the outer use still holds it
+        assert gc.get_threshold() == (500, 7, 9)
+        with pytest.raises(ZeroDivisionError), jit.compiling():
+            1 / 0
+        assert gc.get_threshold() == (500, 7, 9)
+        # two threads whose pauses overlap: the first in saves, the last out restores
+        inside, leave = threading.Event(), threading.Event()
+
+        def worker():
+            with jit.compiling():
+                inside.set()
+                leave.wait(10)
+
+        t = threading.Thread(target=worker)
+        t.start()
+        inside.wait(10)
+        with jit.compiling():
+            leave.set()
+            t.join(10)
+            assert gc.get_threshold()[2] == jit.NO_FULL_COLLECTIONS
+        assert gc.get_threshold() == (500, 7, 9)
+    finally:
+        gc.set_threshold(*saved)
+
+
+def test_bind_plugins_compiles_under_the_collector_pause(monkeypatch):
+    """A compilation the cache cannot spare runs inside jit.compiling; a cache hit does not."""
+    import gc
+
+    from duffing_lattice import jit
+    from duffing_lattice.solvers import stepper
+
+    seen = []
+
+    def template(x):
+        seen.append(gc.get_threshold()[2])
+        return x
+
+    class Dispatcher:
+        def compile(self, signature):
+            template(signature)
+
+        def disable_compile(self):
+            pass
+
+    monkeypatch.setattr(stepper, "njit", lambda **kw: lambda f: Dispatcher())
+    for hit in (False, True):
+        monkeypatch.setattr(stepper, "cache_exists", lambda d, hit=hit: hit)
+        stepper.bind_plugins(template, {}, "sig")
+    assert seen[0] == jit.NO_FULL_COLLECTIONS and seen[1] != jit.NO_FULL_COLLECTIONS
+
+
 def test_package_njit_without_refcount_counts_no_references_and_refuses_to_allocate():
     """duffing_lattice.jit.njit(refcount=False) (numba's ``_nrt=False``): the stepper's stage
     combination compiled by default counts references to its array arguments (NRT_incref /

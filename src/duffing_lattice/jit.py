@@ -11,11 +11,16 @@ Leaving the wrapper out of the others saves about a tenth of a first compilation
 documentation does not list it; tests/test_batched.py checks that this numba accepts it, and the
 Python and first-class calls. The lane loop, its plug-ins and the kernels are also compiled
 without reference counting (``refcount=False``, numba's ``_nrt`` option, likewise checked there).
+A compilation that the on-disk cache cannot spare runs under :func:`compiling` (no full garbage
+collections meanwhile).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import contextlib
+import gc
+import threading
+from typing import Any, Iterator
 
 import numba
 
@@ -39,3 +44,42 @@ def njit(*args: Any, first_class: bool = False, refcount: bool = True, **options
     and that the compiled code has no reference counting)."""
     extra = {} if refcount else {"_nrt": False}
     return numba.njit(*args, **{**OPTIONS, "no_cfunc_wrapper": not first_class, **extra, **options})
+
+
+#: The oldest generation's threshold while :func:`compiling` is active (Python stores it as a C
+#: int; no count of young collections reaches it).
+NO_FULL_COLLECTIONS = 2**31 - 1
+_collector_lock = threading.Lock()
+_collector_users = 0
+_collector_saved: tuple[int, int, int] | None = None
+
+
+@contextlib.contextmanager
+def compiling() -> Iterator[None]:
+    """Python's full (oldest-generation) garbage collections paused for the duration of a numba
+    compilation; the caller's thresholds are put back afterwards, also when it raises.
+
+    Why: numba's compiler keeps hundreds of thousands of objects alive, and every full collection
+    walks them all. In a first lattice + order-2 call with an empty cache, 14 full collections
+    took 1.9 s (timed with ``gc.callbacks``); without them the call took 23.7 / 24.2 s against
+    25.1 / 26.3 s (README, "Speed"). Young collections still run, so the cyclic garbage of the
+    compiler is still freed as it dies; what survives them waits for the next full collection
+    (peak memory 391-394 MB against 311 MB). Used only around a compilation that the on-disk
+    cache cannot spare (:func:`duffing_lattice.solvers.stepper.bind_plugins`); nested and
+    concurrent uses share one pause, and the last one out restores the thresholds of the first.
+    """
+    global _collector_users, _collector_saved
+    with _collector_lock:
+        if _collector_users == 0:
+            _collector_saved = gc.get_threshold()
+            g0, g1, _ = _collector_saved
+            gc.set_threshold(g0, g1, NO_FULL_COLLECTIONS)
+        _collector_users += 1
+    try:
+        yield
+    finally:
+        with _collector_lock:
+            _collector_users -= 1
+            if _collector_users == 0 and _collector_saved is not None:
+                gc.set_threshold(*_collector_saved)
+                _collector_saved = None

@@ -113,7 +113,7 @@ import types
 from typing import Any, Callable, Iterator, NamedTuple
 
 import numpy as np
-from ..jit import njit
+from ..jit import compiling, njit
 from numba.extending import is_jitted
 from numpy.typing import NDArray
 
@@ -1080,10 +1080,13 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     dispatcher = njit(first_class=first_class, refcount=False)(bound)
     if signature is None:
         return dispatcher
-    if not cache_exists(dispatcher):
+    if cache_exists(dispatcher):
+        # as njit(signature) does: compiled (or loaded) for it now, and for no other signature later
+        dispatcher.compile(signature)
+    else:
         _announce_compiling()
-    # as njit(signature) does: compiled (or loaded) for it now, and for no other signature later
-    dispatcher.compile(signature)
+        with compiling():           # no full garbage collections during it (jit.compiling)
+            dispatcher.compile(signature)
     dispatcher.disable_compile()
     return dispatcher
 
