@@ -26,6 +26,28 @@ def test_write_zarr_replaces_a_store(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.zarr"]  # no temporary or old copy left
 
 
+def test_write_zarr_copies_arrays_read_from_a_store_and_falls_back_when_they_changed(tmp_path, monkeypatch):
+    """copy_arrays: the named arrays' folders come from the source store (bitwise its chunks, the
+    source untouched); one whose attributes no longer match the source is written from ``ds``."""
+    source = tmp_path / "source.zarr"
+    ds = xr.Dataset({"x": (("i",), np.arange(4.0), {"long_name": "x"}),
+                     "n": (("i",), np.arange(4, dtype=np.int64), {"long_name": "n"})})
+    ds.to_zarr(source, mode="w", consolidated=False, zarr_format=2, encoding={"x": {"chunks": (2,)}})
+    stored = xr.open_zarr(source, consolidated=False, chunks=None).load()
+    derived = stored.assign(y=stored.x * 2.0)
+    chunk = (source / "x" / "0").read_bytes()
+    path = store.write_zarr(derived, tmp_path / "final.zarr", copy_arrays=(source, ["x", "n"]))
+    assert (path / "x" / "0").read_bytes() == chunk and (source / "x" / "0").read_bytes() == chunk
+    xr.testing.assert_identical(store.open_zarr(path), derived)
+    # attributes changed after reading: the copy would keep the old ones, so all is written anew
+    changed = derived.copy()
+    changed["x"].attrs["long_name"] = "x, renamed"
+    path = store.write_zarr(changed, tmp_path / "changed.zarr", copy_arrays=(source, ["x"]))
+    assert store.open_zarr(path)["x"].attrs["long_name"] == "x, renamed"
+    xr.testing.assert_identical(store.open_zarr(path), changed)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["changed.zarr", "final.zarr", "source.zarr"]
+
+
 def test_a_crash_between_the_renames_leaves_the_old_store_recoverable(tmp_path, monkeypatch):
     path = tmp_path / "s.zarr"
     store.write_zarr(_ds(1), path)

@@ -45,9 +45,34 @@ TINY = {
 
 
 @pytest.mark.parametrize("name", sorted(TINY))
-def test_each_study_at_tiny_size(name, tmp_path):
+def test_each_study_at_tiny_size(name, tmp_path, monkeypatch):
+    import duffing_lattice.execution as execution
+    import duffing_lattice.store as store
+
+    # the final store copies the raw results from the partial one: it must open as a store
+    # written from scratch does, for every study (store._write_copying's check must not fail)
+    copied: list[tuple[bool, int]] = []
+    plain = tmp_path / "plain" / "written.zarr"
+
+    def write_both(ds, path, copy_arrays=None):
+        store.write_zarr(ds, plain)
+        return store.write_zarr(ds, path, copy_arrays=copy_arrays)
+
+    def recording(ds, tmp, source, names):
+        ok = real_copying(ds, tmp, source, names)
+        copied.append((ok, len([n for n in names if (source / n).is_dir()])))
+        return ok
+
+    real_copying = store._write_copying
+    monkeypatch.setattr(execution, "write_zarr", write_both)
+    monkeypatch.setattr(store, "_write_copying", recording)
     run = run_study(name, TINY[name], out=tmp_path)
     ds = open_zarr(run.path)
+    assert len(copied) == 1 and copied[0][0] and copied[0][1] > 0, copied
+    reference = open_zarr(plain)
+    xr.testing.assert_identical(ds, reference)
+    for var in ds.variables:
+        assert ds[var].encoding.get("chunks") == reference[var].encoding.get("chunks"), var
     assert run.path == tmp_path / f"{name}.zarr" and not (tmp_path / f"{name}.zarr.partial").exists()
     assert ds.attrs["study"] == name and ds.attrs["package_version"] and ds.attrs["git_revision"]
     cfg = json.loads(ds.attrs["config"])

@@ -475,11 +475,15 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         ds = ds.drop_vars(["task_done", "task_checksum"])
         if not prepared:                        # no task ran in this call (a resumed, finished run)
             study.prepare_finalize(cfg)
+        stored = ds
         ds = study.finalize(ds, cfg)
+        # the results finalize left as they were stored: their chunks are copied, not encoded again
+        unchanged = [n for n in variables if n in ds.data_vars and n in stored.data_vars
+                     and ds[n].variable.identical(stored[n].variable) and ds[n].encoding == stored[n].encoding]
         ds.attrs = {}
         ds.attrs.update(provenance(cfg.dump(), study=name, title=study.title, quick=int(quick), tasks=len(tasks),
                                    compute_s=compute_s, failures=failures, tracebacks=tracebacks,
                                    config_hash=h))
-        write_zarr(ds, final)
+        write_zarr(ds, final, copy_arrays=(partial, unchanged))
         shutil.rmtree(partial, ignore_errors=True)
         return StudyRun(name, final, wall, compute_s, ran, len(tasks), tuple(notes))

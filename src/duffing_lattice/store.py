@@ -8,7 +8,7 @@ import os
 import shutil
 import time
 import uuid
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from datetime import datetime, timezone
 from enum import Enum
 from pathlib import Path
@@ -79,7 +79,7 @@ def recover(path: str | Path) -> Path | None:
     return restored
 
 
-def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
+def write_zarr(ds: xr.Dataset, path: str | Path, *, copy_arrays: tuple[str | Path, Collection[str]] | None = None) -> Path:
     """Write a Dataset to a Zarr store through a temporary store beside it and two renames.
 
     The new store is complete before anything at ``path`` moves: it is written to
@@ -90,6 +90,13 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     study runner) puts it back. An error while writing (a full disk) removes the temporary store;
     one left by a killed process is removed by a later write once it is :data:`STALE_TMP_S` old
     (a younger one may be another writer's, still writing).
+
+    ``copy_arrays = (store, names)``: the variables ``names`` of ``ds`` are the arrays of that
+    (version 2) Zarr store as they are, with the encoding they were read with, so their folders are
+    copied from it instead of encoded again (a study's raw results, read back from its partial
+    store: 0.03 s against 0.24 s for the Monte Carlo's). The source is only read. The copy is
+    checked to open as ``ds`` would (the same variables, coordinates, dims, dtypes and
+    attributes); where it does not, the whole Dataset is written as without the option.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,8 +108,12 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
     written = False
     try:
-        ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
-        written = True
+        if copy_arrays is not None and _write_copying(ds, tmp, Path(copy_arrays[0]), list(copy_arrays[1])):
+            written = True
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+            ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+            written = True
     finally:
         if not written:
             # A full disk (or Ctrl-C) while writing: remove the half-written copy, so that a retry
@@ -116,6 +127,20 @@ def write_zarr(ds: xr.Dataset, path: str | Path) -> Path:
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
     return path
+
+
+def _write_copying(ds: xr.Dataset, tmp: Path, source: Path, names: list[str]) -> bool:
+    """``ds`` at ``tmp`` with the variables ``names`` copied from ``source``; whether the result
+    opens as ``ds`` (else the caller writes it all)."""
+    names = [n for n in names if n in ds.data_vars and (source / n).is_dir()]
+    ds.drop_vars(names).to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+    for name in names:
+        shutil.copytree(source / name, tmp / name)
+    got = xr.open_zarr(tmp, consolidated=False, chunks=None)       # lazy: the metadata only
+    if set(got.data_vars) != set(ds.data_vars) or set(got.coords) != set(ds.coords):
+        return False
+    return all(got[n].dims == ds[n].dims and got[n].shape == ds[n].shape and got[n].dtype == ds[n].dtype
+               and got[n].attrs == ds[n].attrs for n in names)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -375,24 +375,35 @@ def readings_step(ds: xr.Dataset, cfg: RobustnessConfig,
     rate, lo, hi = (np.full((R, T, G, D), np.nan) for _ in range(3))
     dist = np.full((R, T), np.nan)
     dist_reg = np.full((R, T, G), np.nan)
-    site = ds["impurity_site"].values
+    # the arrays once (each ``ds.x.values`` builds a DataArray: 0.3 s of a Monte Carlo's finalize
+    # when read inside the loops below)
+    site, A, status = ds["impurity_site"].values, ds["A_abs"].values, ds["status"].values
+    reference, clean = ds["reference_A_abs"].values, ds["clean_A_abs"].values
+    regimes, deltas = [str(r) for r in ds.regime.values], ds.delta.values
     for it, terms in enumerate(ds.terms.values):
-        data = {str(regime): {"A": ds["A_abs"].values[it, ig], "status": ds["status"].values[it, ig],
-                              "reference": ds["reference_A_abs"].values[it, ig],
-                              "impurity_free": ds["clean_A_abs"].values[it, ig],
-                              "impurity_site": int(site[it, ig]), "deltas": ds.delta.values}
-                for ig, regime in enumerate(ds.regime.values)}
+        data = {regime: {"A": A[it, ig], "status": status[it, ig], "reference": reference[it, ig],
+                         "impurity_free": clean[it, ig], "impurity_site": int(site[it, ig]), "deltas": deltas}
+                for ig, regime in enumerate(regimes)}
         scored = rd.score_store(data, readings, setup=cfg.setup(str(terms)).label(), names=names)
         for k, s in enumerate(scored):
             dist[k, it] = s.distance
-            for ig, regime in enumerate(ds.regime.values):
-                dist_reg[k, it, ig] = s.distance_regime.get(str(regime), np.nan)
-                for idl, dl in enumerate(ds.delta.values):
-                    acc[k, it, ig, idl] = s.accepted[str(regime)][float(dl)]
-                    rate[k, it, ig, idl] = s.rates[str(regime)][float(dl)]
-                    lo[k, it, ig, idl], hi[k, it, ig, idl] = s.ci[str(regime)][float(dl)]
+            for ig, regime in enumerate(regimes):
+                dist_reg[k, it, ig] = s.distance_regime.get(regime, np.nan)
+                for idl, dl in enumerate(deltas):
+                    acc[k, it, ig, idl] = s.accepted[regime][float(dl)]
+                    rate[k, it, ig, idl] = s.rates[regime][float(dl)]
+                    lo[k, it, ig, idl], hi[k, it, ig, idl] = s.ci[regime][float(dl)]
     labels = np.array([r.label() for r in readings])
-    ds = ds.assign_coords(reading=labels, reading_name=("reading", np.array([names.get(r, "") for r in readings])))
+    coords: dict[str, Any] = {"reading": labels,
+                              "reading_name": ("reading", np.array([names.get(r, "") for r in readings]))}
+    # Each reading's fields as coordinates (the runner keeps no Dataset attributes of finalize).
+    for f in READING_FIELDS:
+        if f == "band":
+            coords["reading_band_low"] = ("reading", np.array([r.band[0] for r in readings]))
+            coords["reading_band_high"] = ("reading", np.array([r.band[1] for r in readings]))
+        else:
+            coords[f"reading_{f}"] = ("reading", np.array([getattr(r, f) for r in readings]))
+    ds = ds.assign_coords(coords)
     dims = ("reading", "terms", "regime", "delta")
     ds["reading_accepted"] = (dims, acc, {"long_name": "samples accepted under each reading"})
     ds["reading_rate"] = (dims, rate, {"long_name": "acceptance rate under each reading", "units": "%"})
@@ -402,13 +413,6 @@ def readings_step(ds: xr.Dataset, cfg: RobustnessConfig,
                               {"long_name": "RMS distance to Table tab:acceptance_rates (8 cells)", "units": "pp"})
     ds["reading_distance_regime"] = (("reading", "terms", "regime"), dist_reg,
                                      {"long_name": "RMS distance to the paper's column of a regime", "units": "pp"})
-    # Each reading's fields as coordinates (the runner keeps no Dataset attributes of finalize).
-    for f in READING_FIELDS:
-        if f == "band":
-            ds = ds.assign_coords(reading_band_low=("reading", np.array([r.band[0] for r in readings])),
-                                  reading_band_high=("reading", np.array([r.band[1] for r in readings])))
-        else:
-            ds = ds.assign_coords({f"reading_{f}": ("reading", np.array([getattr(r, f) for r in readings]))})
     return ds
 
 
