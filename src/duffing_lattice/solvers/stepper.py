@@ -1054,7 +1054,8 @@ def source_digest(functions: list[Callable[..., Any]]) -> str:
 
 
 def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., Any]],
-                 signature: Any = None, first_class: bool = False) -> Any:
+                 signature: Any = None, first_class: bool = False,
+                 prepare: Callable[[], Any] | None = None) -> Any:
     """:func:`duffing_lattice.jit.njit` of a copy of ``template`` whose globals bind ``plugins``
     (with the C-callable wrapper of a first-class function if ``first_class``).
 
@@ -1062,7 +1063,8 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     the plug-ins appended, so its numba cache files change name whenever anything compiled into it
     changes (see the module docstring). With a ``signature`` (a numba signature) the copy is
     compiled (or loaded from the cache) for it now, and :data:`COMPILING_MESSAGE` is printed first
-    when the cache has no entry.
+    when the cache has no entry, and ``prepare`` is called (e.g. to compile what the copy calls
+    beforehand, :func:`.compile_plan.precompile`).
     """
     if not isinstance(template, types.FunctionType):
         raise TypeError(f"the template must be a plain Python function, got {template!r}")
@@ -1086,6 +1088,8 @@ def bind_plugins(template: Callable[..., Any], plugins: dict[str, Callable[..., 
     else:
         _announce_compiling()
         with compiling():           # no full garbage collections during it (jit.compiling)
+            if prepare is not None:
+                prepare()
             dispatcher.compile(signature)
     dispatcher.disable_compile()
     return dispatcher
@@ -1207,7 +1211,12 @@ class Integrator:
             signature = self._signatures[key] = nb_types.boolean(rhs_type, *arguments_signature(*args).args)
         entry = self._entries.get(signature)
         if entry is None:
-            loop = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature)
+            # a cold compile compiles the loop's helpers first, leaf first (solvers/compile_plan.py;
+            # imported here so that running it as a script finds it not yet imported)
+            from .compile_plan import precompile
+
+            loop = self._loops[signature] = bind_plugins(_run_lanes, self.plugins, signature,
+                                                         prepare=functools.partial(precompile, signature))
             # The compiled overload's own entry point: called through the dispatcher, each new
             # right-hand side would have every argument typed again and a conversion searched,
             # where this signature is already the call's (built from these arguments' types).
