@@ -61,12 +61,13 @@ def compiling() -> Iterator[None]:
 
     Why: numba's compiler keeps hundreds of thousands of objects alive, and every full collection
     walks them all. In a first lattice + order-2 call with an empty cache, 14 full collections
-    took 1.9 s (timed with ``gc.callbacks``); without them the call took 23.7 / 24.2 s against
-    25.1 / 26.3 s (README, "Speed"). Young collections still run, so the cyclic garbage of the
-    compiler is still freed as it dies; what survives them waits for the next full collection
-    (peak memory 391-394 MB against 311 MB). Used only around a compilation that the on-disk
-    cache cannot spare (:func:`duffing_lattice.solvers.stepper.bind_plugins`); nested and
-    concurrent uses share one pause, and the last one out restores the thresholds of the first.
+    took 1.9 s (timed with ``gc.callbacks``); without them the bench's first call took 23.86 /
+    22.68 / 23.04 s against 25.32 / 25.22 / 23.74 s (README, "Speed"). Young collections still
+    run, so the cyclic garbage of the compiler is still freed as it dies; what survives them
+    waits for the next full collection (peak memory 383-384 MB against 309-311 MB). Used only
+    around a compilation that the on-disk cache cannot spare
+    (:func:`duffing_lattice.solvers.stepper.bind_plugins`); nested and concurrent uses share one
+    pause, and the last one out restores the thresholds of the first.
     """
     global _collector_users, _collector_saved
     with _collector_lock:

@@ -1,12 +1,14 @@
 """The order in which a first run compiles the lane loop's helpers: leaf first, each on its own.
 
 Numba compiles a function that the lane loop calls (``combine``, ``error_sums``, the window's
-``_lattice_max`` ...) while it types the loop, nested in the loop's own compilation; compiled
-there, the twenty helpers took 2.5-3.5 s more than compiled alone beforehand, leaf first, with the
-argument types the loop gives them (README, "Speed": 21.2 / 22.0 s against 23.7 / 25.7 s for the
-bench's first call, two alternating pairs). Those types cannot be known without typing the loop,
-so they are recorded from a cold compile into :mod:`.compile_plan_generated` and replayed by
-:func:`precompile` before the loop is compiled.
+``_lattice_max`` ...) while it types the loop, nested in the loop's own compilation, deep in
+Python's stack. There the twenty helpers cost 2-5 s more than compiled alone beforehand, leaf
+first, with the argument types the loop gives them (README, "Speed", 2026-12-22 afternoon: the
+bench's first call 20.0-20.8 s against 23.2-24.1 s, three alternating pairs), mostly because
+CPython 3.11 frees and maps again a chunk of its frame stack whenever a hot call crosses a chunk's
+edge (295 000 mmap calls in that first call, 2 000-3 000 with the plan). Those types cannot be
+known without typing the loop, so they are recorded from a cold compile into
+:mod:`.compile_plan_generated` and replayed by :func:`precompile` before the loop is compiled.
 
 A recorded argument type is written as the place where the same type sits in the loop's own
 signature (a path into its argument tuples), as a scalar type's name, or as a readonly array's
