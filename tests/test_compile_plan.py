@@ -80,8 +80,8 @@ def test_specs_name_the_place_of_a_type_in_the_loop_signature_and_resolve_back()
 
 def test_the_plan_applies_only_to_its_signature_and_a_bad_entry_is_left_to_numba(monkeypatch):
     """Another loop signature, or the plan disabled: nothing is compiled. An entry whose types do
-    not type-check (a stale plan) is skipped, not raised: the loop's own typing compiles what it
-    needs and reports a real error itself."""
+    not type-check, or whose function is gone (a stale plan), is skipped, not raised: the loop's
+    own typing compiles what it needs and reports a real error itself."""
     sig = _signature()
     calls = []
 
@@ -93,6 +93,7 @@ def test_the_plan_applies_only_to_its_signature_and_a_bad_entry_is_left_to_numba
     module.ok = Helper()
     monkeypatch.setitem(sys.modules, "fake_helpers", module)
     monkeypatch.setattr(plan, "HELPERS", (("fake_helpers", "ok", ((0,), "int64")),
+                                          ("fake_helpers", "renamed", ("int64",)),
                                           ("duffing_lattice.solvers.stepper", "combine", ("int64",) * 10)))
     monkeypatch.setattr(plan, "LOOP_SIGNATURE", "0" * 16)
     assert cp.precompile(sig) == 0 and calls == []

@@ -75,7 +75,9 @@ def precompile(signature: Any) -> int:
         return 0
     done = 0
     for module, name, specs in plan.HELPERS:
-        dispatcher = getattr(importlib.import_module(module), name)
+        dispatcher = getattr(importlib.import_module(module), name, None)
+        if dispatcher is None:      # renamed since the plan was recorded (the test flags it)
+            continue
         try:
             dispatcher.compile(tuple(_resolve(s, signature.args) for s in specs))
         except NumbaError:

@@ -375,8 +375,8 @@ def readings_step(ds: xr.Dataset, cfg: RobustnessConfig,
     rate, lo, hi = (np.full((R, T, G, D), np.nan) for _ in range(3))
     dist = np.full((R, T), np.nan)
     dist_reg = np.full((R, T, G), np.nan)
-    # the arrays once (each ``ds.x.values`` builds a DataArray: 0.3 s of a Monte Carlo's finalize
-    # when read inside the loops below)
+    # the arrays once: each ``ds.x.values`` builds a DataArray, and read inside the loops below
+    # they took 0.05-0.06 s of a Monte Carlo's 0.28 s finalize
     site, A, status = ds["impurity_site"].values, ds["A_abs"].values, ds["status"].values
     reference, clean = ds["reference_A_abs"].values, ds["clean_A_abs"].values
     regimes, deltas = [str(r) for r in ds.regime.values], ds.delta.values
