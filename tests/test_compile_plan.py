@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from numba.core import types as nbt
 
 from duffing_lattice.solvers import compile_plan as cp
@@ -40,6 +41,13 @@ print(json.dumps({"nested": nested, "applied": applied, "overloads": overloads})
 """
 
 
+# The plan is recorded with one numba; with another it is not applied, and these two say so.
+same_numba = pytest.mark.skipif(cp.numba_version() != plan.NUMBA_VERSION,
+                                reason=f"the plan was recorded with numba {plan.NUMBA_VERSION}, this is "
+                                       f"{cp.numba_version()}: run python -m duffing_lattice.solvers.compile_plan --write")
+
+
+@same_numba
 def test_the_committed_plan_is_the_one_a_cold_compile_records():
     """Regenerates the plan (a cold compile in a fresh interpreter) and compares the text."""
     recorded = cp.record_cold()
@@ -49,6 +57,7 @@ def test_the_committed_plan_is_the_one_a_cold_compile_records():
     assert GENERATED.read_text().splitlines()[0] == cp.HEADER
 
 
+@same_numba
 def test_a_cold_compile_with_the_plan_compiles_no_helper_inside_the_loop_and_none_twice(tmp_path):
     """With the plan, every helper is compiled beforehand for exactly the types the loop asks for:
     none is compiled inside the loop's typing, each has one compiled signature, and the order-2
@@ -96,8 +105,12 @@ def test_the_plan_applies_only_to_its_signature_and_a_bad_entry_is_left_to_numba
                                           ("fake_helpers", "renamed", ("int64",)),
                                           ("duffing_lattice.solvers.stepper", "combine", ("int64",) * 10)))
     monkeypatch.setattr(plan, "LOOP_SIGNATURE", "0" * 16)
+    monkeypatch.setattr(plan, "NUMBA_VERSION", cp.numba_version())
     assert cp.precompile(sig) == 0 and calls == []
     monkeypatch.setattr(plan, "LOOP_SIGNATURE", cp.signature_digest(sig))
+    monkeypatch.setattr(plan, "NUMBA_VERSION", "0.0.0")                  # another numba's plan
+    assert cp.precompile(sig) == 0 and calls == []
+    monkeypatch.setattr(plan, "NUMBA_VERSION", cp.numba_version())
     from duffing_lattice.solvers import stepper
 
     before = len(stepper.combine.overloads)
@@ -110,7 +123,7 @@ def test_the_plan_applies_only_to_its_signature_and_a_bad_entry_is_left_to_numba
 def test_the_module_prints_the_plan_it_records(monkeypatch, capsys):
     import ast
 
-    monkeypatch.setattr(cp, "record_cold", lambda: {"loop_signature": "ab" * 8, "skipped": [],
+    monkeypatch.setattr(cp, "record_cold", lambda: {"loop_signature": "ab" * 8, "skipped": [], "numba": "9.9",
                                                     "helpers": [["m", "f", [[1, 2], "int64"]]]})
     assert cp.main([]) == 0
     text = capsys.readouterr().out
@@ -120,4 +133,5 @@ def test_the_module_prints_the_plan_it_records(monkeypatch, capsys):
         if isinstance(node, (ast.Assign, ast.AnnAssign)):
             target = node.targets[0] if isinstance(node, ast.Assign) else node.target
             values[target.id] = ast.literal_eval(node.value)
-    assert values == {"LOOP_SIGNATURE": "ab" * 8, "HELPERS": (("m", "f", ((1, 2), "int64")),), "SKIPPED": ()}
+    assert values == {"LOOP_SIGNATURE": "ab" * 8, "NUMBA_VERSION": "9.9", "HELPERS": (("m", "f", ((1, 2), "int64")),),
+                      "SKIPPED": ()}

@@ -5,6 +5,9 @@
 #: Digest of the loop signature the plan was recorded for.
 LOOP_SIGNATURE = 'aeb25be0c6db23ed'
 
+#: The numba it was recorded with (another gets no plan).
+NUMBA_VERSION = '0.68.1'
+
 #: (module, function, argument specs), leaf first.
 HELPERS: tuple[tuple[str, str, tuple[object, ...]], ...] = (
     ('duffing_lattice.solvers.stepper', 'refill', ((1,), 'int64', (2,), (3,), (2,), 'float64', 'float64', (2,), (2,), (6, 0), (2,), (11, 12), (11, 13))),
