@@ -108,12 +108,10 @@ def write_zarr(ds: xr.Dataset, path: str | Path, *, copy_arrays: tuple[str | Pat
     tmp = path.parent / f".{path.name}.tmp-{uuid.uuid4().hex[:8]}"
     written = False
     try:
-        if copy_arrays is not None and _write_copying(ds, tmp, Path(copy_arrays[0]), list(copy_arrays[1])):
-            written = True
-        else:
-            shutil.rmtree(tmp, ignore_errors=True)
+        if copy_arrays is None or not _write_copying(ds, tmp, Path(copy_arrays[0]), list(copy_arrays[1])):
+            shutil.rmtree(tmp, ignore_errors=True)          # a copy that did not open as ds
             ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
-            written = True
+        written = True
     finally:
         if not written:
             # A full disk (or Ctrl-C) while writing: remove the half-written copy, so that a retry
