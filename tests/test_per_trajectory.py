@@ -336,10 +336,40 @@ def test_batched_max_abs_u_equals_the_one_max_abs_u():
     for hs in ((1, 2), (1, 5)):
         ref = reconstruct.amplitude({hs[0]: C[0], hs[1]: C[1]}, 0.336)
         np.testing.assert_allclose(_max_abs_u(C, np.array(hs, float)), ref, rtol=1e-13, atol=0)
-    # the refinement builds cos / sin of h s by the Chebyshev recurrence: whole harmonics only
+    # the refinement builds cos / sin of h s as powers of exp(i s): whole harmonics only
     for hs in ([1.0, 2.5], [0.0, 1.0], []):
         with pytest.raises(ValueError, match="whole numbers"):
             _max_abs_u(np.ones((len(hs), 3), complex), np.array(hs))
+
+
+def test_batched_max_abs_u_is_exact_to_rounding():
+    """Against 40-digit maxima (mpmath): within a few units of rounding (the Newton iterates' cos / sin
+    come from the sample table and a Taylor series, the last step from a Taylor series)."""
+    import mpmath as mp
+
+    from duffing_lattice.solvers.time_results import MIN_SAMPLES, _max_abs_u
+
+    mp.mp.dps = 40
+    rng = np.random.default_rng(11)
+    for hs in ((1, 3), (1, 5)):
+        C = rng.standard_normal((2, 30)) + 1j * rng.standard_normal((2, 30))
+        C[1] *= rng.uniform(0.0, 1.5, 30)
+        got = _max_abs_u(C, np.array(hs, float))
+        s = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
+        for k in range(C.shape[1]):
+            c = [mp.mpc(complex(v)) for v in C[:, k]]
+
+            def u(x, c=c):
+                return mp.re(c[0] * mp.expj(hs[0] * x) + c[1] * mp.expj(hs[1] * x))
+
+            def du(x, c=c):
+                return mp.re(1j * (hs[0] * c[0] * mp.expj(hs[0] * x) + hs[1] * c[1] * mp.expj(hs[1] * x)))
+
+            samples = np.abs(np.real(C[0, k] * np.exp(1j * hs[0] * s) + C[1, k] * np.exp(1j * hs[1] * s)))
+            ref = max(abs(u(mp.findroot(du, float(s[m])))) for m in np.argsort(samples)[-4:])
+            assert abs(got[k] - float(ref)) <= 8e-16 * float(ref), (hs, k, got[k], ref)
+    with pytest.raises(ValueError, match="samples must be"):
+        _max_abs_u(np.ones((2, 3), complex), np.array([1.0, 3.0]), samples=MIN_SAMPLES - 2)
 
 
 def test_batched_observables_equal_the_per_chain_ones(small):

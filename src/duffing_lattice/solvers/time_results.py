@@ -27,8 +27,12 @@ __all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitud
 #: Samples per period of the batched max|u| and the local maxima refined from (see :func:`_max_abs_u`).
 COARSE_SAMPLES = 128
 COARSE_CANDIDATES = 3
-#: A Newton step of :func:`_max_abs_u_sites` below this (in the phase s) ends the iteration.
-TAYLOR_STEP = 1e-7
+#: The fewest samples :func:`_max_abs_u` takes: a Newton iterate stays within ds = 2 pi / samples of
+#: its sample, where a short Taylor series gives cos / sin of the offset to rounding.
+MIN_SAMPLES = 64
+#: A Newton step of :func:`_max_abs_u_sites` with h_max |step| below this (step in the phase s)
+#: ends the iteration (the neglected term is below the rounding of max|u|; see there).
+TAYLOR_PHASE = 5e-6
 
 
 def _read_only(a: np.ndarray | None) -> np.ndarray | None:
@@ -140,13 +144,16 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
     compiled loop over the sites (:func:`_max_abs_u_sites`). On 60 000 random sites with harmonics
     1 and 3 it equals ``reconstruct.amplitude`` (2048 samples) to 1e-13
     (tests/test_per_trajectory.py; 64 samples with 3 candidates missed 1, the best of 256 samples
-    alone missed 6), at a fraction of the cost. The harmonics are whole numbers, so the Newton
-    steps take cos / sin of h s from those of s by the Chebyshev recurrence (two trig calls a step,
-    not two per harmonic).
+    alone missed 6), at a fraction of the cost, and within a few units of rounding of 40-digit
+    maxima (the same tests). The harmonics are whole numbers, so the Newton steps take cos / sin of
+    h s as powers of exp(i s), and cos / sin of s from the samples' table and a Taylor series of
+    the offset: no trig call in the iteration.
     """
     hs = np.ascontiguousarray(hs, dtype=np.float64)
     if hs.size == 0 or np.any(hs < 1) or np.any(hs != np.round(hs)):
         raise ValueError(f"harmonics must be whole numbers >= 1, got {hs}")
+    if samples < MIN_SAMPLES:
+        raise ValueError(f"samples must be >= {MIN_SAMPLES}, got {samples}")
     ds = 2.0 * np.pi / samples
     # odd harmonics only (1, 3): u(s + pi) = -u(s), so |u| repeats after half a period
     span = samples // 2 if np.all(np.mod(hs, 2) == 1) and samples % 2 == 0 else samples
@@ -162,7 +169,8 @@ def _max_abs_u(C: np.ndarray, hs: np.ndarray, samples: int = COARSE_SAMPLES, top
 @njit
 def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.ndarray, sin: np.ndarray, ds: float,
                      top: int, steps: int, out: np.ndarray) -> None:  # pragma: no cover - runs compiled
-    """:func:`_max_abs_u` for every site k: ``out[k]`` from the coefficients Cr[:, k] + i Ci[:, k]."""
+    """:func:`_max_abs_u` for every site k: ``out[k]`` from the coefficients Cr[:, k] + i Ci[:, k]
+    (``cos``, ``sin``: (H, M) the harmonics' tables at the samples s_m = m ds)."""
     H, M = cos.shape
     u = np.empty(M)
     h_max = 0
@@ -170,7 +178,15 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         h_max = max(h_max, int(hs[h]))
     ch = np.empty(h_max + 1)          # cos(j s), sin(j s), j <= h_max, at the Newton iterate
     sh = np.empty(h_max + 1)
+    taylor_step = TAYLOR_PHASE / h_max
     cand = np.empty(top, dtype=np.int64)
+    # cos / sin of the samples s_m from libm (the Newton iterates' start; numpy's vectorized
+    # cos / sin of the tables above are a few units of rounding less accurate)
+    cos_1 = np.empty(M)
+    sin_1 = np.empty(M)
+    for m in range(M):
+        cos_1[m] = math.cos(m * ds)
+        sin_1[m] = math.sin(m * ds)
     for k in range(Cr.shape[1]):
         bad = False
         for h in range(H):
@@ -199,10 +215,12 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
         # A candidate's refined value cannot exceed its sample by more than 0.5 max|u''| ds^2 (the
         # max within one spacing is a critical point or a neighbouring sample, which is lower):
         # samples below the best by more than that are never refined, the result unchanged.
+        # (|C_h| by a root of the squares, rounded up by 1e-15: a bound, not a value, where
+        # math.hypot cost as much as the samples' pass)
         curv = 0.0
         for h in range(H):
-            curv += hs[h] * hs[h] * math.hypot(Cr[h, k], Ci[h, k])
-        margin = 0.5 * curv * ds * ds
+            curv += hs[h] * hs[h] * math.sqrt(Cr[h, k] * Cr[h, k] + Ci[h, k] * Ci[h, k])
+        margin = 0.5 * curv * ds * ds * (1.0 + 1e-15)
         floor = best - margin
         # the `top` largest local maxima (periodic neighbours) above the floor, largest first
         n_c = 0
@@ -228,6 +246,8 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
             if u[cand[c]] + margin < result:
                 break                   # sorted: the rest are lower still
             s0 = cand[c] * ds
+            cos_s0 = cos_1[cand[c]]
+            sin_s0 = sin_1[cand[c]]
             # start at the vertex of the parabola through the candidate and its two neighbours
             # (within half a spacing of it; Newton then needs two evaluations, not four)
             m0 = cand[c]
@@ -237,13 +257,26 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
             sn = s0 + (0.5 * ds * (u_l - u_r) / den if den < 0.0 else 0.0)
             v = 0.0
             for it in range(steps + 1):
-                # cos / sin of j sn by cos((j+1)s) = 2 cos(s) cos(js) - cos((j-1)s) (and sin alike)
-                c1 = math.cos(sn)
+                # cos / sin of sn = s0 + d without a libm call: from the table's cos / sin of s0 and
+                # the Taylor series of sin d and 1 - cos d (|d| <= ds <= 2 pi / MIN_SAMPLES: the
+                # first terms left out are below 1e-18), added as small corrections so that the
+                # result keeps the table's accuracy; then cos / sin of j sn as the powers of
+                # exp(i sn), whose rounding grows like j (the Chebyshev recurrence
+                # cos((j+1)s) = 2 cos(s) cos(js) - cos((j-1)s) multiplies an error of cos(sn) by up
+                # to j^2 where cos(sn) is near +-1: 1e-15 of max|u| with the harmonic 5)
+                d = sn - s0
+                dd = d * d
+                sin_d = d * (1.0 + dd * (-1.0 / 6.0 + dd * (1.0 / 120.0 + dd * (-1.0 / 5040.0
+                                                                                 + dd * (1.0 / 362880.0)))))
+                vers_d = dd * (0.5 + dd * (-1.0 / 24.0 + dd * (1.0 / 720.0 + dd * (-1.0 / 40320.0
+                                                                                  + dd * (1.0 / 3628800.0)))))
+                c1 = cos_s0 - (cos_s0 * vers_d + sin_s0 * sin_d)
                 ch[0], sh[0] = 1.0, 0.0
-                ch[1], sh[1] = c1, math.sin(sn)           # h_max >= 1 (checked by _max_abs_u)
+                s1 = sin_s0 + (cos_s0 * sin_d - sin_s0 * vers_d)
+                ch[1], sh[1] = c1, s1           # h_max >= 1 (_max_abs_u checks)
                 for j in range(2, h_max + 1):
-                    ch[j] = 2.0 * c1 * ch[j - 1] - ch[j - 2]
-                    sh[j] = 2.0 * c1 * sh[j - 1] - sh[j - 2]
+                    ch[j] = ch[j - 1] * c1 - sh[j - 1] * s1
+                    sh[j] = sh[j - 1] * c1 + ch[j - 1] * s1
                 v = 0.0
                 d1 = 0.0
                 d2 = 0.0
@@ -258,9 +291,12 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
                     break                       # v is u at the last iterate
                 step = -d1 / d2 if d2 != 0.0 else 0.0
                 moved = min(max(sn + step, s0 - ds), s0 + ds)
-                if abs(moved - sn) < TAYLOR_STEP:
+                if abs(moved - sn) < taylor_step:
                     # u at the Newton point from its Taylor series at sn: the neglected term,
-                    # |u'''| |step|^3 / 6 < h_max^3 max|u| 1e-21 / 6, is below rounding
+                    # |u'''| |step|^3 / 6 <= (h_max |step|)^3 sum_h |C_h| / 6 < 2.1e-17 sum_h |C_h|,
+                    # with sum_h |C_h| <= sqrt(2 H) max|u| (Parseval): 4.2e-17 max|u| for the two
+                    # harmonics 1, 3, below its rounding (it ends most iterations a step earlier
+                    # than a bound of 1e-7 on the step did)
                     step = moved - sn
                     v += d1 * step + 0.5 * d2 * step * step
                     break
