@@ -57,7 +57,7 @@ def row(*cells):
 
 def ensemble_table(B=256, n_scipy=6):
     print("## `ensemble` per sample through the public API (N = 41, 1 worker, paper-hardening, 1 % disorder; "
-          "medians of 7 runs)\n")
+          "medians of 7 runs; post-processing: the median over the runs of each one's share)\n")
     row("model", "scipy solve_ivp DOP853, numpy rhs (median of %d)" % n_scipy, "ensemble per sample",
         "integration per sample", "post-processing", "speed-up", "target", "met")
     row(*["---"] * 8)
@@ -84,8 +84,11 @@ def ensemble_table(B=256, n_scipy=6):
         finally:
             backends.integrate_batch = real
         p, i = statistics.median(per), statistics.median(integ)
-        over = (p - i) / i
-        row(model, f"{1e3 * t_sc:.1f} ms", f"{1e3 * p:.2f} ms", f"{1e3 * i:.2f} ms", f"+{100 * over:.0f} %",
+        # each run's post-processing against its own integration: the integration's spread from
+        # run to run (a few ms on this shared machine) is as large as the post-processing itself
+        over = statistics.median((a - b) / b for a, b in zip(per, integ, strict=True))
+        row(model, f"{1e3 * t_sc:.1f} ms", f"{1e3 * p:.2f} ms", f"{1e3 * i:.2f} ms",
+            f"+{100 * over:.1f} % (of the medians: +{100 * (p - i) / i:.1f} %)",
             f"x{t_sc / p:.0f}", (f">= x{target}; " if target else "") + "post <= +10 %",
             ("yes" if (target is None or t_sc / p >= target) else "no") + " / " + ("yes" if over <= 0.10 else "no"))
     print()

@@ -359,10 +359,10 @@ def test_batched_max_abs_u_is_exact_to_rounding():
         for k in range(C.shape[1]):
             c = [mp.mpc(complex(v)) for v in C[:, k]]
 
-            def u(x, c=c):
+            def u(x, c=c, hs=hs):
                 return mp.re(c[0] * mp.expj(hs[0] * x) + c[1] * mp.expj(hs[1] * x))
 
-            def du(x, c=c):
+            def du(x, c=c, hs=hs):
                 return mp.re(1j * (hs[0] * c[0] * mp.expj(hs[0] * x) + hs[1] * c[1] * mp.expj(hs[1] * x)))
 
             samples = np.abs(np.real(C[0, k] * np.exp(1j * hs[0] * s) + C[1, k] * np.exp(1j * hs[1] * s)))
