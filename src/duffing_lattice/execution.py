@@ -96,10 +96,13 @@ def _task_vars(task: Task, variables: Mapping[str, Var]) -> tuple[str, ...]:
 
 
 def _digest(parts: list[tuple[str, np.ndarray]]) -> int:
-    """A 63-bit checksum of a task's stored region (never 0: 0 means "no checksum")."""
+    """A 63-bit checksum of a task's stored region (never 0: 0 means "no checksum"). Every NaN
+    counts as one value: a region of NaN only is left to the fill value, whose bits may differ."""
     h = hashlib.blake2b(digest_size=8)
     for name, arr in parts:
         a = np.ascontiguousarray(arr)
+        if a.dtype.kind in "fc" and np.isnan(a).any():
+            a = np.where(np.isnan(a), np.array(np.nan, dtype=a.dtype), a)
         h.update(name.encode())
         h.update(str(a.dtype).encode())
         h.update(a.tobytes())
@@ -120,6 +123,28 @@ def _stored_checksum(root: Any, task: Task, variables: Mapping[str, Var],
             parts.append((name, np.asarray(root[name][idx])))
         except _READ_ERRORS:
             return None
+    return _digest(parts)
+
+
+def _written_checksum(arrays: Any, task: Task, variables: Mapping[str, Var], values: Mapping[str, Any]) -> int | None:
+    """:func:`_stored_checksum` of a task's region just written, from the values written (cast to
+    each array's dtype and broadcast to the region, as zarr stores them); a variable of the region
+    the values lack is read back. Reading every region back cost the main process a third of a
+    second of CPU in a Monte Carlo on two cores, where the workers wait for it; the end of the run
+    still reads every region against its checksum (:func:`_verify_tasks`), so a write that did not
+    store what was written stops the run there."""
+    parts = []
+    for name in _task_vars(task, variables):
+        idx = _region_index(variables[name], task.region)
+        if name not in values:
+            try:
+                parts.append((name, np.asarray(arrays[name][idx])))
+            except _READ_ERRORS:
+                return None
+            continue
+        z = arrays[name]
+        shape = tuple(len(range(*i.indices(n))) for i, n in zip(idx, z.shape, strict=True))
+        parts.append((name, np.broadcast_to(np.asarray(values[name]).astype(z.dtype, copy=False), shape)))
     return _digest(parts)
 
 
@@ -433,9 +458,9 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                                      for where, msg in outcome.result.failures.items()})
                 for vname, arr in values.items():
                     arrays[vname][_region_index(variables[vname], task.region)] = arr
-                # The checksum of the region as stored (read back), then the flag: a task is done
-                # only once both are written, and resume re-reads the region against it.
-                digest = _stored_checksum(arrays, task, variables)
+                # The checksum of the region as written, then the flag: a task is done only once
+                # both are written, and the end of the run (or a resume) reads the region against it.
+                digest = _written_checksum(arrays, task, variables, values)
                 if digest is None:
                     raise StoreError(f"{partial}: task {task.id} cannot be read back after writing it")
                 # one write of the group's attributes (attrs.update writes them once per key)
