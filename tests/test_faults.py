@@ -302,3 +302,32 @@ def test_pool_workers_exit_when_the_cli_is_killed(tmp_path, sig):
 
 def test_serial_executor_is_unchanged(tmp_path):
     assert run_study("fault-test", {}, out=tmp_path, executor=SerialExecutor()).tasks_run == 6
+
+
+# --- a task's checksum is taken from what it wrote --------------------------------------------
+def test_a_task_checksum_from_its_written_values_equals_the_one_read_back(tmp_path):
+    """Values cast to the array's dtype and broadcast to the region as zarr stores them, and a
+    region of NaN only with another NaN's bits (zarr leaves such a chunk to its fill value): the
+    checksum of the values written equals that of the region read back."""
+    root = zarr.open_group(str(tmp_path / "s.zarr"), mode="w")
+    root.create_array("x", shape=(4, 3), chunks=(1, 3), dtype="float32", fill_value=np.nan)
+    root.create_array("k", shape=(4,), chunks=(1,), dtype="int16", fill_value=0)
+    root.create_array("s", shape=(4, 2), chunks=(1, 2), dtype="int8", fill_value=0)
+    variables = {"x": Var(("i", "n"), np.float32), "k": Var(("i",), np.int16), "s": Var(("i", "m"), np.int8)}
+    negative_nan = -np.full(3, np.nan)          # sign bit set: not the fill value's bits
+    assert np.signbit(negative_nan).all()
+    cases = [{"x": np.array([[0.1, 2.5, np.nan]]), "k": np.array([7]), "s": 3},      # cast, a scalar broadcast
+             {"x": negative_nan[None, :], "k": np.array([0]), "s": np.zeros((1, 2))}]  # NaN and fill only
+    for i, values in enumerate(cases):
+        task = Task(i, {"i": (i, i + 1)}, {})
+        for name, arr in values.items():
+            root[name][execution._region_index(variables[name], task.region)] = arr
+        written = execution._written_checksum(root, task, variables, values)
+        assert written == execution._stored_checksum(root, task, variables)
+    # a variable of the region the values lack is read back
+    task = Task(0, {"i": (0, 1)}, {})
+    assert execution._written_checksum(root, task, variables, {"x": cases[0]["x"]}) == \
+        execution._stored_checksum(root, task, variables)
+    # and a changed value changes it
+    assert execution._written_checksum(root, task, variables, dict(cases[0], k=np.array([8]))) != \
+        execution._stored_checksum(root, task, variables)
