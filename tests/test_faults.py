@@ -181,7 +181,14 @@ def _chunk(partial, var, k):
     return partial / var / str(k)
 
 
-@pytest.mark.parametrize("damage", ["delete-data", "delete-status", "garbage-data", "empty-status"])
+#: A blosc header whose uncompressed size is negative: numcodecs raises SystemError for it (as for
+#: 37 of 20 000 random 64-byte chunks; the others raise RuntimeError).
+NEGATIVE_SIZE_CHUNK = bytes([2, 1, 1, 8]) + (-100).to_bytes(4, "little", signed=True) + (64).to_bytes(4, "little") * 2 \
+    + bytes(48)
+
+
+@pytest.mark.parametrize("damage", ["delete-data", "delete-status", "garbage-data", "negative-size-data",
+                                    "empty-status"])
 def test_a_damaged_task_is_recomputed_exactly(tmp_path, damage):
     partial = _interrupted(tmp_path, n_done=4)
     var = "x" if "data" in damage else "status"
@@ -189,7 +196,9 @@ def test_a_damaged_task_is_recomputed_exactly(tmp_path, damage):
     if damage.startswith("delete"):
         path.unlink(missing_ok=True)
     elif damage.startswith("garbage"):
-        path.write_bytes(os.urandom(64))
+        path.write_bytes(np.random.default_rng(0).bytes(64))     # blosc: RuntimeError
+    elif damage.startswith("negative"):
+        path.write_bytes(NEGATIVE_SIZE_CHUNK)                    # blosc: SystemError
     else:
         path.write_bytes(b"")
     notes = []

@@ -75,11 +75,12 @@ def run_task(job: tuple[str, StudyConfig, Task]) -> TaskOutcome:
     return TaskOutcome(result, time.perf_counter() - t0)
 
 
-#: What reading a damaged Zarr store raises (garbage chunk: blosc RuntimeError / ValueError; bad
-#: JSON metadata: ValueError; a deleted array or group: KeyError / FileNotFoundError / zarr's own
-#: not-found errors, which subclass these or TypeError).
+#: What reading a damaged Zarr store raises (garbage chunk: blosc RuntimeError / ValueError, or
+#: SystemError where the garbage header gives a negative size, 37 of 20 000 random 64-byte chunks;
+#: bad JSON metadata: ValueError; a deleted array or group: KeyError / FileNotFoundError / zarr's
+#: own not-found errors, which subclass these or TypeError).
 _READ_ERRORS: tuple[type[BaseException], ...] = (RuntimeError, ValueError, OSError, KeyError, TypeError,
-                                                  AttributeError, IndexError)
+                                                  AttributeError, IndexError, SystemError)
 
 #: Failures recorded by an older version when a pool worker died: an executor fault, not a
 #: numerical outcome, so ``--resume`` recomputes those tasks.
