@@ -180,8 +180,7 @@ def _max_abs_u_sites(Cr: np.ndarray, Ci: np.ndarray, hs: np.ndarray, cos: np.nda
     sh = np.empty(h_max + 1)
     taylor_step = TAYLOR_PHASE / h_max
     cand = np.empty(top, dtype=np.int64)
-    # cos / sin of the samples s_m from libm (the Newton iterates' start; numpy's vectorized
-    # cos / sin of the tables above are a few units of rounding less accurate)
+    # cos / sin of the samples s_m (libm, once a call): where each Newton iteration starts from
     cos_1 = np.empty(M)
     sin_1 = np.empty(M)
     for m in range(M):
