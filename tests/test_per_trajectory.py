@@ -349,25 +349,25 @@ def test_batched_max_abs_u_is_exact_to_rounding():
 
     from duffing_lattice.solvers.time_results import MIN_SAMPLES, _max_abs_u
 
-    mp.mp.dps = 40
-    rng = np.random.default_rng(11)
-    for hs in ((1, 3), (1, 5)):
-        C = rng.standard_normal((2, 30)) + 1j * rng.standard_normal((2, 30))
-        C[1] *= rng.uniform(0.0, 1.5, 30)
-        got = _max_abs_u(C, np.array(hs, float))
-        s = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
-        for k in range(C.shape[1]):
-            c = [mp.mpc(complex(v)) for v in C[:, k]]
+    with mp.workdps(40):          # the context's precision, restored after (sympy shares it)
+        rng = np.random.default_rng(11)
+        for hs in ((1, 3), (1, 5)):
+            C = rng.standard_normal((2, 30)) + 1j * rng.standard_normal((2, 30))
+            C[1] *= rng.uniform(0.0, 1.5, 30)
+            got = _max_abs_u(C, np.array(hs, float))
+            s = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
+            for k in range(C.shape[1]):
+                c = [mp.mpc(complex(v)) for v in C[:, k]]
 
-            def u(x, c=c, hs=hs):
-                return mp.re(c[0] * mp.expj(hs[0] * x) + c[1] * mp.expj(hs[1] * x))
+                def u(x, c=c, hs=hs):
+                    return mp.re(c[0] * mp.expj(hs[0] * x) + c[1] * mp.expj(hs[1] * x))
 
-            def du(x, c=c, hs=hs):
-                return mp.re(1j * (hs[0] * c[0] * mp.expj(hs[0] * x) + hs[1] * c[1] * mp.expj(hs[1] * x)))
+                def du(x, c=c, hs=hs):
+                    return mp.re(1j * (hs[0] * c[0] * mp.expj(hs[0] * x) + hs[1] * c[1] * mp.expj(hs[1] * x)))
 
-            samples = np.abs(np.real(C[0, k] * np.exp(1j * hs[0] * s) + C[1, k] * np.exp(1j * hs[1] * s)))
-            ref = max(abs(u(mp.findroot(du, float(s[m])))) for m in np.argsort(samples)[-4:])
-            assert abs(got[k] - float(ref)) <= 8e-16 * float(ref), (hs, k, got[k], ref)
+                samples = np.abs(np.real(C[0, k] * np.exp(1j * hs[0] * s) + C[1, k] * np.exp(1j * hs[1] * s)))
+                ref = max(abs(u(mp.findroot(du, float(s[m])))) for m in np.argsort(samples)[-4:])
+                assert abs(got[k] - float(ref)) <= 8e-16 * float(ref), (hs, k, got[k], ref)
     with pytest.raises(ValueError, match="samples must be"):
         _max_abs_u(np.ones((2, 3), complex), np.array([1.0, 3.0]), samples=MIN_SAMPLES - 2)
 
