@@ -102,8 +102,10 @@ def _digest(parts: list[tuple[str, np.ndarray]]) -> int:
     h = hashlib.blake2b(digest_size=8)
     for name, arr in parts:
         a = np.ascontiguousarray(arr)
-        if a.dtype.kind in "fc" and np.isnan(a).any():
-            a = np.where(np.isnan(a), np.array(np.nan, dtype=a.dtype), a)
+        if a.dtype.kind in "fc":
+            nan = np.isnan(a)
+            if nan.any():
+                a = np.where(nan, np.array(np.nan, dtype=a.dtype), a)
         h.update(name.encode())
         h.update(str(a.dtype).encode())
         h.update(a.tobytes())
