@@ -87,3 +87,23 @@ def test_unreachable_scheduler_on_the_cli_exits_2_and_writes_nothing(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "no Dask scheduler answered" in r.stderr and "Traceback" not in r.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_running_scheduler_on_the_cli_gives_the_serial_results(serial, cluster, tmp_path):
+    """``--scheduler`` on a scheduler that is up, from a fresh interpreter (the CLI's own), where no
+    Dask client is the default: the study runs there and stores the serial results. Before, the
+    executor's ``as_completed`` looked for a default client and the run stopped with "No clients
+    found" (this module's other tests pass a client, which is the default in their process)."""
+    c, _client = cluster
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text("\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in CFG.items()
+                             if not isinstance(v, dict)) + '\n[case]\nN = 13\n')
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "duffing_lattice", "study", "robustness", "--config", str(cfg),
+                        "--out", str(out), "--executor", "dask", "--scheduler", c.scheduler_address],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    from duffing_lattice.store import open_zarr
+
+    (store,) = [p for p in out.iterdir() if p.suffix == ".zarr"]
+    assert_same(serial, open_zarr(store))

@@ -120,7 +120,9 @@ class DaskExecutor:
         try:
             if started is not None:
                 started()
-            for fut in as_completed(futures):
+            # this executor's own client: one of an existing scheduler is not the process's default,
+            # where as_completed would look for it
+            for fut in as_completed(futures, loop=self.client.loop):
                 item = todo[index[fut.key]]
                 # A task's exception is raised here with the worker's traceback.
                 yield item, fut.result()
