@@ -1,24 +1,75 @@
 """The whole robustness Monte Carlo (2 regimes x 4 uncertainty levels x 1000 samples, order 2)
 on this machine, fast path, 2 local processes; and the same through Dask (LocalCluster of 1 and
-2 workers), with the Dask overhead per task."""
+2 workers), with the Dask overhead per task.
+
+Each Monte Carlo is timed in a fresh interpreter (as a user's ``duffing-lattice run`` is), from
+the executor's construction to ``run_study``'s return: the first run of a process pays the imports
+and numba's set-up that its store and its readings need, and the later runs of a process do not
+(an earlier version timed processes(2) first and Dask after it in the same process, which gave
+Dask a warm runner). The processes(2) and Dask(2) rows are the medians of :data:`ROUNDS` rounds
+that alternate the two, so that a busy spell of this shared machine slows both alike. Dask runs
+on a cluster that is already up, its workers warm (the package imported and the kernels loaded,
+as on a cluster that serves many runs); a LocalCluster started for the run (``--dask-local``)
+adds its start-up and its workers' first imports, timed once as its own row."""
 
 from __future__ import annotations
 
+import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
 from duffing_lattice.dask_executor import DaskExecutor
+
+
+#: Alternating rounds of the processes(2) and Dask(2) Monte Carlo, each run in a fresh process.
+ROUNDS = 3
+
+FRESH_SNIPPET = r"""
+import json, sys, tempfile, time
+from duffing_lattice.dask_executor import DaskExecutor
 from duffing_lattice.execution import ProcessExecutor, run_study
+kind, arg, cfg = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+t = time.perf_counter()
+if kind == "processes":
+    ex = ProcessExecutor(int(arg))
+elif kind == "dask-local":
+    ex = DaskExecutor(local_workers=int(arg))
+else:
+    ex = DaskExecutor(scheduler=arg)
+with tempfile.TemporaryDirectory() as d:
+    run_study("robustness", cfg, out=d, executor=ex)
+    print(time.perf_counter() - t)
+"""
 
 
-def timed(executor, cfg):
-    with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
-        r = run_study("robustness", cfg, out=d, executor=executor)
-        return time.perf_counter() - t, r
+def fresh(kind: str, arg: str | int, cfg: dict) -> float:
+    """The wall time of one Monte Carlo in a fresh interpreter: ``kind`` "processes" (``arg``
+    workers), "dask-local" (a LocalCluster of ``arg`` workers started for the run) or "dask" (the
+    running scheduler at address ``arg``)."""
+    out = subprocess.run([sys.executable, "-c", FRESH_SNIPPET, kind, str(arg), json.dumps(cfg)],
+                         check=True, capture_output=True, text=True).stdout.split()
+    return float(out[-1])
+
+
+def _warm_worker() -> None:
+    # what a worker's first task loads: the package and the order-2 kernels with the lane loop
+    from duffing_lattice import preset
+    from duffing_lattice.solvers.batched import integrate_batch
+    c = preset("paper-hardening").replace(N=5, mu=0.0)
+    integrate_batch("order2", [c, c], "rest", 1.0, steady=True, workers=1, terms="derived")
+
+
+def warm_cluster(n: int):
+    """A LocalCluster of ``n`` single-threaded workers, each warmed by :func:`_warm_worker`."""
+    from distributed import Client, LocalCluster
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None)
+    client = Client(cluster)
+    client.run(_warm_worker)
+    return cluster, client
 
 
 WIDE_SNIPPET = r"""
@@ -68,16 +119,38 @@ def main() -> None:
     cfg = {"terms": ["derived"], "samples": 1000, "chunk": 250}
     n = 2 * 4 * 1000
     print("## Robustness Monte Carlo, whole study (order 2, derived terms, 8000 samples, 32 tasks)\n")
-    print("| executor | wall (s) | samples per s | ratio to processes(2) |")
-    print("|---|---|---|---|")
-    w_p, r = timed(ProcessExecutor(2), cfg)
-    print(f"| processes, 2 workers | {w_p:.1f} | {n / w_p:.0f} | 1.00 |")
-    for k in (1, 2):
-        w, _ = timed(DaskExecutor(local_workers=k), cfg)
-        print(f"| dask LocalCluster, {k} worker(s) | {w:.1f} | {n / w:.0f} | {w_p / w:.2f} |")
+    procs, dask2 = [], []
+    cluster, client = warm_cluster(2)
+    try:
+        for _ in range(ROUNDS):
+            procs.append(fresh("processes", 2, cfg))
+            dask2.append(fresh("dask", cluster.scheduler_address, cfg))
+    finally:
+        client.close()
+        cluster.close()
+    cluster, client = warm_cluster(1)
+    try:
+        w_d1 = fresh("dask", cluster.scheduler_address, cfg)
+    finally:
+        client.close()
+        cluster.close()
+    w_local = fresh("dask-local", 2, cfg)
+    w_p, w_d2 = statistics.median(procs), statistics.median(dask2)
+    ratio = statistics.median(p / d for p, d in zip(procs, dask2, strict=True))
+    print("| executor | wall (s) | samples per s | ratio to processes(2) | runs |")
+    print("|---|---|---|---|---|")
+    print(f"| processes, 2 workers | {w_p:.1f} | {n / w_p:.0f} | 1.00 | median of {ROUNDS}: "
+          f"{', '.join(f'{w:.1f}' for w in procs)} |")
+    print(f"| dask, running cluster of 1 warm worker | {w_d1:.1f} | {n / w_d1:.0f} | {w_p / w_d1:.2f} | one run |")
+    print(f"| dask, running cluster of 2 warm workers | {w_d2:.1f} | {n / w_d2:.0f} | {ratio:.2f} | median of "
+          f"{ROUNDS}: {', '.join(f'{w:.1f}' for w in dask2)} |")
+    print(f"| dask LocalCluster of 2 started for the run | {w_local:.1f} | {n / w_local:.0f} | {w_p / w_local:.2f} | "
+          "one run |")
+    print("\n(each run in a fresh process, timed from the executor's construction to run_study's return; the "
+          "processes(2) and Dask(2) runs alternate, and the Dask(2) ratio is the median of the rounds' own ratios)")
     both = dict(cfg, terms=["derived", "paper"])
-    w_b, _ = timed(ProcessExecutor(2), both)
-    print(f"\nBoth order-2 variants (16000 samples), processes(2): {w_b:.1f} s")
+    w_b = fresh("processes", 2, both)
+    print(f"\nBoth order-2 variants (16000 samples), processes(2), one run: {w_b:.1f} s")
     wide_vectors_row()
     # Dask overhead per task: tiny tasks, time per round trip.
     from distributed import Client, LocalCluster
