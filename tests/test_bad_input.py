@@ -257,6 +257,10 @@ def test_a_live_http_port_is_not_a_scheduler_and_fails_within_the_timeout():
     (["disorder=nan"], "disorder: must be a finite number"),
     (["eps=1e-300"], "eps: eps = 1e-300 scales the chain out of the floating-point range"),
     (["beta=inf"], "beta: must be a finite number >= 0"),
+    # the amplitude equations off the floating-point range: tracebacks before (a division by zero
+    # in the integrator, an overflow in Lambda)
+    (["Theta=1e-300"], "Theta: Theta = 1e-300 is outside [1e-06, 1e+06]"),
+    (["Theta=1e160"], "Theta: Theta = 1e+160 is outside [1e-06, 1e+06]"),
 ])
 def test_errors_name_the_users_key_once(sets, needle):
     args = ["steady"]
@@ -322,9 +326,13 @@ def test_presets_show_lists_every_resolved_value_with_units():
     from duffing_lattice.cases import CASE_DEFAULTS
     for key in CASE_DEFAULTS:
         assert f"  {key} " in r.output, key
-    assert "Hz" in r.output and "m/s^2" in r.output and "N/(kg m^3)" in r.output and "% omega0^2" in r.output
+    assert "Hz" in r.output and "m/s^2" in r.output and "N/(kg m^3)" in r.output
     line = next(ln for ln in r.output.splitlines() if ln.strip().startswith("C_l1"))
-    assert " 2.5 " in line                       # 0.025 omega0^2 shown as 2.5 %
+    # the value as --set takes it (shown as 2.5 alone, it was given as 2.5: a coupling 100x too
+    # strong), its percentage after the unit
+    assert " 0.025 " in line and line.rstrip().endswith("fraction of omega0^2 (2.5 %)"), line
+    line = next(ln for ln in r.output.splitlines() if ln.strip().startswith("disorder "))
+    assert " -0.05 " in line and "(-5 %)" in line, line
     one_line_error(run("presets", "--show", "paper-hardning"), "did you mean")
 
 
@@ -411,3 +419,79 @@ def test_huge_forcing_F1e60_is_labelled_not_a_traceback():
 def test_hanging_inputs_end_within_the_budget(sets, model):
     r = _steady(*sets, model=model, timeout=120)
     assert r.returncode in (0, 2) and "Traceback" not in r.stderr
+
+
+# --- found by a newcomer's run on 2026-12-24: each failed on main before ---------------------------
+@pytest.mark.parametrize("study, key, needle", [
+    ("robustness", "case.Theta=1", "case.Theta: this study sets Theta from its setting Theta_hardening"),
+    ("robustness", "case.Omega=200.0", "case.Omega: this study sets Theta from its setting Theta_hardening"),
+    ("saturation", "case.N=21", "case.N: this study sets N from its setting N"),
+    ("disorder-sweep", "case.disorder=-0.04", "case.disorder: this study sets disorder"),
+    ("validation", "case.F=900.0", "case.F: this study sets F from its setting F"),
+])
+def test_a_case_key_the_study_sets_itself_is_an_error(study, key, needle, tmp_path):
+    """The study would ignore it (robustness ran at Theta_hardening and stored case.Theta = 1,
+    a singular frequency, as its config) and exit 0."""
+    one_line_error(run("study", study, "--quick", "--out", tmp_path / "o", "--set", key), needle)
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_validation_keeps_the_case_Theta_of_its_profiles():
+    """The validation study's profiles run at the case's Theta (its surface sweeps around it), so
+    case.Theta is its to set."""
+    from duffing_lattice.studies.validation import ValidationConfig
+
+    assert ValidationConfig(case={"Theta": 0.334}).case == {"Theta": 0.334}
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"alpha": 1, "C_l": [0.025, 0.01, 0.005]}, "C_l: has 3 entries (k = 1..3) but alpha = 1"),
+    ({"alpha": 3, "C_l": [0.025]}, "C_l: has 1 entry (k = 1..1) but alpha = 3"),
+    ({"C_nl": [0.1, 0.05]}, "C_nl: has 2 entries (k = 1..2) but alpha = 3"),
+])
+def test_an_explicit_coupling_list_must_have_alpha_entries(kw, needle):
+    """Before, the list's length overrode alpha (alpha = 1 with three entries gave alpha = 3) and a
+    short list was padded with zeros (the 2nd and 3rd neighbours silently uncoupled)."""
+    from duffing_lattice.cases import preset
+
+    with pytest.raises(ParameterError, match=needle.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+        preset("paper-hardening", **kw)
+    assert preset("paper-hardening", alpha=2, C_l=[0.02, 0.01]).chi_l == pytest.approx((2.0, 1.0))
+
+
+def test_lattice_continuation_refuses_a_negative_max_points():
+    """It ran one point and reported "max_points = -5 reached" (the order-2 path refused it)."""
+    one_line_error(run("continue", "--preset", "paper-softening", "--set", "N=7", "--set", "disorder_site=3",
+                       "--model", "lattice", "--from", "0.32", "--to", "0.31", "--max-points", "-5"),
+                   "max_points: must be an integer >= 2, got -5")
+
+
+@pytest.mark.parametrize("args, needle", [
+    # beta's own message, under beta (it was under eps, with beta's message in parentheses)
+    (["steady", "--set", "beta=0"], "beta: beta = 0 (linear chain) has no dimensionless form"),
+    # the user's alpha (the preset's 3) and N (it named C_l, which the user had not given)
+    (["steady", "--set", "N=1"], "alpha: coupling order alpha = 3 must be < N = 1: set alpha to at most 0"),
+    # the option that asked for the memory (it named --periods)
+    (["simulate", "--samples-per-period", "100000000000"], "--samples-per-period: --periods 500 --discard 200"),
+])
+def test_the_error_names_the_key_the_user_gave(args, needle):
+    assert one_line_error(run(*args), needle).startswith("error: " + needle)
+
+
+def test_an_A0_of_a_wrong_length_names_the_lengths_it_takes():
+    """N (complex A, or Re A) and 2N are taken; the message named 2N alone."""
+    import duffing_lattice as dl
+
+    c = dl.preset("paper-hardening").replace(N=11, mu=0.0)
+    with pytest.raises(ParameterError, match=r"A0: must have length N = 11 \(A, complex, or Re A\) or 2N = 22"):
+        dl.steady_state(c, "order2", A0=np.zeros(3))
+    assert dl.steady_state(c, "order2", A0=np.zeros(11), t_max=50.0).A.shape == (11,)
+
+
+def test_a_forcing_at_the_float_range_is_diverged_without_warnings():
+    """F = 1e308 overflows the packed coefficients: the run is diverged at once, which is the
+    report; ~15 RuntimeWarnings of the generated pack were printed before it."""
+    r = subprocess.run([sys.executable, "-m", "duffing_lattice", "steady", "--set", "F=1e308"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "status diverged" in r.stdout, r.stdout + r.stderr
+    assert "Warning" not in r.stderr, r.stderr

@@ -167,6 +167,13 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
         problems.append(("beta", f"must be a finite number >= 0 (N/(kg m^3)); use sign=-1 for softening, "
                                  f"got {case['beta']!r}"))
         beta = None
+    # An explicit list gives one coupling per neighbour k = 1..alpha: a list of another length
+    # would override alpha, or be padded with zeros, without a word.
+    for key in ("C_l", "C_nl"):
+        if case[key] is not None and len(case[key]) != alpha:
+            n = len(case[key])
+            problems.append((key, f"has {n} {'entry' if n == 1 else 'entries'} (k = 1..{n}) but alpha = {alpha}: "
+                                  f"give alpha = {n}, or {alpha} {'entry' if alpha == 1 else 'entries'}"))
     C_l_rel = case["C_l"] if case["C_l"] is not None else _law(num("C_l1") or 0.0, alpha, law)
     C_nl_rel = case["C_nl"] if case["C_nl"] is not None else _law(num("C_nl1") or 0.0, alpha, law)
     if case["f"] is not None:
@@ -211,10 +218,13 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
         except (TypeError, ValueError) as exc:
             problems.append(("f", f"must be a number or a list of numbers ({exc})"))
             f = 0.0
+    if not any(n in ("N", "alpha") for n, _ in problems) and alpha >= N and any(c != 0 for c in C_l + C_nl):
+        # the user's key (PhysicalParameters names its coupling list C_l)
+        problems.append(("alpha", f"coupling order alpha = {alpha} must be < N = {N}: set alpha to at most {N - 1}"))
     flagged = {name for name, _ in problems}
     # A bad user key implies bad derived fields: report the user's key only.
     derived = {"f0": {"omega0", "Omega", "C_l", "f"}, "omega0": {"Omega", "C_l", "f"},
-               "Theta": {"Omega"}, "beta": {"C_nl"}, "disorder": {"f"}}
+               "Theta": {"Omega"}, "beta": {"C_nl"}, "disorder": {"f"}, "alpha": {"C_l", "C_nl"}}
     for user_key, fields in derived.items():
         if user_key in flagged:
             flagged |= fields
@@ -245,6 +255,11 @@ def case_to_chain(case: Mapping[str, Any]) -> Chain:
         try:
             return phys.to_chain()
         except ParameterError as exc:
+            # A problem of a case key itself (beta = 0 has no dimensionless form) is named after
+            # that key (it was reported under eps, with beta's message in parentheses).
+            own = [(n, m) for n, m in exc.problems if n in CASE_DEFAULTS]
+            if own:
+                raise ParameterError(own) from None
             # Every dimensionless field divides by eps (and K, chi_nl by sqrt(beta eps)): name eps.
             scaled = "; ".join(f"{n}: {m}" for n, m in exc.problems)
             raise ParameterError([("eps", f"eps = {phys.eps!r} scales the chain out of the floating-point "

@@ -211,7 +211,7 @@ def simulate(
     rtol: float = typer.Option(1e-6, "--rtol"),
     atol: float = typer.Option(1e-8, "--atol"),
     periods: float = typer.Option(500, "--periods"),
-    discard: Optional[float] = typer.Option(None, "--discard", help="lattice: periods discarded (default 200, at most periods/2)"),
+    discard: Optional[float] = typer.Option(None, "--discard", help="lattice: periods discarded before the window (default min(200, periods/2); must be < periods)"),
     samples_per_period: Optional[int] = typer.Option(
         None, "--samples-per-period",
         help=f"stored samples per forcing period: lattice, in the retained window (default {SAMPLES_PER_PERIOD}); "
@@ -236,7 +236,8 @@ def simulate(
         if math.isfinite(periods) and math.isfinite(discard) and periods > discard:
             # The retained window is sampled (u and v, N sites) and reduced to harmonics.
             check_memory(max(periods - discard, 0) * float(spp) * 2 * chain.N * 8 * 2,
-                         f"--periods {periods:g} --discard {discard:g} at {spp} samples per period", "--periods")
+                         f"--periods {periods:g} --discard {discard:g} at {spp} samples per period",
+                         "--periods" if samples_per_period is None else "--samples-per-period")
     else:
         spp, note = amplitude_samples(samples_per_period)
         if note:
@@ -718,23 +719,32 @@ def _branch_figure(br: Any, specials: list[dict[str, Any]], param: str, path: Pa
 #: Units of the case keys, in the paper's units (``cases.py``).
 CASE_UNITS = {"N": "sites", "f0": "Hz", "omega0": "rad/s", "zeta": "damping ratio", "beta": "N/(kg m^3)",
               "sign": "+1 hardening, -1 softening", "eps": "1", "alpha": "neighbours coupled",
-              "C_l1": "% omega0^2", "C_l": "% omega0^2, k = 1..alpha", "C_nl1": "% beta",
-              "C_nl": "% beta, k = 1..alpha", "coupling_law": "", "disorder": "% omega0^2",
-              "disorder_site": "site index", "f": "% omega0^2 per site", "F": "m/s^2", "Theta": "Omega/omega0",
-              "Omega": "rad/s", "boundary": ""}
+              "C_l1": "fraction of omega0^2", "C_l": "fractions of omega0^2, k = 1..alpha",
+              "C_nl1": "fraction of beta", "C_nl": "fractions of beta, k = 1..alpha", "coupling_law": "",
+              "disorder": "fraction of omega0^2", "disorder_site": "site index",
+              "f": "fractions of omega0^2 per site", "F": "m/s^2", "Theta": "Omega/omega0", "Omega": "rad/s",
+              "boundary": ""}
+#: Keys that are fractions: shown as --set takes them, with the percentage after the unit (shown as
+#: a percentage alone, 2.5 for 0.025, they read as the value to give).
 PERCENT_KEYS = ("C_l1", "C_l", "C_nl1", "C_nl", "disorder", "f")
 
 
 def _show_value(key: str, value: Any) -> str:
     if value is None:
         return "-"
-    if key in PERCENT_KEYS:
-        if isinstance(value, (list, tuple)):
-            return "[" + ", ".join(f"{100 * float(v):g}" for v in value) + "]"
-        return f"{100 * float(value):g}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(f"{float(v):g}" for v in value) + "]"
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
+
+
+def _show_unit(key: str, value: Any) -> str:
+    unit = CASE_UNITS.get(key, "")
+    if key in PERCENT_KEYS and value is not None:
+        values = value if isinstance(value, (list, tuple)) else [value]
+        unit += " (" + ", ".join(f"{100 * float(v):g}" for v in values) + " %)"
+    return unit
 
 
 @app.command("compile")
@@ -768,8 +778,7 @@ def presets(
         case["disorder_site"] = site
     typer.echo(f"{show}:")
     for key, value in case.items():
-        unit = CASE_UNITS.get(key, "")
-        typer.echo(f"  {key:14s} {_show_value(key, value):>18s}  {unit}")
+        typer.echo(f"  {key:14s} {_show_value(key, value):>18s}  {_show_unit(key, value)}")
     typer.echo(f"  dimensionless: {chain!r}")
 
 

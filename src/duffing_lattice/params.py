@@ -46,6 +46,12 @@ THETA_SINGULARITY_TOL = 1e-9
 #: table "auxiliares_sen_coseno") are singular.
 SINGULAR_THETAS = (1.0, 3.0)
 
+#: The Theta the amplitude equations take: they describe the superharmonic resonance Theta ~ 1/3,
+#: and far outside this range their coefficients (powers of Theta and of 1 / Theta) and a run's
+#: periods 2 pi / Theta leave the floating-point range (Theta = 1e160 overflowed in Lambda, and
+#: Theta = 1e-300 divided by zero in the integrator, both with a traceback).
+AMPLITUDE_THETA_RANGE = (1e-6, 1e6)
+
 
 def _is_real(x: Any) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
@@ -68,6 +74,11 @@ def check_amplitude_Theta(Theta: Any) -> None:
     """
     if not _is_real(Theta) or Theta <= 0.0:
         raise ParameterError([("Theta", f"must be a finite number > 0, got {Theta!r}")])
+    lo, hi = AMPLITUDE_THETA_RANGE
+    if not lo <= Theta <= hi:
+        raise ParameterError([("Theta", f"Theta = {Theta} is outside [{lo:g}, {hi:g}], where the amplitude "
+                               "equations' coefficients stay in the floating-point range (they describe "
+                               "Theta ~ 1/3); use the lattice model")])
     for s in SINGULAR_THETAS:
         if abs(Theta - s) < THETA_SINGULARITY_TOL:
             raise ParameterError([("Theta", f"Theta = {Theta} is a singularity of the amplitude "

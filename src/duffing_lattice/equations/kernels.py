@@ -200,9 +200,12 @@ def pack_parameters(model: str, chains: Sequence[Chain], terms: str = DEFAULT_TE
         # the generated pack is elementwise: all chains in one call (B, N) / (B, 1)
         def column(name: str) -> np.ndarray:
             return np.array([getattr(c, name) for c in chains], dtype=float)[:, None]
-        P[:, :-N_LANE_ROWS] = _PACK[code](site_rows(chains, "Lambda"), site_rows(chains, "mu"),
-                                          site_rows(chains, "zeta_eps"), column("Theta"), column("sigma"),
-                                          column("sign"), chains[0].chi_l, chains[0].boundary).transpose(1, 0, 2)
+        # A forcing near the float range (F = 1e308) overflows the coefficients to inf / NaN, and the
+        # run then ends diverged at its first step: that status is the report, not ~15 RuntimeWarnings.
+        with np.errstate(over="ignore", invalid="ignore"):
+            P[:, :-N_LANE_ROWS] = _PACK[code](site_rows(chains, "Lambda"), site_rows(chains, "mu"),
+                                              site_rows(chains, "zeta_eps"), column("Theta"), column("sigma"),
+                                              column("sign"), chains[0].chi_l, chains[0].boundary).transpose(1, 0, 2)
     P[:, -2] = np.array([c.eps for c in chains])[:, None]
     P[:, -1] = np.array([c.Theta for c in chains])[:, None]
     return P

@@ -66,4 +66,8 @@ def amplitude_state(kind: Any, N: int, rest: Callable[[], np.ndarray]) -> np.nda
         return split_complex(flat.astype(complex))
     if arr.size == N:
         return explicit_state(np.concatenate([np.ravel(arr), np.zeros(N)]), 2 * N, "A0")
+    if arr.size != 2 * N:
+        # the lengths it takes ("must have length 2N" alone hid that N is accepted)
+        raise ParameterError([("A0", f"must have length N = {N} (A, complex, or Re A) or 2N = {2 * N} "
+                                     f"([Re A; Im A]), got {arr.size}")])
     return explicit_state(arr, 2 * N, "A0")

@@ -331,6 +331,17 @@ def lattice_branch(chain: Chain, start: float, stop: float, *, y0: np.ndarray | 
     """
     if not (np.isfinite(start) and np.isfinite(stop) and start > 0 and stop > 0 and start != stop):
         raise ParameterError([("stop", f"need distinct finite Theta > 0, got start={start!r}, stop={stop!r}")])
+    # the wording of the amplitude continuation's settings (solvers/continuation.py); before, a
+    # negative max_points ran one point and reported "max_points = -5 reached"
+    p = [(name, f"must be a finite number > 0, got {v!r}")
+         for name, v in (("ds", ds), ("ds_min", ds_min), ("ds_max", ds_max), ("tol", tol), ("rtol", rtol), ("atol", atol))
+         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0]
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
+        p.append(("max_points", f"must be an integer >= 2, got {max_points!r}"))
+    if not p and not ds_min <= ds <= ds_max:
+        p.append(("ds", f"must satisfy ds_min <= ds <= ds_max, got ds_min={ds_min}, ds={ds}, ds_max={ds_max}"))
+    if p:
+        raise ParameterError(p)
     t_wall = time.perf_counter()
     sh = LatticeShooting(chain, rtol=rtol, atol=atol)
     c0 = chain.replace(Theta=float(start))

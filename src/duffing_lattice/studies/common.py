@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cases import case_to_chain, merge_case, preset_case
+from ..cases import ALTERNATIVES, case_to_chain, merge_case, preset_case
 from ..defaults import ATOL, DEFAULT_TERMS, RTOL
 from ..errors import NUMERICAL_ERRORS, ParameterError
 from ..params import Chain
@@ -29,18 +29,32 @@ def regime_chain(regime: str, case: Mapping[str, Any] | None = None, **overrides
 
 
 def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, tuple[str, Any]] | None = None,
-                   *, amplitude: bool = True, Thetas: Iterable[float] = (), Theta_field: str = "") -> list[tuple[str, str]]:
+                   *, amplitude: bool = True, Thetas: Iterable[float] = (), Theta_field: str = "",
+                   sets: Mapping[str, str] | None = None, Thetas_set_Theta: bool = True) -> list[tuple[str, str]]:
     """Problems of the chain a study builds, named after the config fields that set them.
 
     ``settings`` maps a case key to ``(config field, value)``: ``{"Theta": ("Theta_hardening",
     0.336)}``. The lattice parameters come from ``case`` (problems named ``case.KEY``). With
     ``amplitude``, Theta (and every value of ``Thetas``, reported as ``Theta_field``) must avoid
     the singularities of the amplitude equations (``Chain.check_amplitude_frequency``).
+
+    A case key that the study sets itself is a problem when ``case`` gives it too (or its
+    alternative, Omega for Theta): the study would ignore it and still store it in its config.
+    Those keys are the ``settings``' keys, Theta where ``Thetas`` are the study's frequencies
+    (unless ``Thetas_set_Theta`` is False: they sweep around the case's Theta, which the study
+    also uses), and ``sets`` (case key -> the config field that sets it).
     """
     settings = dict(settings or {})
     names = {key: name for key, (name, _) in settings.items()}
     if "Theta" in names:
         names.setdefault("Omega", names["Theta"])
+    owned = {key: name for key, name in names.items() if key != "Omega"}
+    if Theta_field and Thetas_set_Theta:
+        owned.setdefault("Theta", Theta_field)
+    owned.update(sets or {})
+    clash = _set_by_study(case, owned)
+    if clash:
+        return clash
 
     def rename(problems: Iterable[tuple[str, str]], theta: str = "") -> list[tuple[str, str]]:
         return [(theta if theta and n in ("Theta", "Omega") else names.get(n, f"case.{n}"), m) for n, m in problems]
@@ -59,6 +73,19 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
                 c.check_amplitude_frequency()
         except ParameterError as exc:
             out += rename(exc.problems, Theta_field)
+    return out
+
+
+def _set_by_study(case: Mapping[str, Any], owned: Mapping[str, str]) -> list[tuple[str, str]]:
+    """``(case.KEY, message)`` for each key of ``owned`` (case key -> the field that sets it) that
+    ``case`` gives too, directly or as its alternative (``cases.ALTERNATIVES``)."""
+    other = {a: b for a, b in ALTERNATIVES} | {b: a for a, b in ALTERNATIVES}
+    out = []
+    for key, field_name in owned.items():
+        for k in (key, other.get(key)):
+            if k is not None and k in case and case[k] is not None:
+                out.append((f"case.{k}", f"this study sets {key} from its setting {field_name}, so case.{k} would be ignored: "
+                                         f"set {field_name} instead"))
     return out
 
 

@@ -59,7 +59,8 @@ class DisorderSweepConfig(StudyConfig):
         for r in self.regimes:
             key = f"Theta_range_{r}"
             p += chain_problems(r, self.case, {"Theta": (f"Theta_{r}", getattr(self, f"Theta_{r}"))},
-                                Thetas=theta_grid(getattr(self, key), self.n_Theta), Theta_field=key)
+                                Thetas=theta_grid(getattr(self, key), self.n_Theta), Theta_field=key,
+                                sets={"disorder": "disorder / disorder_max"})
         raise_problems(p)
         return self
 

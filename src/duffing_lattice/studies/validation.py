@@ -55,7 +55,7 @@ class ValidationConfig(StudyConfig):
                 p += chain_problems(r, self.case, {"F": ("F", F)})
         p += chain_problems(self.surface_regime, self.case,
                             Thetas=theta_grid(self.surface_Theta_range, self.surface_n_Theta),
-                            Theta_field="surface_Theta_range")
+                            Theta_field="surface_Theta_range", Thetas_set_Theta=False)
         raise_problems(p)
         return self
 
