@@ -297,7 +297,7 @@ def test_softening_escape_is_diverged(softening):
 def test_bad_amplitude_input(hardening):
     with pytest.raises(dl.ParameterError, match="A0: must be finite"):
         dl.steady_state(hardening, A0=np.full(41, np.nan))
-    with pytest.raises(dl.ParameterError, match="A0: must have length 82"):
+    with pytest.raises(dl.ParameterError, match=r"A0: must have length N = 41 \(A, complex, or Re A\) or 2N = 82"):
         dl.steady_state(hardening, A0=np.zeros(5))
     with pytest.raises(dl.ParameterError, match="A0: unknown initial state 'rst'.*did you mean 'rest'"):
         dl.steady_state(hardening, A0="rst")
