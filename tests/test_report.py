@@ -185,3 +185,22 @@ def test_report_renders_in_a_headless_browser(tmp_path):
     assert errors == []
     img = imread(io.BytesIO(shot), format="png")
     assert img.shape[1] == 1280 and float(np.var(img[..., :3])) > 1e-3     # not blank
+
+
+@pytest.mark.parametrize("study, config, lattice, absent", [
+    # the bifurcation study's own N (a quick run's 5): the caption said N = 41, the case's
+    ("bifurcation", {"N": 5}, "N = 5, alpha = 3", "N = 41"),
+    # the saturation map's grids of N and C_l1, shown as grids
+    ("saturation", {"N": [5, 11], "C_l1": [0.01, 0.025]}, "N = [5, 11], alpha = 3, C_l(1) = [1, 2.5] % omega0^2",
+     "N = 41"),
+    # a study-level disorder (disorder-toggle), as before
+    ("disorder-toggle", {"disorder": -0.03}, "disorder -0.03 omega0^2 at site 20 (centre)", "disorder -0.05"),
+    # the case's own values when the study sets none of them
+    ("robustness", {"case": {"N": 21}}, "N = 21, alpha = 3", "N = 41"),
+])
+def test_a_caption_describes_the_chain_the_study_ran(study, config, lattice, absent):
+    from duffing_lattice.studies.base import REGISTRY
+
+    ds = xr.Dataset(attrs={"config": json.dumps(config)})
+    text = REGISTRY[study].caption(ds)
+    assert lattice in text and absent not in text.split("Study settings")[0], text

@@ -142,13 +142,22 @@ class Study(Generic[C]):
         from ..cases import CASE_DEFAULTS
         cfg = json.loads(ds.attrs.get("config", "{}"))
         case = {**CASE_DEFAULTS, **cfg.get("case", {})}
-        if isinstance(cfg.get("disorder"), (int, float)):   # a study-level disorder wins (disorder-toggle)
-            case["disorder"] = cfg["disorder"]
-        site = case["disorder_site"] if case["disorder_site"] is not None else f"{case['N'] // 2} (centre)"
-        lattice = (f"zeta = {case['zeta']:g}, f0 = {case['f0']:g} Hz, beta = {case['beta']:g} N/(kg m^3), "
-                   f"eps = {case['eps']:g}, F = {case['F']} m/s^2, N = {case['N']}, alpha = {case['alpha']}, "
-                   f"C_l(1) = {100 * case['C_l1']:g} % omega0^2 ({case['coupling_law']}), "
-                   f"C_nl(1) = {case['C_nl1']:g} beta, disorder {case['disorder']:g} omega0^2 at site {site}, "
+        # A study's own setting of a case key is what it ran (disorder-toggle's disorder, the
+        # bifurcation study's N, the saturation map's grid of N): the case's value would mislead.
+        case.update({k: v for k, v in cfg.items() if k in CASE_DEFAULTS and k != "case" and v is not None})
+
+        def g(v: Any, scale: float = 1.0) -> str:
+            if isinstance(v, (list, tuple)):
+                return "[" + ", ".join(f"{scale * float(x):g}" for x in v) + "]"
+            return f"{scale * float(v):g}"
+
+        N = case["N"]
+        site = (case["disorder_site"] if case["disorder_site"] is not None
+                else f"{N // 2} (centre)" if isinstance(N, int) else "N // 2 (centre)")
+        lattice = (f"zeta = {g(case['zeta'])}, f0 = {g(case['f0'])} Hz, beta = {g(case['beta'])} N/(kg m^3), "
+                   f"eps = {g(case['eps'])}, F = {case['F']} m/s^2, N = {N}, alpha = {case['alpha']}, "
+                   f"C_l(1) = {g(case['C_l1'], 100)} % omega0^2 ({case['coupling_law']}), "
+                   f"C_nl(1) = {g(case['C_nl1'])} beta, disorder {g(case['disorder'])} omega0^2 at site {site}, "
                    f"{case['boundary']} ends")
         settings = ", ".join(f"{k} = {v}" for k, v in cfg.items() if k != "case")
         return (f"{self.title}. Lattice: {lattice}. Study settings: {settings}. Integration: DOP853, "
