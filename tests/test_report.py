@@ -204,3 +204,11 @@ def test_a_caption_describes_the_chain_the_study_ran(study, config, lattice, abs
     ds = xr.Dataset(attrs={"config": json.dumps(config)})
     text = REGISTRY[study].caption(ds)
     assert lattice in text and absent not in text.split("Study settings")[0], text
+
+
+def test_a_finished_stores_pending_parts_are_counted_as_not_computed():
+    """A quick bifurcation report said "Statuses: completed 4, pending 3": the three were the parts
+    its configuration does not compute, in a finished store (every task done)."""
+    ds = xr.Dataset({"switch_status": (("k",), np.array([int(Status.PENDING)] * 3 + [int(Status.COMPLETED)] * 4,
+                                                        dtype=np.int8), {"flag_meanings": "x"})})
+    assert report.status_counts(ds) == {"not computed": 3, "completed": 4}

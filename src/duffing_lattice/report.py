@@ -188,14 +188,21 @@ def _status_label(code: int) -> str:
         return str(code)
 
 
+#: How :func:`status_counts` names ``pending`` in a finished store: every task is done there, so
+#: what is still pending is a part the configuration does not compute (a quick bifurcation run's
+#: branch switching), not work in progress.
+NOT_COMPUTED = "not computed"
+
+
 def status_counts(ds: xr.Dataset) -> dict[str, int]:
-    """How many samples ended with each status, over every ``*status`` flag variable."""
+    """How many samples ended with each status, over every ``*status`` flag variable of a finished
+    store (``pending`` counted as :data:`NOT_COMPUTED`)."""
     counts: dict[str, int] = {}
     for name, var in ds.data_vars.items():
         if str(name).endswith("status") and var.attrs.get("flag_meanings"):
             vals, n = np.unique(var.values, return_counts=True)
             for v, c in zip(vals, n, strict=True):
-                key = _status_label(int(v))
+                key = NOT_COMPUTED if int(v) == int(Status.PENDING) else _status_label(int(v))
                 counts[key] = counts.get(key, 0) + int(c)
     return counts
 
