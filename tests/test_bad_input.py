@@ -45,6 +45,9 @@ def one_line_error(r, *needles):
     (["Theta=0.3", "Omega=200"], "give one of Theta and Omega, not both"),
     (['C_l="12"'], "C_l: must be a list of numbers, got '12'"),
     (['f="0.1"'], "f: must be a list of numbers"),
+    # a number where a list goes (a TypeError traceback in the length check of c871bb9)
+    (["C_l=5"], "C_l: must be a list of numbers"),
+    (["C_nl=true"], "C_nl: must be a list of numbers"),
     (["N=5", "N.x=1"], "N.x: conflicts with an earlier --set"),
     (["N.x=1", "N=5"], "N: conflicts with an earlier --set"),
 ])

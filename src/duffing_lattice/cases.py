@@ -170,7 +170,8 @@ def case_to_physical(case: Mapping[str, Any]) -> PhysicalParameters:
     # An explicit list gives one coupling per neighbour k = 1..alpha: a list of another length
     # would override alpha, or be padded with zeros, without a word.
     for key in ("C_l", "C_nl"):
-        if case[key] is not None and len(case[key]) != alpha:
+        # (a value that is not a list is reported below as one)
+        if isinstance(case[key], (list, tuple, np.ndarray)) and len(case[key]) != alpha:
             n = len(case[key])
             problems.append((key, f"has {n} {'entry' if n == 1 else 'entries'} (k = 1..{n}) but alpha = {alpha}: "
                                   f"give alpha = {n}, or {alpha} {'entry' if alpha == 1 else 'entries'}"))
