@@ -197,6 +197,8 @@ def test_report_renders_in_a_headless_browser(tmp_path):
     ("disorder-toggle", {"disorder": -0.03}, "disorder -0.03 omega0^2 at site 20 (centre)", "disorder -0.05"),
     # the case's own values when the study sets none of them
     ("robustness", {"case": {"N": 21}}, "N = 21, alpha = 3", "N = 41"),
+    # omega0 given instead of f0: the caption showed the default f0 = 100 Hz
+    ("robustness", {"case": {"omega0": 600.0}}, "omega0 = 600 rad/s", "f0 = 100 Hz"),
 ])
 def test_a_caption_describes_the_chain_the_study_ran(study, config, lattice, absent):
     from duffing_lattice.studies.base import REGISTRY

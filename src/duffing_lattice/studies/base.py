@@ -147,6 +147,8 @@ class Study(Generic[C]):
         case.update({k: v for k, v in cfg.items() if k in CASE_DEFAULTS and k != "case" and v is not None})
 
         def g(v: Any, scale: float = 1.0) -> str:
+            if v is None:
+                return "-"
             if isinstance(v, (list, tuple)):
                 return "[" + ", ".join(f"{scale * float(x):g}" for x in v) + "]"
             return f"{scale * float(v):g}"
@@ -154,7 +156,9 @@ class Study(Generic[C]):
         N = case["N"]
         site = (case["disorder_site"] if case["disorder_site"] is not None
                 else f"{N // 2} (centre)" if isinstance(N, int) else "N // 2 (centre)")
-        lattice = (f"zeta = {g(case['zeta'])}, f0 = {g(case['f0'])} Hz, beta = {g(case['beta'])} N/(kg m^3), "
+        # omega0 given instead of f0 (the case's alternative): f0 would show the default's 100 Hz
+        freq = f"f0 = {g(case['f0'])} Hz" if case.get("omega0") is None else f"omega0 = {g(case['omega0'])} rad/s"
+        lattice = (f"zeta = {g(case['zeta'])}, {freq}, beta = {g(case['beta'])} N/(kg m^3), "
                    f"eps = {g(case['eps'])}, F = {case['F']} m/s^2, N = {N}, alpha = {case['alpha']}, "
                    f"C_l(1) = {g(case['C_l1'], 100)} % omega0^2 ({case['coupling_law']}), "
                    f"C_nl(1) = {g(case['C_nl1'])} beta, disorder {g(case['disorder'])} omega0^2 at site {site}, "
