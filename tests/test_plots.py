@@ -140,3 +140,34 @@ def test_the_softening_continuation_reaches_its_interval_end_in_quick_mode():
     cfg = get_study("continuation").config(quick=True)
     # chain-softening-down needs 725 points from 0.332 to 0.300 (measured, ds = 0.0005).
     assert cfg.max_points >= 800 and cfg.Theta_range_softening[0] == 0.30
+
+
+@pytest.mark.parametrize("study, cfg, status_vars", [
+    ("disorder-sweep", {"n_disorder": 3, "n_Theta": 3, "polarities": ["negative"], "regimes": ["hardening"],
+                        "case": {"N": 11}, "t_max_periods": 150.0},
+     {"Theta_sweep_status": "i_Theta", "disorder_sweep_status": "i_disorder"}),
+    ("nonlinear-coupling", {"C_nl1": [0.0, 0.02], "n_Theta": 3, "regimes": ["softening"], "case": {"N": 11},
+                            "t_max_periods": 150.0}, {"status": "i_Theta"}),
+])
+def test_line_panels_leave_out_the_runs_without_a_steady_state(study, cfg, status_vars, tmp_path, monkeypatch):
+    """An end state that did not meet the criterion is not a result: the line panels (Figs. 5 and
+    14 of the paper) drew it as a marker on the curve, with a grey band behind it."""
+    from duffing_lattice.execution import run_study
+    from duffing_lattice.store import open_zarr
+    from duffing_lattice.status import Status
+
+    ds = open_zarr(run_study(study, cfg, out=tmp_path / "s").path)
+    # every run converged but the middle point of every curve (short runs: set, not computed)
+    for name, dim in status_vars.items():
+        var = ds[name]
+        st = np.full(var.shape, int(Status.CONVERGED), dtype=var.dtype)
+        np.moveaxis(st, var.dims.index(dim), -1)[..., 1] = int(Status.NOT_CONVERGED)
+        ds[name] = var.copy(data=st)
+    lines = []
+    monkeypatch.setattr(plots, "save", lambda fig, out, stem, d=None: lines.extend(
+        ln for ax in fig.axes for ln in ax.get_lines() if np.size(ln.get_xdata()) == 3) or [])
+    getattr(plots, study.replace("-", "_"))(ds, tmp_path / "f")
+    assert lines, "no line panel drawn"
+    for ln in lines:
+        y = np.asarray(ln.get_ydata(), dtype=float)
+        assert np.isnan(y[1]) and np.all(np.isfinite(y[[0, 2]])), y

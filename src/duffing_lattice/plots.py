@@ -404,6 +404,14 @@ def _peak_site_figure(ds: xr.Dataset, out: Path) -> list[Path]:
     return save(fig, out, "robustness-peak-sites", ds)
 
 
+def steady_only(values: npt.ArrayLike, status: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``values`` where the run met the steady-state criterion, NaN elsewhere (a line or marker plot
+    then leaves those points out: an unconverged end state is not a result to draw)."""
+    v = np.asarray(values, dtype=float)
+    ok = _converged(status)
+    return np.where(ok.reshape(ok.shape + (1,) * (v.ndim - ok.ndim)), v, np.nan)
+
+
 def _gray_nonconverged(ax: Axes, x: npt.ArrayLike, status: npt.ArrayLike) -> None:
     """Shade the points that did not meet the steady-state criterion (the paper's gray region)."""
     bad = ~_converged(status)
@@ -512,8 +520,9 @@ def disorder_sweep(ds: xr.Dataset, out: Path) -> list[Path]:
                     # The markers point the way the sweep went (up: grid order).
                     mk = ">" if (d == "up") == (x[-1] >= x[0]) else "<"
                     s = sub.sel(direction=d)
-                    ax2.plot(x, s[f"{panel}_sweep_u_amplitude"].values[:, site], "-", marker=mk, color=cm(shade),
-                             ms=3.5, lw=0.6, zorder=3)
+                    ax2.plot(x, steady_only(s[f"{panel}_sweep_u_amplitude"].values[:, site],
+                                            s[f"{panel}_sweep_status"].values),
+                             "-", marker=mk, color=cm(shade), ms=3.5, lw=0.6, zorder=3)
                 st = np.where(_converged(sub.sel(direction="up")[f"{panel}_sweep_status"].values)
                               & _converged(sub.sel(direction="down")[f"{panel}_sweep_status"].values),
                               int(Status.CONVERGED), int(Status.NOT_CONVERGED))
@@ -845,7 +854,8 @@ def nonlinear_coupling(ds: xr.Dataset, out: Path) -> list[Path]:
             letter(ax, LETTERS[j])
         ax = axes[0, -1]
         for j, C in enumerate(ds.C_nl1.values):
-            ax.plot(Th, s.u_amplitude.sel(C_nl1=C).isel(site=site_d).values, "o-", ms=3 + 1.5 * (nC - 1 - j),
+            ax.plot(Th, steady_only(s.u_amplitude.sel(C_nl1=C).isel(site=site_d).values, s.status.sel(C_nl1=C).values),
+                    "o-", ms=3 + 1.5 * (nC - 1 - j),
                     mfc="none", lw=0.8, color=cmap(reg)(0.1 + 0.75 * j / max(nC - 1, 1)),
                     label=rf"$C_{{nl}}^{{(1)}} = {C:g}\,\beta$")
         _gray_nonconverged(ax, Th, np.where(np.all(_converged(s.status.transpose("C_nl1", ...).values), axis=0),
@@ -894,8 +904,9 @@ def continuation(ds: xr.Dataset, out: Path) -> list[Path]:
             sw = sweep.sel(regime=key, polarity="negative")
             site = _disordered_site(sweep, sw.sizes["site"])
             for d, mk in (("up", ">"), ("down", "<")):
-                ax.plot(sw.Theta.values, sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site], mk, color="0.4",
-                        ms=3.5, mfc="none", mew=0.6)
+                ax.plot(sw.Theta.values, steady_only(sw.Theta_sweep_u_amplitude.sel(direction=d).values[:, site],
+                                                     sw.Theta_sweep_status.sel(direction=d).values),
+                        mk, color="0.4", ms=3.5, mfc="none", mew=0.6)
         ax.set_xlabel(THETA)
         ax.xaxis.set_major_locator(MaxNLocator(4))
         if k == 0:
