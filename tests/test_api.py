@@ -343,3 +343,13 @@ def test_default_start_is_the_time_domain_steady_state_polished_by_newton(harden
     assert td.converged
     polished = dl.newton_steady(c, A0=td.A, tol=1e-11, step_tol=1e-9, max_iter=50)
     np.testing.assert_allclose(br.states[0], polished.A, rtol=0, atol=1e-12)
+
+
+def test_a_newton_result_cannot_change_under_its_status():
+    """Its arrays were writable: residuals[-1] = 1e9 made a converged result's residual 1e9, and
+    A[3] = 42 changed its state (every other result's arrays are read-only)."""
+    c = dl.preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    n = dl.newton_steady(c, "order2")
+    for name in ("A", "residuals", "steps", "damping"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(n, name)[0] = 1.0

@@ -50,7 +50,7 @@ from ..defaults import AMPLITUDE_BOUND, FD_REL
 from ..errors import ParameterError
 from ..params import Chain, close_match
 from ..status import Status
-from .results import Result
+from .results import Result, read_only
 
 __all__ = ["Band", "wirtinger", "jacobian", "eigenvalues", "residual", "NewtonResult", "newton_steady",
            "LINEAR_SOLVERS", "as_equation", "rhs_jacobian"]
@@ -575,6 +575,13 @@ class NewtonResult(Result):
     damping: np.ndarray
     model: str
     chain: Chain = field(repr=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # as every result's arrays (solvers/results.read_only): residuals[-1] = 1e9 changed the
+        # residual of a converged result, and A[3] = 42 its state
+        for name in ("A", "residuals", "steps", "damping"):
+            object.__setattr__(self, name, read_only(getattr(self, name)))
 
     @property
     def converged(self) -> bool:

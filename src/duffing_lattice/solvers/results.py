@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..errors import SolverError
 from ..provenance import provenance
 from ..status import Status
@@ -26,6 +28,16 @@ def _frozen(mapping: Mapping[str, Any] | None) -> Mapping[str, Any]:
 def _process_provenance() -> Mapping[str, str]:
     """This process's provenance, frozen once: every result made here shares the one mapping."""
     return _frozen(provenance())
+
+
+def read_only(a: Any) -> Any:
+    """``a`` as an array that cannot be written (None stays None): a result's arrays, so that
+    a frozen result cannot change under its status."""
+    if a is None:
+        return None
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

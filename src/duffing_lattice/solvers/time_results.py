@@ -20,6 +20,7 @@ from ..equations import reconstruct
 from ..equations.amplitude import RESONANCE_MODELS, make_equation
 from ..params import Chain, site_rows
 from .results import Result
+from .results import read_only as _read_only
 from .stepper import running_max
 
 __all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitude_observables_batch"]
@@ -35,12 +36,6 @@ MIN_SAMPLES = 64
 TAYLOR_PHASE = 5e-6
 
 
-def _read_only(a: np.ndarray | None) -> np.ndarray | None:
-    if a is None:
-        return None
-    a = np.asarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
