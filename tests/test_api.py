@@ -353,3 +353,23 @@ def test_a_newton_result_cannot_change_under_its_status():
     for name in ("A", "residuals", "steps", "damping"):
         with pytest.raises(ValueError, match="read-only"):
             getattr(n, name)[0] = 1.0
+
+
+def test_numpy_scalars_are_numbers_for_every_option():
+    """t_max = np.int64(100), rtol = np.float32(1e-6), a per-chain t_max array, and periods /
+    discard / samples_per_period / late_samples as np.int64 were refused as bad input (max_steps
+    and workers took numpy integers)."""
+    c = dl.preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    a = dl.steady_state(c, t_max=np.int64(300), rtol=np.float32(1e-6), late_samples=np.int64(64))
+    b = dl.steady_state(c, t_max=300.0, rtol=float(np.float32(1e-6)), late_samples=64)
+    assert a.status == b.status and np.array_equal(a.A, b.A)
+    two = dl.steady_states([c, c], t_max=np.array([300, 400]))
+    assert [(r.status, r.t_end) for r in two] == [(r.status, r.t_end) for r in dl.steady_states([c, c], t_max=[300.0, 400.0])]
+    s = dl.simulate(c, periods=np.int64(20), discard=np.int64(5), samples_per_period=np.int64(40))
+    assert s.status == dl.simulate(c, periods=20, discard=5, samples_per_period=40).status
+
+
+def test_a_criterion_that_is_not_one_is_a_parameter_error():
+    c = dl.preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    with pytest.raises(dl.ParameterError, match="criterion: must be a SteadyCriterion or None, got 'strict'"):
+        dl.steady_state(c, criterion="strict")

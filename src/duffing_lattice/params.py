@@ -53,8 +53,19 @@ SINGULAR_THETAS = (1.0, 3.0)
 AMPLITUDE_THETA_RANGE = (1e-6, 1e6)
 
 
+def is_number(x: Any) -> bool:
+    """A real number of Python or numpy (np.int64(100), np.float32(0.5)), not a bool; the one test
+    of the options' validators (they refused numpy scalars where Python's were taken)."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def is_count(x: Any, least: int) -> bool:
+    """An integer of Python or numpy >= ``least``, not a bool."""
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) and bool(x >= least)
+
+
 def _is_real(x: Any) -> bool:
-    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
+    return is_number(x) and math.isfinite(x)
 
 
 def check_amplitude_Theta(Theta: Any) -> None:

@@ -78,7 +78,7 @@ from ..equations.amplitude import make_equation
 from ..equations.kernels import (KERNELS, MODEL_LATTICE, N_SCRATCH, N_WORK, ONE_LANE_KERNELS, check_batch, check_model,
                                  pack_parameters, shared_arguments)
 from ..errors import ParameterError
-from ..params import Chain
+from ..params import Chain, is_count, is_number
 from ..status import FAILED, NOT_CONVERGED, Status
 from . import observers
 from .reference import DEFAULT_MAX_STEPS
@@ -273,16 +273,8 @@ def _initial_states(model: str, chains: list[Chain], y0: Any, terms: str) -> Flo
     return np.ascontiguousarray(arr, dtype=np.float64).copy()
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-
-
-def _is_count(v: Any, least: int) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and bool(v >= least)
-
-
 def _positive(problems: list[tuple[str, str]], name: str, v: Any, allow_inf: bool = False) -> None:
-    ok = _is_number(v)
+    ok = is_number(v)
     if ok:
         v = float(v)
         ok = (v > 0) and (math.isfinite(v) or (allow_inf and v == math.inf))
@@ -323,7 +315,7 @@ def _check_window(problems: list[tuple[str, str]], window: Any, harmonics: Seque
     t_start, dt, M = np.zeros(B), np.ones(B), 0
     try:
         M = window[2]
-        if not _is_count(M, 1):
+        if not is_count(M, 1):
             raise ValueError
         M = int(M)
         sub: list[tuple[str, str]] = []
@@ -493,11 +485,11 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     B, N = len(chains), ref.N
     n = 2 * N
     problems: list[tuple[str, str]] = []
-    if not _is_number(t0) or not math.isfinite(t0):
+    if not is_number(t0) or not math.isfinite(t0):
         problems.append(("t0", f"must be a finite number, got {t0!r}"))
         t0 = 0.0
     t0 = float(t0)
-    if isinstance(t_end, bool) or (np.ndim(t_end) == 0 and not _is_number(t_end)):
+    if isinstance(t_end, bool) or (np.ndim(t_end) == 0 and not is_number(t_end)):
         problems.append(("t_end", f"must be a finite number or one per trajectory, got {t_end!r}"))
         t_end = 1.0 + t0
     t_ends = _per_trajectory(problems, "t_end", t_end, B)
@@ -535,15 +527,15 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
             problems.append(("t_eval", f"must be increasing and lie in [t0, t_end] = [{t0}, {t_ends.max()}]"))
     if workers is None:
         workers = os.cpu_count() or 1
-    if not _is_count(workers, 1):
+    if not is_count(workers, 1):
         problems.append(("workers", f"must be an integer >= 1 or None, got {workers!r}"))
-    if not _is_count(lanes, 1):
+    if not is_count(lanes, 1):
         problems.append(("lanes", f"must be an integer >= 1, got {lanes!r}"))
     if max_steps is None:
         max_steps = DEFAULT_MAX_STEPS
-    elif not _is_count(max_steps, 1):
+    elif not is_count(max_steps, 1):
         problems.append(("max_steps", f"must be an integer >= 1 or None, got {max_steps!r}"))
-    if max_wall_s is not None and not (_is_number(max_wall_s) and max_wall_s > 0):
+    if max_wall_s is not None and not (is_number(max_wall_s) and max_wall_s > 0):
         problems.append(("max_wall_s", f"must be a number > 0 or None, got {max_wall_s!r}"))
     P, seg_end, n_seg = _segments(problems, model, chains, schedule, t0, t_ends, terms)
     if problems:

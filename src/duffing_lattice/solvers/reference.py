@@ -15,7 +15,7 @@ import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
 from ..errors import ParameterError
-from ..params import close_match
+from ..params import close_match, is_number
 from ..status import Status, labels
 
 #: Accepted steps after which a run is ``failed`` (both backends): 10x a lattice run of the paper's
@@ -74,7 +74,7 @@ def check_method(method: str) -> type[Any]:
 def check_tolerances(rtol: float, atol: float) -> None:
     problems: list[tuple[str, str]] = []
     for name, v in (("rtol", rtol), ("atol", atol)):
-        if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+        if not is_number(v) or not np.isfinite(v) or v <= 0:
             problems.append((name, f"must be a finite number > 0, got {v!r}"))
     if problems:
         raise ParameterError(problems)

@@ -31,7 +31,7 @@ from ..defaults import (AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, DISCARD, LATE_FRAC
 from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_states, make_equation
 from ..equations import reconstruct
 from ..errors import ParameterError
-from ..params import Chain, close_match
+from ..params import Chain, close_match, is_count, is_number
 from ..status import Status
 from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, fast_path_reason, run_fast,
                        run_scipy)
@@ -76,29 +76,27 @@ def _check_chains(chains: Sequence[Any]) -> list[Chain]:
 
 def _check_protocol(periods: Any, discard: Any, samples_per_period: Any) -> None:
     p = []
-    if not isinstance(periods, (int, float)) or not np.isfinite(periods) or periods <= 0:
+    if not is_number(periods) or not np.isfinite(periods) or periods <= 0:
         p.append(("periods", f"must be > 0, got {periods!r}"))
-    if not isinstance(discard, (int, float)) or not np.isfinite(discard) or discard < 0 or (
-            isinstance(periods, (int, float)) and discard >= periods):
+    if not is_number(discard) or not np.isfinite(discard) or discard < 0 or (
+            is_number(periods) and discard >= periods):
         p.append(("discard", f"must satisfy 0 <= discard < periods, got {discard!r}"))
-    if isinstance(samples_per_period, bool) or not isinstance(samples_per_period, int) or samples_per_period < 4:
+    if not is_count(samples_per_period, 4):
         p.append(("samples_per_period", f"must be an integer >= 4, got {samples_per_period!r}"))
     if p:
         raise ParameterError(p)
 
 
 def _check_bound(bound: Any) -> None:
-    if bound is not None and (isinstance(bound, bool) or not isinstance(bound, (int, float)) or not bound > 0):
+    if bound is not None and (not is_number(bound) or not bound > 0):
         raise ParameterError([("bound", f"must be a number > 0 (may be inf) or None, got {bound!r}")])
 
 
 def _check_budget(max_steps: Any, max_wall_s: Any) -> None:
     p = []
-    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))
-                                  or max_steps < 1):
+    if max_steps is not None and not is_count(max_steps, 1):
         p.append(("max_steps", f"must be an integer >= 1 or None, got {max_steps!r}"))
-    if max_wall_s is not None and (isinstance(max_wall_s, bool) or not isinstance(max_wall_s, (int, float))
-                                   or not max_wall_s > 0):
+    if max_wall_s is not None and (not is_number(max_wall_s) or not max_wall_s > 0):
         p.append(("max_wall_s", f"must be a number > 0 or None, got {max_wall_s!r}"))
     if p:
         raise ParameterError(p)
@@ -148,7 +146,7 @@ def _A0_each(A0s: Sequence[Any] | None, n: int) -> list[Any]:
 def _t_max(t_max: Any, chain: Chain) -> float:
     if t_max is None:
         return float(PERIODS * 2.0 * np.pi / chain.Theta)
-    if isinstance(t_max, bool) or not isinstance(t_max, (int, float)) or not np.isfinite(t_max) or t_max <= 0:
+    if not is_number(t_max) or not np.isfinite(t_max) or t_max <= 0:
         raise ParameterError([("t_max", f"must be a finite number > 0, got {t_max!r}")])
     return float(t_max)
 
@@ -465,8 +463,11 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
     _check_common(backend, method, rtol, atol, terms)
     _check_bound(bound)
     _check_budget(max_steps, max_wall_s)
-    if isinstance(late_samples, bool) or not isinstance(late_samples, int) or late_samples < 1:
+    if not is_count(late_samples, 1):
         raise ParameterError([("late_samples", f"must be an integer >= 1, got {late_samples!r}")])
+    if criterion is not None and not isinstance(criterion, SteadyCriterion):
+        # a string here raised AttributeError ('str' object has no attribute 'tol_d1')
+        raise ParameterError([("criterion", f"must be a SteadyCriterion or None, got {criterion!r}")])
     A0_list = _A0_each(A0s, len(chains))
     t_maxs = t_max_each(t_max, len(chains), "chain")
     crit = criterion or SteadyCriterion()
