@@ -373,3 +373,12 @@ def test_a_criterion_that_is_not_one_is_a_parameter_error():
     c = dl.preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
     with pytest.raises(dl.ParameterError, match="criterion: must be a SteadyCriterion or None, got 'strict'"):
         dl.steady_state(c, criterion="strict")
+
+
+def test_a_spent_wall_budget_fails_on_both_backends():
+    """max_wall_s = 1e-9 ended converged on the fast path (the budget was checked only after a
+    slice of 2000 steps, which held the whole run) and failed on scipy's."""
+    c = dl.preset("paper-hardening").replace(N=9, mu=np.where(np.arange(9) == 4, -5.0, 0.0))
+    for backend in ("fast", "scipy"):
+        r = dl.steady_state(c, max_wall_s=1e-9, backend=backend)
+        assert r.status == "failed" and "max_wall_s" in r.message, (backend, r.status, r.message)

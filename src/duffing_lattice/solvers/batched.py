@@ -94,6 +94,9 @@ _LABELS = np.array([Status(code).label for code in range(int(Status.PENDING), in
 #: Steps of a lane group between two returns of the compiled loop to Python, where Ctrl-C and the
 #: wall-time budget are checked (a few milliseconds of work for the paper's chains).
 SLICE_STEPS = 2000
+#: The same under a wall-time budget (``max_wall_s``): the budget is then checked ten times as
+#: often, so that a run overshoots it by a fraction of a millisecond rather than a slice of ~30 ms.
+BUDGET_SLICE_STEPS = 200
 
 
 def positions(code: int, N: int) -> int:
@@ -463,7 +466,8 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
     max_wall_s : float or None
         Wall-time budget of the call: trajectories not finished when it is spent are ``failed``
         (``BatchResult.stopped`` marks them). Ctrl-C is honoured within a few milliseconds whatever
-        the budget (the compiled loop returns to Python every :data:`SLICE_STEPS` steps).
+        the budget (the compiled loop returns to Python every :data:`SLICE_STEPS` steps, every
+        :data:`BUDGET_SLICE_STEPS` under a budget, which is also checked before the first).
 
     Returns
     -------
@@ -576,8 +580,14 @@ def integrate_batch(model: str, chains: Sequence[Chain] | Chain, y0: Any, t_end:
         ws = workspace(n, W, P.shape[2], N, observers.STEADY.n_probes(ev))
         rhs = compile_rhs_for((RHS_ONE_LANE if W == 1 else RHS_PLUGINS)[code], ws[10], ws[0], ws[8], shared,
                               scratch, ws[0])
-        args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws, SLICE_STEPS)
+        args = (traj, Y0, P, segments, shared, scratch, obs, ev, settings, result, ws,
+                SLICE_STEPS if max_wall_s is None else BUDGET_SLICE_STEPS)
         loop = integrator.loop(rhs, *args)
+        # the budget is checked before the first slice too: a run that fits in one slice ended
+        # converged under a budget spent before it started, where scipy's path ends failed
+        if time.perf_counter() > deadline:
+            _stop(traj, ws, result, stopped)
+            return
         while not loop(rhs, *args):
             if cancel.is_set() or time.perf_counter() > deadline:
                 _stop(traj, ws, result, stopped)
