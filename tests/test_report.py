@@ -213,4 +213,4 @@ def test_a_finished_stores_pending_parts_are_counted_as_not_computed():
     its configuration does not compute, in a finished store (every task done)."""
     ds = xr.Dataset({"switch_status": (("k",), np.array([int(Status.PENDING)] * 3 + [int(Status.COMPLETED)] * 4,
                                                         dtype=np.int8), {"flag_meanings": "x"})})
-    assert report.status_counts(ds) == {"not computed": 3, "completed": 4}
+    assert report.status_counts(ds) == {"not_computed": 3, "completed": 4}       # "not computed" in the report

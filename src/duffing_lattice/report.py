@@ -191,7 +191,7 @@ def _status_label(code: int) -> str:
 #: How :func:`status_counts` names ``pending`` in a finished store: every task is done there, so
 #: what is still pending is a part the configuration does not compute (a quick bifurcation run's
 #: branch switching), not work in progress.
-NOT_COMPUTED = "not computed"
+NOT_COMPUTED = "not_computed"
 
 
 def status_counts(ds: xr.Dataset) -> dict[str, int]:
