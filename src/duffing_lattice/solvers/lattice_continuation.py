@@ -50,7 +50,7 @@ from ..equations import reconstruct
 from ..equations.lattice import Lattice
 from ..equations.lattice_terms import coupling_force
 from ..errors import ParameterError
-from ..params import Chain
+from ..params import Chain, is_count, is_number
 from ..status import Status
 from ..status import NOT_CONVERGED
 from .batched import integrate_batch
@@ -335,8 +335,8 @@ def lattice_branch(chain: Chain, start: float, stop: float, *, y0: np.ndarray | 
     # negative max_points ran one point and reported "max_points = -5 reached"
     p = [(name, f"must be a finite number > 0, got {v!r}")
          for name, v in (("ds", ds), ("ds_min", ds_min), ("ds_max", ds_max), ("tol", tol), ("rtol", rtol), ("atol", atol))
-         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0]
-    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
+         if not is_number(v) or not np.isfinite(v) or v <= 0]
+    if not is_count(max_points, 2):
         p.append(("max_points", f"must be an integer >= 2, got {max_points!r}"))
     if not p and not ds_min <= ds <= ds_max:
         p.append(("ds", f"must satisfy ds_min <= ds <= ds_max, got ds_min={ds_min}, ds={ds}, ds_max={ds_max}"))
