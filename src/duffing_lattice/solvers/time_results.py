@@ -19,8 +19,7 @@ from ..defaults import DEFAULT_TERMS
 from ..equations import reconstruct
 from ..equations.amplitude import RESONANCE_MODELS, make_equation
 from ..params import Chain, site_rows
-from .results import Result
-from .results import read_only as _read_only
+from .results import Result, read_only
 from .stepper import running_max
 
 __all__ = ["SimulationResult", "SteadyState", "amplitude_observables", "amplitude_observables_batch"]
@@ -34,8 +33,6 @@ MIN_SAMPLES = 64
 #: A Newton step of :func:`_max_abs_u_sites` with h_max |step| below this (step in the phase s)
 #: ends the iteration (the neglected term is below the rounding of max|u|; see there).
 TAYLOR_PHASE = 5e-6
-
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,9 +74,9 @@ class SimulationResult(Result):
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("y_end", "max_abs_u", "t", "y"):
-            object.__setattr__(self, name, _read_only(getattr(self, name)))
+            object.__setattr__(self, name, read_only(getattr(self, name)))
         object.__setattr__(self, "harmonics",
-                           MappingProxyType({int(h): _read_only(np.asarray(c)) for h, c in self.harmonics.items()}))
+                           MappingProxyType({int(h): read_only(np.asarray(c)) for h, c in self.harmonics.items()}))
 
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
@@ -380,7 +377,7 @@ class SteadyState(Result):
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("A", "u_amplitude", "E_c"):
-            object.__setattr__(self, name, _read_only(getattr(self, name)))
+            object.__setattr__(self, name, read_only(getattr(self, name)))
 
     @property
     def A_abs(self) -> np.ndarray:

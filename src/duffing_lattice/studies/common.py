@@ -76,13 +76,16 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
     return out
 
 
+#: Each case key's alternative, both ways (Theta <-> Omega, f0 <-> omega0).
+_ALTERNATIVE = {a: b for a, b in ALTERNATIVES} | {b: a for a, b in ALTERNATIVES}
+
+
 def _set_by_study(case: Mapping[str, Any], owned: Mapping[str, str]) -> list[tuple[str, str]]:
     """``(case.KEY, message)`` for each key of ``owned`` (case key -> the field that sets it) that
     ``case`` gives too, directly or as its alternative (``cases.ALTERNATIVES``)."""
-    other = {a: b for a, b in ALTERNATIVES} | {b: a for a, b in ALTERNATIVES}
     out = []
     for key, field_name in owned.items():
-        for k in (key, other.get(key)):
+        for k in (key, _ALTERNATIVE.get(key)):
             if k is not None and k in case and case[k] is not None:
                 out.append((f"case.{k}", f"this study sets {key} from its setting {field_name}, so case.{k} would be ignored: "
                                          f"set {field_name} instead"))
