@@ -159,20 +159,17 @@ def test_two_concurrent_cli_runs_on_one_out(tmp_path):
     assert ds.x.values.tolist() == [k + 0.001 for k in range(6)]      # all seed = 1, all computed
 
 
-def test_finalize_refuses_a_store_whose_flags_are_not_all_set(tmp_path, monkeypatch):
-    real = execution._verify_tasks
-    calls = []
+def test_finalize_refuses_a_store_whose_flags_are_not_all_set(tmp_path):
+    import zarr
 
-    def lose_one(root, tasks, variables):     # another writer cleared a flag behind our back
-        calls.append(1)
-        if len(calls) == 1:
+    def lose_one(done, total):     # another writer clears a flag behind our back, after the last task
+        if done == total:
+            root = zarr.open_group(str(tmp_path / "fault-test.zarr.partial"), mode="r+")
             root["task_done"][4] = False
             root["task_checksum"][4] = 0
-        return real(root, tasks, variables)
 
-    monkeypatch.setattr(execution, "_verify_tasks", lose_one)
     with pytest.raises(StoreError, match=r"1 task\(s\) are not stored intact \(\[4\]\)"):
-        run_study("fault-test", {}, out=tmp_path)
+        run_study("fault-test", {}, out=tmp_path, progress=lose_one)
     assert not (tmp_path / "fault-test.zarr").exists()
 
 
@@ -207,6 +204,25 @@ def test_a_damaged_task_is_recomputed_exactly(tmp_path, damage):
     assert notes and "recomputed: 1" in notes[0]
     ds = run.dataset
     assert ds.x.values.tolist() == [0, 1, 2, 3, 4, 5] and ds.status.values.tolist() == [0, 1, 2, 0, 1, 2]
+
+
+@pytest.mark.parametrize("damage", ["garbage", "changed"])
+def test_a_chunk_damaged_after_the_last_task_stops_the_finalize(tmp_path, damage):
+    # The end of the run checks the Dataset it loads for finalize; a chunk that no longer loads
+    # (garbage) is found array by array, one that loads with other values by its checksum.
+    import zarr
+
+    def damage_one(done, total):
+        if done == total:
+            partial = tmp_path / "fault-test.zarr.partial"
+            if damage == "garbage":
+                _chunk(partial, "x", 2).write_bytes(np.random.default_rng(0).bytes(64))
+            else:
+                zarr.open_group(str(partial), mode="r+")["x"][2] = 99.0
+
+    with pytest.raises(StoreError, match=r"1 task\(s\) are not stored intact \(\[2\]\)"):
+        run_study("fault-test", {}, out=tmp_path, progress=damage_one)
+    assert not (tmp_path / "fault-test.zarr").exists()
 
 
 def test_damaged_flags_are_rebuilt_from_the_checksums(tmp_path):

@@ -99,3 +99,43 @@ def test_provenance_has_version_and_revision():
     attrs = store.provenance({"a": (1, 2)}, extra={"b": np.float64(1.5)})
     assert attrs["config"] == '{"a": [1, 2]}' and attrs["package_version"] and attrs["git_revision"]
     assert attrs["extra"] == '{"b": 1.5}'
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_to_zarr_dir_writes_the_files_zarr_writes(tmp_path):
+    # DirectoryMapping against zarr's own LocalStore: the same files, byte for byte, for a Dataset
+    # with chunks, NaN, integers, booleans, strings, coordinates and attributes.
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(6, 5))
+    x[2, 3] = np.nan
+    ds = xr.Dataset({"x": (("i", "j"), x, {"units": "m"}), "k": (("i",), np.arange(6, dtype=np.int8)),
+                     "ok": (("j",), np.array([True, False, True, True, False]))},
+                    coords={"i": np.arange(6), "name": (("j",), np.array(list("abcde")))}, attrs={"a": "b"})
+    enc = {"x": {"chunks": (2, 5)}}
+    ds.to_zarr(tmp_path / "zarr.zarr", mode="w", consolidated=False, zarr_format=2, encoding=enc)
+    store.to_zarr_dir(ds, tmp_path / "mine.zarr", encoding=enc)
+    assert _files(tmp_path / "mine.zarr") == _files(tmp_path / "zarr.zarr")
+    assert xr.open_zarr(tmp_path / "mine.zarr", consolidated=False, chunks=None).load().identical(ds)
+
+
+def test_open_group_writes_regions_atomically_and_lists_no_temporary_file(tmp_path, monkeypatch):
+    path = tmp_path / "s.zarr"
+    store.to_zarr_dir(xr.Dataset({"x": (("i",), np.full(4, np.nan))}), path, encoding={"x": {"chunks": (2,)}})
+    (path / "x" / ".1.abcd.tmp").write_bytes(b"left by a killed writer")
+    root = store.open_group(path)
+    assert sorted(store.DirectoryMapping(path)) == [".zattrs", ".zgroup", "x/.zarray", "x/.zattrs"]
+    root["x"][2:4] = [1.0, 2.0]
+    root.update_attributes({"done": 1})
+    assert store.open_zarr(path).x.values[2:].tolist() == [1.0, 2.0] and store.open_zarr(path).attrs["done"] == 1
+
+    def crash(src, dst):                       # the process dies between writing and renaming
+        raise Crash
+    monkeypatch.setattr(os, "replace", crash)
+    with pytest.raises(Crash):
+        root["x"][2:4] = [5.0, 6.0]
+    monkeypatch.undo()
+    assert store.open_zarr(path).x.values[2:].tolist() == [1.0, 2.0]    # the old chunk, whole
+    assert store.open_group(path, mode="r")["x"][2:4].tolist() == [1.0, 2.0]

@@ -116,6 +116,28 @@ def test_results_do_not_depend_on_the_executor(tmp_path):
         np.testing.assert_array_equal(a[v].values, b[v].values)
 
 
+def test_results_do_not_depend_on_the_order_tasks_are_handed_out(tmp_path, monkeypatch):
+    from duffing_lattice.studies.base import Study, get_study
+    from duffing_lattice.studies.robustness import Robustness
+    cfg = dict(TINY["robustness"], samples=4, chunk=2, model="order1", deltas=[0.01, 0.05])
+    study = get_study("robustness")
+    c = study.config(cfg)
+    tasks = study.tasks(c)
+    order = study.schedule(c, tasks)
+    # every task once; the references first, then softening before hardening, larger delta first
+    assert sorted(t.id for t in order) == [t.id for t in tasks]
+    kinds = [t.payload["kind"] for t in order]
+    assert kinds == sorted(kinds, key=lambda k: k != "reference")
+    samples = [(c.regimes[t.region["regime"][0]], c.deltas[t.region["delta"][0]]) for t in order
+               if t.payload["kind"] == "samples"]
+    assert samples == sorted(samples, key=lambda rd: (rd[0] != "softening", -rd[1]))
+    a = run_study("robustness", cfg, out=tmp_path / "scheduled").dataset
+    monkeypatch.setattr(Robustness, "schedule", Study.schedule)
+    b = run_study("robustness", cfg, out=tmp_path / "listed").dataset
+    for v in a.data_vars:
+        xr.testing.assert_identical(a[v], b[v])
+
+
 def test_seeds_are_per_sample():
     x = sample_rng(7, 0, 1, 5).uniform(size=3)
     spawned = np.random.SeedSequence(7).spawn(1)[0]  # spawn_key (0,)

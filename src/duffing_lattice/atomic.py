@@ -3,22 +3,30 @@
 A crash (or a full disk) never leaves a half-written file at the target: either the old file
 or the new one is there, and the temporary file is removed on any error. Files get the mode a
 plain ``open()`` would give them (0666 masked by the user's umask), not ``mkstemp``'s 0600.
+Temporary files are named ``.NAME.<random>[SUFFIX].tmp``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Iterator
 
 
-def _umask_mode() -> int:
-    # The umask can only be read by setting it; set it straight back.
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
+def _temporary(path: Path, suffix: str) -> tuple[int, Path]:
+    """A new, empty file beside ``path`` under a random name, opened for writing: (fd, path).
+    Created with mode 0666, which the kernel masks by the umask, as a plain ``open()`` does."""
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}{suffix}.tmp")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+        except FileNotFoundError:
+            path.parent.mkdir(parents=True, exist_ok=True)
+    raise FileExistsError(f"no free temporary name beside {path}")
 
 
 @contextlib.contextmanager
@@ -29,14 +37,11 @@ def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
     keeps a file extension on the temporary name for writers that infer the format from it.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix + ".tmp")
+    fd, tmp = _temporary(path, suffix)
     os.close(fd)
-    tmp = Path(name)
     done = False
     try:
         yield tmp
-        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
         done = True
     finally:
@@ -47,13 +52,19 @@ def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
 
 def write_text(path: str | Path, text: str) -> Path:
     """Write a text file (UTF-8) atomically."""
-    with atomic_output(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(path)
+    return write_bytes(path, text.encode("utf-8"))
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write a binary file atomically."""
-    with atomic_output(path) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
+    """Write a binary file atomically (a Zarr store's every file, so kept to four system calls)."""
+    path = Path(path)
+    fd, tmp = _temporary(path, "")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    return path

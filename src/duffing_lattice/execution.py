@@ -36,7 +36,7 @@ from . import atomic
 from .errors import NUMERICAL_ERRORS, StoreError
 from .executors import EXECUTORS, Executor, ProcessExecutor, SerialExecutor, make_executor
 from .provenance import git_revision, version
-from .store import open_zarr, provenance, recover, write_zarr
+from .store import open_group, open_zarr, provenance, recover, to_zarr_dir, write_zarr
 from .studies.base import Study, Task, TaskResult, Var, describe, get_study
 from .studies.fields import StudyConfig
 
@@ -186,14 +186,33 @@ def _read_flags(root: Any, name: str, n: int, dtype: Any) -> np.ndarray:
     return np.zeros(n, dtype=dtype)
 
 
-def _verify_tasks(root: Any, tasks: list[Task], variables: Mapping[str, Var]) -> tuple[np.ndarray, list[int]]:
+def _as_stored(ds: xr.Dataset, names: set[str]) -> dict[str, np.ndarray | None]:
+    """The arrays of a Dataset loaded from a store, where decoding left them as stored (the
+    dtype on disk): what :func:`_read_all` would read, without reading it again. Others: None."""
+    out: dict[str, np.ndarray | None] = {}
+    for name in names:
+        var = ds.variables.get(name)
+        out[name] = var.values if var is not None and var.encoding.get("dtype") == var.dtype else None
+    return out
+
+
+def _verify_tasks(root: Any, tasks: list[Task], variables: Mapping[str, Var],
+                  loaded: xr.Dataset | None = None) -> tuple[np.ndarray, list[int]]:
     """Which tasks the store really holds: flag set, checksum recorded, and the region reads back
-    to that checksum. Returns the done mask and the ids of tasks flagged done that failed the check."""
+    to that checksum. Returns the done mask and the ids of tasks flagged done that failed the check.
+
+    ``loaded``: the store, just loaded whole (with ``task_done`` and ``task_checksum``); its
+    arrays are checked instead of reading them again (a Monte Carlo's end read them twice,
+    0.12-0.15 s each time)."""
     n = len(tasks)
-    flags = _read_flags(root, "task_done", n, bool)
-    sums = _read_flags(root, "task_checksum", n, np.int64)
+    if loaded is not None and {"task_done", "task_checksum"} <= set(loaded.variables):
+        flags = np.asarray(loaded["task_done"].values, dtype=bool)
+        sums = np.asarray(loaded["task_checksum"].values, dtype=np.int64)
+    else:
+        flags = _read_flags(root, "task_done", n, bool)
+        sums = _read_flags(root, "task_checksum", n, np.int64)
     names = {v for t in tasks if sums[t.id] for v in _task_vars(t, variables)}
-    cache = _read_all(root, names)
+    cache = _read_all(root, names) if loaded is None else _as_stored(loaded, names)
     done = np.zeros(n, dtype=bool)
     bad = []
     for t in tasks:
@@ -212,7 +231,7 @@ def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path
     coords, variables = study.layout(cfg)
     # Chunks follow the task regions (the first task that splits a dim) so tasks write whole chunks.
     split: dict[str, int] = {}
-    for t in tasks:
+    for t in sorted(tasks, key=lambda t: t.id):
         for d, (a, b) in t.region.items():
             split.setdefault(d, b - a)
     data = {}
@@ -234,7 +253,7 @@ def _skeleton(study: Study[Any], cfg: StudyConfig, tasks: list[Task], path: Path
         shutil.rmtree(path)
     written = False
     try:
-        ds.to_zarr(path, mode="w", consolidated=False, encoding=encoding, zarr_format=2)
+        to_zarr_dir(ds, path, encoding=encoding)
         written = True
     finally:
         if not written:                 # a full disk or Ctrl-C: no half-made skeleton stays
@@ -308,7 +327,7 @@ class StudyRun:
 
 def _open_partial(partial: Path) -> Any:
     try:
-        root = zarr.open_group(str(partial), mode="r+")
+        root = open_group(partial)
         dict(root.attrs)
     except _READ_ERRORS as exc:
         raise StoreError(f"--resume: {partial} is damaged ({type(exc).__name__}: {str(exc)[:200]}); "
@@ -425,11 +444,11 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             # ~0.3 s), and no result is written before it exists.
             nonlocal root, arrays, made
             _skeleton(study, cfg, tasks, partial)
-            root = zarr.open_group(str(partial), mode="r+")
+            root = open_group(partial)
             arrays = _Arrays(root)
             made = True
 
-        todo = [t for t in tasks if not done[t.id]]
+        todo = [t for t in study.schedule(cfg, tasks) if not done[t.id]]
         compute_s = 0.0 if fresh else float(root.attrs.get("compute_s", 0.0))
         start = time.perf_counter()
         n_done = int(done.sum())
@@ -489,17 +508,22 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         if fresh and not made:                  # an executor that never called the hook
             make_store()
         wall = time.perf_counter() - start
-        # Finalize only what is really there: every flag set and every region as it was written.
-        done, bad = _verify_tasks(root, tasks, variables)
+        # Finalize only what is really there: every flag set and every region as it was written,
+        # checked on the Dataset that finalize gets. A store that cannot be loaded is checked
+        # array by array, to name the tasks that are damaged.
+        try:
+            ds = xr.open_zarr(partial, consolidated=False, chunks=None).load()   # no dask: never a default Client
+            read_error = None
+        except _READ_ERRORS as exc:
+            ds, read_error = None, exc
+        done, bad = _verify_tasks(root, tasks, variables, loaded=ds)
         if not done.all():
             missing = sorted(set(np.flatnonzero(~done).tolist()) | set(bad))
             raise StoreError(f"{partial}: {len(missing)} task(s) are not stored intact ({missing[:20]}); "
                              "nothing was finalized; rerun with --resume to recompute them")
-        try:
-            ds = xr.open_zarr(partial, consolidated=False, chunks=None).load()   # no dask: never a default Client
-        except _READ_ERRORS as exc:
-            raise StoreError(f"{partial} cannot be read ({type(exc).__name__}: {str(exc)[:200]}); rerun with "
-                             "--resume to recompute damaged tasks") from None
+        if ds is None:
+            raise StoreError(f"{partial} cannot be read ({type(read_error).__name__}: {str(read_error)[:200]}); "
+                             "rerun with --resume to recompute damaged tasks")
         ds = ds.drop_vars(["task_done", "task_checksum"])
         if not prepared:                        # no task ran in this call (a resumed, finished run)
             study.prepare_finalize(cfg)

@@ -8,14 +8,16 @@ import os
 import shutil
 import time
 import uuid
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Iterator, Mapping, MutableMapping
 from datetime import datetime, timezone
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
+import zarr
+from zarr.core.buffer.cpu import Buffer
 
 from . import atomic
 from .provenance import git_revision, version
@@ -79,6 +81,84 @@ def recover(path: str | Path) -> Path | None:
     return restored
 
 
+class DirectoryMapping(MutableMapping[str, Any]):
+    """A folder as the key -> bytes mapping behind a zarr ``MemoryStore``: each key a file under
+    ``root`` (the layout of zarr's LocalStore), read and written in the calling thread; with
+    ``atomic_files`` each file is written atomically (:mod:`duffing_lattice.atomic`), as
+    LocalStore writes them. Open a store on a folder with :func:`open_group`.
+
+    Why: zarr's LocalStore sends every file read and write through a thread pool, and on two
+    cores that the workers keep busy each hop waits for a core. Side by side (medians of 5): a
+    Monte Carlo's final write (54 arrays) 0.52 s through LocalStore, 0.30 s through this;
+    the runner's writes of its 34 tasks and skeleton, replayed, 0.92-0.97 s against 0.64 s.
+    """
+
+    def __init__(self, root: str | Path, atomic_files: bool = True):
+        self.root = Path(root)
+        self.atomic_files = atomic_files
+        self._folders: set[Path] = set()
+        # The keys, listed once: zarr lists a prefix (every key) each time it creates an array.
+        # One writer at a time (the study runner's lock, or a temporary store's own writer).
+        self._keys: set[str] = set()
+        for folder, _, files in os.walk(self.root):
+            rel = Path(folder).relative_to(self.root).as_posix()
+            self._keys.update(f if rel == "." else f"{rel}/{f}" for f in files
+                              if not (f.startswith(".") and f.endswith(".tmp")))   # a writer's temporary file
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._keys:
+            raise KeyError(key)
+        try:
+            data = (self.root / key).read_bytes()
+        except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+            raise KeyError(key) from None
+        return Buffer.from_bytes(data)
+
+    def __setitem__(self, key: str, value: Any) -> None:
+        target = self.root / key
+        if self.atomic_files:
+            atomic.write_bytes(target, value.to_bytes())
+        else:
+            if target.parent not in self._folders:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                self._folders.add(target.parent)
+            target.write_bytes(value.to_bytes())
+        self._keys.add(key)
+
+    def __delitem__(self, key: str) -> None:
+        if key not in self._keys:
+            raise KeyError(key)
+        self._keys.discard(key)
+        with contextlib.suppress(FileNotFoundError):
+            (self.root / key).unlink()
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._keys
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(list(self._keys))
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
+def open_group(path: str | Path, mode: Literal["r", "r+"] = "r+") -> Any:
+    """The zarr group of a (version 2) store folder, through :class:`DirectoryMapping`."""
+    return zarr.open_group(store=zarr.storage.MemoryStore(store_dict=DirectoryMapping(path),
+                                                          read_only=mode == "r"),
+                           mode=mode, zarr_format=2)
+
+
+def to_zarr_dir(ds: xr.Dataset, path: str | Path, **kwargs: Any) -> None:
+    """``ds.to_zarr(path, mode="w")``, a version 2 store without consolidated metadata, written
+    through :class:`DirectoryMapping` (the same files as zarr's LocalStore writes, byte for byte)
+    into a new folder ``path``: its files are plain writes, since the folder is whole or removed
+    (:func:`write_zarr` renames it into place; the study runner removes a half-made skeleton).
+    ``kwargs`` go to ``to_zarr`` (``encoding``)."""
+    store = zarr.storage.MemoryStore(store_dict=DirectoryMapping(path, atomic_files=False))
+    ds.to_zarr(store, mode="w", consolidated=False, zarr_format=2, **kwargs)
+
+
 def write_zarr(ds: xr.Dataset, path: str | Path, *, copy_arrays: tuple[str | Path, Collection[str]] | None = None) -> Path:
     """Write a Dataset to a Zarr store through a temporary store beside it and two renames.
 
@@ -110,7 +190,7 @@ def write_zarr(ds: xr.Dataset, path: str | Path, *, copy_arrays: tuple[str | Pat
     try:
         if copy_arrays is None or not _write_copying(ds, tmp, Path(copy_arrays[0]), list(copy_arrays[1])):
             shutil.rmtree(tmp, ignore_errors=True)          # a copy that did not open as ds
-            ds.to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+            to_zarr_dir(ds, tmp)
         written = True
     finally:
         if not written:
@@ -131,7 +211,7 @@ def _write_copying(ds: xr.Dataset, tmp: Path, source: Path, names: list[str]) ->
     """``ds`` at ``tmp`` with the variables ``names`` copied from ``source``; whether the result
     opens as ``ds`` (else the caller writes it all)."""
     names = [n for n in names if n in ds.data_vars and (source / n).is_dir()]
-    ds.drop_vars(names).to_zarr(tmp, mode="w", consolidated=False, zarr_format=2)
+    to_zarr_dir(ds.drop_vars(names), tmp)
     for name in names:
         shutil.copytree(source / name, tmp / name)
     got = xr.open_zarr(tmp, consolidated=False, chunks=None)       # lazy: the metadata only

@@ -110,6 +110,12 @@ class Study(Generic[C]):
     def compute(self, cfg: C, task: Task) -> TaskResult:
         raise NotImplementedError
 
+    def schedule(self, cfg: C, tasks: list[Task]) -> list[Task]:
+        """The order in which the runner hands ``tasks`` out: the longest expected first, so that
+        no worker is left alone with a long task at the end. The ids (and the store) do not
+        depend on it, nor do the results. Default: as :meth:`tasks` lists them."""
+        return tasks
+
     def failed(self, cfg: C, task: Task) -> dict[str, np.ndarray]:
         """Region values for a task that failed: status ``failed``, everything else missing."""
         coords, variables = self.layout(cfg)

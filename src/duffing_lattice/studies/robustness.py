@@ -228,6 +228,17 @@ class Robustness(Study[RobustnessConfig]):
                 i += 1
         return out
 
+    def schedule(self, cfg: RobustnessConfig, tasks: list[Task]) -> list[Task]:
+        # Timed per task (250 samples, two cores): softening 0.52-1.40 s, hardening 0.31-0.49 s,
+        # longer as delta grows in both; in listed order one worker was left alone with the last
+        # softening delta = 0.1 task at the end. So: softening first, larger delta first. The
+        # references go first of all: they take 0.01 s.
+        def key(t: Task) -> tuple[int, bool, float, int]:
+            if t.payload["kind"] == "reference":
+                return (0, False, 0.0, t.id)
+            return (1, cfg.regimes[t.region["regime"][0]] != "softening", -cfg.deltas[t.region["delta"][0]], t.id)
+        return sorted(tasks, key=key)
+
     def _solve(self, cfg: RobustnessConfig, chains: list[Chain], terms: str, nominal: Chain,
                A0s: list[Any] | None = None) -> Solved:
         if cfg.model == "lattice":
