@@ -107,17 +107,23 @@ def _files(root):
 
 def test_to_zarr_dir_writes_the_files_zarr_writes(tmp_path):
     # DirectoryMapping against zarr's own LocalStore: the same files, byte for byte, for a Dataset
-    # with chunks, NaN, integers, booleans, strings, coordinates and attributes.
+    # with chunks, NaN, integers, booleans, strings, coordinates and attributes; small variables
+    # uncompressed, a large one compressed.
     rng = np.random.default_rng(1)
     x = rng.normal(size=(6, 5))
     x[2, 3] = np.nan
     ds = xr.Dataset({"x": (("i", "j"), x, {"units": "m"}), "k": (("i",), np.arange(6, dtype=np.int8)),
                      "ok": (("j",), np.array([True, False, True, True, False]))},
                     coords={"i": np.arange(6), "name": (("j",), np.array(list("abcde")))}, attrs={"a": "b"})
+    ds["big"] = (("b",), rng.normal(size=store.UNCOMPRESSED_BYTES // 8))    # compressed: not under the bound
     enc = {"x": {"chunks": (2, 5)}}
-    ds.to_zarr(tmp_path / "zarr.zarr", mode="w", consolidated=False, zarr_format=2, encoding=enc)
     store.to_zarr_dir(ds, tmp_path / "mine.zarr", encoding=enc)
-    assert _files(tmp_path / "mine.zarr") == _files(tmp_path / "zarr.zarr")
+    small = {n: {"compressors": None} for n in ds.variables if n != "big"}
+    ds.to_zarr(tmp_path / "zarr.zarr", mode="w", consolidated=False, zarr_format=2,
+               encoding={**small, "x": {**small["x"], **enc["x"]}})
+    mine = _files(tmp_path / "mine.zarr")
+    assert mine == _files(tmp_path / "zarr.zarr")
+    assert b'"compressor": null' in mine["x/.zarray"] and b'"blosc"' in mine["big/.zarray"]
     assert xr.open_zarr(tmp_path / "mine.zarr", consolidated=False, chunks=None).load().identical(ds)
 
 

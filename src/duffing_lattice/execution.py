@@ -512,7 +512,8 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         # checked on the Dataset that finalize gets. A store that cannot be loaded is checked
         # array by array, to name the tasks that are damaged.
         try:
-            ds = xr.open_zarr(partial, consolidated=False, chunks=None).load()   # no dask: never a default Client
+            ds = xr.open_zarr(open_group(partial, mode="r").store, consolidated=False, chunks=None,
+                              zarr_format=2).load()   # no dask: never a default Client
             read_error = None
         except _READ_ERRORS as exc:
             ds, read_error = None, exc
