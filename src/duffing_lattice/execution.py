@@ -13,6 +13,7 @@ the run with its traceback and leaves the partial store for ``--resume``.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import functools
 import hashlib
@@ -164,6 +165,36 @@ class _Arrays:
         if arr is None:
             arr = self._open[name] = self._root[name]
         return arr
+
+
+class _TaskWriter:
+    """What a finished task writes into the partial store (its regions, the group's attributes,
+    then its checksum and flag), in one pass of an event loop of the runner's own thread.
+
+    Why: each call of zarr's synchronous API is a round trip to zarr's event-loop thread, and a
+    task made ten of them (20 ms of the runner's CPU a task, taken from the workers on two
+    cores). Here the regions are written concurrently, the store's files in this thread
+    (:class:`duffing_lattice.store.DirectoryMapping`); compression still runs in the loop's
+    thread pool. A crash between the writes leaves a flag without its checksum, or a checksum
+    that its region does not match: the task is recomputed on ``--resume`` either way."""
+
+    def __init__(self) -> None:
+        self.loop = asyncio.new_event_loop()
+
+    def write(self, arrays: "_Arrays", root: Any, regions: list[tuple[str, Any, Any]], attrs: dict[str, Any],
+              flags: list[tuple[str, Any, Any]]) -> None:
+        async def run() -> None:
+            # zarr's update_attributes_async replaces the attributes (and leaves root as it was
+            # opened): the ones root was opened with, updated, each time
+            await asyncio.gather(*(arrays[name].async_array.setitem(idx, value) for name, idx, value in regions),
+                                 root.update_attributes_async({**root.attrs.asdict(), **attrs}))
+            for name, idx, value in flags:             # in this order, after the regions
+                await arrays[name].async_array.setitem(idx, value)
+        self.loop.run_until_complete(run())
+
+    def close(self) -> None:
+        self.loop.run_until_complete(self.loop.shutdown_default_executor())
+        self.loop.close()
 
 
 def _read_all(root: Any, names: set[str]) -> dict[str, np.ndarray | None]:
@@ -466,6 +497,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
             make_store()
             gen = ex.run(run_task, jobs)
         prepared = False
+        writer = _TaskWriter()
         try:
             for job, outcome in gen:
                 task = job[2]
@@ -478,17 +510,14 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                     values = outcome.result.values
                     failures.update({f"{task.id}:{where}": msg[:500]
                                      for where, msg in outcome.result.failures.items()})
-                for vname, arr in values.items():
-                    arrays[vname][_region_index(variables[vname], task.region)] = arr
                 # The checksum of the region as written, then the flag: a task is done only once
                 # both are written, and the end of the run (or a resume) reads the region against it.
                 digest = _written_checksum(arrays, task, variables, values)
                 if digest is None:
                     raise StoreError(f"{partial}: task {task.id} cannot be read back after writing it")
-                # one write of the group's attributes (attrs.update writes them once per key)
-                root.update_attributes({"failures": failures, "tracebacks": tracebacks, "compute_s": compute_s})
-                arrays["task_checksum"][task.id] = digest
-                arrays["task_done"][task.id] = True
+                writer.write(arrays, root, [(v, _region_index(variables[v], task.region), a) for v, a in values.items()],
+                             {"failures": failures, "tracebacks": tracebacks, "compute_s": compute_s},
+                             [("task_checksum", task.id, digest), ("task_done", task.id, True)])
                 ran += 1
                 n_done += 1
                 if progress:
@@ -500,6 +529,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
                     prepared = True
                     study.prepare_finalize(cfg)
         finally:
+            writer.close()
             close = getattr(gen, "close", None)  # a generator: stop the executor's submissions
             if close is not None:
                 close()
