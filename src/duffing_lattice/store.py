@@ -231,7 +231,8 @@ def _write_copying(ds: xr.Dataset, tmp: Path, source: Path, names: list[str]) ->
     to_zarr_dir(ds.drop_vars(names), tmp)
     for name in names:
         shutil.copytree(source / name, tmp / name)
-    got = xr.open_zarr(tmp, consolidated=False, chunks=None)       # lazy: the metadata only
+    got = xr.open_zarr(open_group(tmp, mode="r").store, consolidated=False, chunks=None,
+                       zarr_format=2)                               # lazy: the metadata only
     if set(got.data_vars) != set(ds.data_vars) or set(got.coords) != set(ds.coords):
         return False
     return all(got[n].dims == ds[n].dims and got[n].shape == ds[n].shape and got[n].dtype == ds[n].dtype

@@ -327,7 +327,7 @@ def _two_highest_peaks(P: NDArray[np.float64], rd: Reading, REF_nom: float,
         peaks[key] = local_maxima(P, rd.ends_are_peaks, prominences=need_prom)
     mask, prom = peaks[key]
     if need_prom:
-        mask = mask & (np.nan_to_num(prom, nan=-np.inf) >= rd.prominence * REF_nom)
+        mask = mask & (prom >= rd.prominence * REF_nom)       # NaN (no peak) compares False
     n_peaks = mask.sum(axis=1)
     vals = np.where(mask, P, -np.inf)
     rows = np.arange(S)
