@@ -356,3 +356,28 @@ def test_a_task_checksum_from_its_written_values_equals_the_one_read_back(tmp_pa
     # and a changed value changes it
     assert execution._written_checksum(root, task, variables, dict(cases[0], k=np.array([8]))) != \
         execution._stored_checksum(root, task, variables)
+
+
+def test_a_write_that_fails_mid_task_stops_the_run_and_resume_completes_it(tmp_path, monkeypatch, recwarn):
+    # a full disk in the middle of a task's writes (the regions are written concurrently): the
+    # error stops the run, the writes still in the air are cancelled, and --resume recomputes
+    # what is not stored intact
+    from duffing_lattice import store
+    real = store.DirectoryMapping.__setitem__
+    calls = []
+
+    def full(self, key, value):
+        if key.startswith("x/") and key[2:].isdigit() and self.root.name.endswith(".partial"):
+            calls.append(key)
+            if len(calls) == 3:
+                raise OSError(28, "No space left on device")
+        real(self, key, value)
+
+    monkeypatch.setattr(store.DirectoryMapping, "__setitem__", full)
+    with pytest.raises(OSError, match="No space left"):
+        run_study("fault-test", {}, out=tmp_path)
+    monkeypatch.undo()
+    assert (tmp_path / "fault-test.zarr.partial").exists() and not (tmp_path / "fault-test.zarr").exists()
+    run = run_study("fault-test", {}, out=tmp_path, resume=True)
+    assert run.tasks_run == 4 and run.dataset.x.values.tolist() == [0, 1, 2, 3, 4, 5]
+    assert not [w for w in recwarn if "never awaited" in str(w.message) or "destroyed" in str(w.message)]

@@ -193,6 +193,12 @@ class _TaskWriter:
         self.loop.run_until_complete(run())
 
     def close(self) -> None:
+        # after an interrupt or an error mid-write: the writes still in the air are cancelled
+        left = asyncio.all_tasks(self.loop)
+        if left:
+            for task in left:
+                task.cancel()
+            self.loop.run_until_complete(asyncio.wait(left))
         self.loop.run_until_complete(self.loop.shutdown_default_executor())
         self.loop.close()
 
