@@ -172,11 +172,13 @@ class _TaskWriter:
     then its checksum and flag), in one pass of an event loop of the runner's own thread.
 
     Why: each call of zarr's synchronous API is a round trip to zarr's event-loop thread, and a
-    task made ten of them (20 ms of the runner's CPU a task, taken from the workers on two
-    cores). Here the regions are written concurrently, the store's files in this thread
+    task made ten of them; the runner's CPU is taken from the workers on two cores. Here the
+    regions are written concurrently, the store's files in this thread
     (:class:`duffing_lattice.store.DirectoryMapping`); compression still runs in the loop's
-    thread pool. A crash between the writes leaves a flag without its checksum, or a checksum
-    that its region does not match: the task is recomputed on ``--resume`` either way."""
+    thread pool. A Monte Carlo's 34 tasks, replayed: 7.8-11.6 ms of CPU a task against
+    10.1-16.1 ms (alternating runs). A crash part-way leaves the task without its checksum (it
+    is recomputed on ``--resume``) or with its checksum and regions but no flag (its regions
+    read back to the checksum, so it is kept)."""
 
     def __init__(self) -> None:
         self.loop = asyncio.new_event_loop()
@@ -395,7 +397,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
     ``task_done`` flag and a ``task_checksum`` per task), written once the executor has handed out
     the first tasks (its ``started`` hook; an executor without one gets it before its ``run``), so
     that the workers compute while it is written; each finished task writes its region,
-    then its checksum (of the region as read back) and its flag. One run at a time: the run holds
+    then its checksum (of the values written) and its flag. One run at a time: the run holds
     ``out/.NAME.zarr.lock`` and a second one is refused (:class:`StoreError`, naming the first).
 
     ``resume`` reopens the partial store, refusing one made with another config or another code
