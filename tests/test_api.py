@@ -382,3 +382,19 @@ def test_a_spent_wall_budget_fails_on_both_backends():
     for backend in ("fast", "scipy"):
         r = dl.steady_state(c, max_wall_s=1e-9, backend=backend)
         assert r.status == "failed" and "max_wall_s" in r.message, (backend, r.status, r.message)
+
+
+def test_newton_steady_throw_raises_what_the_result_reports():
+    # as steady_state(..., throw=True): a solve that does not converge raises SolverError with its
+    # status, one that converges returns its result
+    from duffing_lattice.errors import ParameterError, SolverError
+    c = dl.preset("paper-hardening", N=11)
+    short = dl.newton_steady(c, "order2", max_iter=1)
+    assert short.status == Status.NOT_CONVERGED
+    with pytest.raises(SolverError, match="not converged in max_iter = 1") as info:
+        dl.newton_steady(c, "order2", max_iter=1, throw=True)
+    assert info.value.status == Status.NOT_CONVERGED
+    ok = dl.newton_steady(c, "order2", throw=True)
+    assert ok.status == Status.CONVERGED and np.array_equal(ok.A, dl.newton_steady(c, "order2").A)
+    with pytest.raises(ParameterError, match="throw"):
+        dl.newton_steady(c, "order2", throw="yes")

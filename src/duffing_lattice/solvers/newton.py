@@ -617,7 +617,8 @@ ARMIJO = 1e-4
 
 def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: float = 1e-12,
                   step_tol: float = 1e-9, max_iter: int = 30, damped: bool = True,
-                  solver: str = "auto", bound: float = AMPLITUDE_BOUND, terms: str | None = None) -> NewtonResult:
+                  solver: str = "auto", bound: float = AMPLITUDE_BOUND, terms: str | None = None,
+                  throw: bool = False) -> NewtonResult:
     """Solve the stationary amplitude equation G(A) = 0 (Eq. "soliton", dA/dt = 0) by Newton.
 
     Parameters
@@ -647,6 +648,9 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
         "auto" picks banded, or sparse when periodic.
     bound : float
         DIVERGED when max |A| exceeds it or a residual is not finite.
+    throw : bool
+        Raise :class:`~duffing_lattice.errors.SolverError` (with the result's status) instead of
+        returning a result that did not converge, as ``steady_state(..., throw=True)`` does.
 
     Returns
     -------
@@ -664,6 +668,8 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     """
     eq = as_equation(chain, model, terms)
     _check_newton_options(tol, step_tol, max_iter, bound, solver)
+    if not isinstance(throw, (bool, np.bool_)):
+        raise ParameterError([("throw", f"must be True or False, got {throw!r}")])
     if solver == "banded" and eq.chain.boundary == "periodic":
         raise ParameterError([("solver", "'banded' cannot hold the corners of a periodic chain; "
                                "use 'sparse' or 'auto'")])
@@ -677,8 +683,11 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
                     terms=getattr(eq, "terms", None))
 
     def done(status: Status, msg: str) -> NewtonResult:
-        return NewtonResult(A, len(steps), np.array(res), np.array(steps), np.array(lams), eq.name, eq.chain,
-                            status=status, message=msg, nfev=nfev, settings=settings)
+        result = NewtonResult(A, len(steps), np.array(res), np.array(steps), np.array(lams), eq.name, eq.chain,
+                              status=status, message=msg, nfev=nfev, settings=settings)
+        if throw:
+            result.raise_for_status()
+        return result
 
     if not np.isfinite(res[0]):
         return done(Status.DIVERGED, "initial residual is not finite")
