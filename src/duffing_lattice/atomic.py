@@ -15,18 +15,31 @@ from pathlib import Path
 from typing import Iterator
 
 
-def _temporary(path: Path, suffix: str) -> tuple[int, Path]:
-    """A new, empty file beside ``path`` under a random name, opened for writing: (fd, path).
-    Created with mode 0666, which the kernel masks by the umask, as a plain ``open()`` does."""
+@contextlib.contextmanager
+def _replacing(path: Path, suffix: str) -> Iterator[tuple[int, Path]]:
+    """A new, empty file beside ``path`` under a random name, opened for writing: (fd, its path);
+    renamed onto ``path`` when the block ends, removed if it raises (or is interrupted). Created
+    with mode 0666, which the kernel masks by the umask, as a plain ``open()`` does."""
     for _ in range(100):
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}{suffix}.tmp")
         try:
-            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
         except FileExistsError:
             continue
         except FileNotFoundError:
             path.parent.mkdir(parents=True, exist_ok=True)
-    raise FileExistsError(f"no free temporary name beside {path}")
+    else:
+        raise FileExistsError(f"no free temporary name beside {path}")
+    done = False
+    try:
+        yield fd, tmp
+        os.replace(tmp, path)
+        done = True
+    finally:
+        if not done:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
 
 
 @contextlib.contextmanager
@@ -36,18 +49,9 @@ def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
     On an exception the temporary file is removed and ``path`` is left as it was. ``suffix``
     keeps a file extension on the temporary name for writers that infer the format from it.
     """
-    path = Path(path)
-    fd, tmp = _temporary(path, suffix)
-    os.close(fd)
-    done = False
-    try:
+    with _replacing(Path(path), suffix) as (fd, tmp):
+        os.close(fd)
         yield tmp
-        os.replace(tmp, path)
-        done = True
-    finally:
-        if not done:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
 
 
 def write_text(path: str | Path, text: str) -> Path:
@@ -58,13 +62,6 @@ def write_text(path: str | Path, text: str) -> Path:
 def write_bytes(path: str | Path, data: bytes) -> Path:
     """Write a binary file atomically (a Zarr store's every file, so kept to four system calls)."""
     path = Path(path)
-    fd, tmp = _temporary(path, "")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+    with _replacing(path, "") as (fd, _), os.fdopen(fd, "wb") as f:
+        f.write(data)
     return path

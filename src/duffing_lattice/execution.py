@@ -37,7 +37,7 @@ from . import atomic
 from .errors import NUMERICAL_ERRORS, StoreError
 from .executors import EXECUTORS, Executor, ProcessExecutor, SerialExecutor, make_executor
 from .provenance import git_revision, version
-from .store import open_group, open_zarr, provenance, recover, to_zarr_dir, write_zarr
+from .store import directory_store, open_group, open_zarr, provenance, recover, to_zarr_dir, write_zarr
 from .studies.base import Study, Task, TaskResult, Var, describe, get_study
 from .studies.fields import StudyConfig
 
@@ -183,7 +183,7 @@ class _TaskWriter:
     def __init__(self) -> None:
         self.loop = asyncio.new_event_loop()
 
-    def write(self, arrays: "_Arrays", root: Any, regions: list[tuple[str, Any, Any]], attrs: dict[str, Any],
+    def write(self, arrays: _Arrays, root: Any, regions: list[tuple[str, Any, Any]], attrs: dict[str, Any],
               flags: list[tuple[str, Any, Any]]) -> None:
         async def run() -> None:
             # zarr's update_attributes_async replaces the attributes (and leaves root as it was
@@ -550,7 +550,7 @@ def run_study(name: str, overrides: Mapping[str, Any] | None = None, *, quick: b
         # checked on the Dataset that finalize gets. A store that cannot be loaded is checked
         # array by array, to name the tasks that are damaged.
         try:
-            ds = xr.open_zarr(open_group(partial, mode="r").store, consolidated=False, chunks=None,
+            ds = xr.open_zarr(directory_store(partial, read_only=True), consolidated=False, chunks=None,
                               zarr_format=2).load()   # no dask: never a default Client
             read_error = None
         except _READ_ERRORS as exc:

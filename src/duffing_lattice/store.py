@@ -148,11 +148,15 @@ class DirectoryMapping(MutableMapping[str, Any]):
 UNCOMPRESSED_BYTES = 65536
 
 
+def directory_store(path: str | Path, *, read_only: bool = False, atomic_files: bool = True) -> Any:
+    """A zarr store of a folder through :class:`DirectoryMapping` (for ``zarr.open_group``,
+    ``xr.open_zarr`` and ``to_zarr``)."""
+    return zarr.storage.MemoryStore(store_dict=DirectoryMapping(path, atomic_files), read_only=read_only)
+
+
 def open_group(path: str | Path, mode: Literal["r", "r+"] = "r+") -> Any:
     """The zarr group of a (version 2) store folder, through :class:`DirectoryMapping`."""
-    return zarr.open_group(store=zarr.storage.MemoryStore(store_dict=DirectoryMapping(path),
-                                                          read_only=mode == "r"),
-                           mode=mode, zarr_format=2)
+    return zarr.open_group(store=directory_store(path, read_only=mode == "r"), mode=mode, zarr_format=2)
 
 
 def to_zarr_dir(ds: xr.Dataset, path: str | Path, **kwargs: Any) -> None:
@@ -172,8 +176,7 @@ def to_zarr_dir(ds: xr.Dataset, path: str | Path, **kwargs: Any) -> None:
                 encoding[name].setdefault("compressors", None)
             else:
                 var.encoding = {**var.encoding, "compressors": None}
-    store = zarr.storage.MemoryStore(store_dict=DirectoryMapping(path, atomic_files=False))
-    ds.to_zarr(store, mode="w", consolidated=False, zarr_format=2, encoding=encoding, **kwargs)
+    ds.to_zarr(directory_store(path, atomic_files=False), mode="w", consolidated=False, zarr_format=2, encoding=encoding, **kwargs)
 
 
 def write_zarr(ds: xr.Dataset, path: str | Path, *, copy_arrays: tuple[str | Path, Collection[str]] | None = None) -> Path:
@@ -231,7 +234,7 @@ def _write_copying(ds: xr.Dataset, tmp: Path, source: Path, names: list[str]) ->
     to_zarr_dir(ds.drop_vars(names), tmp)
     for name in names:
         shutil.copytree(source / name, tmp / name)
-    got = xr.open_zarr(open_group(tmp, mode="r").store, consolidated=False, chunks=None,
+    got = xr.open_zarr(directory_store(tmp, read_only=True), consolidated=False, chunks=None,
                        zarr_format=2)                               # lazy: the metadata only
     if set(got.data_vars) != set(ds.data_vars) or set(got.coords) != set(ds.coords):
         return False
