@@ -7,7 +7,7 @@ import pytest
 
 import duffing_lattice as dl
 from duffing_lattice.solvers.backends import Request, batch_groups, fast_path_reason
-from duffing_lattice.solvers.run import simulate, steady_state, steady_states
+from duffing_lattice.solvers.run import simulate, steady_batch, steady_state, steady_states
 from duffing_lattice.status import Status
 
 from conftest import random_chain
@@ -61,6 +61,28 @@ def test_ensemble_arrays_equal_the_per_chain_results(hardening):
         dl.ensemble(chains, "order1", tmax=3000.0)
     with pytest.raises(dl.SolverError):
         dl.ensemble(chains, "order1", t_max=10.0, throw=True)
+
+
+def test_steady_batch_is_steady_states_as_arrays(hardening):
+    c = hardening.replace(N=11, mu=np.where(np.arange(11) == 5, -5.0, 0.0))
+    chains = [c, c.replace(K=0.9 * c.K), c.replace(Theta=c.Theta + 1e-3)]
+    t_max = [None, 50.0, None]                                  # the second ends not converged
+    run = steady_batch(chains, "order2", t_max=t_max, terms="paper", max_steps=20000)
+    ss = steady_states(chains, "order2", t_max=t_max, terms="paper", max_steps=20000)
+    assert [st for st in run.status] == [r.status for r in ss]
+    assert run.status[0] is Status.CONVERGED and run.status[1] is not Status.CONVERGED
+    np.testing.assert_array_equal(run.A, [r.A for r in ss])
+    np.testing.assert_array_equal(run.u_amplitude, [r.u_amplitude for r in ss])
+    np.testing.assert_array_equal(run.E_c, [r.E_c for r in ss])
+    assert [raw.nfev for raw in run.raws] == [r.nfev for r in ss]
+    with pytest.raises(dl.ParameterError, match="throw"):
+        steady_batch(chains, "order2", throw=True)
+    with pytest.raises(dl.ParameterError, match="must share N"):
+        steady_batch([c, hardening], "order2")
+    with pytest.raises(dl.ParameterError, match="at least one Chain"):
+        steady_batch([], "order2")
+    with pytest.raises(TypeError, match="tmax"):
+        steady_batch(chains, "order2", tmax=1.0)
 
 
 def test_steady_states_groups_batches_and_keeps_every_option(hardening):

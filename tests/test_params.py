@@ -48,6 +48,39 @@ def test_replace_validates_and_broadcasts(hardening):
         hardening.replace(Thetta=0.3)
 
 
+def test_replace_sites_equals_replace_row_by_row(hardening):
+    rng = np.random.default_rng(5)
+    rows = {"zeta_eps": 0.3 * (1 + 0.1 * rng.uniform(-1, 1, (7, 41))), "mu": rng.normal(size=(7, 41)),
+            "K": 1.4 + rng.uniform(size=(7, 41))}
+    many = hardening.replace_sites(**rows)
+    assert len(many) == 7
+    for b, c in enumerate(many):
+        one = hardening.replace(**{k: v[b] for k, v in rows.items()})
+        assert c == one and hash(c) == hash(one) and repr(c) == repr(one)
+        np.testing.assert_array_equal(c.Lambda, one.Lambda)   # not the base chain's cached Lambda
+        assert not c.mu.flags.writeable and not c.K.flags.writeable and not c.zeta_eps.flags.writeable
+        assert pickle.loads(pickle.dumps(c)) == one
+    rows["mu"][0, 0] = 99.0                                   # the chains keep their own copy
+    assert many[0].mu[0] != 99.0
+    only_mu = hardening.replace_sites(mu=np.zeros((2, 41)))
+    assert only_mu[1] == hardening.replace(mu=0.0)
+    assert hardening.replace_sites(K=np.ones((0, 41))) == []
+
+
+@pytest.mark.parametrize("rows, field", [
+    (dict(zeta_eps=-np.ones((2, 41))), "zeta_eps: damping ratio must be >= 0"),
+    (dict(mu=np.full((2, 41), np.nan)), "mu: must be finite"),
+    (dict(K=np.ones((2, 40))), r"K: must have shape \(chains, N\) = \(2, 41\)"),
+    (dict(mu=np.zeros((2, 41)), K=np.ones((3, 41))), r"K: must have shape \(chains, N\) = \(2, 41\)"),
+    (dict(K=np.ones(41)), r"K: must have shape \(chains, N = 41\)"),
+    (dict(Theta=np.ones((2, 41))), "Theta: is not a per-site field"),
+    ({}, "rows: give at least one"),
+])
+def test_replace_sites_rejects_bad_rows(hardening, rows, field):
+    with pytest.raises(ParameterError, match=field):
+        hardening.replace_sites(**rows)
+
+
 @pytest.mark.parametrize("changes, field", [
     (dict(N=0, zeta_eps=0.3, mu=0.0, K=1.0), "N"), (dict(zeta_eps=-0.1), "zeta_eps"), (dict(sign=0), "sign"), (dict(sign=True), "sign"),
     (dict(eps=0.0), "eps"), (dict(eps=1.0), "eps"), (dict(Theta=0.0), "Theta"), (dict(Theta=float("nan")), "Theta"),

@@ -334,6 +334,17 @@ def test_perturbation_laws():
     np.testing.assert_allclose(np.sqrt((1 + nom.eps * c.mu) / (1 + nom.eps * nom.mu)), 1 + d * U[1])
 
 
+@pytest.mark.parametrize("law", R.STIFFNESS_LAWS)
+def test_perturb_many_is_perturb_of_each_draw(law):
+    nom = _nominal()
+    U = np.random.default_rng(2).uniform(-1, 1, (5, 3, nom.N))
+    many = R.perturb_many(nom, 0.07, U, law, ("zeta", "stiffness"))
+    assert [c == R.perturb(nom, 0.07, U[b], law, ("zeta", "stiffness")) for b, c in enumerate(many)] == [True] * 5
+    np.testing.assert_array_equal(many[2].K, nom.K)
+    with pytest.raises(ParameterError, match="U: must have shape"):
+        R.perturb_many(nom, 0.1, U[0], law)
+
+
 def test_perturbing_a_subset_keeps_the_others_nominal():
     nom = _nominal()
     U = np.random.default_rng(1).uniform(-1, 1, (3, nom.N))

@@ -615,7 +615,7 @@ def _raising(kind):
 def test_a_solver_bug_stops_the_study(name, tmp_path, monkeypatch):
     from duffing_lattice.studies import common
     monkeypatch.setattr(common, "steady_state", _raising(TypeError))
-    monkeypatch.setattr(common, "steady_states", _raising(TypeError))
+    monkeypatch.setattr(common, "steady_batch", _raising(TypeError))
     with pytest.raises(TypeError, match="patched solver"):
         run_study(name, TINY[name], out=tmp_path)
 
@@ -624,7 +624,7 @@ def test_a_solver_bug_stops_the_study(name, tmp_path, monkeypatch):
 def test_a_numerical_failure_is_recorded_per_sample(name, tmp_path, monkeypatch):
     from duffing_lattice.studies import common
     monkeypatch.setattr(common, "steady_state", _raising(FloatingPointError))
-    monkeypatch.setattr(common, "steady_states", _raising(FloatingPointError))
+    monkeypatch.setattr(common, "steady_batch", _raising(FloatingPointError))
     ds = run_study(name, TINY[name], out=tmp_path).dataset
     statuses = [v for k, v in ds.data_vars.items() if k.endswith("status")]
     assert all(bool((v == Status.FAILED).all()) for v in statuses)

@@ -172,20 +172,32 @@ def perturb(nominal: Chain, delta: float, U: NDArray[np.float64], law: str = "to
     U = np.asarray(U, dtype=float)
     if U.shape != (3, nominal.N):
         raise ParameterError([("U", f"must have shape (3, {nominal.N}), got {U.shape}")])
+    return perturb_many(nominal, delta, U[None], law, perturbed)[0]
+
+
+def perturb_many(nominal: Chain, delta: float, U: NDArray[np.float64], law: str = "total",
+                 perturbed: Sequence[str] = PERTURBED) -> list[Chain]:
+    """:func:`perturb` of B draws at once, ``U`` of shape (B, 3, N): the same arithmetic on (B, N)
+    rows, so chain b equals ``perturb(nominal, delta, U[b], ...)`` bitwise."""
+    U = np.asarray(U, dtype=float)
+    if U.ndim != 3 or U.shape[1:] != (3, nominal.N):
+        raise ParameterError([("U", f"must have shape (samples, 3, {nominal.N}), got {U.shape}")])
     if law not in STIFFNESS_LAWS:
         raise ParameterError([("law", f"must be one of {STIFFNESS_LAWS}, got {law!r}")])
     d_zeta, d_k, d_F = (delta if p in perturbed else 0.0 for p in PERTURBED)
     eps, mu = nominal.eps, nominal.mu
+    Uz, Uk, UF = U[:, 0], U[:, 1], U[:, 2]
     if law == "total":
-        mu = mu + d_k * U[1] * (1.0 / eps + mu)
+        mu = mu + d_k * Uk * (1.0 / eps + mu)
     elif law == "disorder":
-        mu = mu * (1.0 + d_k * U[1])
+        mu = mu * (1.0 + d_k * Uk)
     elif law == "disorder_scale":
-        mu = mu + d_k * U[1] * float(np.max(np.abs(mu)))
+        mu = mu + d_k * Uk * float(np.max(np.abs(mu)))
     else:
-        mu = ((1.0 + eps * mu) * (1.0 + d_k * U[1]) ** 2 - 1.0) / eps
-    return nominal.replace(zeta_eps=nominal.zeta_eps * (1.0 + d_zeta * U[0]), mu=mu,
-                           K=nominal.K * (1.0 + d_F * U[2]))
+        mu = ((1.0 + eps * mu) * (1.0 + d_k * Uk) ** 2 - 1.0) / eps
+    B = U.shape[0]
+    return nominal.replace_sites(zeta_eps=nominal.zeta_eps * (1.0 + d_zeta * Uz), mu=np.broadcast_to(mu, (B, nominal.N)),
+                                 K=nominal.K * (1.0 + d_F * UF))
 
 
 def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,

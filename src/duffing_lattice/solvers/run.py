@@ -436,8 +436,10 @@ def steady_states(chains: Sequence[Chain], model: str = "order2", *, A0s: Sequen
 
 
 @dataclass(frozen=True)
-class _SteadyRuns:
-    """What :func:`steady_states` computes for a batch, before the per-chain result objects."""
+class SteadyBatch:
+    """What :func:`steady_states` computes for chains of one N, before the per-chain result
+    objects: the requests, the backends' raw results and the status of each chain, and the
+    stacked arrays ``A`` (B, N) complex, ``u_amplitude`` and ``E_c`` (B, N)."""
 
     requests: list[Request]
     raws: list[Raw]
@@ -453,7 +455,7 @@ class _SteadyRuns:
 def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, t_max: Any, method: str,
                  rtol: float, atol: float, terms: str, backend: str, criterion: SteadyCriterion | None,
                  late_samples: int, bound: float | None, workers: int | None, max_steps: int | None,
-                 max_wall_s: float | None) -> _SteadyRuns:
+                 max_wall_s: float | None) -> SteadyBatch:
     """Validate, integrate and post-process a batch of steady-state runs: :func:`steady_states`
     without the per-chain result objects (:func:`ensemble` stores these arrays); every option
     given, the defaults being steady_states' own."""
@@ -502,7 +504,7 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
                     tol_d2=crit.tol_d2, bound=b)
     if why:
         settings["fallback"] = why
-    return _SteadyRuns(requests, raws, A0_list, [_steady_status(raw) for raw in raws], As, u_amp, E_c, settings,
+    return SteadyBatch(requests, raws, A0_list, [_steady_status(raw) for raw in raws], As, u_amp, E_c, settings,
                        polar)
 
 
@@ -552,20 +554,39 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
         unknown = sorted(set(options) - known)
         if unknown:
             raise TypeError(f"ensemble(model={model!r}) got unexpected options {unknown}; known: {sorted(known)}")
-        call = sig.bind(chains, model, backend=backend, workers=workers, **options)
-        call.apply_defaults()                  # steady_states' defaults, written there only
-        kw = dict(call.arguments)
-        if not kw.pop("throw"):
+        if not options.get("throw", False):
             # the batch's arrays as they are: no per-chain result objects to build and stack again
-            run = _steady_runs(**kw)
+            run = steady_batch(chains, model, backend=backend, workers=workers, **options)
             return _ensemble_dataset(_amplitude_data(run.A, run.u_amplitude, run.E_c, run.polar), chains, model,
                                      str(run.settings["backend"]), run.status, [raw.t for raw in run.raws],
                                      [raw.nfev for raw in run.raws])
-        res = steady_states(**kw, throw=True)
+        call = sig.bind(chains, model, backend=backend, workers=workers, **options)
+        call.apply_defaults()                  # steady_states' defaults, written there only
+        kw = dict(call.arguments)
+        res = steady_states(**kw)
         data = _amplitude_data(np.stack([r.A for r in res]), np.stack([r.u_amplitude for r in res]),
                                np.stack([r.E_c for r in res]))
     return _ensemble_dataset(data, chains, model, str(res[0].settings.get("backend", backend)),
                              [r.status for r in res], [r.t_end for r in res], [r.nfev for r in res])
+
+
+def steady_batch(chains: Sequence[Chain], model: str = "order2", **options: Any) -> SteadyBatch:
+    """:func:`steady_states` of chains of one N as arrays (:class:`SteadyBatch`), for callers
+    that store arrays (:func:`ensemble`, the studies): the same integration and numbers, without
+    the per-chain result objects. ``options``: steady_states' own, with its defaults; ``throw``
+    is not one (a batch's failures are its statuses)."""
+    call = _steady_signature().bind(chains, model, **options)
+    call.apply_defaults()                      # steady_states' defaults, written there only
+    kw = dict(call.arguments)
+    if kw.pop("throw"):
+        raise ParameterError([("throw", "steady_batch reports failures as statuses; use steady_states(throw=True)")])
+    kw["chains"] = _check_chains(kw["chains"])
+    if not kw["chains"]:
+        raise ParameterError([("chains", "must contain at least one Chain")])
+    Ns = {c.N for c in kw["chains"]}
+    if len(Ns) > 1:
+        raise ParameterError([("chains", f"must share N to stack over sites, got N in {sorted(Ns)}")])
+    return _steady_runs(**kw)
 
 
 @functools.cache

@@ -13,7 +13,7 @@ from ..cases import ALTERNATIVES, case_to_chain, merge_case, preset_case
 from ..defaults import ATOL, DEFAULT_TERMS, RTOL
 from ..errors import NUMERICAL_ERRORS, ParameterError
 from ..params import Chain
-from ..solvers.run import steady_state, steady_states, t_max_each
+from ..solvers.run import steady_batch, steady_state, t_max_each
 from ..status import Status
 from .base import describe
 
@@ -143,32 +143,38 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
     out = Solved(_empty(B, N))
     a0s = list(A0s) if A0s is not None else [A0] * B
     t_maxs = t_max_each(t_max, B, "chain")
-    results: dict[int, Any] = {}
+    v = out.values
+    done = np.zeros(B, bool)
     if backend == "fast" and model in ("order1", "order2") and B:
         groups: dict[tuple[Any, ...], list[int]] = {}
         for i, c in enumerate(chains):
             groups.setdefault(_batch_key(c), []).append(i)
         for idx in groups.values():
             try:
-                res = steady_states([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx],
-                                    t_max=[t_maxs[i] for i in idx], rtol=rtol, atol=atol, terms=terms)
+                run = steady_batch([chains[i] for i in idx], model, A0s=[a0s[i] for i in idx],
+                                   t_max=[t_maxs[i] for i in idx], rtol=rtol, atol=atol, terms=terms)
             except NUMERICAL_ERRORS:
                 continue  # one at a time below, so that one bad sample stays one
-            results.update(zip(idx, res, strict=True))
-    v = out.values
-    for i, c in enumerate(chains):
-        s = results.get(i)
-        if s is None:
-            try:
-                s = steady_state(c, model, A0=a0s[i], t_max=t_maxs[i], terms=terms, backend=backend, rtol=rtol,
-                                 atol=atol)
-            except NUMERICAL_ERRORS as exc:
-                v["status"][i] = int(Status.FAILED)
-                v["A"][i] = np.nan
-                v["u_amplitude"][i] = v["E_c"][i] = v["t_end"][i] = np.nan
-                v["nfev"][i] = -1
-                out.failures[i] = describe(exc)
-                continue
+            # the batch's arrays into the rows of its chains (steady_states' result objects skipped)
+            v["status"][idx] = [int(st) for st in run.status]
+            v["A"][idx], v["u_amplitude"][idx], v["E_c"][idx] = run.A, run.u_amplitude, run.E_c
+            v["t_end"][idx] = [raw.t for raw in run.raws]
+            v["nfev"][idx] = [raw.nfev for raw in run.raws]
+            done[idx] = True
+            for i, st, raw in zip(idx, run.status, run.raws, strict=True):
+                if st is Status.FAILED:
+                    out.failures[i] = f"{st}: {raw.message}"
+    for i in np.flatnonzero(~done).tolist():
+        try:
+            s = steady_state(chains[i], model, A0=a0s[i], t_max=t_maxs[i], terms=terms, backend=backend, rtol=rtol,
+                             atol=atol)
+        except NUMERICAL_ERRORS as exc:
+            v["status"][i] = int(Status.FAILED)
+            v["A"][i] = np.nan
+            v["u_amplitude"][i] = v["E_c"][i] = v["t_end"][i] = np.nan
+            v["nfev"][i] = -1
+            out.failures[i] = describe(exc)
+            continue
         status = Status.parse(s.status)
         v["status"][i] = int(status)
         if status is Status.FAILED:
@@ -178,6 +184,7 @@ def solve_many(chains: Sequence[Chain], *, model: str = "order2", terms: str = D
         v["E_c"][i] = s.E_c
         v["t_end"][i] = s.t_end
         v["nfev"][i] = s.nfev
+    out.failures = dict(sorted(out.failures.items()))        # in the chains' order, however they were run
     return out
 
 

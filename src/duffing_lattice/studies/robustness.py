@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
@@ -140,7 +141,15 @@ def perturbed_chain(nominal: Chain, delta: float, rng: np.random.Generator, stif
     mu(n) -> mu(n) + delta U (1/eps + mu(n)). ``"disorder"``: only the disorder function varies,
     f(n) -> f(n) (1 + delta U); ``"disorder_scale"`` and ``"natural_frequency"``: see ``perturb``.
     """
-    return rd.perturb(nominal, delta, rng.uniform(-1.0, 1.0, (3, nominal.N)), stiffness_law, perturbed)
+    return perturbed_chains(nominal, delta, [rng], stiffness_law, perturbed)[0]
+
+
+def perturbed_chains(nominal: Chain, delta: float, rngs: Sequence[np.random.Generator], stiffness_law: str = "total",
+                     perturbed: tuple[str, ...] = rd.PERTURBED) -> list[Chain]:
+    """:func:`perturbed_chain` for one generator a sample (:func:`analysis.readings.perturb_many`:
+    the same chains, in one pass over the (samples, 3, N) draws)."""
+    U = np.stack([rng.uniform(-1.0, 1.0, (3, nominal.N)) for rng in rngs]) if rngs else np.empty((0, 3, nominal.N))
+    return rd.perturb_many(nominal, delta, U, stiffness_law, perturbed)
 
 
 def _lattice_end_states(chains: list[Chain], spp: int, periods: float) -> dict[str, np.ndarray]:
@@ -271,8 +280,8 @@ class Robustness(Study[RobustnessConfig]):
         def draw(d: float) -> list[Chain]:
             # The regime and delta indices come from the config order, not the task split; every
             # start state and law uses the same draws (a fresh generator per sample and step).
-            return [perturbed_chain(nominal, d, sample_rng(cfg.seed, REGIMES.index(regime), idl, s), cfg.stiffness_law,
-                                    perturbed) for s in range(s0, s1)]
+            return perturbed_chains(nominal, d, [sample_rng(cfg.seed, REGIMES.index(regime), idl, s)
+                                                 for s in range(s0, s1)], cfg.stiffness_law, perturbed)
 
         B = s1 - s0
         if cfg.start in ("rest", "zero") or cfg.model == "lattice":
