@@ -1,5 +1,6 @@
 """The public API: one surface, one answer whatever the backend, every option on every path."""
 
+import json
 import pickle
 
 import numpy as np
@@ -61,6 +62,24 @@ def test_ensemble_arrays_equal_the_per_chain_results(hardening):
         dl.ensemble(chains, "order1", tmax=3000.0)
     with pytest.raises(dl.SolverError):
         dl.ensemble(chains, "order1", t_max=10.0, throw=True)
+
+
+@pytest.mark.parametrize("model, options", [("order1", {}), ("order2", {"throw": True}),
+                                            ("lattice", {"periods": 20, "discard": 5})])
+def test_ensemble_dataset_says_what_it_holds(hardening, model, options):
+    """Every variable has its long name and units (the one table, results.OBSERVABLE_ATTRS), the
+    Dataset the run's settings and its provenance."""
+    from duffing_lattice.solvers.results import OBSERVABLE_ATTRS
+    c = hardening.replace(N=5, mu=0.0)
+    ds = dl.ensemble([c, c.replace(Theta=0.337)], model, **options)
+    for name, var in ds.data_vars.items():
+        expected = Status.cf_attrs() if name == "status" else dict(OBSERVABLE_ATTRS[name])
+        assert var.attrs == expected, name
+        assert name == "status" or var.attrs["units"] in ("1", "rad", "1 (t = omega0 t_f)")
+    settings = json.loads(ds.attrs["settings"])
+    assert settings["rtol"] == 1e-6 and settings["atol"] == 1e-8 and settings["backend"] == "fast"
+    assert settings.get("terms") == "derived" and ds.attrs["model"] == model and ds.attrs["backend"] == "fast"
+    assert ds.attrs["package"] == "duffing-lattice" and ds.attrs["version"] and ds.attrs["git_revision"]
 
 
 def test_steady_batch_is_steady_states_as_arrays(hardening):

@@ -21,6 +21,7 @@ from zarr.core.buffer.cpu import Buffer
 
 from . import atomic
 from .provenance import git_revision, version
+from .solvers.results import observable_attrs
 
 
 #: Age (s) after which a ``.NAME.tmp-*`` store beside a target is a dead writer's left-over.
@@ -258,6 +259,10 @@ def _site_var(values: np.ndarray, long_name: str, units: str = "1") -> xr.DataAr
     return xr.DataArray(np.asarray(values), dims=("site",), attrs={"long_name": long_name, "units": units})
 
 
+def _observable(values: np.ndarray, name: str) -> xr.DataArray:
+    return xr.DataArray(np.asarray(values), dims=("site",), attrs=observable_attrs(name))
+
+
 def result_dataset(result: Any, config: dict[str, Any]) -> xr.Dataset:
     """Per-site Dataset of a :class:`SimulationResult` (lattice) or :class:`SteadyState`.
 
@@ -266,16 +271,16 @@ def result_dataset(result: Any, config: dict[str, Any]) -> xr.Dataset:
     chain = result.chain
     data: dict[str, xr.DataArray] = {}
     if getattr(result, "max_abs_u", None) is not None:
-        data["max_abs_u"] = _site_var(result.max_abs_u, "max |u_n| over the retained window (dimensionless)")
+        data["max_abs_u"] = _observable(result.max_abs_u, "max_abs_u")
         for h, name in ((1, "Theta"), (3, "3Theta")):
             c = result.harmonics[h]
-            data[f"harmonic_{name}_abs"] = _site_var(np.abs(c), f"amplitude of u_n at {name}")
-            data[f"harmonic_{name}_phase"] = _site_var(np.angle(c), f"phase of u_n at {name}", "rad")
+            data[f"harmonic_{name}_abs"] = _observable(np.abs(c), f"harmonic_{name}_abs")
+            data[f"harmonic_{name}_phase"] = _observable(np.angle(c), f"harmonic_{name}_phase")
     if hasattr(result, "A") and getattr(result, "E_c", None) is not None:
-        data["A_abs"] = _site_var(np.abs(result.A), "|A_n| (rotating frame)")
-        data["A_phase"] = _site_var(np.angle(result.A), "arg A_n", "rad")
-        data["u_amplitude"] = _site_var(result.u_amplitude, "max_t |u_n(t)| reconstructed (Eq. solu_1DOF)")
-        data["E_c"] = _site_var(result.E_c, "kinetic energy over one period (Eq. E_c)")
+        data["A_abs"] = _observable(np.abs(result.A), "A_abs")
+        data["A_phase"] = _observable(np.angle(result.A), "A_phase")
+        data["u_amplitude"] = _observable(result.u_amplitude, "u_amplitude")
+        data["E_c"] = _observable(result.E_c, "E_c")
     ds = xr.Dataset(data, coords={"site": np.arange(chain.N)})
     ds["mu"] = _site_var(chain.mu, "disorder mu(n)")
     ds["K"] = _site_var(chain.K, "forcing amplitude K_n")

@@ -30,6 +30,30 @@ def _process_provenance() -> Mapping[str, str]:
     return _frozen(provenance())
 
 
+#: CF attributes of the observables that results and stores hold per run and per site: the one
+#: place their names and units are written (``ensemble``, ``store.result_dataset`` and the
+#: studies' per-sample variables take them from here). Dimensionless quantities have units "1".
+OBSERVABLE_ATTRS: Mapping[str, Mapping[str, str]] = MappingProxyType({
+    "A_abs": MappingProxyType({"long_name": "|A_n| at the end of the run", "units": "1"}),
+    "A_phase": MappingProxyType({"long_name": "arg A_n at the end of the run", "units": "rad"}),
+    "u_amplitude": MappingProxyType({"long_name": "reconstructed max_t |u_n| (Eq. solu_1DOF)", "units": "1"}),
+    "E_c": MappingProxyType({"long_name": "kinetic energy over one period (Eq. E_c)", "units": "1"}),
+    "t_end": MappingProxyType({"long_name": "time reached", "units": "1 (t = omega0 t_f)"}),
+    "nfev": MappingProxyType({"long_name": "right-hand-side evaluations", "units": "1"}),
+    "max_abs_u": MappingProxyType({"long_name": "max |u_n| over the retained window", "units": "1"}),
+    "harmonic_Theta_abs": MappingProxyType({"long_name": "amplitude of u_n at Theta", "units": "1"}),
+    "harmonic_3Theta_abs": MappingProxyType({"long_name": "amplitude of u_n at 3 Theta", "units": "1"}),
+    "harmonic_Theta_phase": MappingProxyType({"long_name": "phase of u_n at Theta", "units": "rad"}),
+    "harmonic_3Theta_phase": MappingProxyType({"long_name": "phase of u_n at 3 Theta", "units": "rad"}),
+})
+
+
+def observable_attrs(name: str, **changes: str) -> dict[str, str]:
+    """The CF attributes of observable ``name`` (:data:`OBSERVABLE_ATTRS`), some replaced
+    (e.g. a study's own ``long_name``), as a new dict."""
+    return {**OBSERVABLE_ATTRS[name], **changes}
+
+
 def read_only(a: Any) -> Any:
     """``a`` as an array that cannot be written (None stays None): a result's arrays, so that
     a frozen result cannot change under its status."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import json
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -37,6 +38,8 @@ from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, 
                        run_scipy)
 from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
+from ..provenance import provenance
+from .results import observable_attrs
 from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
 
 __all__ = ["simulate", "simulations", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
@@ -545,9 +548,10 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
         kw.update(options)
         lat = _simulations(chains, "lattice", backend=backend, workers=workers, **kw)
         res = lat
-        data = {"max_abs_u": (("sample", "site"), np.stack([np.asarray(r.max_abs_u) for r in lat])),
-                "harmonic_Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[1]) for r in lat])),
-                "harmonic_3Theta_abs": (("sample", "site"), np.stack([np.abs(r.harmonics[3]) for r in lat]))}
+        settings = dict(lat[0].settings)
+        data = {"max_abs_u": np.stack([np.asarray(r.max_abs_u) for r in lat]),
+                "harmonic_Theta_abs": np.stack([np.abs(r.harmonics[1]) for r in lat]),
+                "harmonic_3Theta_abs": np.stack([np.abs(r.harmonics[3]) for r in lat])}
     else:
         sig = _steady_signature()
         known = set(sig.parameters) - {"chains", "model", "backend", "workers"}
@@ -558,16 +562,17 @@ def ensemble(chains: Sequence[Chain], model: str = "order2", *, backend: str = "
             # the batch's arrays as they are: no per-chain result objects to build and stack again
             run = steady_batch(chains, model, backend=backend, workers=workers, **options)
             return _ensemble_dataset(_amplitude_data(run.A, run.u_amplitude, run.E_c, run.polar), chains, model,
-                                     str(run.settings["backend"]), run.status, [raw.t for raw in run.raws],
+                                     run.settings, run.status, [raw.t for raw in run.raws],
                                      [raw.nfev for raw in run.raws])
         call = sig.bind(chains, model, backend=backend, workers=workers, **options)
         call.apply_defaults()                  # steady_states' defaults, written there only
         kw = dict(call.arguments)
         res = steady_states(**kw)
+        settings = {k: v for k, v in res[0].settings.items() if k not in ("t_max", "A0")}   # per chain
         data = _amplitude_data(np.stack([r.A for r in res]), np.stack([r.u_amplitude for r in res]),
                                np.stack([r.E_c for r in res]))
-    return _ensemble_dataset(data, chains, model, str(res[0].settings.get("backend", backend)),
-                             [r.status for r in res], [r.t_end for r in res], [r.nfev for r in res])
+    return _ensemble_dataset(data, chains, model, settings, [r.status for r in res], [r.t_end for r in res],
+                             [r.nfev for r in res])
 
 
 def steady_batch(chains: Sequence[Chain], model: str = "order2", **options: Any) -> SteadyBatch:
@@ -596,20 +601,25 @@ def _steady_signature() -> inspect.Signature:
 
 
 def _amplitude_data(A: np.ndarray, u_amplitude: np.ndarray, E_c: np.ndarray,
-                    polar: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+                    polar: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     # |A| = a / 2 and arg A = -gamma exactly (a halving and a negation) where polar(A) is at hand
     A_abs, A_phase = (np.abs(A), np.angle(A)) if polar is None else (0.5 * polar[0], -polar[1])
-    return {"A_abs": (("sample", "site"), A_abs), "A_phase": (("sample", "site"), A_phase),
-            "u_amplitude": (("sample", "site"), u_amplitude), "E_c": (("sample", "site"), E_c)}
+    return {"A_abs": A_abs, "A_phase": A_phase, "u_amplitude": u_amplitude, "E_c": E_c}
 
 
-def _ensemble_dataset(data: dict[str, Any], chains: list[Chain], model: str, backend: str, status: list[Status],
-                      t_end: list[float], nfev: list[int]) -> Any:
+def _ensemble_dataset(data: dict[str, np.ndarray], chains: list[Chain], model: str, settings: dict[str, Any],
+                      status: list[Status], t_end: list[float], nfev: list[int]) -> Any:
+    """The ensemble's Dataset: per-site observables (sample, site) and per-run status, t_end and
+    nfev (sample,), each with its CF attributes (``results.OBSERVABLE_ATTRS``); the run's
+    settings (JSON) and the provenance in the Dataset's attributes."""
     import xarray as xr
 
-    data["status"] = (("sample",), np.array([int(s) for s in status], dtype=np.int8), Status.cf_attrs())
-    data["t_end"] = (("sample",), np.array(t_end))
-    data["nfev"] = (("sample",), np.array(nfev))
-    ds = xr.Dataset(data, coords={"sample": np.arange(len(chains)), "site": np.arange(chains[0].N)})
-    ds.attrs.update(model=model, backend=backend)
+    variables: dict[str, tuple[tuple[str, ...], np.ndarray, dict[str, Any]]] = {
+        name: (("sample", "site"), values, observable_attrs(name)) for name, values in data.items()}
+    variables["status"] = (("sample",), np.array([int(s) for s in status], dtype=np.int8), Status.cf_attrs())
+    variables["t_end"] = (("sample",), np.array(t_end), observable_attrs("t_end"))
+    variables["nfev"] = (("sample",), np.array(nfev), observable_attrs("nfev"))
+    ds = xr.Dataset(variables, coords={"sample": np.arange(len(chains)), "site": np.arange(chains[0].N)})
+    ds.attrs.update(model=model, backend=str(settings.get("backend", "")),
+                    settings=json.dumps(settings, default=str, sort_keys=True), **provenance())
     return ds

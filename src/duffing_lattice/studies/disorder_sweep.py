@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 from pydantic import Field, model_validator
 
+from ..solvers.results import observable_attrs
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import (chain_problems, raise_problems, regime_chain, sample_failures, theta_grid,
                      time_domain_sweeps)
@@ -86,9 +87,9 @@ class DisorderSweep(Study[DisorderSweepConfig]):
         for panel, idim in (("disorder", "i_disorder"), ("Theta", "i_Theta")):
             d = ("regime", "polarity", "direction", idim)
             v[f"{panel}_sweep_status"] = status_var(d)
-            v[f"{panel}_sweep_A_abs"] = Var(d + ("site",), np.float64, {"long_name": "|A_n|"})
-            v[f"{panel}_sweep_u_amplitude"] = Var(d + ("site",), np.float64, {"long_name": "reconstructed max_t |u_n|"})
-            v[f"{panel}_sweep_E_c"] = Var(d + ("site",), np.float64, {"long_name": "E_c (Eq. E_c)"})
+            v[f"{panel}_sweep_A_abs"] = Var(d + ("site",), np.float64, observable_attrs("A_abs", long_name="|A_n| at the point of the sweep"))
+            v[f"{panel}_sweep_u_amplitude"] = Var(d + ("site",), np.float64, observable_attrs("u_amplitude"))
+            v[f"{panel}_sweep_E_c"] = Var(d + ("site",), np.float64, observable_attrs("E_c"))
         return coords, v
 
     def tasks(self, cfg: DisorderSweepConfig) -> list[Task]:

@@ -10,6 +10,7 @@ import numpy as np
 import xarray as xr
 from pydantic import Field, model_validator
 
+from ..solvers.results import observable_attrs
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import chain_problems, raise_problems, regime_chain, sample_failures, solve_many, theta_grid
 from .fields import (AmplitudeModel, Backend, Distinct, NonEmpty, NonNegative, Positive, Regimes, StudyConfig,
@@ -61,8 +62,8 @@ class NonlinearCoupling(Study[NonlinearCouplingConfig]):
         d = ("regime", "C_nl1", "i_Theta")
         return coords, {
             "status": status_var(d),
-            "A_abs": Var(d + ("site",), np.float64, {"long_name": "|A_n|"}),
-            "u_amplitude": Var(d + ("site",), np.float64, {"long_name": "reconstructed max_t |u_n|"}),
+            "A_abs": Var(d + ("site",), np.float64, observable_attrs("A_abs", long_name="|A_n| in the steady state")),
+            "u_amplitude": Var(d + ("site",), np.float64, observable_attrs("u_amplitude")),
         }
 
     def tasks(self, cfg: NonlinearCouplingConfig) -> list[Task]:

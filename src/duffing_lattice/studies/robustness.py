@@ -47,6 +47,7 @@ from ..atomic import write_text
 from ..errors import ParameterError
 from ..params import Chain
 from ..status import Status
+from ..solvers.results import observable_attrs
 from .base import Study, Task, TaskResult, Var, chunks, register, sample_rng, status_var
 from .common import REGIMES, Solved, chain_problems, raise_problems, regime_chain, sample_failures, solve_many
 from .fields import Backend, Distinct, NonEmpty, NonNegInt, PosInt, Positive, Regimes, StudyConfig, Terms
@@ -192,15 +193,15 @@ class Robustness(Study[RobustnessConfig]):
                   "site": np.arange(N)}
         d = ("terms", "regime", "delta", "sample")
         r = ("terms", "regime")
-        phase = {"long_name": "arg A_n at the end of the run", "units": "rad"}
+        phase = observable_attrs("A_phase")
         variables = {
             "status": status_var(d),
-            "A_abs": Var(d + ("site",), np.float64, {"long_name": "|A_n| at the end of the run", "units": "1"}),
+            "A_abs": Var(d + ("site",), np.float64, observable_attrs("A_abs")),
             "A_phase": Var(d + ("site",), np.float64, phase),
-            "u_amplitude": Var(d + ("site",), np.float64, {"long_name": "reconstructed max_t |u_n|", "units": "1"}),
-            "E_c": Var(d + ("site",), np.float64, {"long_name": "kinetic energy over one period (Eq. E_c)", "units": "1"}),
-            "t_end": Var(d, np.float64, {"long_name": "time reached", "units": "1 (t = omega0 t_f)"}),
-            "nfev": Var(d, np.int64, {"long_name": "right-hand-side evaluations"}),
+            "u_amplitude": Var(d + ("site",), np.float64, observable_attrs("u_amplitude")),
+            "E_c": Var(d + ("site",), np.float64, observable_attrs("E_c")),
+            "t_end": Var(d, np.float64, observable_attrs("t_end")),
+            "nfev": Var(d, np.int64, observable_attrs("nfev")),
             # The nominal chain (REF) and the impurity-free one (the paper's "reference pattern").
             "reference_status": status_var(r),
             "reference_A_abs": Var(r + ("site",), np.float64, {"long_name": "|A_n| without uncertainty", "units": "1"}),

@@ -13,6 +13,7 @@ from pydantic import Field, Strict, model_validator
 from ..defaults import LATE_FRACTION
 from ..solvers.run import simulate
 from ..status import Status
+from ..solvers.results import observable_attrs
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import chain_problems, raise_problems, regime_chain
 from .fields import AmplitudeModel, Distinct, NonEmpty, Positive, Regime, StudyConfig, Terms
@@ -54,7 +55,7 @@ class TimeEvolution(Study[TimeEvolutionConfig]):
             "A_abs": Var(("Theta", "time", "site"), np.float64, {"long_name": "|A_n(t)|", "units": "1"}),
             "late_min": Var(("Theta", "site"), np.float64, {"long_name": "min over the late window of |A_n|"}),
             "late_max": Var(("Theta", "site"), np.float64, {"long_name": "max over the late window of |A_n|"}),
-            "final_A_abs": Var(("Theta", "site"), np.float64, {"long_name": "|A_n| at t_max"}),
+            "final_A_abs": Var(("Theta", "site"), np.float64, observable_attrs("A_abs", long_name="|A_n| at t_max")),
         }
 
     def tasks(self, cfg: TimeEvolutionConfig) -> list[Task]:
