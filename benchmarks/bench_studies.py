@@ -120,14 +120,17 @@ def main() -> None:
     n = 2 * 4 * 1000
     print("## Robustness Monte Carlo, whole study (order 2, derived terms, 8000 samples, 32 tasks)\n")
     procs, dask2 = [], []
-    cluster, client = warm_cluster(2)
-    try:
-        for _ in range(ROUNDS):
-            procs.append(fresh("processes", 2, cfg))
+    for _ in range(ROUNDS):
+        # processes(2) with no cluster alive: an idle LocalCluster of 2 workers took 1.36 s of CPU
+        # in 10 s here (heartbeats and monitors of the scheduler, nannies and workers), which the
+        # runs of processes(2) had to share the two cores with while it waited between the rounds
+        procs.append(fresh("processes", 2, cfg))
+        cluster, client = warm_cluster(2)
+        try:
             dask2.append(fresh("dask", cluster.scheduler_address, cfg))
-    finally:
-        client.close()
-        cluster.close()
+        finally:
+            client.close()
+            cluster.close()
     cluster, client = warm_cluster(1)
     try:
         w_d1 = fresh("dask", cluster.scheduler_address, cfg)
@@ -147,7 +150,9 @@ def main() -> None:
     print(f"| dask LocalCluster of 2 started for the run | {w_local:.1f} | {n / w_local:.0f} | {w_p / w_local:.2f} | "
           "one run |")
     print("\n(each run in a fresh process, timed from the executor's construction to run_study's return; the "
-          "processes(2) and Dask(2) runs alternate, and the Dask(2) ratio is the median of the rounds' own ratios)")
+          "processes(2) and Dask(2) runs alternate, each Dask(2) run on a cluster started and warmed for it and closed "
+          "after it, so that no idle cluster shares the cores with processes(2); the Dask(2) ratio is the median of "
+          "the rounds' own ratios)")
     both = dict(cfg, terms=["derived", "paper"])
     w_b = fresh("processes", 2, both)
     print(f"\nBoth order-2 variants (16000 samples), processes(2), one run: {w_b:.1f} s")

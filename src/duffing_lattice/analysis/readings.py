@@ -195,9 +195,7 @@ def perturb_many(nominal: Chain, delta: float, U: NDArray[np.float64], law: str 
         mu = mu + d_k * Uk * float(np.max(np.abs(mu)))
     else:
         mu = ((1.0 + eps * mu) * (1.0 + d_k * Uk) ** 2 - 1.0) / eps
-    B = U.shape[0]
-    return nominal.replace_sites(zeta_eps=nominal.zeta_eps * (1.0 + d_zeta * Uz), mu=np.broadcast_to(mu, (B, nominal.N)),
-                                 K=nominal.K * (1.0 + d_F * UF))
+    return nominal.replace_sites(zeta_eps=nominal.zeta_eps * (1.0 + d_zeta * Uz), mu=mu, K=nominal.K * (1.0 + d_F * UF))
 
 
 def local_maxima(P: NDArray[np.float64], ends_are_peaks: bool = False,

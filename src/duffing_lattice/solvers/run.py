@@ -33,12 +33,12 @@ from ..equations.amplitude import RESONANCE_MODELS, initial_amplitude_states, ma
 from ..equations import reconstruct
 from ..errors import ParameterError
 from ..params import Chain, close_match, is_count, is_number
+from ..provenance import provenance
 from ..status import Status
 from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, fast_path_reason, run_fast,
                        run_scipy)
 from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
 from .steady import SteadyCriterion, classify_late
-from ..provenance import provenance
 from .results import observable_attrs
 from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
 
