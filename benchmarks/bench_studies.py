@@ -10,7 +10,12 @@ Dask a warm runner). The processes(2) and Dask(2) rows are the medians of :data:
 that alternate the two, so that a busy spell of this shared machine slows both alike. Dask runs
 on a cluster that is already up, its workers warm (the package imported and the kernels loaded,
 as on a cluster that serves many runs); a LocalCluster started for the run (``--dask-local``)
-adds its start-up and its workers' first imports, timed once as its own row."""
+adds its start-up and its workers' first imports, timed once as its own row. Each Dask(2) run
+gets a cluster started and warmed for it, closed after it: until 2026-12-24 one cluster stayed
+up through the rounds and its idle servers (0.88-1.36 s of CPU in 10 s here) slowed the
+processes(2) runs beside it. The running clusters have the settings README "Running on a
+cluster" gives for servers started by hand (``LOCAL_CLUSTER_CONFIG``); one more run has Dask's
+defaults."""
 
 from __future__ import annotations
 
@@ -22,7 +27,7 @@ import sys
 import tempfile
 import time
 
-from duffing_lattice.dask_executor import DaskExecutor
+from duffing_lattice.dask_executor import LOCAL_CLUSTER_CONFIG, DaskExecutor
 
 
 #: Alternating rounds of the processes(2) and Dask(2) Monte Carlo, each run in a fresh process.
@@ -63,11 +68,15 @@ def _warm_worker() -> None:
     integrate_batch("order2", [c, c], "rest", 1.0, steady=True, workers=1, terms="derived")
 
 
-def warm_cluster(n: int):
-    """A LocalCluster of ``n`` single-threaded workers, each warmed by :func:`_warm_worker`."""
+def warm_cluster(n: int, defaults: bool = False):
+    """A LocalCluster of ``n`` single-threaded workers, each warmed by :func:`_warm_worker`, with
+    the settings README "Running on a cluster" gives for servers started by hand
+    (``LOCAL_CLUSTER_CONFIG``), or Dask's ``defaults``."""
+    import dask
     from distributed import Client, LocalCluster
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None)
-    client = Client(cluster)
+    with dask.config.set({} if defaults else LOCAL_CLUSTER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, dashboard_address=None)
+        client = Client(cluster)
     client.run(_warm_worker)
     return cluster, client
 
@@ -137,6 +146,12 @@ def main() -> None:
     finally:
         client.close()
         cluster.close()
+    cluster, client = warm_cluster(2, defaults=True)
+    try:
+        w_dd = fresh("dask", cluster.scheduler_address, cfg)
+    finally:
+        client.close()
+        cluster.close()
     w_local = fresh("dask-local", 2, cfg)
     w_p, w_d2 = statistics.median(procs), statistics.median(dask2)
     ratio = statistics.median(p / d for p, d in zip(procs, dask2, strict=True))
@@ -147,12 +162,16 @@ def main() -> None:
     print(f"| dask, running cluster of 1 warm worker | {w_d1:.1f} | {n / w_d1:.0f} | {w_p / w_d1:.2f} | one run |")
     print(f"| dask, running cluster of 2 warm workers | {w_d2:.1f} | {n / w_d2:.0f} | {ratio:.2f} | median of "
           f"{ROUNDS}: {', '.join(f'{w:.1f}' for w in dask2)} |")
+    print(f"| dask, running cluster of 2 warm workers, Dask's default settings | {w_dd:.1f} | {n / w_dd:.0f} | "
+          f"{w_p / w_dd:.2f} | one run |")
     print(f"| dask LocalCluster of 2 started for the run | {w_local:.1f} | {n / w_local:.0f} | {w_p / w_local:.2f} | "
           "one run |")
     print("\n(each run in a fresh process, timed from the executor's construction to run_study's return; the "
           "processes(2) and Dask(2) runs alternate, each Dask(2) run on a cluster started and warmed for it and closed "
           "after it, so that no idle cluster shares the cores with processes(2); the Dask(2) ratio is the median of "
-          "the rounds' own ratios)")
+          "the rounds' own ratios. The running clusters have the settings of dask_executor.LOCAL_CLUSTER_CONFIG, as "
+          "README \"Running on a cluster\" gives them for servers started by hand, but for the row that says "
+          "otherwise)")
     both = dict(cfg, terms=["derived", "paper"])
     w_b = fresh("processes", 2, both)
     print(f"\nBoth order-2 variants (16000 samples), processes(2), one run: {w_b:.1f} s")

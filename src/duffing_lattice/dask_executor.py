@@ -21,19 +21,34 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 #: Dask settings of the LocalCluster this executor starts (a cluster given by its scheduler
-#: address keeps its own). Every server of it (scheduler, workers, nannies) wakes every 20 ms to
-#: measure its event loop's latency, samples the system every 0.5 s and the worker's memory every
-#: 0.1 s; on a machine with no core to spare those wake-ups take time from the tasks, which run
-#: for seconds each and are all submitted at once (the scheduler queues them, so there is no
-#: queue on a worker for work stealing to balance). Robustness Monte Carlo on 2 cores, three
-#: alternating rounds: 14.09 / 14.32 / 14.57 s against 14.63 / 14.83 / 15.14 s with the defaults
-#: (processes(2): 14.80 / 13.70 / 14.23 s).
+#: address keeps its own; README "Running on a cluster" gives them as environment variables).
+#: Every server of it (scheduler, workers, nannies) wakes every 20 ms to measure its event loop's
+#: latency, samples the system every 0.5 s and the worker's memory every 0.1 s, and each worker
+#: samples its threads' stacks every 10 ms for the dashboard's profile; on a machine with no core
+#: to spare those wake-ups take time from the tasks, which run for seconds each and are all
+#: submitted at once (the scheduler queues them, so there is no queue on a worker for work
+#: stealing to balance). Robustness Monte Carlo on 2 cores, three alternating rounds:
+#: 14.09 / 14.32 / 14.57 s against 14.63 / 14.83 / 15.14 s with the defaults (processes(2):
+#: 14.80 / 13.70 / 14.23 s). The profiler off as well (2026-12-24): an idle LocalCluster of 2
+#: took 0.16 s of CPU in 10 s against 0.59-0.67 s without that and 0.97-1.14 s with the
+#: defaults, and a Monte Carlo on a running cluster of 2 took 10.25-10.72 s against
+#: 10.44-11.58 s and 10.96-11.84 s (processes(2): 9.18-10.45 s; three alternating rounds).
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.admin.tick.interval": "500ms",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.worker.profile.enabled": False,
     "distributed.scheduler.work-stealing": False,
 }
+
+
+def worker_environment() -> dict[str, str]:
+    """:data:`LOCAL_CLUSTER_CONFIG` as the environment variables that Dask reads when a server
+    starts (``DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL=500ms``, ...): for ``dask scheduler`` and
+    ``dask worker`` started by hand on machines with no core to spare (README "Running on a
+    cluster")."""
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
+            for key, value in LOCAL_CLUSTER_CONFIG.items()}
 
 
 def _connect(dist: Any, scheduler: str, timeout: float) -> Any:
