@@ -61,7 +61,11 @@ def fresh(kind: str, arg: str | int, cfg: dict) -> float:
 
 
 def _warm_worker() -> None:
-    # what a worker's first task loads: the package and the order-2 kernels with the lane loop
+    # what a worker's first task loads: the package, the study runner and the studies (xarray
+    # with them: 0.74 s here, which each worker paid in the first round of Dask runs until
+    # 2026-12-24) and the order-2 kernels with the lane loop
+    import duffing_lattice.execution
+    import duffing_lattice.studies  # noqa: F401
     from duffing_lattice import preset
     from duffing_lattice.solvers.batched import integrate_batch
     c = preset("paper-hardening").replace(N=5, mu=0.0)
