@@ -62,8 +62,8 @@ def fresh(kind: str, arg: str | int, cfg: dict) -> float:
 
 def _warm_worker() -> None:
     # what a worker's first task loads: the package, the study runner and the studies (xarray
-    # with them: 0.74 s here, which each worker paid in the first round of Dask runs until
-    # 2026-12-24) and the order-2 kernels with the lane loop
+    # with them: 0.74 s a worker here, paid in its first task before 2026-12-24) and the order-2
+    # kernels with the lane loop
     import duffing_lattice.execution
     import duffing_lattice.studies  # noqa: F401
     from duffing_lattice import preset
@@ -134,8 +134,8 @@ def main() -> None:
     print("## Robustness Monte Carlo, whole study (order 2, derived terms, 8000 samples, 32 tasks)\n")
     procs, dask2 = [], []
     for _ in range(ROUNDS):
-        # processes(2) with no cluster alive: an idle LocalCluster of 2 workers took 1.36 s of CPU
-        # in 10 s here (heartbeats and monitors of the scheduler, nannies and workers), which the
+        # processes(2) with no cluster alive: an idle LocalCluster of 2 workers took 0.88-1.36 s of
+        # CPU in 10 s here (heartbeats and monitors of the scheduler, nannies and workers), which the
         # runs of processes(2) had to share the two cores with while it waited between the rounds
         procs.append(fresh("processes", 2, cfg))
         cluster, client = warm_cluster(2)
