@@ -364,6 +364,14 @@ def test_max_points_is_not_converged_with_a_message():
     assert br.status is Status.NOT_CONVERGED and "max_points" in br.message and len(br) == 3
     with pytest.raises(dl.SolverError, match="max_points"):
         br.raise_for_status()
+    # throw=True raises where the branch stops short, and returns a branch that reaches the end
+    with pytest.raises(dl.SolverError, match="max_points") as info:
+        dl.continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3425, ds=1e-3, max_points=3, throw=True)
+    assert info.value.status is Status.NOT_CONVERGED
+    whole = dl.continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3425, ds=1e-3, throw=True)
+    assert whole.status is Status.COMPLETED
+    with pytest.raises(dl.ParameterError, match="throw"):
+        dl.continuation(dl.preset("one-dof-hardening"), "Theta", 0.3405, 0.3425, throw="yes")
 
 
 def test_step_adaptation_constants_are_options():

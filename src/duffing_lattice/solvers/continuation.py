@@ -566,7 +566,7 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
                  method: str = "arclength", ds: float | None = None, ds_min: float | None = None,
                  ds_max: float | None = None, max_points: int | None = None, A0: Any = None,
                  terms: str | None = None,
-                 options: ContinuationOptions | None = None, **option_overrides: Any) -> Branch:
+                 options: ContinuationOptions | None = None, throw: bool = False, **option_overrides: Any) -> Branch:
     """Follow a branch of steady states of Eq. "soliton" in one parameter, from ``start`` to ``stop``.
 
     Parameters
@@ -598,6 +598,10 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
     options : ContinuationOptions, optional
         Every setting in one object; ``option_overrides`` (``tol``, ``bisect_tol``,
         ``save_states``, ...) replace its fields.
+    throw : bool
+        Raise :class:`~duffing_lattice.errors.SolverError` (with the branch's status and message)
+        when the branch does not reach an end of the interval (FAILED or NOT_CONVERGED) instead of
+        returning it, as ``steady_state(..., throw=True)`` and ``newton_steady(..., throw=True)`` do.
 
     Returns
     -------
@@ -625,6 +629,8 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
             problems.append((name, f"must be a finite number, got {v!r}"))
     if not problems and start == stop:
         problems.append(("stop", "must differ from start"))
+    if not isinstance(throw, (bool, np.bool_)):
+        problems.append(("throw", f"must be True or False, got {throw!r}"))
     if problems:
         raise ParameterError(problems)
     if options is not None and not isinstance(options, ContinuationOptions):
@@ -643,7 +649,10 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
     for c in (c0, c1):
         c.check_amplitude_frequency()
     prob = _Problem(chain, param, model, terms, opts)
-    return _run(prob, float(start), float(stop), A0, method)
+    branch = _run(prob, float(start), float(stop), A0, method)
+    if throw:
+        branch.raise_for_status()
+    return branch
 
 
 def _start_state(prob: _Problem, p: float, A0: Any) -> tuple[np.ndarray | None, str]:
