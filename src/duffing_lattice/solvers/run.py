@@ -42,8 +42,8 @@ from .steady import SteadyCriterion, classify_late
 from .results import observable_attrs
 from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
 
-__all__ = ["simulate", "simulations", "steady_state", "steady_states", "ensemble", "SimulationResult", "SteadyState",
-           "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS"]
+__all__ = ["simulate", "simulations", "steady_state", "steady_states", "steady_batch", "ensemble", "SimulationResult",
+           "SteadyState", "SteadyBatch", "MODELS", "AMPLITUDE_MODELS", "BACKENDS", "FAST_MODELS"]
 
 MODELS = ("lattice", "order1", "order2") + RESONANCE_MODELS
 AMPLITUDE_MODELS = ("order1", "order2") + RESONANCE_MODELS
