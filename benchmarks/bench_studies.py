@@ -85,6 +85,16 @@ def warm_cluster(n: int, defaults: bool = False):
     return cluster, client
 
 
+def on_warm_cluster(n: int, cfg: dict, defaults: bool = False) -> float:
+    """:func:`fresh` Monte Carlo on a :func:`warm_cluster` of ``n`` started for it, closed after it."""
+    cluster, client = warm_cluster(n, defaults)
+    try:
+        return fresh("dask", cluster.scheduler_address, cfg)
+    finally:
+        client.close()
+        cluster.close()
+
+
 WIDE_SNIPPET = r"""
 import sys, tempfile, time
 from duffing_lattice.execution import ProcessExecutor, run_study
@@ -138,24 +148,9 @@ def main() -> None:
         # CPU in 10 s here (heartbeats and monitors of the scheduler, nannies and workers), which the
         # runs of processes(2) had to share the two cores with while it waited between the rounds
         procs.append(fresh("processes", 2, cfg))
-        cluster, client = warm_cluster(2)
-        try:
-            dask2.append(fresh("dask", cluster.scheduler_address, cfg))
-        finally:
-            client.close()
-            cluster.close()
-    cluster, client = warm_cluster(1)
-    try:
-        w_d1 = fresh("dask", cluster.scheduler_address, cfg)
-    finally:
-        client.close()
-        cluster.close()
-    cluster, client = warm_cluster(2, defaults=True)
-    try:
-        w_dd = fresh("dask", cluster.scheduler_address, cfg)
-    finally:
-        client.close()
-        cluster.close()
+        dask2.append(on_warm_cluster(2, cfg))
+    w_d1 = on_warm_cluster(1, cfg)
+    w_dd = on_warm_cluster(2, cfg, defaults=True)
     w_local = fresh("dask-local", 2, cfg)
     w_p, w_d2 = statistics.median(procs), statistics.median(dask2)
     ratio = statistics.median(p / d for p, d in zip(procs, dask2, strict=True))

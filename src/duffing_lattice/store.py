@@ -255,12 +255,8 @@ def open_zarr(path: str | Path) -> xr.Dataset:
     return ds
 
 
-def _site_var(values: np.ndarray, long_name: str, units: str = "1") -> xr.DataArray:
-    return xr.DataArray(np.asarray(values), dims=("site",), attrs={"long_name": long_name, "units": units})
-
-
-def _observable(values: np.ndarray, name: str) -> xr.DataArray:
-    return xr.DataArray(np.asarray(values), dims=("site",), attrs=observable_attrs(name))
+def _site_var(values: np.ndarray, attrs: Mapping[str, str]) -> xr.DataArray:
+    return xr.DataArray(np.asarray(values), dims=("site",), attrs=dict(attrs))
 
 
 def result_dataset(result: Any, config: dict[str, Any]) -> xr.Dataset:
@@ -271,19 +267,19 @@ def result_dataset(result: Any, config: dict[str, Any]) -> xr.Dataset:
     chain = result.chain
     data: dict[str, xr.DataArray] = {}
     if getattr(result, "max_abs_u", None) is not None:
-        data["max_abs_u"] = _observable(result.max_abs_u, "max_abs_u")
+        data["max_abs_u"] = _site_var(result.max_abs_u, observable_attrs("max_abs_u"))
         for h, name in ((1, "Theta"), (3, "3Theta")):
             c = result.harmonics[h]
-            data[f"harmonic_{name}_abs"] = _observable(np.abs(c), f"harmonic_{name}_abs")
-            data[f"harmonic_{name}_phase"] = _observable(np.angle(c), f"harmonic_{name}_phase")
+            data[f"harmonic_{name}_abs"] = _site_var(np.abs(c), observable_attrs(f"harmonic_{name}_abs"))
+            data[f"harmonic_{name}_phase"] = _site_var(np.angle(c), observable_attrs(f"harmonic_{name}_phase"))
     if hasattr(result, "A") and getattr(result, "E_c", None) is not None:
-        data["A_abs"] = _observable(np.abs(result.A), "A_abs")
-        data["A_phase"] = _observable(np.angle(result.A), "A_phase")
-        data["u_amplitude"] = _observable(result.u_amplitude, "u_amplitude")
-        data["E_c"] = _observable(result.E_c, "E_c")
+        data["A_abs"] = _site_var(np.abs(result.A), observable_attrs("A_abs"))
+        data["A_phase"] = _site_var(np.angle(result.A), observable_attrs("A_phase"))
+        data["u_amplitude"] = _site_var(result.u_amplitude, observable_attrs("u_amplitude"))
+        data["E_c"] = _site_var(result.E_c, observable_attrs("E_c"))
     ds = xr.Dataset(data, coords={"site": np.arange(chain.N)})
-    ds["mu"] = _site_var(chain.mu, "disorder mu(n)")
-    ds["K"] = _site_var(chain.K, "forcing amplitude K_n")
+    ds["mu"] = _site_var(chain.mu, {"long_name": "disorder mu(n)", "units": "1"})
+    ds["K"] = _site_var(chain.K, {"long_name": "forcing amplitude K_n", "units": "1"})
     ds.attrs.update(provenance(config, model=result.model, status=str(result.status), message=result.message,
                                nfev=result.nfev, t_end=result.t_end, wall_s=getattr(result, "wall_s", None),
                                settings=dict(result.settings), chain=chain.to_dict()))

@@ -46,8 +46,8 @@ from ..analysis.statistics import clopper_pearson, clopper_pearson_many, rsd
 from ..atomic import write_text
 from ..errors import ParameterError
 from ..params import Chain
-from ..status import Status
 from ..solvers.results import observable_attrs
+from ..status import Status
 from .base import Study, Task, TaskResult, Var, chunks, register, sample_rng, status_var
 from .common import REGIMES, Solved, chain_problems, raise_problems, regime_chain, sample_failures, solve_many
 from .fields import Backend, Distinct, NonEmpty, NonNegInt, PosInt, Positive, Regimes, StudyConfig, Terms
