@@ -111,6 +111,34 @@ def test_acceptance_table_of_a_quick_run_states_its_sample_count():
     assert "QUICK RUN" not in report.acceptance_markdown(_robustness_ds(False))
 
 
+@pytest.mark.parametrize("quick", [True, False])
+def test_every_table_beside_a_quick_store_says_it_is_quick(tmp_path, quick):
+    ds = _robustness_ds(quick)
+    ds.attrs["study"] = "robustness"
+    attrs = dict(Status.cf_attrs())
+    ds["sample_status"] = (("sample",), np.array([0] * 11 + [3], np.int8), attrs)
+    paths = report.write_tables(ds, tmp_path)
+    assert {p.name for p in paths} == {"robustness-acceptance.csv", "robustness-acceptance.md", "robustness-status.md"}
+    for p in paths:
+        text = p.read_text()
+        if p.suffix == ".md":
+            # the banner once, at the top (the acceptance table's own, with its sample count)
+            assert text.startswith("**QUICK RUN") is quick and text.count("QUICK RUN") == int(quick)
+        else:
+            rows = text.splitlines()
+            assert rows[0].endswith(",quick") and len(rows) == 3
+            assert all(r.endswith(",true" if quick else ",false") for r in rows[1:])
+    if quick:
+        assert "12 samples per cell" in (tmp_path / "robustness-acceptance.md").read_text().split("\n")[0]
+
+
+def test_marked_table_keeps_quoted_csv_fields():
+    text = 'name,setup\n"a, b",x\n'
+    assert report.marked_table("t.csv", text, True) == 'name,setup,quick\n"a, b",x,true\n'
+    assert report.marked_table("t.md", "| a |\n", False) == "| a |\n"
+    assert report.marked_table("t.md", "| a |\n", True).startswith("**QUICK RUN (--quick): coarse grids.")
+
+
 # --- the browser test ---------------------------------------------------------------------------------
 class _Images(HTMLParser):
     """Each <img>'s alt text and, decoded from its data URI, the pixel width a browser would show."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from duffing_lattice import report
 from duffing_lattice.analysis import readings as rd
 from duffing_lattice.analysis.localization import classify_soliton
 from duffing_lattice.errors import ParameterError
@@ -15,7 +16,7 @@ from duffing_lattice.studies import get_study
 from duffing_lattice.studies.base import sample_rng
 from duffing_lattice.studies.common import REGIMES, regime_chain
 from duffing_lattice.studies.robustness import (RULE_VARIANTS, VARIANT_READINGS, perturbed_chain, readings_tables,
-                                                scored_readings, stored_readings, write_readings_tables)
+                                                scored_readings, stored_readings)
 
 TINY = {"samples": 3, "chunk": 3, "deltas": [0.01, 0.1], "terms": ["derived"], "case": {"N": 13},
         "t_max_periods": 300.0}
@@ -116,9 +117,14 @@ def test_readings_tables(tiny, tmp_path):
     assert len(csv) == 1 + tiny.sizes["reading"]
     rows = scored_readings(tiny)
     assert rows[0].reading == rd.enumerate_readings()[0]
-    paths = write_readings_tables(tiny, tmp_path)
-    assert sorted(p.name for p in paths) == sorted(tables)
-    assert paths[0].read_text() == tables[paths[0].name]
+    # written beside the store with the study's other tables: the Markdown as made (not a quick
+    # run), the CSV with its `quick` column
+    paths = {p.name: p for p in report.write_tables(tiny, tmp_path)}
+    assert set(tables) <= set(paths)
+    assert paths["robustness-readings.md"].read_text() == readings_tables(tiny)["robustness-readings.md"]
+    written = paths["robustness-readings.csv"].read_text().splitlines()
+    assert written[0] == csv[0] + ",quick" and len(written) == len(csv)
+    assert all(line.endswith(",false") for line in written[1:])
 
 
 def test_rules_and_start_options(tmp_path):

@@ -4,8 +4,10 @@
 text), HTML tables, statuses as words, a table of contents, each study's parameters, provenance
 (package version, git revision, configuration) and run time, captions citing the paper's figure
 numbers (:data:`duffing_lattice.plots.PAPER_FIGURES`). A quick run says so in a banner at the top
-of both files and beside every rate (its sample count). Tables that rest on steady states give
-the converged fraction; runs that did not meet the steady-state criterion get no RMSE.
+of both files and beside every rate (its sample count), and so does every table written beside a
+store (:func:`marked_table`: a banner atop the Markdown, a ``quick`` column in the CSV). Tables that
+rest on steady states give the converged fraction; runs that did not meet the steady-state
+criterion get no RMSE.
 
 Every file is written through ``duffing_lattice.atomic`` (temporary name, rename, umask mode).
 """
@@ -13,7 +15,9 @@ Every file is written through ``duffing_lattice.atomic`` (temporary name, rename
 from __future__ import annotations
 
 import base64
+import csv
 import html
+import io
 import json
 import re
 from pathlib import Path
@@ -27,8 +31,8 @@ from .plots import PAPER_FIGURES, is_quick, paper_figure
 from .status import Status
 
 __all__ = ["acceptance_table", "acceptance_markdown", "rule_variants_markdown", "rmse_markdown", "status_markdown",
-           "write_tables", "status_counts", "write_report", "markdown_tables_to_html", "quick_banner",
-           "PAPER_FIGURES"]
+           "write_tables", "marked_table", "status_counts", "write_report", "markdown_tables_to_html",
+           "quick_banner", "PAPER_FIGURES"]
 
 
 def acceptance_table(ds: xr.Dataset, rule: str = "literal") -> list[dict[str, Any]]:
@@ -47,11 +51,37 @@ def acceptance_table(ds: xr.Dataset, rule: str = "literal") -> list[dict[str, An
     return rows
 
 
+#: How :func:`quick_banner` begins (a Markdown table that has its banner starts with it, in bold).
+QUICK_RUN = "QUICK RUN (--quick)"
+
+
 def quick_banner(n_samples: int | None = None) -> str:
     """The one sentence a quick run carries at the top of every report and table."""
     n = f", {n_samples} samples per cell" if n_samples else ""
-    return (f"QUICK RUN (--quick): coarse grids{n}. These numbers show that the pipeline works; "
+    return (f"{QUICK_RUN}: coarse grids{n}. These numbers show that the pipeline works; "
             "they are not results. Run `duffing-lattice reproduce` (without --quick) for the paper's settings.")
+
+
+def marked_table(name: str, text: str, quick: bool) -> str:
+    """A table file as :func:`write_tables` writes it beside a store.
+
+    A Markdown table of a quick run starts with :func:`quick_banner` in bold (unless it has it
+    already, as :func:`acceptance_markdown`'s, with its sample count); a CSV table gets a last
+    column ``quick``, true or false in every row of every run (one schema), so that no row copied
+    out of a quick run's file passes for a result of the paper's settings.
+    """
+    if name.endswith(".csv"):
+        rows = list(csv.reader(io.StringIO(text)))
+        if not rows:
+            return text
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow([*rows[0], "quick"])
+        w.writerows([*r, "true" if quick else "false"] for r in rows[1:])
+        return buf.getvalue()
+    if quick and not text.startswith(f"**{QUICK_RUN}"):
+        return f"**{quick_banner()}**\n\n{text}"
+    return text
 
 
 def acceptance_markdown(ds: xr.Dataset, rule: str = "literal") -> str:
@@ -157,28 +187,28 @@ def write_tables(ds: xr.Dataset, out: Path) -> list[Path]:
     """Study-specific tables beside the store (CSV and Markdown), and for every study with status
     variables its converged fraction (``NAME-status.md``)."""
     out = Path(out)
-    paths = []
+    tables: dict[str, str] = {}
     name = str(ds.attrs.get("study", ""))
     if name == "robustness":
         rows = acceptance_table(ds)
         keys = list(rows[0])
-        csv = ",".join(keys) + "\n" + "\n".join(",".join(str(r[k]) for k in keys) for r in rows) + "\n"
-        paths.append(write_text_atomic(out / "robustness-acceptance.csv", csv))
-        md = acceptance_markdown(ds) + "\nDependence on the classification options:\n\n" + rule_variants_markdown(ds) + "\n"
-        paths.append(write_text_atomic(out / "robustness-acceptance.md", md))
+        tables["robustness-acceptance.csv"] = (",".join(keys) + "\n"
+                                               + "\n".join(",".join(str(r[k]) for k in keys) for r in rows) + "\n")
+        tables["robustness-acceptance.md"] = (acceptance_markdown(ds) + "\nDependence on the classification options:\n\n"
+                                              + rule_variants_markdown(ds) + "\n")
     if name == "robustness" and "reading_accepted" in ds:
-        from .studies.robustness import write_readings_tables
-        paths += write_readings_tables(ds, out)          # robustness-readings[.md|.csv][-paper]
+        from .studies.robustness import readings_tables
+        tables.update(readings_tables(ds))               # robustness-readings[.md|.csv][-paper]
     if name == "bifurcation":
         from .studies.bifurcation import tables as bifurcation_tables
-        for fname, text in bifurcation_tables(ds).items():
-            paths.append(write_text_atomic(out / fname, text))
+        tables.update(bifurcation_tables(ds))
     if name == "validation" and "rmse_eps" in ds:
-        paths.append(write_text_atomic(out / "validation-rmse.md", rmse_markdown(ds) + "\n"))
+        tables["validation-rmse.md"] = rmse_markdown(ds) + "\n"
     st = status_markdown(ds)
     if st and name:
-        paths.append(write_text_atomic(out / f"{name}-status.md", st + "\n"))
-    return paths
+        tables[f"{name}-status.md"] = st + "\n"
+    quick = is_quick(ds.attrs)
+    return [write_text_atomic(out / fname, marked_table(fname, text, quick)) for fname, text in tables.items()]
 
 
 def _status_label(code: int) -> str:

@@ -32,7 +32,6 @@ import dataclasses
 import json
 import warnings
 from collections.abc import Sequence
-from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
 
@@ -43,7 +42,6 @@ from pydantic import Field, Strict, model_validator
 from ..analysis import readings as rd
 from ..analysis.localization import SolitonRule, peak_ratios
 from ..analysis.statistics import clopper_pearson, clopper_pearson_many, rsd
-from ..atomic import write_text
 from ..errors import ParameterError
 from ..params import Chain
 from ..solvers.results import observable_attrs
@@ -552,12 +550,3 @@ def paper_row() -> dict[str, Any]:
             row[f"{r[0]}{100 * dl:g}_ci"] = f"[{100 * lo:.1f}, {100 * hi:.1f}]"
     return row
 
-
-def write_readings_tables(ds: xr.Dataset, out_dir: str | Path, top: int = 10) -> list[Path]:
-    """:func:`readings_tables` written atomically into ``out_dir``; the paths written."""
-    paths = []
-    for name, text in readings_tables(ds, top).items():
-        path = Path(out_dir) / name
-        write_text(path, text)
-        paths.append(path)
-    return paths
