@@ -498,3 +498,22 @@ def test_a_forcing_at_the_float_range_is_diverged_without_warnings():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "status diverged" in r.stdout, r.stdout + r.stderr
     assert "Warning" not in r.stderr, r.stderr
+
+
+# --- every bad option of a call in one error ------------------------------------------------------
+def test_every_bad_option_is_named_in_one_error():
+    """The options were checked one after another: the first bad one raised and the others were
+    found only on the next tries."""
+    import duffing_lattice as dl
+    c = dl.preset("paper-hardening", N=5)
+    with pytest.raises(ParameterError) as e:
+        dl.steady_state(c, "order3", method="RK99", rtol=-1.0, terms="bogus", backend="gpu", bound=0.0,
+                        max_steps=0, max_wall_s=-1.0, late_samples=0, criterion="strict")
+    assert [n for n, _ in e.value.problems] == ["model", "backend", "terms", "method", "rtol", "bound", "max_steps",
+                                                "max_wall_s", "late_samples", "criterion"]
+    with pytest.raises(ParameterError) as e:
+        dl.simulate(c, "lattice", rtol=0.0, atol=float("nan"), periods=-1.0, samples_per_period=2, max_steps=1.5)
+    assert [n for n, _ in e.value.problems] == ["rtol", "atol", "periods", "discard", "samples_per_period",
+                                                "max_steps"]
+    one_line_error(run("steady", "--preset", "paper-hardening", "--model", "order3", "--rtol", "-1",
+                       "--terms", "bogus"), "3 invalid parameters: model: ")

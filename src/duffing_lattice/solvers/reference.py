@@ -64,20 +64,26 @@ class Outcome:
     wall_s: float
 
 
-def check_method(method: str) -> type[Any]:
-    if method not in METHODS:
-        raise ParameterError([("method", f"unknown method {method!r}; use one of {tuple(METHODS)}"
-                               + close_match(str(method), METHODS))])
-    return METHODS[method]
+def method_problems(method: Any) -> list[tuple[str, str]]:
+    """What is wrong with ``method`` as ``(field, message)`` pairs (none: empty)."""
+    if isinstance(method, str) and method in METHODS:
+        return []
+    return [("method", f"unknown method {method!r}; use one of {tuple(METHODS)}" + close_match(str(method), METHODS))]
 
 
-def check_tolerances(rtol: float, atol: float) -> None:
-    problems: list[tuple[str, str]] = []
-    for name, v in (("rtol", rtol), ("atol", atol)):
-        if not is_number(v) or not np.isfinite(v) or v <= 0:
-            problems.append((name, f"must be a finite number > 0, got {v!r}"))
+def tolerance_problems(rtol: Any, atol: Any) -> list[tuple[str, str]]:
+    """What is wrong with ``rtol`` and ``atol`` as ``(field, message)`` pairs (none: empty)."""
+    return [(name, f"must be a finite number > 0, got {v!r}") for name, v in (("rtol", rtol), ("atol", atol))
+            if not is_number(v) or not np.isfinite(v) or v <= 0]
+
+
+def check_method(method: str, rtol: float, atol: float) -> type[Any]:
+    """The scipy solver class of ``method``, after checking it and the tolerances (every bad one
+    named in one ParameterError)."""
+    problems = method_problems(method) + tolerance_problems(rtol, atol)
     if problems:
         raise ParameterError(problems)
+    return METHODS[method]
 
 
 def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, t_end: float, *,
@@ -98,8 +104,7 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.
         None: no cap).
     max_wall_s : wall-time budget in seconds (None: none); the run is ``failed`` when it is spent.
     """
-    cls = check_method(method)
-    check_tolerances(rtol, atol)
+    cls = check_method(method, rtol, atol)
     start = time.perf_counter()
     y0 = np.asarray(y0, dtype=float)
     if not np.all(np.isfinite(y0)) or np.max(np.abs(y0), initial=0.0) > bound:

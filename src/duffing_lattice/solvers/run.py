@@ -37,7 +37,7 @@ from ..provenance import provenance
 from ..status import Status
 from .backends import (BACKENDS, FAST_MODELS, Grid, Raw, Request, batch_groups, fast_path_reason, run_fast,
                        run_scipy)
-from .reference import DEFAULT_MAX_STEPS, check_method, check_tolerances
+from .reference import DEFAULT_MAX_STEPS, method_problems, tolerance_problems
 from .steady import SteadyCriterion, classify_late
 from .results import observable_attrs
 from .time_results import SimulationResult, SteadyState, amplitude_observables_batch
@@ -56,17 +56,17 @@ LATE_SAMPLES = 4000
 _MIN_LABEL_SAMPLES = 16
 
 
-# --- validation (once, before anything runs) ----------------------------------------------------
-def _check_common(backend: str, method: str, rtol: float, atol: float, terms: str) -> None:
-    p: list[tuple[str, str]] = []
+# --- validation (once, before anything runs; every bad option in one ParameterError) -----------
+Problems = list[tuple[str, str]]
+
+
+def _check_common(p: Problems, backend: str, method: str, rtol: float, atol: float, terms: str) -> None:
     if backend not in BACKENDS:
         p.append(("backend", f"unknown backend {backend!r}; available: {BACKENDS}" + close_match(str(backend), BACKENDS)))
     if terms not in TERMS:
         p.append(("terms", f"unknown terms {terms!r}; use one of {TERMS}" + close_match(str(terms), TERMS)))
-    if p:
-        raise ParameterError(p)
-    check_method(method)
-    check_tolerances(rtol, atol)
+    p += method_problems(method)
+    p += tolerance_problems(rtol, atol)
 
 
 def _check_chains(chains: Sequence[Any]) -> list[Chain]:
@@ -77,8 +77,7 @@ def _check_chains(chains: Sequence[Any]) -> list[Chain]:
     return chains
 
 
-def _check_protocol(periods: Any, discard: Any, samples_per_period: Any) -> None:
-    p = []
+def _check_protocol(p: Problems, periods: Any, discard: Any, samples_per_period: Any) -> None:
     if not is_number(periods) or not np.isfinite(periods) or periods <= 0:
         p.append(("periods", f"must be > 0, got {periods!r}"))
     if not is_number(discard) or not np.isfinite(discard) or discard < 0 or (
@@ -86,21 +85,21 @@ def _check_protocol(periods: Any, discard: Any, samples_per_period: Any) -> None
         p.append(("discard", f"must satisfy 0 <= discard < periods, got {discard!r}"))
     if not is_count(samples_per_period, 4):
         p.append(("samples_per_period", f"must be an integer >= 4, got {samples_per_period!r}"))
-    if p:
-        raise ParameterError(p)
 
 
-def _check_bound(bound: Any) -> None:
+def _check_bound(p: Problems, bound: Any) -> None:
     if bound is not None and (not is_number(bound) or not bound > 0):
-        raise ParameterError([("bound", f"must be a number > 0 (may be inf) or None, got {bound!r}")])
+        p.append(("bound", f"must be a number > 0 (may be inf) or None, got {bound!r}"))
 
 
-def _check_budget(max_steps: Any, max_wall_s: Any) -> None:
-    p = []
+def _check_budget(p: Problems, max_steps: Any, max_wall_s: Any) -> None:
     if max_steps is not None and not is_count(max_steps, 1):
         p.append(("max_steps", f"must be an integer >= 1 or None, got {max_steps!r}"))
     if max_wall_s is not None and (not is_number(max_wall_s) or not max_wall_s > 0):
         p.append(("max_wall_s", f"must be a number > 0 or None, got {max_wall_s!r}"))
+
+
+def _raise_if(p: Problems) -> None:
     if p:
         raise ParameterError(p)
 
@@ -266,13 +265,15 @@ def _simulations(chains: Sequence[Chain], model: str, *, method: str, rtol: floa
         starts = list(y0s)
         if len(starts) != len(chains):
             raise ParameterError([("y0s", f"must have one entry per chain ({len(chains)}), got {len(starts)}")])
+    p: Problems = []
     if model not in MODELS:
-        raise ParameterError([("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(str(model), MODELS))])
-    _check_common(backend, method, rtol, atol, terms)
+        p.append(("model", f"unknown model {model!r}; use one of {MODELS}" + close_match(str(model), MODELS)))
+    _check_common(p, backend, method, rtol, atol, terms)
     lattice = model == "lattice"
-    _check_protocol(periods, discard if lattice else 0.0, samples_per_period)   # amplitude runs discard nothing
-    _check_bound(bound)
-    _check_budget(max_steps, max_wall_s)
+    _check_protocol(p, periods, discard if lattice else 0.0, samples_per_period)   # amplitude runs discard nothing
+    _check_bound(p, bound)
+    _check_budget(p, max_steps, max_wall_s)
+    _raise_if(p)
     if store is None:
         store = not lattice
     b = float(bound if bound is not None else (LATTICE_BOUND if lattice else AMPLITUDE_BOUND))
@@ -462,17 +463,19 @@ def _steady_runs(chains: list[Chain], model: str, *, A0s: Sequence[Any] | None, 
     """Validate, integrate and post-process a batch of steady-state runs: :func:`steady_states`
     without the per-chain result objects (:func:`ensemble` stores these arrays); every option
     given, the defaults being steady_states' own."""
+    p: Problems = []
     if model not in AMPLITUDE_MODELS:
-        raise ParameterError([("model", f"steady_state needs an amplitude model {AMPLITUDE_MODELS}, got {model!r}"
-                               + close_match(str(model), AMPLITUDE_MODELS))])
-    _check_common(backend, method, rtol, atol, terms)
-    _check_bound(bound)
-    _check_budget(max_steps, max_wall_s)
+        p.append(("model", f"steady_state needs an amplitude model {AMPLITUDE_MODELS}, got {model!r}"
+                  + close_match(str(model), AMPLITUDE_MODELS)))
+    _check_common(p, backend, method, rtol, atol, terms)
+    _check_bound(p, bound)
+    _check_budget(p, max_steps, max_wall_s)
     if not is_count(late_samples, 1):
-        raise ParameterError([("late_samples", f"must be an integer >= 1, got {late_samples!r}")])
+        p.append(("late_samples", f"must be an integer >= 1, got {late_samples!r}"))
     if criterion is not None and not isinstance(criterion, SteadyCriterion):
         # a string here raised AttributeError ('str' object has no attribute 'tol_d1')
-        raise ParameterError([("criterion", f"must be a SteadyCriterion or None, got {criterion!r}")])
+        p.append(("criterion", f"must be a SteadyCriterion or None, got {criterion!r}"))
+    _raise_if(p)
     A0_list = _A0_each(A0s, len(chains))
     t_maxs = t_max_each(t_max, len(chains), "chain")
     crit = criterion or SteadyCriterion()
