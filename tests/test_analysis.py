@@ -106,7 +106,7 @@ def test_one_theta_singularity_check(Theta):
     with pytest.raises(dl.ParameterError, match="Theta") as info:
         od.response_roots(dl.preset("one-dof-hardening").replace(Theta=Theta))
     with pytest.raises(dl.ParameterError) as info2:
-        dl.preset("one-dof-hardening").replace(Theta=Theta).check_amplitude_frequency()
+        dl.preset("one-dof-hardening").replace(Theta=Theta).check_amplitude_chain()
     assert str(info.value) == str(info2.value)
 
 

@@ -517,3 +517,21 @@ def test_every_bad_option_is_named_in_one_error():
                                                 "max_steps"]
     one_line_error(run("steady", "--preset", "paper-hardening", "--model", "order3", "--rtol", "-1",
                        "--terms", "bogus"), "3 invalid parameters: model: ")
+
+
+def test_a_double_well_site_is_refused_by_the_amplitude_models_only():
+    """disorder = -5 (a site's stiffness 1 - 5 = -4 of k): order 2 ran there and gave numbers
+    (not_converged), of an expansion about the linear oscillator that does not hold."""
+    import duffing_lattice as dl
+    c = dl.preset("paper-hardening", N=5)
+    bad = c.replace(mu=np.array([0.0, 0.0, -400.0, 0.0, -100.0]))      # 1 + eps mu = -3 and 0
+    for model in ("order1", "order2"):
+        with pytest.raises(ParameterError) as e:
+            dl.steady_state(bad, model)
+        (name, msg), = e.value.problems
+        assert name == "mu" and msg.startswith("sites 2, 4: the linear stiffness 1 + eps mu_n = -3 at site 2 ")
+    dl.steady_state(c.replace(mu=np.array([0.0, 0.0, -99.0, 0.0, 0.0])), "order1", t_max=50.0)   # 0.01 > 0: runs
+    r = dl.simulate(bad, periods=4, discard=1)                           # the lattice takes the double well
+    assert np.all(np.isfinite(r.max_abs_u))
+    one_line_error(run("steady", "--preset", "paper-hardening", "--set", "disorder=-5"),
+                   "mu: site 20: the linear stiffness 1 + eps mu_n = -4 (", "disorder", "lattice model")

@@ -228,7 +228,7 @@ def test_theta_singularity_check_and_its_tolerance():
             check_amplitude_Theta(bad)
     # the Chain method is the same check
     with pytest.raises(ParameterError, match="is a singularity"):
-        dl.preset("paper-hardening", Theta=3.0).check_amplitude_frequency()
+        dl.preset("paper-hardening", Theta=3.0).check_amplitude_chain()
 
 
 def test_site_rows_stacks_the_per_site_arrays_and_refuses_mixed_N(hardening):

@@ -395,10 +395,34 @@ class Chain:
             out.append(c)
         return out
 
-    def check_amplitude_frequency(self) -> None:
-        """Raise unless Theta avoids the singularities of the amplitude equations
-        (:func:`check_amplitude_Theta`); the full lattice has none and does not call this."""
+    def check_amplitude_chain(self) -> None:
+        """Raise ``ParameterError`` unless the amplitude equations describe this chain.
+
+        Theta must avoid their singularities (:func:`check_amplitude_Theta`), and every site's own
+        linear stiffness 1 + eps mu_n must be > 0: the multiple-scales expansion is about the
+        linear oscillator u'' + u = 0, and a site at or below zero (a case's ``disorder = -5``)
+        is a double well, of which the amplitude equations say nothing (order 2 ran there and
+        gave numbers). The full lattice has neither limit and does not call this.
+
+        >>> Chain(zeta_eps=0.3, mu=[0.0, -150.0, 0.0], K=1.0, eps=0.01).check_amplitude_chain()
+        Traceback (most recent call last):
+        ...
+        duffing_lattice.errors.ParameterError: mu: site 1: the linear stiffness 1 + eps mu_n = -0.5 (of k; a case's disorder or f is eps mu_n) is not > 0: a double well, which only the lattice model describes
+        """
         check_amplitude_Theta(self.Theta)
+        self.check_amplitude_stiffness()
+
+    def check_amplitude_stiffness(self) -> None:
+        """The stiffness half of :meth:`check_amplitude_chain` (batches check Theta once per value)."""
+        if self.eps * float(self.mu.min()) > -1.0:
+            return
+        stiffness = 1.0 + self.eps * self.mu
+        bad = np.flatnonzero(stiffness <= 0.0)
+        sites = ", ".join(str(int(i)) for i in bad[:5]) + (" ..." if bad.size > 5 else "")
+        at = f" at site {int(bad[0])}" if bad.size > 1 else ""
+        raise ParameterError([("mu", f"site{'s' if bad.size > 1 else ''} {sites}: the linear stiffness 1 + eps mu_n = "
+                                     f"{stiffness[bad[0]]:.6g}{at} (of k; a case's disorder or f is eps mu_n) is not > 0: "
+                                     "a double well, which only the lattice model describes")])
 
     def to_dict(self) -> dict[str, Any]:
         """Plain Python values (JSON/TOML friendly)."""

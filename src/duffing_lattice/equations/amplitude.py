@@ -27,7 +27,7 @@ import numpy as np
 
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
-from ..params import Chain, close_match, site_rows
+from ..params import Chain, check_amplitude_Theta, close_match, site_rows
 from . import compiled, printed
 from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
@@ -100,15 +100,17 @@ def rest_amplitude(chain: Chain) -> np.ndarray:
 def initial_amplitude_state(chain: Chain, kind: Any = "rest") -> np.ndarray:
     """:meth:`AmplitudeEquation.initial_state` without building the equation (many chains at once):
     the chain's frequency checked, then ``"rest"``, ``"zero"`` or an explicit A as [Re A; Im A]."""
-    chain.check_amplitude_frequency()
+    chain.check_amplitude_chain()
     return amplitude_state(kind, chain.N, lambda: rest_amplitude(chain))
 
 
 def initial_amplitude_states(chains: list[Chain], kinds: list[Any]) -> list[np.ndarray]:
-    """:func:`initial_amplitude_state` of many chains of one N: each frequency checked once, the
-    ``"rest"`` states (-Lambda) as rows of one array; the same values."""
+    """:func:`initial_amplitude_state` of many chains of one N: each frequency checked once (and
+    every chain's stiffness), the ``"rest"`` states (-Lambda) as rows of one array; the same values."""
     for c in {c.Theta: c for c in chains}.values():
-        c.check_amplitude_frequency()
+        check_amplitude_Theta(c.Theta)
+    for c in chains:
+        c.check_amplitude_stiffness()
     rest = [i for i, k in enumerate(kinds) if isinstance(k, str) and k == "rest"]
     out: list[np.ndarray | None] = [None] * len(chains)
     if rest:
@@ -145,7 +147,7 @@ class AmplitudeEquation:
         if self.terms not in TERMS:
             raise ParameterError([("terms", f"must be one of {TERMS}, got {self.terms!r}"
                                    + close_match(str(self.terms), TERMS))])
-        self.chain.check_amplitude_frequency()
+        self.chain.check_amplitude_chain()
 
     @property
     def name(self) -> str:

@@ -24,7 +24,7 @@ generated into ``equations/resonances_generated.py`` by ``derive/codegen.py`` (`
 
 The ``chain`` is the usual :class:`~duffing_lattice.params.Chain` (``K`` is the physical
 dimensionless forcing; the primary model reads ``k = K / eps``). ``Chain.sigma`` and
-``Chain.check_amplitude_frequency`` belong to the superharmonic case and are not used here:
+``Chain.check_amplitude_chain`` belong to the superharmonic case and are not used here:
 ``sigma`` is ``(Theta / r - 1) / eps``.
 
 State layout: ``y = [Re A_0 .. Re A_{N-1}, Im A_0 .. Im A_{N-1}]``, shape (2N,) or (2N, B).

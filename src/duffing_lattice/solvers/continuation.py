@@ -647,7 +647,7 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
     c0 = setter(float(start))  # validates the parameter value at the start (e.g. Theta > 0)
     c1 = setter(float(stop))
     for c in (c0, c1):
-        c.check_amplitude_frequency()
+        c.check_amplitude_chain()
     prob = _Problem(chain, param, model, terms, opts)
     branch = _run(prob, float(start), float(stop), A0, method)
     if throw:

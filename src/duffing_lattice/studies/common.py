@@ -36,7 +36,7 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
     ``settings`` maps a case key to ``(config field, value)``: ``{"Theta": ("Theta_hardening",
     0.336)}``. The lattice parameters come from ``case`` (problems named ``case.KEY``). With
     ``amplitude``, Theta (and every value of ``Thetas``, reported as ``Theta_field``) must avoid
-    the singularities of the amplitude equations (``Chain.check_amplitude_frequency``).
+    the singularities of the amplitude equations (``Chain.check_amplitude_chain``).
 
     A case key that the study sets itself is a problem when ``case`` gives it too (or its
     alternative, Omega for Theta): the study would ignore it and still store it in its config.
@@ -62,7 +62,7 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
     try:
         chain = regime_chain(regime, case, **{k: v for k, (_, v) in settings.items()})
         if amplitude:
-            chain.check_amplitude_frequency()
+            chain.check_amplitude_chain()
     except ParameterError as exc:
         return rename(exc.problems)
     out: list[tuple[str, str]] = []
@@ -70,7 +70,7 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
         try:
             c = chain.replace(Theta=float(th))
             if amplitude:
-                c.check_amplitude_frequency()
+                c.check_amplitude_chain()
         except ParameterError as exc:
             out += rename(exc.problems, Theta_field)
     return out

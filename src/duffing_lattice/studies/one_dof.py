@@ -60,7 +60,7 @@ class OneDofConfig(StudyConfig):
             try:
                 chain = preset(f"one-dof-{r}", F=getattr(self, key))
                 for th in np.linspace(*self.Theta_range, self.n_Theta):
-                    chain.replace(Theta=float(th)).check_amplitude_frequency()
+                    chain.replace(Theta=float(th)).check_amplitude_chain()
             except ParameterError as exc:
                 p += [("Theta_range" if n in ("Theta", "Omega") else key if n == "F" else n, m)
                       for n, m in exc.problems]
