@@ -515,6 +515,13 @@ def test_every_bad_option_is_named_in_one_error():
         dl.simulate(c, "lattice", rtol=0.0, atol=float("nan"), periods=-1.0, samples_per_period=2, max_steps=1.5)
     assert [n for n, _ in e.value.problems] == ["rtol", "atol", "periods", "discard", "samples_per_period",
                                                 "max_steps"]
+    with pytest.raises(ParameterError) as e:
+        dl.newton_steady(c, "order2", tol=-1.0, max_iter=0, terms="bogus", throw=2)
+    assert [n for n, _ in e.value.problems] == ["terms", "tol", "max_iter", "throw"]
+    with pytest.raises(ParameterError) as e:
+        dl.continuation(c, "Theta", 0.33, 0.34, model="order3", method="x", terms="bogus", options=3, ds=-1.0,
+                        max_points=0, wrong=1)
+    assert [n for n, _ in e.value.problems] == ["model", "method", "terms", "options", "wrong", "ds", "max_points"]
     one_line_error(run("steady", "--preset", "paper-hardening", "--model", "order3", "--rtol", "-1",
                        "--terms", "bogus"), "3 invalid parameters: model: ")
 

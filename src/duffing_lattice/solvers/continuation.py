@@ -56,7 +56,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from ..defaults import AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, PERIODS, RTOL
+from ..defaults import AMPLITUDE_BOUND, ATOL, DEFAULT_TERMS, PERIODS, RTOL, TERMS
 from ..equations import reconstruct
 from ..equations.amplitude import AmplitudeEquation
 from ..equations.state import join_complex, split_complex
@@ -629,20 +629,26 @@ def continuation(chain: Chain, param: str, start: float, stop: float, *, model: 
             problems.append((name, f"must be a finite number, got {v!r}"))
     if not problems and start == stop:
         problems.append(("stop", "must differ from start"))
+    if terms is not None and terms not in TERMS:
+        problems.append(("terms", f"must be one of {TERMS}, got {terms!r}" + close_match(str(terms), TERMS)))
     if not isinstance(throw, (bool, np.bool_)):
         problems.append(("throw", f"must be True or False, got {throw!r}"))
-    if problems:
-        raise ParameterError(problems)
     if options is not None and not isinstance(options, ContinuationOptions):
-        raise ParameterError([("options", f"must be a ContinuationOptions, got {type(options).__name__}")])
+        problems.append(("options", f"must be a ContinuationOptions, got {type(options).__name__}"))
+        options = None
+    # the step options too, so that one error names every bad option of the call
     base = options or ContinuationOptions()
     fields = {k: v for k, v in dict(ds=ds, ds_min=ds_min, ds_max=ds_max, max_points=max_points).items()
               if v is not None}
-    bad = [k for k in option_overrides if k not in ContinuationOptions.__dataclass_fields__]
-    if bad:
-        raise ParameterError([(k, "unknown continuation option" + close_match(k, ContinuationOptions.__dataclass_fields__))
-                              for k in bad])
-    opts = ContinuationOptions(**{**base.__dict__, **fields, **option_overrides})
+    known = ContinuationOptions.__dataclass_fields__
+    problems += [(k, "unknown continuation option" + close_match(k, known)) for k in option_overrides if k not in known]
+    try:
+        opts = ContinuationOptions(**{**base.__dict__, **fields,
+                                      **{k: v for k, v in option_overrides.items() if k in known}})
+    except ParameterError as exc:
+        problems += exc.problems
+    if problems:
+        raise ParameterError(problems)
     setter, _ = parameter_setter(chain, param)
     c0 = setter(float(start))  # validates the parameter value at the start (e.g. Theta > 0)
     c1 = setter(float(stop))

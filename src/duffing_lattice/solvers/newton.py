@@ -597,7 +597,7 @@ class NewtonResult(Result):
         return split_complex(self.A)
 
 
-def _check_newton_options(tol: Any, step_tol: Any, max_iter: Any, bound: Any, solver: Any) -> None:
+def _newton_option_problems(tol: Any, step_tol: Any, max_iter: Any, bound: Any, solver: Any) -> list[tuple[str, str]]:
     p = []
     for name, v in (("tol", tol), ("step_tol", step_tol), ("bound", bound)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
@@ -606,8 +606,7 @@ def _check_newton_options(tol: Any, step_tol: Any, max_iter: Any, bound: Any, so
         p.append(("max_iter", f"must be an integer >= 1, got {max_iter!r}"))
     if solver not in LINEAR_SOLVERS:
         p.append(("solver", f"must be one of {LINEAR_SOLVERS}, got {solver!r}" + close_match(str(solver), LINEAR_SOLVERS)))
-    if p:
-        raise ParameterError(p)
+    return p
 
 
 #: Backtracking: at most this many halvings of the Newton step (Armijo constant ARMIJO).
@@ -666,10 +665,15 @@ def newton_steady(chain: Any, model: str = "order2", *, A0: Any = "rest", tol: f
     >>> str(r.status), r.residual < 1e-12
     ('converged', True)
     """
-    eq = as_equation(chain, model, terms)
-    _check_newton_options(tol, step_tol, max_iter, bound, solver)
+    p = _newton_option_problems(tol, step_tol, max_iter, bound, solver)
     if not isinstance(throw, (bool, np.bool_)):
-        raise ParameterError([("throw", f"must be True or False, got {throw!r}")])
+        p.append(("throw", f"must be True or False, got {throw!r}"))
+    try:
+        eq = as_equation(chain, model, terms)
+    except ParameterError as exc:       # the chain's, model's or terms' problems, and the options'
+        raise ParameterError(exc.problems + p) from None
+    if p:
+        raise ParameterError(p)
     if solver == "banded" and eq.chain.boundary == "periodic":
         raise ParameterError([("solver", "'banded' cannot hold the corners of a periodic chain; "
                                "use 'sparse' or 'auto'")])
