@@ -538,6 +538,17 @@ def test_a_double_well_site_is_refused_by_the_amplitude_models_only():
         (name, msg), = e.value.problems
         assert name == "mu" and msg.startswith("sites 2, 4: the linear stiffness 1 + eps mu_n = -3 at site 2 ")
     dl.steady_state(c.replace(mu=np.array([0.0, 0.0, -99.0, 0.0, 0.0])), "order1", t_max=50.0)   # 0.01 > 0: runs
+    # a batch (one pass over the stacked rows, or chain by chain for mixed N) raises the first bad
+    # chain's own error
+    from duffing_lattice.params import check_amplitude_chains
+    worse = c.replace(mu=np.full(5, -500.0))
+    with pytest.raises(ParameterError) as single:
+        bad.check_amplitude_chain()
+    for batch in ([c, bad, worse], [c, c.replace(N=7, mu=np.zeros(7)), bad, worse]):
+        with pytest.raises(ParameterError) as e:
+            check_amplitude_chains(batch)
+        assert e.value.problems == single.value.problems
+    check_amplitude_chains([c, c.replace(N=7, mu=np.zeros(7)), c.replace(eps=0.001, mu=np.full(5, -999.0))])
     r = dl.simulate(bad, periods=4, discard=1)                           # the lattice takes the double well
     assert np.all(np.isfinite(r.max_abs_u))
     one_line_error(run("steady", "--preset", "paper-hardening", "--set", "disorder=-5"),

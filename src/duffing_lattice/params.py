@@ -442,6 +442,25 @@ _CHAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Chain))
 SITE_FIELDS = ("zeta_eps", "mu", "K")
 
 
+def check_amplitude_chains(chains: Sequence[Chain]) -> None:
+    """:meth:`Chain.check_amplitude_chain` of many chains (the first bad one in order raises):
+    each Theta value checked once, the stiffness of chains of one N in one pass over their stacked
+    mu rows (chain by chain it took ~4 us a chain, 2 % of an order-1 ensemble's integration)."""
+    for c in {c.Theta: c for c in chains}.values():
+        check_amplitude_Theta(c.Theta)
+    if not chains:
+        return
+    if len({c.N for c in chains}) > 1:
+        for c in chains:
+            c.check_amplitude_stiffness()
+        return
+    B = len(chains)
+    mu_min = np.concatenate([c.mu for c in chains]).reshape(B, -1).min(axis=1)
+    low = np.flatnonzero(np.fromiter((c.eps for c in chains), dtype=float, count=B) * mu_min <= -1.0)
+    if low.size:
+        chains[int(low[0])].check_amplitude_stiffness()
+
+
 def site_rows(chains: Sequence[Chain], name: str) -> np.ndarray:
     """The per-site array ``name`` (``"Lambda"``, ``"mu"``, ``"zeta_eps"``, ``"K"``) of chains of
     one N as the rows of one (B, N) array: one concatenation (np.array of a list of rows takes

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
-from ..params import Chain, check_amplitude_Theta, close_match, site_rows
+from ..params import Chain, check_amplitude_chains, close_match, site_rows
 from . import compiled, printed
 from .coupling import delta, mix_weights
 from .state import amplitude_state, join_complex, split_complex
@@ -107,10 +107,7 @@ def initial_amplitude_state(chain: Chain, kind: Any = "rest") -> np.ndarray:
 def initial_amplitude_states(chains: list[Chain], kinds: list[Any]) -> list[np.ndarray]:
     """:func:`initial_amplitude_state` of many chains of one N: each frequency checked once (and
     every chain's stiffness), the ``"rest"`` states (-Lambda) as rows of one array; the same values."""
-    for c in {c.Theta: c for c in chains}.values():
-        check_amplitude_Theta(c.Theta)
-    for c in chains:
-        c.check_amplitude_stiffness()
+    check_amplitude_chains(chains)
     rest = [i for i, k in enumerate(kinds) if isinstance(k, str) and k == "rest"]
     out: list[np.ndarray | None] = [None] * len(chains)
     if rest:

@@ -54,7 +54,7 @@ import numpy as np
 from ..defaults import DEFAULT_TERMS, TERMS
 from ..errors import ParameterError
 from ..jit import njit
-from ..params import Chain, check_amplitude_Theta, close_match, site_rows
+from ..params import Chain, check_amplitude_chains, close_match, site_rows
 from . import compiled, lanes, lattice_terms
 from .coupling import mix_weights
 from .lanes import BOUNDARY_CODES
@@ -176,10 +176,7 @@ def check_batch(chains: Sequence[Chain], model: str) -> Chain:
     if problems:
         raise ParameterError(problems)
     if model in ("order1", "order2"):
-        for c in {c.Theta: c for c in chains}.values():       # once per Theta value
-            check_amplitude_Theta(c.Theta)
-        for c in chains:
-            c.check_amplitude_stiffness()
+        check_amplitude_chains(chains)
     return ref
 
 
