@@ -553,3 +553,16 @@ def test_a_double_well_site_is_refused_by_the_amplitude_models_only():
     assert np.all(np.isfinite(r.max_abs_u))
     one_line_error(run("steady", "--preset", "paper-hardening", "--set", "disorder=-5"),
                    "mu: site 20: the linear stiffness 1 + eps mu_n = -4 (", "disorder", "lattice model")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["study", "robustness", "--quick", "--set", "case.disorder=-5"], "case.disorder: site 20: the linear stiffness"),
+    (["study", "robustness", "--quick", "--set", "case.f=" + str([-5.0] + [0.0] * 40)], "case.f: site 0: the linear"),
+    (["study", "disorder-sweep", "--quick", "--set", "disorder_max=1.5"],
+     "disorder_max: site 20: the linear stiffness 1 + eps mu_n = -0.5 "),
+])
+def test_a_study_refuses_a_double_well_before_it_runs(args, needle, tmp_path):
+    """A study of the amplitude equations names the user's key (the case's disorder or f, or the
+    sweep's disorder_max), not the chain's mu, and writes nothing."""
+    one_line_error(run(*args, "--out", tmp_path / "o"), needle, "double well")
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

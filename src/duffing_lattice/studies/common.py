@@ -56,6 +56,9 @@ def chain_problems(regime: str, case: Mapping[str, Any], settings: Mapping[str, 
     if clash:
         return clash
 
+    # the chain's mu comes from the case's f (per site) or else its disorder: name the user's key
+    names.setdefault("mu", "case.f" if case.get("f") is not None else "case.disorder")
+
     def rename(problems: Iterable[tuple[str, str]], theta: str = "") -> list[tuple[str, str]]:
         return [(theta if theta and n in ("Theta", "Omega") else names.get(n, f"case.{n}"), m) for n, m in problems]
 

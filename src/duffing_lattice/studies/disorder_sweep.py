@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 from pydantic import Field, model_validator
 
+from ..errors import ParameterError
 from ..solvers.results import observable_attrs
 from .base import Study, Task, TaskResult, Var, register, status_var
 from .common import (chain_problems, raise_problems, regime_chain, sample_failures, theta_grid,
@@ -62,6 +63,18 @@ class DisorderSweepConfig(StudyConfig):
             p += chain_problems(r, self.case, {"Theta": (f"Theta_{r}", getattr(self, f"Theta_{r}"))},
                                 Thetas=theta_grid(getattr(self, key), self.n_Theta), Theta_field=key,
                                 sets={"disorder": "disorder / disorder_max"})
+        if not p:
+            # the sweep's extreme disorders, as compute builds them: every site's stiffness must
+            # stay > 0 for the amplitude equations (Chain.check_amplitude_stiffness)
+            for r in self.regimes:
+                for pol in self.polarities:
+                    sgn = -1.0 if pol == "negative" else 1.0
+                    for name, d in (("disorder_max", sgn * self.disorder_max), ("disorder", sgn * abs(self.disorder))):
+                        try:
+                            regime_chain(r, self.case, Theta=getattr(self, f"Theta_{r}"),
+                                         disorder=d).check_amplitude_stiffness()
+                        except ParameterError as exc:
+                            p += [(name, f"{m} ({r}, {pol} polarity)") for _, m in exc.problems]
         raise_problems(p)
         return self
 
