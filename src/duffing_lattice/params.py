@@ -414,10 +414,10 @@ class Chain:
 
     def check_amplitude_stiffness(self) -> None:
         """The stiffness half of :meth:`check_amplitude_chain` (batches check Theta once per value)."""
-        if self.eps * float(self.mu.min()) > -1.0:
+        if not _double_well(self.eps * float(self.mu.min())):
             return
         stiffness = 1.0 + self.eps * self.mu
-        bad = np.flatnonzero(stiffness <= 0.0)
+        bad = np.flatnonzero(_double_well(self.eps * self.mu))
         sites = ", ".join(str(int(i)) for i in bad[:5]) + (" ..." if bad.size > 5 else "")
         at = f" at site {int(bad[0])}" if bad.size > 1 else ""
         raise ParameterError([("mu", f"site{'s' if bad.size > 1 else ''} {sites}: the linear stiffness 1 + eps mu_n = "
@@ -442,6 +442,12 @@ _CHAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Chain))
 SITE_FIELDS = ("zeta_eps", "mu", "K")
 
 
+def _double_well(eps_mu: Any) -> Any:
+    """Whether a site's linear stiffness 1 + eps mu_n is not > 0 (elementwise for arrays): the
+    one bound of :meth:`Chain.check_amplitude_stiffness` and :func:`check_amplitude_chains`."""
+    return eps_mu <= -1.0
+
+
 def check_amplitude_chains(chains: Sequence[Chain]) -> None:
     """:meth:`Chain.check_amplitude_chain` of many chains (the first bad one in order raises):
     each Theta value checked once, the stiffness of chains of one N in one pass over their stacked
@@ -456,7 +462,7 @@ def check_amplitude_chains(chains: Sequence[Chain]) -> None:
         return
     B = len(chains)
     mu_min = np.concatenate([c.mu for c in chains]).reshape(B, -1).min(axis=1)
-    low = np.flatnonzero(np.fromiter((c.eps for c in chains), dtype=float, count=B) * mu_min <= -1.0)
+    low = np.flatnonzero(_double_well(np.fromiter((c.eps for c in chains), dtype=float, count=B) * mu_min))
     if low.size:
         chains[int(low[0])].check_amplitude_stiffness()
 

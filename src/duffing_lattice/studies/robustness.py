@@ -549,4 +549,3 @@ def paper_row() -> dict[str, Any]:
             row[f"{r[0]}{100 * dl:g}"] = v
             row[f"{r[0]}{100 * dl:g}_ci"] = f"[{100 * lo:.1f}, {100 * hi:.1f}]"
     return row
-
